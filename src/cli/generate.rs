@@ -1,0 +1,89 @@
+use masque::mesh::generate;
+use nalgebra::Point3;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(subcommand)]
+    pub what: What,
+}
+
+#[derive(clap::Subcommand, Debug)]
+pub enum What {
+    /// A box of Kuhn-split cubes.
+    Box {
+        #[arg(long, num_args = 3, default_values_t = [0.0, 0.0, 0.0])]
+        min: Vec<f64>,
+        #[arg(long, num_args = 3, default_values_t = [1.0, 1.0, 1.0])]
+        max: Vec<f64>,
+        /// Cells per axis.
+        #[arg(long, num_args = 3, default_values_t = [8, 8, 8])]
+        cells: Vec<usize>,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// A spherical shell r ≤ |x| ≤ R (icosphere × radial layers).
+    Shell {
+        #[arg(long, default_value_t = 1.0)]
+        inner: f64,
+        #[arg(long, default_value_t = 2.0)]
+        outer: f64,
+        /// Icosphere subdivision level.
+        #[arg(long, default_value_t = 3)]
+        level: usize,
+        #[arg(long, default_value_t = 4)]
+        layers: usize,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let (mesh, out) = match a.what {
+        What::Box {
+            min,
+            max,
+            cells,
+            out,
+        } => {
+            if (0..3).any(|k| !(max[k] > min[k])) || cells.iter().any(|&c| c == 0) {
+                anyhow::bail!(masque::Error::input(
+                    "box: need max > min on every axis and at least one cell per axis"
+                ));
+            }
+            (
+                generate::box_tets(
+                    Point3::new(min[0], min[1], min[2]),
+                    Point3::new(max[0], max[1], max[2]),
+                    [cells[0], cells[1], cells[2]],
+                ),
+                out,
+            )
+        }
+        What::Shell {
+            inner,
+            outer,
+            level,
+            layers,
+            out,
+        } => {
+            if !(inner > 0.0 && outer > inner) || layers == 0 || level > 8 {
+                anyhow::bail!(masque::Error::input(
+                    "shell: need 0 < inner < outer, layers ≥ 1, level ≤ 8"
+                ));
+            }
+            (
+                generate::spherical_shell(Point3::origin(), inner, outer, level, layers),
+                out,
+            )
+        }
+    };
+    masque::io::write_tet_mesh(&out, &mesh)?;
+    eprintln!(
+        "wrote {} ({} vertices, {} tets)",
+        out.display(),
+        mesh.vertices.len(),
+        mesh.tets.len()
+    );
+    Ok(())
+}

@@ -1,0 +1,55 @@
+//! Subcommands of the `masque` binary.
+
+mod convert;
+mod generate;
+mod info;
+mod solve;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "masque",
+    version,
+    about = "Linear-elastic FEM for craniofacial soft tissue"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Counts, bounds, components, watertightness, orientation and tet quality of a mesh file.
+    Info(info::Args),
+    /// Convert a mesh between formats (chosen by the extensions).
+    Convert(convert::Args),
+    /// Solve a linear-elasticity problem described in TOML on a tet mesh.
+    Solve(solve::Args),
+    /// Generate a test mesh: a box or a spherical shell of tets.
+    Generate(generate::Args),
+}
+
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Info(a) => info::run(a),
+        Command::Convert(a) => convert::run(a),
+        Command::Solve(a) => solve::run(a),
+        Command::Generate(a) => generate::run(a),
+    }
+}
+
+/// 2 for bad input or usage, 1 for other failures.
+pub fn exit_code(e: &anyhow::Error) -> u8 {
+    match e.downcast_ref::<masque::Error>() {
+        Some(me) if me.is_input_error() => 2,
+        Some(_) => 1,
+        None => 1,
+    }
+}
+
+/// Print a serialisable value as pretty JSON on stdout.
+pub fn print_json<T: serde::Serialize>(v: &T) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_string_pretty(v)?);
+    Ok(())
+}

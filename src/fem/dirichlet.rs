@@ -1,0 +1,98 @@
+//! Dirichlet conditions by symmetric elimination: the constrained rows and
+//! columns are replaced by their diagonal and the coupling moves to the
+//! right-hand side, so the matrix keeps its pattern (the symbolic
+//! factorisation stays valid when the constrained set changes, as in sphere
+//! wrapping) and stays symmetric positive definite.
+
+use super::assembly::DofPattern;
+use crate::error::{Error, Result};
+use nalgebra::Vector3;
+
+/// Prescribed values per dof (None = free).
+#[derive(Clone, Debug)]
+pub struct Dirichlet {
+    values: Vec<Option<f64>>,
+}
+
+impl Dirichlet {
+    pub fn new(n_nodes: usize) -> Self {
+        Dirichlet {
+            values: vec![None; 3 * n_nodes],
+        }
+    }
+
+    /// Prescribe the displacement vector of a node (all three components).
+    pub fn set_node(&mut self, node: usize, u: Vector3<f64>) {
+        for r in 0..3 {
+            self.values[3 * node + r] = Some(u[r]);
+        }
+    }
+
+    /// Prescribe one component of a node.
+    pub fn set_dof(&mut self, node: usize, component: usize, value: f64) {
+        self.values[3 * node + component] = Some(value);
+    }
+
+    pub fn release_node(&mut self, node: usize) {
+        for r in 0..3 {
+            self.values[3 * node + r] = None;
+        }
+    }
+
+    pub fn is_constrained(&self, dof: usize) -> bool {
+        self.values[dof].is_some()
+    }
+
+    pub fn node_is_clamped(&self, node: usize) -> bool {
+        (0..3).all(|r| self.values[3 * node + r].is_some())
+    }
+
+    pub fn n_constrained(&self) -> usize {
+        self.values.iter().filter(|v| v.is_some()).count()
+    }
+
+    pub fn value(&self, dof: usize) -> Option<f64> {
+        self.values[dof]
+    }
+
+    /// Apply to the upper-triangular `values` and the `rhs` in place.
+    /// `rhs_j ← rhs_j − Σ K_jc u_c` for free j; for constrained j the row
+    /// becomes K_jj·u_j = K_jj·ū_j (K_jj kept to preserve the conditioning).
+    pub fn apply(&self, pattern: &DofPattern, values: &mut [f64], rhs: &mut [f64]) -> Result<()> {
+        let n = pattern.n_dofs();
+        if self.values.len() != n || rhs.len() != n {
+            return Err(Error::input("Dirichlet set and system sizes differ"));
+        }
+        for j in 0..n {
+            let cj = self.values[j];
+            for p in pattern.col_ptr[j]..pattern.col_ptr[j + 1] {
+                let i = pattern.row_idx[p];
+                if i == j {
+                    continue;
+                }
+                let ci = self.values[i];
+                match (ci, cj) {
+                    (None, None) => {}
+                    (None, Some(uj)) => {
+                        rhs[i] -= values[p] * uj;
+                        values[p] = 0.0;
+                    }
+                    (Some(ui), None) => {
+                        rhs[j] -= values[p] * ui;
+                        values[p] = 0.0;
+                    }
+                    (Some(_), Some(_)) => values[p] = 0.0,
+                }
+            }
+        }
+        for j in 0..n {
+            if let Some(uj) = self.values[j] {
+                let d = values[pattern.col_ptr[j + 1] - 1]; // diagonal is last in its column
+                let d = if d > 0.0 { d } else { 1.0 };
+                values[pattern.col_ptr[j + 1] - 1] = d;
+                rhs[j] = d * uj;
+            }
+        }
+        Ok(())
+    }
+}

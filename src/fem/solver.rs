@@ -1,0 +1,188 @@
+//! Sparse Cholesky (faer, supernodal LLᵀ) with a nested-dissection ordering
+//! from METIS computed once per mesh on the node graph and expanded to the
+//! three dofs of each node. faer's built-in AMD gives about 2.7× more fill on
+//! 3D tet meshes (DESIGN.md), so the ordering is passed as
+//! `SymmetricOrdering::Custom`.
+//!
+//! The symbolic analysis depends only on the [`DofPattern`]; numeric
+//! refactorisation reuses it whenever coordinates, materials or Dirichlet
+//! sets change.
+
+use super::assembly::DofPattern;
+use crate::error::{Error, Result};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::perm::PermRef;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymmetricOrdering,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+/// Fill-reducing ordering used for the factorisation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum Ordering {
+    /// METIS nested dissection on the node graph (default).
+    NestedDissection,
+    /// faer's approximate minimum degree on the dof graph.
+    Amd,
+}
+
+/// Nested-dissection permutation of the nodes (METIS_NodeND); returns
+/// `perm` with perm[new] = old.
+pub fn metis_node_nd(pattern: &DofPattern) -> Result<Vec<usize>> {
+    let n = pattern.n_nodes;
+    // Symmetric adjacency without self loops, from the lower lists.
+    let mut deg = vec![0usize; n];
+    for j in 0..n {
+        for &i in pattern.lower_neighbours(j) {
+            let i = i as usize;
+            if i != j {
+                deg[i] += 1;
+                deg[j] += 1;
+            }
+        }
+    }
+    let mut xadj = vec![0i32; n + 1];
+    for j in 0..n {
+        xadj[j + 1] = xadj[j] + deg[j] as i32;
+    }
+    let mut fill: Vec<usize> = xadj[..n].iter().map(|&x| x as usize).collect();
+    let mut adjncy = vec![0i32; xadj[n] as usize];
+    for j in 0..n {
+        for &i in pattern.lower_neighbours(j) {
+            let i = i as usize;
+            if i != j {
+                adjncy[fill[i]] = j as i32;
+                fill[i] += 1;
+                adjncy[fill[j]] = i as i32;
+                fill[j] += 1;
+            }
+        }
+    }
+    if adjncy.is_empty() {
+        return Ok((0..n).collect());
+    }
+    let mut nv = n as i32;
+    let mut options = [0i32; metis_sys::METIS_NOPTIONS as usize];
+    let mut perm = vec![0i32; n];
+    let mut iperm = vec![0i32; n];
+    // SAFETY: arrays sized as METIS documents (xadj n+1, adjncy 2|E|, perm/iperm n).
+    let status = unsafe {
+        metis_sys::METIS_SetDefaultOptions(options.as_mut_ptr());
+        // Deterministic: fixed seed (METIS default is also fixed, but be explicit).
+        options[metis_sys::moptions_et_METIS_OPTION_SEED as usize] = 7;
+        metis_sys::METIS_NodeND(
+            &mut nv,
+            xadj.as_mut_ptr(),
+            adjncy.as_mut_ptr(),
+            std::ptr::null_mut(),
+            options.as_mut_ptr(),
+            perm.as_mut_ptr(),
+            iperm.as_mut_ptr(),
+        )
+    };
+    if status != metis_sys::rstatus_et_METIS_OK {
+        return Err(Error::Numerical(format!(
+            "METIS_NodeND failed with status {status}"
+        )));
+    }
+    // METIS: row i of the permuted matrix is row perm[i] of the original.
+    Ok(perm.into_iter().map(|p| p as usize).collect())
+}
+
+/// Symbolic + numeric Cholesky factorisation of an SPD matrix with the
+/// pattern of a [`DofPattern`].
+pub struct Cholesky {
+    symbolic: SymbolicCholesky<usize>,
+    l_values: Vec<f64>,
+    factored: bool,
+    par: Par,
+}
+
+impl Cholesky {
+    /// Symbolic analysis (ordering + elimination tree + supernodes).
+    pub fn analyse(pattern: &DofPattern, ordering: Ordering) -> Result<Self> {
+        let n = pattern.n_dofs();
+        let sym =
+            SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
+        let (fwd, inv);
+        let ord = match ordering {
+            Ordering::Amd => SymmetricOrdering::Amd,
+            Ordering::NestedDissection => {
+                let node_perm = metis_node_nd(pattern)?;
+                let mut f = Vec::with_capacity(n);
+                for &p in &node_perm {
+                    f.extend_from_slice(&[3 * p, 3 * p + 1, 3 * p + 2]);
+                }
+                let mut iv = vec![0usize; n];
+                for (new, &old) in f.iter().enumerate() {
+                    iv[old] = new;
+                }
+                fwd = f;
+                inv = iv;
+                SymmetricOrdering::Custom(PermRef::new_checked(&fwd, &inv, n))
+            }
+        };
+        let symbolic =
+            factorize_symbolic_cholesky(sym, Side::Upper, ord, CholeskySymbolicParams::default())
+                .map_err(|e| Error::Numerical(format!("symbolic Cholesky failed: {e:?}")))?;
+        let l_values = vec![0.0; symbolic.len_val()];
+        Ok(Cholesky {
+            symbolic,
+            l_values,
+            factored: false,
+            par: Par::rayon(rayon::current_num_threads()),
+        })
+    }
+
+    /// Number of stored entries of the factor L (fill).
+    pub fn factor_nnz(&self) -> usize {
+        self.symbolic.len_val()
+    }
+
+    /// Numeric factorisation of the matrix with upper-triangle `values`.
+    pub fn factorize(&mut self, pattern: &DofPattern, values: &[f64]) -> Result<()> {
+        let n = pattern.n_dofs();
+        let sym =
+            SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
+        let a = SparseColMatRef::new(sym, values);
+        let req = self
+            .symbolic
+            .factorize_numeric_llt_scratch::<f64>(self.par, Default::default());
+        let mut mem = MemBuffer::try_new(req)
+            .map_err(|_| Error::Numerical("out of memory for the Cholesky factor".into()))?;
+        self.factored = false;
+        self.symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut self.l_values,
+                a,
+                Side::Upper,
+                Default::default(),
+                self.par,
+                MemStack::new(&mut mem),
+                Default::default(),
+            )
+            .map_err(|_| {
+                Error::Numerical(
+                    "the stiffness matrix is not positive definite: the problem is singular \
+                     (add Dirichlet conditions that stop rigid motions, or an alpha term)"
+                        .into(),
+                )
+            })?;
+        self.factored = true;
+        Ok(())
+    }
+
+    /// Solve A x = b in place for one or more right-hand sides (columns of length n).
+    pub fn solve_in_place(&self, rhs: &mut [f64]) {
+        assert!(self.factored, "solve before factorize");
+        let n = self.symbolic.nrows();
+        assert_eq!(rhs.len() % n, 0);
+        let k = rhs.len() / n;
+        let llt = LltRef::new(&self.symbolic, &self.l_values);
+        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(k, self.par));
+        let mat = MatMut::from_column_major_slice_mut(rhs, n, k);
+        llt.solve_in_place_with_conj(Conj::No, mat, self.par, MemStack::new(&mut mem));
+    }
+}

@@ -1,0 +1,193 @@
+//! Reading and writing meshes, chosen by file extension.
+//!
+//! Surfaces: `.stl` (ascii/binary), `.obj`, `.ply` (ascii/binary), `.off`,
+//! `.vtp`, `.vtk` (legacy POLYDATA or UNSTRUCTURED_GRID of triangles).
+//! Volumes: `.vtu`, `.vtk` (legacy UNSTRUCTURED_GRID). Every writer is atomic:
+//! it writes a temporary file beside the target and renames it, so a crash
+//! never leaves a half-written result that looks complete.
+
+mod obj;
+mod off;
+mod ply;
+mod stl;
+mod vtk;
+
+pub use ply::PlyFormat;
+pub use stl::StlFormat;
+pub use vtk::{read_vtk, write_image_data, VtkMesh};
+
+use crate::error::{Error, Result};
+use crate::mesh::{TetMesh, TriMesh};
+use std::io::Write;
+use std::path::Path;
+
+fn extension(path: &Path) -> String {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default()
+}
+
+/// Read the whole file, refusing an empty one.
+pub(crate) fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    if bytes.is_empty() {
+        return Err(Error::parse(path, None, "the file is empty"));
+    }
+    Ok(bytes)
+}
+
+/// Read a triangle surface. Vertices are used as stored (STL soups keep their
+/// duplicated vertices: call `mesh::topology::merge_duplicate_vertices`).
+/// The result is validated (indices, finite coordinates).
+pub fn read_surface(path: &Path) -> Result<TriMesh> {
+    let mesh = match extension(path).as_str() {
+        "stl" => stl::read(path)?,
+        "obj" => obj::read(path)?,
+        "ply" => ply::read(path)?,
+        "off" => off::read(path)?,
+        "vtk" | "vtp" | "vtu" => match read_vtk(path)? {
+            VtkMesh::Surface(s) => s,
+            VtkMesh::Volume(_) => {
+                return Err(Error::parse(
+                    path,
+                    None,
+                    "holds tetrahedra, not a triangle surface (use it as a volume mesh)",
+                ))
+            }
+        },
+        other => {
+            return Err(unknown_extension(
+                path,
+                other,
+                "surface",
+                "stl, obj, ply, off, vtp, vtk",
+            ))
+        }
+    };
+    if mesh.triangles.is_empty() {
+        return Err(Error::parse(path, None, "contains no triangles"));
+    }
+    mesh.validate(&path.display().to_string())?;
+    Ok(mesh)
+}
+
+/// Read a tetrahedral mesh (`.vtu` or legacy `.vtk`), validated: indices in
+/// range, finite coordinates, no inverted or zero-volume tet.
+pub fn read_tet_mesh(path: &Path) -> Result<TetMesh> {
+    let mesh = read_tet_mesh_unchecked(path)?;
+    mesh.validate(&path.display().to_string())?;
+    Ok(mesh)
+}
+
+/// Read a tet mesh checking only topology (indices, finiteness), not volume signs.
+pub fn read_tet_mesh_unchecked(path: &Path) -> Result<TetMesh> {
+    let mesh = match extension(path).as_str() {
+        "vtu" | "vtk" => match read_vtk(path)? {
+            VtkMesh::Volume(m) => m,
+            VtkMesh::Surface(_) => {
+                return Err(Error::parse(
+                    path,
+                    None,
+                    "holds no tetrahedra (a surface mesh was found)",
+                ))
+            }
+        },
+        other => {
+            return Err(unknown_extension(
+                path,
+                other,
+                "tetrahedral mesh",
+                "vtu, vtk",
+            ))
+        }
+    };
+    if mesh.tets.is_empty() {
+        return Err(Error::parse(path, None, "contains no tetrahedra"));
+    }
+    mesh.validate_topology(&path.display().to_string())?;
+    Ok(mesh)
+}
+
+/// Write a surface, format by extension (`.stl` is written binary).
+pub fn write_surface(path: &Path, mesh: &TriMesh) -> Result<()> {
+    match extension(path).as_str() {
+        "stl" => atomic_write(path, |w| stl::write(w, mesh, StlFormat::Binary)),
+        "obj" => atomic_write(path, |w| obj::write(w, mesh)),
+        "ply" => atomic_write(path, |w| ply::write(w, mesh, PlyFormat::BinaryLittleEndian)),
+        "off" => atomic_write(path, |w| off::write(w, mesh)),
+        "vtp" | "vtk" => vtk::write_surface(path, mesh),
+        other => Err(unknown_extension(
+            path,
+            other,
+            "surface",
+            "stl, obj, ply, off, vtp, vtk",
+        )),
+    }
+}
+
+/// Write a tet mesh (`.vtu` XML or legacy `.vtk`).
+pub fn write_tet_mesh(path: &Path, mesh: &TetMesh) -> Result<()> {
+    match extension(path).as_str() {
+        "vtu" | "vtk" => vtk::write_volume(path, mesh),
+        other => Err(unknown_extension(
+            path,
+            other,
+            "tetrahedral mesh",
+            "vtu, vtk",
+        )),
+    }
+}
+
+/// Write a surface in an explicit STL or PLY encoding.
+pub fn write_stl(path: &Path, mesh: &TriMesh, format: StlFormat) -> Result<()> {
+    atomic_write(path, |w| stl::write(w, mesh, format))
+}
+pub fn write_ply(path: &Path, mesh: &TriMesh, format: PlyFormat) -> Result<()> {
+    atomic_write(path, |w| ply::write(w, mesh, format))
+}
+
+fn unknown_extension(path: &Path, ext: &str, what: &str, known: &str) -> Error {
+    Error::input(format!(
+        "{}: cannot tell the {what} format from the extension '{ext}' (known: {known})",
+        path.display()
+    ))
+}
+
+/// Write through a temporary file in the target's directory, then rename.
+pub fn atomic_write(
+    path: &Path,
+    f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let result = (|| {
+        let file = std::fs::File::create(&tmp)?;
+        let mut w = std::io::BufWriter::new(file);
+        f(&mut w)?;
+        let file = w.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::io(path, e));
+    }
+    Ok(())
+}
+
+/// Parse helper for text formats: the next whitespace token as a number.
+pub(crate) fn parse_num<T: std::str::FromStr>(
+    tok: Option<&str>,
+    path: &Path,
+    line: usize,
+    what: &str,
+) -> Result<T> {
+    let tok = tok.ok_or_else(|| Error::parse(path, Some(line), format!("missing {what}")))?;
+    tok.parse()
+        .map_err(|_| Error::parse(path, Some(line), format!("'{tok}' is not a valid {what}")))
+}

@@ -1,0 +1,328 @@
+//! Stanford PLY: ascii, binary little and big endian. Reads the `vertex`
+//! element's x, y, z and the `face` element's index list; other properties
+//! and elements are skipped by their declared types.
+
+use super::read_bytes;
+use crate::error::{Error, Result};
+use crate::mesh::TriMesh;
+use nalgebra::Point3;
+use std::io::Write;
+use std::path::Path;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlyFormat {
+    Ascii,
+    BinaryLittleEndian,
+    BinaryBigEndian,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Scalar {
+    I8,
+    U8,
+    I16,
+    U16,
+    I32,
+    U32,
+    F32,
+    F64,
+}
+
+impl Scalar {
+    fn parse(s: &str) -> Option<Scalar> {
+        Some(match s {
+            "char" | "int8" => Scalar::I8,
+            "uchar" | "uint8" => Scalar::U8,
+            "short" | "int16" => Scalar::I16,
+            "ushort" | "uint16" => Scalar::U16,
+            "int" | "int32" => Scalar::I32,
+            "uint" | "uint32" => Scalar::U32,
+            "float" | "float32" => Scalar::F32,
+            "double" | "float64" => Scalar::F64,
+            _ => return None,
+        })
+    }
+    fn size(self) -> usize {
+        match self {
+            Scalar::I8 | Scalar::U8 => 1,
+            Scalar::I16 | Scalar::U16 => 2,
+            Scalar::I32 | Scalar::U32 | Scalar::F32 => 4,
+            Scalar::F64 => 8,
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+enum Property {
+    Scalar(String, Scalar),
+    List(String, Scalar, Scalar),
+}
+
+#[derive(Clone, Debug)]
+struct Element {
+    name: String,
+    count: usize,
+    props: Vec<Property>,
+}
+
+/// A cursor over the body, ascii tokens or binary values.
+struct Body<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+    format: PlyFormat,
+    line: usize,
+}
+
+impl Body<'_> {
+    fn value(&mut self, t: Scalar, path: &Path) -> Result<f64> {
+        match self.format {
+            PlyFormat::Ascii => {
+                while self.pos < self.bytes.len() && self.bytes[self.pos].is_ascii_whitespace() {
+                    if self.bytes[self.pos] == b'\n' {
+                        self.line += 1;
+                    }
+                    self.pos += 1;
+                }
+                let start = self.pos;
+                while self.pos < self.bytes.len() && !self.bytes[self.pos].is_ascii_whitespace() {
+                    self.pos += 1;
+                }
+                if start == self.pos {
+                    return Err(Error::parse(
+                        path,
+                        Some(self.line),
+                        "file ends early (truncated)",
+                    ));
+                }
+                let tok = std::str::from_utf8(&self.bytes[start..self.pos]).unwrap_or("?");
+                tok.parse::<f64>().map_err(|_| {
+                    Error::parse(path, Some(self.line), format!("'{tok}' is not a number"))
+                })
+            }
+            _ => {
+                let n = t.size();
+                if self.pos + n > self.bytes.len() {
+                    return Err(Error::parse(
+                        path,
+                        None,
+                        "binary body ends early (truncated)",
+                    ));
+                }
+                let mut b = [0u8; 8];
+                b[..n].copy_from_slice(&self.bytes[self.pos..self.pos + n]);
+                if self.format == PlyFormat::BinaryBigEndian {
+                    b[..n].reverse();
+                }
+                self.pos += n;
+                Ok(match t {
+                    Scalar::I8 => b[0] as i8 as f64,
+                    Scalar::U8 => b[0] as f64,
+                    Scalar::I16 => i16::from_le_bytes([b[0], b[1]]) as f64,
+                    Scalar::U16 => u16::from_le_bytes([b[0], b[1]]) as f64,
+                    Scalar::I32 => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+                    Scalar::U32 => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+                    Scalar::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
+                    Scalar::F64 => f64::from_le_bytes(b),
+                })
+            }
+        }
+    }
+}
+
+pub fn read(path: &Path) -> Result<TriMesh> {
+    let bytes = read_bytes(path)?;
+    let end = find(&bytes, b"end_header").ok_or_else(|| {
+        Error::parse(
+            path,
+            None,
+            "no 'end_header': not a PLY file or truncated header",
+        )
+    })?;
+    let header = std::str::from_utf8(&bytes[..end])
+        .map_err(|_| Error::parse(path, None, "PLY header is not text"))?;
+    let mut body_start = end + b"end_header".len();
+    // Skip the rest of the end_header line (\n or \r\n).
+    while body_start < bytes.len() && bytes[body_start] != b'\n' {
+        body_start += 1;
+    }
+    body_start += 1;
+    let mut lines = header.lines().enumerate();
+    match lines.next() {
+        Some((_, l)) if l.trim() == "ply" => {}
+        _ => return Err(Error::parse(path, Some(1), "first line is not 'ply'")),
+    }
+    let mut format = None;
+    let mut elements: Vec<Element> = Vec::new();
+    for (ln, line) in lines {
+        let ln = ln + 1;
+        let tok: Vec<&str> = line.split_whitespace().collect();
+        match tok.first().copied() {
+            Some("format") => {
+                format = Some(match tok.get(1).copied() {
+                    Some("ascii") => PlyFormat::Ascii,
+                    Some("binary_little_endian") => PlyFormat::BinaryLittleEndian,
+                    Some("binary_big_endian") => PlyFormat::BinaryBigEndian,
+                    other => {
+                        return Err(Error::parse(
+                            path,
+                            Some(ln),
+                            format!("unknown PLY format {other:?}"),
+                        ))
+                    }
+                })
+            }
+            Some("element") => {
+                let (Some(name), Some(count)) =
+                    (tok.get(1), tok.get(2).and_then(|c| c.parse().ok()))
+                else {
+                    return Err(Error::parse(path, Some(ln), "malformed 'element' line"));
+                };
+                elements.push(Element {
+                    name: name.to_string(),
+                    count,
+                    props: Vec::new(),
+                });
+            }
+            Some("property") => {
+                let el = elements.last_mut().ok_or_else(|| {
+                    Error::parse(path, Some(ln), "'property' before any 'element'")
+                })?;
+                let bad =
+                    || Error::parse(path, Some(ln), format!("malformed property line '{line}'"));
+                if tok.get(1) == Some(&"list") {
+                    let c = tok.get(2).and_then(|s| Scalar::parse(s)).ok_or_else(bad)?;
+                    let v = tok.get(3).and_then(|s| Scalar::parse(s)).ok_or_else(bad)?;
+                    el.props.push(Property::List(
+                        tok.get(4).ok_or_else(bad)?.to_string(),
+                        c,
+                        v,
+                    ));
+                } else {
+                    let t = tok.get(1).and_then(|s| Scalar::parse(s)).ok_or_else(bad)?;
+                    el.props
+                        .push(Property::Scalar(tok.get(2).ok_or_else(bad)?.to_string(), t));
+                }
+            }
+            _ => {}
+        }
+    }
+    let format =
+        format.ok_or_else(|| Error::parse(path, None, "PLY header has no 'format' line"))?;
+    let mut body = Body {
+        bytes: &bytes[body_start.min(bytes.len())..],
+        pos: 0,
+        format,
+        line: header.lines().count() + 1,
+    };
+    let mut vertices = Vec::new();
+    let mut triangles = Vec::new();
+    let mut saw_vertex = false;
+    for el in &elements {
+        let is_vertex = el.name == "vertex";
+        let is_face = el.name == "face";
+        saw_vertex |= is_vertex;
+        let xyz: Vec<Option<usize>> = el
+            .props
+            .iter()
+            .map(|p| match p {
+                Property::Scalar(n, _) if is_vertex => ["x", "y", "z"].iter().position(|c| c == n),
+                _ => None,
+            })
+            .collect();
+        if is_vertex && (0..3).any(|c| !xyz.contains(&Some(c))) {
+            return Err(Error::parse(path, None, "vertex element lacks x, y or z"));
+        }
+        for _ in 0..el.count {
+            let mut p = [0.0; 3];
+            for (k, prop) in el.props.iter().enumerate() {
+                match prop {
+                    Property::Scalar(_, t) => {
+                        let v = body.value(*t, path)?;
+                        if let Some(c) = xyz[k] {
+                            p[c] = v;
+                        }
+                    }
+                    Property::List(name, ct, vt) => {
+                        let n = body.value(*ct, path)? as usize;
+                        let mut idx = Vec::with_capacity(n);
+                        for _ in 0..n {
+                            idx.push(body.value(*vt, path)?);
+                        }
+                        if is_face && (name == "vertex_indices" || name == "vertex_index") {
+                            if n < 3 {
+                                return Err(Error::parse(
+                                    path,
+                                    None,
+                                    format!("face {} has {n} vertices", triangles.len()),
+                                ));
+                            }
+                            let idx: Vec<usize> = idx.iter().map(|&x| x as usize).collect();
+                            for j in 1..n - 1 {
+                                triangles.push([idx[0], idx[j], idx[j + 1]]);
+                            }
+                        }
+                    }
+                }
+            }
+            if is_vertex {
+                vertices.push(Point3::new(p[0], p[1], p[2]));
+            }
+        }
+    }
+    if !saw_vertex {
+        return Err(Error::parse(path, None, "PLY file has no vertex element"));
+    }
+    let nv = vertices.len();
+    if let Some(t) = triangles.iter().position(|t| t.iter().any(|&v| v >= nv)) {
+        return Err(Error::parse(
+            path,
+            None,
+            format!("face {t} has a vertex index out of range ({nv} vertices)"),
+        ));
+    }
+    Ok(TriMesh::new(vertices, triangles))
+}
+
+fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
+    hay.windows(needle.len()).position(|w| w == needle)
+}
+
+pub fn write(w: &mut dyn Write, mesh: &TriMesh, format: PlyFormat) -> std::io::Result<()> {
+    let fmt = match format {
+        PlyFormat::Ascii => "ascii",
+        PlyFormat::BinaryLittleEndian => "binary_little_endian",
+        PlyFormat::BinaryBigEndian => "binary_big_endian",
+    };
+    write!(
+        w,
+        "ply\nformat {fmt} 1.0\ncomment written by masque\nelement vertex {}\nproperty double x\nproperty double y\nproperty double z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        mesh.vertices.len(),
+        mesh.triangles.len()
+    )?;
+    match format {
+        PlyFormat::Ascii => {
+            for p in &mesh.vertices {
+                writeln!(w, "{:?} {:?} {:?}", p.x, p.y, p.z)?;
+            }
+            for t in &mesh.triangles {
+                writeln!(w, "3 {} {} {}", t[0], t[1], t[2])?;
+            }
+        }
+        _ => {
+            let be = format == PlyFormat::BinaryBigEndian;
+            for p in &mesh.vertices {
+                for c in [p.x, p.y, p.z] {
+                    w.write_all(&if be { c.to_be_bytes() } else { c.to_le_bytes() })?;
+                }
+            }
+            for t in &mesh.triangles {
+                w.write_all(&[3u8])?;
+                for &v in t {
+                    let v = v as i32;
+                    w.write_all(&if be { v.to_be_bytes() } else { v.to_le_bytes() })?;
+                }
+            }
+        }
+    }
+    Ok(())
+}

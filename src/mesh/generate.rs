@@ -1,0 +1,189 @@
+//! Mesh generators needing no external tool: structured boxes, icospheres,
+//! and layered prism meshes between two corresponding surfaces (spherical
+//! shells for the Lamé test and sphere wrapping; soft-tissue masks between a
+//! skull and its normal offset).
+
+use super::{quality, TetMesh, TriMesh};
+use nalgebra::{Point3, Vector3};
+use std::collections::HashMap;
+
+/// A box [lo, hi] split into n[0] × n[1] × n[2] cubes, each cut into six tets
+/// sharing the main diagonal (Kuhn triangulation, conforming across cubes).
+pub fn box_tets(lo: Point3<f64>, hi: Point3<f64>, n: [usize; 3]) -> TetMesh {
+    let [nx, ny, nz] = n.map(|k| k.max(1));
+    let id = |i: usize, j: usize, k: usize| i + (nx + 1) * (j + (ny + 1) * k);
+    let mut vertices = Vec::with_capacity((nx + 1) * (ny + 1) * (nz + 1));
+    for k in 0..=nz {
+        for j in 0..=ny {
+            for i in 0..=nx {
+                vertices.push(Point3::new(
+                    lo.x + (hi.x - lo.x) * i as f64 / nx as f64,
+                    lo.y + (hi.y - lo.y) * j as f64 / ny as f64,
+                    lo.z + (hi.z - lo.z) * k as f64 / nz as f64,
+                ));
+            }
+        }
+    }
+    // The six monotone paths from corner 000 to 111 (each a permutation of axes).
+    const PERMS: [[usize; 3]; 6] = [
+        [0, 1, 2],
+        [0, 2, 1],
+        [1, 0, 2],
+        [1, 2, 0],
+        [2, 0, 1],
+        [2, 1, 0],
+    ];
+    let mut tets = Vec::with_capacity(6 * nx * ny * nz);
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                for p in PERMS {
+                    let mut c = [i, j, k];
+                    let mut tet = [id(c[0], c[1], c[2]); 4];
+                    for (s, &axis) in p.iter().enumerate() {
+                        c[axis] += 1;
+                        tet[s + 1] = id(c[0], c[1], c[2]);
+                    }
+                    tets.push(tet);
+                }
+            }
+        }
+    }
+    let mut mesh = TetMesh::new(vertices, tets);
+    quality::orient_tets_positive(&mut mesh);
+    mesh
+}
+
+/// Unit icosphere: an icosahedron subdivided `level` times, projected on the
+/// unit sphere; outward oriented. 10·4^level + 2 vertices.
+pub fn icosphere(level: usize) -> TriMesh {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut v: Vec<Point3<f64>> = [
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ]
+    .iter()
+    .map(|c| Point3::from(Vector3::from(*c).normalize()))
+    .collect();
+    let mut f: Vec<[usize; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..level {
+        let mut mid: HashMap<(usize, usize), usize> = HashMap::new();
+        let mut midpoint = |a: usize, b: usize, v: &mut Vec<Point3<f64>>| {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                let m = (v[a].coords + v[b].coords).normalize();
+                v.push(Point3::from(m));
+                v.len() - 1
+            })
+        };
+        let mut nf = Vec::with_capacity(f.len() * 4);
+        for &[a, b, c] in &f {
+            let ab = midpoint(a, b, &mut v);
+            let bc = midpoint(b, c, &mut v);
+            let ca = midpoint(c, a, &mut v);
+            nf.extend_from_slice(&[[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        f = nf;
+    }
+    let mut m = TriMesh::new(v, f);
+    if m.signed_volume() < 0.0 {
+        m.flip();
+    }
+    m
+}
+
+/// Tets filling the space between two surfaces with the same connectivity
+/// (`inner.vertices[i]` corresponds to `outer.vertices[i]`), in `layers`
+/// layers; vertex `i` of layer `l` is at `inner + (outer − inner)·s_l`, with
+/// `s` given by `spacing` (len layers + 1, from 0 to 1). Each prism is cut
+/// into three tets by the rule "diagonal from the lower-numbered vertex", which
+/// makes neighbouring prisms conform. Vertex numbering: layer-major, so node
+/// `l·n + i` is vertex i on layer l (layer 0 = inner).
+pub fn layered_prisms(
+    inner: &[Point3<f64>],
+    outer: &[Point3<f64>],
+    triangles: &[[usize; 3]],
+    spacing: &[f64],
+) -> TetMesh {
+    assert_eq!(inner.len(), outer.len());
+    let n = inner.len();
+    let layers = spacing.len() - 1;
+    let mut vertices = Vec::with_capacity(n * (layers + 1));
+    for &s in spacing {
+        for i in 0..n {
+            vertices.push(inner[i] + (outer[i] - inner[i]) * s);
+        }
+    }
+    let mut tets = Vec::with_capacity(3 * layers * triangles.len());
+    for l in 0..layers {
+        let (lo, hi) = (l * n, (l + 1) * n);
+        for tri in triangles {
+            let mut s = *tri;
+            s.sort_unstable();
+            let [a, b, c] = s;
+            let (v0, v1, v2) = (lo + a, lo + b, lo + c);
+            let (w0, w1, w2) = (hi + a, hi + b, hi + c);
+            tets.push([v0, v1, v2, w2]);
+            tets.push([v0, v1, w1, w2]);
+            tets.push([v0, w0, w1, w2]);
+        }
+    }
+    let mut mesh = TetMesh::new(vertices, tets);
+    quality::orient_tets_positive(&mut mesh);
+    mesh
+}
+
+/// A spherical shell r ≤ |x − c| ≤ R: an icosphere of the given level,
+/// `layers` radial layers graded geometrically so that elements stay close
+/// to isotropic.
+pub fn spherical_shell(
+    center: Point3<f64>,
+    r: f64,
+    big_r: f64,
+    level: usize,
+    layers: usize,
+) -> TetMesh {
+    let s = icosphere(level);
+    let inner: Vec<_> = s.vertices.iter().map(|p| center + p.coords * r).collect();
+    let outer: Vec<_> = s
+        .vertices
+        .iter()
+        .map(|p| center + p.coords * big_r)
+        .collect();
+    // Radii in geometric progression r·q^l, mapped to the linear parameter s.
+    let q = (big_r / r).powf(1.0 / layers as f64);
+    let spacing: Vec<f64> = (0..=layers)
+        .map(|l| (r * q.powi(l as i32) - r) / (big_r - r))
+        .collect();
+    layered_prisms(&inner, &outer, &s.triangles, &spacing)
+}

@@ -1,0 +1,366 @@
+//! Topology: boundary extraction, connected components, duplicate-vertex
+//! merging and the watertight / manifold / orientation checks of surfaces.
+
+use super::{TetMesh, TriMesh, TET_FACES};
+use nalgebra::Point3;
+use std::collections::HashMap;
+
+/// The boundary of a tet mesh as a surface, with the maps back to the volume.
+#[derive(Clone, Debug)]
+pub struct Boundary {
+    /// The boundary surface, outward oriented, with its own compact vertex numbering.
+    pub surface: TriMesh,
+    /// Volume node of each surface vertex.
+    pub to_volume: Vec<usize>,
+    /// For each boundary face: the tet it belongs to and the local face index (0..4, see `TET_FACES`).
+    pub face_tet: Vec<(usize, usize)>,
+}
+
+impl Boundary {
+    /// Boundary faces in volume numbering.
+    pub fn volume_faces(&self) -> Vec<[usize; 3]> {
+        self.surface
+            .triangles
+            .iter()
+            .map(|t| t.map(|v| self.to_volume[v]))
+            .collect()
+    }
+}
+
+/// Faces that belong to exactly one tet, oriented outward (for positively
+/// oriented tets), in volume numbering, with the owning tet and local face.
+pub fn boundary_faces(mesh: &TetMesh) -> Vec<([usize; 3], usize, usize)> {
+    let mut keys: Vec<([usize; 3], u32, u8)> = Vec::with_capacity(mesh.tets.len() * 4);
+    for (t, tet) in mesh.tets.iter().enumerate() {
+        for (f, lf) in TET_FACES.iter().enumerate() {
+            let mut k = [tet[lf[0]], tet[lf[1]], tet[lf[2]]];
+            k.sort_unstable();
+            keys.push((k, t as u32, f as u8));
+        }
+    }
+    keys.sort_unstable();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < keys.len() {
+        let mut j = i + 1;
+        while j < keys.len() && keys[j].0 == keys[i].0 {
+            j += 1;
+        }
+        if j - i == 1 {
+            let (_, t, f) = keys[i];
+            let (t, f) = (t as usize, f as usize);
+            let tet = mesh.tets[t];
+            let lf = TET_FACES[f];
+            out.push(([tet[lf[0]], tet[lf[1]], tet[lf[2]]], t, f));
+        }
+        i = j;
+    }
+    // Sort by owning tet so the order does not depend on the sort of keys.
+    out.sort_unstable_by_key(|x| (x.1, x.2));
+    out
+}
+
+/// Extract the boundary surface of a tet mesh. Labelled faces of the mesh
+/// (`mesh.faces`) give the patch of each boundary face they coincide with;
+/// other boundary faces get patch -1.
+pub fn extract_boundary(mesh: &TetMesh) -> Boundary {
+    let faces = boundary_faces(mesh);
+    let mut local = vec![usize::MAX; mesh.vertices.len()];
+    let mut to_volume = Vec::new();
+    let mut triangles = Vec::with_capacity(faces.len());
+    let mut face_tet = Vec::with_capacity(faces.len());
+    for (tri, t, f) in &faces {
+        let mut lt = [0; 3];
+        for k in 0..3 {
+            let v = tri[k];
+            if local[v] == usize::MAX {
+                local[v] = to_volume.len();
+                to_volume.push(v);
+            }
+            lt[k] = local[v];
+        }
+        triangles.push(lt);
+        face_tet.push((*t, *f));
+    }
+    let vertices = to_volume.iter().map(|&v| mesh.vertices[v]).collect();
+    let mut surface = TriMesh::new(vertices, triangles);
+    if !mesh.faces.is_empty() {
+        let label: HashMap<[usize; 3], i32> = mesh
+            .faces
+            .iter()
+            .zip(&mesh.face_patches)
+            .map(|(f, &p)| {
+                let mut k = *f;
+                k.sort_unstable();
+                (k, p)
+            })
+            .collect();
+        surface.patches = faces
+            .iter()
+            .map(|(tri, _, _)| {
+                let mut k = *tri;
+                k.sort_unstable();
+                label.get(&k).copied().unwrap_or(-1)
+            })
+            .collect();
+    }
+    Boundary {
+        surface,
+        to_volume,
+        face_tet,
+    }
+}
+
+/// Union–find with path halving.
+struct UnionFind(Vec<usize>);
+
+impl UnionFind {
+    fn new(n: usize) -> Self {
+        UnionFind((0..n).collect())
+    }
+    fn find(&mut self, mut x: usize) -> usize {
+        while self.0[x] != x {
+            self.0[x] = self.0[self.0[x]];
+            x = self.0[x];
+        }
+        x
+    }
+    fn union(&mut self, a: usize, b: usize) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra != rb {
+            self.0[ra.max(rb)] = ra.min(rb);
+        }
+    }
+}
+
+/// Connected components of cells sharing vertices: returns (component of each
+/// cell, number of components). Components are numbered by their first cell.
+fn cell_components<const N: usize>(cells: &[[usize; N]], nverts: usize) -> (Vec<usize>, usize) {
+    let mut uf = UnionFind::new(nverts);
+    for c in cells {
+        for k in 1..N {
+            uf.union(c[0], c[k]);
+        }
+    }
+    let mut id = HashMap::new();
+    let comp: Vec<usize> = cells
+        .iter()
+        .map(|c| {
+            let r = uf.find(c[0]);
+            let next = id.len();
+            *id.entry(r).or_insert(next)
+        })
+        .collect();
+    (comp, id.len())
+}
+
+/// Connected components of a surface (triangles sharing a vertex).
+pub fn surface_components(mesh: &TriMesh) -> (Vec<usize>, usize) {
+    cell_components(&mesh.triangles, mesh.vertices.len())
+}
+
+/// Connected components of a tet mesh (tets sharing a vertex).
+pub fn tet_components(mesh: &TetMesh) -> (Vec<usize>, usize) {
+    cell_components(&mesh.tets, mesh.vertices.len())
+}
+
+/// Merge vertices closer than `tol` (exactly equal ones when `tol == 0`), as
+/// needed for STL triangle soups. Triangles that collapse are dropped.
+/// Returns the number of vertices removed.
+pub fn merge_duplicate_vertices(mesh: &mut TriMesh, tol: f64) -> usize {
+    let n = mesh.vertices.len();
+    let mut remap = vec![0usize; n];
+    let mut kept: Vec<Point3<f64>> = Vec::with_capacity(n);
+    if tol <= 0.0 {
+        let mut seen: HashMap<[u64; 3], usize> = HashMap::with_capacity(n);
+        for (i, p) in mesh.vertices.iter().enumerate() {
+            // +0.0 and -0.0 are the same point.
+            let key = [p.x + 0.0, p.y + 0.0, p.z + 0.0].map(f64::to_bits);
+            remap[i] = *seen.entry(key).or_insert_with(|| {
+                kept.push(*p);
+                kept.len() - 1
+            });
+        }
+    } else {
+        let cell = |p: &Point3<f64>| [p.x, p.y, p.z].map(|c| (c / tol).floor() as i64);
+        let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+        for (i, p) in mesh.vertices.iter().enumerate() {
+            let c = cell(p);
+            let mut found = None;
+            'search: for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dz in -1..=1 {
+                        if let Some(list) = grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) {
+                            for &k in list {
+                                if (kept[k] - p).norm() <= tol {
+                                    found = Some(k);
+                                    break 'search;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            remap[i] = match found {
+                Some(k) => k,
+                None => {
+                    kept.push(*p);
+                    grid.entry(c).or_default().push(kept.len() - 1);
+                    kept.len() - 1
+                }
+            };
+        }
+    }
+    let removed = n - kept.len();
+    let mut patches = Vec::new();
+    let mut tris = Vec::with_capacity(mesh.triangles.len());
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        let m = tri.map(|v| remap[v]);
+        if m[0] != m[1] && m[1] != m[2] && m[0] != m[2] {
+            tris.push(m);
+            if let Some(&p) = mesh.patches.get(t) {
+                patches.push(p);
+            }
+        }
+    }
+    mesh.vertices = kept;
+    mesh.triangles = tris;
+    mesh.patches = patches;
+    // Per-vertex and per-cell data no longer match the new numbering.
+    mesh.data = Default::default();
+    removed
+}
+
+/// Edge-based surface checks.
+#[derive(Clone, Debug, serde::Serialize, PartialEq)]
+pub struct SurfaceTopology {
+    /// Edges used by one triangle only (holes).
+    pub boundary_edges: usize,
+    /// Edges used by three or more triangles.
+    pub non_manifold_edges: usize,
+    /// Manifold edges whose two triangles traverse them in the same direction.
+    pub inconsistently_oriented_edges: usize,
+    /// Vertices whose incident triangles do not form a single fan.
+    pub non_manifold_vertices: usize,
+    /// Every edge shared by exactly two triangles.
+    pub watertight: bool,
+    /// No non-manifold edge or vertex.
+    pub manifold: bool,
+    /// All manifold edges consistently oriented.
+    pub oriented: bool,
+    /// Euler characteristic V − E + F (over referenced vertices).
+    pub euler_characteristic: i64,
+}
+
+pub fn surface_topology(mesh: &TriMesh) -> SurfaceTopology {
+    // directed edge (min,max) -> (count forward, count backward)
+    let mut edges: HashMap<(usize, usize), (u32, u32)> =
+        HashMap::with_capacity(mesh.triangles.len() * 2);
+    for t in &mesh.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let e = edges.entry((a.min(b), a.max(b))).or_default();
+            if a < b {
+                e.0 += 1
+            } else {
+                e.1 += 1
+            }
+        }
+    }
+    let mut boundary = 0;
+    let mut nonman = 0;
+    let mut bad_orient = 0;
+    for &(f, b) in edges.values() {
+        match f + b {
+            1 => boundary += 1,
+            2 => {
+                if f != 1 {
+                    bad_orient += 1
+                }
+            }
+            _ => nonman += 1,
+        }
+    }
+    let nm_vertices = non_manifold_vertices(mesh);
+    let mut used = vec![false; mesh.vertices.len()];
+    for t in &mesh.triangles {
+        for &v in t {
+            used[v] = true;
+        }
+    }
+    let v = used.iter().filter(|&&u| u).count() as i64;
+    SurfaceTopology {
+        boundary_edges: boundary,
+        non_manifold_edges: nonman,
+        inconsistently_oriented_edges: bad_orient,
+        non_manifold_vertices: nm_vertices,
+        watertight: boundary == 0 && nonman == 0,
+        manifold: nonman == 0 && nm_vertices == 0,
+        oriented: bad_orient == 0,
+        euler_characteristic: v - edges.len() as i64 + mesh.triangles.len() as i64,
+    }
+}
+
+/// Count vertices whose incident triangles split into more than one fan
+/// (connected through shared edges around the vertex).
+fn non_manifold_vertices(mesh: &TriMesh) -> usize {
+    let mut incident: Vec<Vec<usize>> = vec![Vec::new(); mesh.vertices.len()];
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        for &v in tri {
+            incident[v].push(t);
+        }
+    }
+    let mut count = 0;
+    for (v, tris) in incident.iter().enumerate() {
+        if tris.len() < 2 {
+            continue;
+        }
+        // Union the incident triangles that share an edge through v.
+        let m = tris.len();
+        let mut uf = UnionFind::new(m);
+        let others = |t: usize| {
+            let tri = mesh.triangles[t];
+            let mut o = [0; 2];
+            let mut k = 0;
+            for &w in &tri {
+                if w != v && k < 2 {
+                    o[k] = w;
+                    k += 1;
+                }
+            }
+            o
+        };
+        for i in 0..m {
+            let oi = others(tris[i]);
+            for j in i + 1..m {
+                let oj = others(tris[j]);
+                if oi.iter().any(|w| oj.contains(w)) {
+                    uf.union(i, j);
+                }
+            }
+        }
+        let r0 = uf.find(0);
+        if (1..m).any(|i| uf.find(i) != r0) {
+            count += 1;
+        }
+    }
+    count
+}
+
+/// Drop vertices no triangle references; returns the old→new map (usize::MAX for dropped).
+pub fn remove_unreferenced_vertices(mesh: &mut TriMesh) -> Vec<usize> {
+    let mut map = vec![usize::MAX; mesh.vertices.len()];
+    let mut verts = Vec::new();
+    for t in &mut mesh.triangles {
+        for v in t.iter_mut() {
+            if map[*v] == usize::MAX {
+                map[*v] = verts.len();
+                verts.push(mesh.vertices[*v]);
+            }
+            *v = map[*v];
+        }
+    }
+    mesh.vertices = verts;
+    mesh.data.point.clear();
+    map
+}
