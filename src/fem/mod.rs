@@ -19,6 +19,7 @@ pub mod material;
 pub mod post;
 pub mod problem;
 pub mod solver;
+pub mod verify;
 
 pub use assembly::DofPattern;
 pub use dirichlet::Dirichlet;
