@@ -133,6 +133,12 @@ impl Elasticity {
         dirichlet.apply(&self.pattern, &mut values, &mut rhs)?;
         self.factorize(&values)?;
         self.back_substitute(&mut rhs);
+        // Prescribed values exactly (the solve returns them up to round-off).
+        for (j, x) in rhs.iter_mut().enumerate() {
+            if let Some(v) = dirichlet.value(j) {
+                *x = v;
+            }
+        }
         Ok(to_vectors(&rhs))
     }
 }

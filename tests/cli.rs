@@ -1,0 +1,229 @@
+//! The `masque` binary: figures it prints, exit codes and no partial output on bad input.
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn masque() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_masque"))
+}
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let o = masque().args(args).output().unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+struct Case {
+    _dir: tempfile::TempDir,
+    dir: PathBuf,
+    mesh: PathBuf,
+}
+
+/// A 10 × 10 × 20 mm bar of 2 × 2 × 4 Kuhn cubes.
+fn bar() -> Case {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_path_buf();
+    let mesh = d.join("bar.vtu");
+    let (c, _, e) = run(&[
+        "generate",
+        "box",
+        "--max",
+        "10",
+        "10",
+        "20",
+        "--cells",
+        "2",
+        "2",
+        "4",
+        "--out",
+        s(&mesh),
+    ]);
+    assert_eq!(c, 0, "{e}");
+    Case {
+        _dir: dir,
+        dir: d,
+        mesh,
+    }
+}
+
+const UNIAXIAL: &str = r#"
+[materials.default]
+E = 0.003
+nu = 0.45
+[[dirichlet]]
+select = { half_space = { point = [0, 0, 0], normal = [0, 0, -1] } }
+components = ["z"]
+[[dirichlet]]
+select = { half_space = { point = [0, 0, 0], normal = [-1, 0, 0] } }
+components = ["x"]
+[[dirichlet]]
+select = { half_space = { point = [0, 0, 0], normal = [0, -1, 0] } }
+components = ["y"]
+[[traction]]
+select = { half_space = { point = [0, 0, 20], normal = [0, 0, 1] } }
+vector = [0, 0, 0.0003]
+"#;
+
+#[test]
+fn solve_reproduces_uniaxial_tension_exactly() {
+    let c = bar();
+    let prob = c.dir.join("p.toml");
+    std::fs::write(&prob, UNIAXIAL).unwrap();
+    let out = c.dir.join("r.vtu");
+    let (code, stdout, err) = run(&[
+        "solve",
+        "--mesh",
+        s(&c.mesh),
+        "--problem",
+        s(&prob),
+        "--out",
+        s(&out),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let j: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(j["dofs"], 3 * 3 * 3 * 5);
+    // σ = 0.3 kPa, E = 3 kPa: εz = 0.1, εx = εy = −0.045; the far corner (10, 10, 20) moves most.
+    let (ez, ex) = (0.1, -0.045);
+    let exact = ((ez * 20.0f64).powi(2) + 2.0 * (ex * 10.0f64).powi(2)).sqrt();
+    let got = j["max_displacement"].as_f64().unwrap();
+    assert!((got - exact).abs() < 1e-9 * exact, "{got} vs {exact}");
+    let vm = j["max_von_mises"].as_f64().unwrap();
+    assert!(
+        (vm - 0.0003).abs() < 1e-12,
+        "von Mises of uniaxial stress is the stress: {vm}"
+    );
+    // The output reads back with its fields.
+    let m = masque::io::read_tet_mesh(&out).unwrap();
+    assert!(m.data.point("displacement").is_some() && m.data.cell("stress").is_some());
+}
+
+#[test]
+fn info_and_convert_report_numbers() {
+    let c = bar();
+    let (code, out, err) = run(&["info", s(&c.mesh), "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(j["tets"], 6 * 16);
+    assert!((j["volume"].as_f64().unwrap() - 2000.0).abs() < 1e-9);
+    assert_eq!(j["quality"]["inverted"], 0);
+    assert_eq!(j["boundary"]["watertight"], true);
+    let stl = c.dir.join("b.stl");
+    let (code, _, err) = run(&["convert", s(&c.mesh), s(&stl)]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, _) = run(&["info", s(&stl), "--json"]);
+    assert_eq!(code, 0);
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(j["topology"]["watertight"], true);
+    assert!((j["enclosed_volume"].as_f64().unwrap() - 2000.0).abs() < 1e-3);
+}
+
+/// Run `solve` with a problem text and expect exit 2, a message containing `want`, and no output file.
+fn expect_bad_problem(c: &Case, name: &str, problem: &str, want: &str) {
+    let prob = c.dir.join(format!("{name}.toml"));
+    std::fs::write(&prob, problem).unwrap();
+    let out = c.dir.join(format!("{name}.vtu"));
+    let (code, _, err) = run(&[
+        "solve",
+        "--mesh",
+        s(&c.mesh),
+        "--problem",
+        s(&prob),
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(code, 2, "{name}: {err}");
+    assert!(err.contains(want), "{name}: expected '{want}' in: {err}");
+    assert!(!out.exists(), "{name}: output written despite the error");
+}
+
+#[test]
+fn bad_problems_exit_2_without_output() {
+    let c = bar();
+    let mat = "[materials.default]\nE = 0.003\nnu = 0.45\n";
+    let fix =
+        "[[dirichlet]]\nselect = { half_space = { point = [0, 0, 0], normal = [0, 0, -1] } }\n";
+    expect_bad_problem(
+        &c,
+        "region",
+        &format!("{mat}{fix}[materials.region.5]\nE = 1.0\nnu = 0.3\n"),
+        "no region 5",
+    );
+    expect_bad_problem(
+        &c,
+        "label",
+        &format!("{mat}[[dirichlet]]\nselect = {{ label = {{ name = \"fixed\", value = 1 }} }}\n"),
+        "no point data 'fixed'",
+    );
+    expect_bad_problem(&c, "empty_set", &format!("{mat}[[dirichlet]]\nselect = {{ box = {{ min = [50, 50, 50], max = [60, 60, 60] }} }}\n"), "matches no node");
+    expect_bad_problem(
+        &c,
+        "singular",
+        &format!("{mat}[[traction]]\nselect = {{ all = true }}\nvector = [0, 0, 1]\n"),
+        "singular",
+    );
+    expect_bad_problem(&c, "no_material", &fix.to_string(), "materials");
+    expect_bad_problem(
+        &c,
+        "nu",
+        &format!("[materials.default]\nE = 0.003\nnu = 0.5\n{fix}"),
+        "Poisson",
+    );
+    expect_bad_problem(&c, "syntax", "this is [not toml", "syntax.toml");
+    expect_bad_problem(
+        &c,
+        "no_face",
+        &format!("{mat}{fix}[[pressure]]\nselect = {{ patch = 4 }}\nvalue = 1.0\n"),
+        "no face patch 4",
+    );
+}
+
+#[test]
+fn bad_meshes_exit_2_without_output() {
+    let c = bar();
+    let prob = c.dir.join("p.toml");
+    std::fs::write(&prob, UNIAXIAL).unwrap();
+    let bad = |name: &str, bytes: &[u8], want: &str| {
+        let m = c.dir.join(name);
+        std::fs::write(&m, bytes).unwrap();
+        let out = c.dir.join(format!("{name}.out.vtu"));
+        let (code, _, err) = run(&[
+            "solve",
+            "--mesh",
+            s(&m),
+            "--problem",
+            s(&prob),
+            "--out",
+            s(&out),
+        ]);
+        assert_eq!(code, 2, "{name}: {err}");
+        assert!(
+            err.contains(name) && err.contains(want),
+            "{name}: expected '{want}': {err}"
+        );
+        assert!(!out.exists());
+    };
+    bad("empty.vtu", b"", "empty");
+    let text = std::fs::read(&c.mesh).unwrap();
+    bad("truncated.vtu", &text[..text.len() / 2], "VTK");
+    let mut m = masque::io::read_tet_mesh(&c.mesh).unwrap();
+    m.vertices[7].y = f64::NAN;
+    masque::io::write_tet_mesh(&c.dir.join("nan.vtu"), &m).unwrap();
+    bad(
+        "nan.vtu",
+        &std::fs::read(c.dir.join("nan.vtu")).unwrap(),
+        "vertex 7 has a non-finite",
+    );
+    bad("inverted.vtk", b"# vtk DataFile Version 2.0\nx\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 double\n0 0 0\n1 0 0\n0 1 0\n0 0 1\nCELLS 1 5\n4 1 0 2 3\nCELL_TYPES 1\n10\n", "non-positive volume");
+    // A missing file and a usage error.
+    let (code, _, err) = run(&["info", "/nonexistent/file.stl"]);
+    assert_eq!(code, 2, "{err}");
+    let (code, _, _) = run(&["solve", "--mesh"]);
+    assert_eq!(code, 2);
+}
