@@ -1,6 +1,7 @@
 //! Subcommands of the `masque` binary.
 
 mod convert;
+mod demo;
 mod generate;
 mod info;
 mod solve;
@@ -28,6 +29,8 @@ pub enum Command {
     Solve(solve::Args),
     /// Generate a test mesh: a box or a spherical shell of tets.
     Generate(generate::Args),
+    /// The main job on embedded data: every stage of masque, with its figures.
+    Demo(demo::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -36,6 +39,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Convert(a) => convert::run(a),
         Command::Solve(a) => solve::run(a),
         Command::Generate(a) => generate::run(a),
+        Command::Demo(a) => demo::run(a),
     }
 }
 

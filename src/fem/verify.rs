@@ -4,7 +4,7 @@
 
 use super::{element::p1_gradients, loads, Dirichlet, Elasticity, Material};
 use crate::error::Result;
-use crate::mesh::{generate, topology, TetMesh};
+use crate::mesh::{generate, topology, DataArray, TetMesh};
 use nalgebra::{Matrix3, Point3, Vector3};
 use std::f64::consts::PI;
 
@@ -226,10 +226,16 @@ pub struct LameResult {
 /// sphere (eq. 2.1 sign: traction p·n with outward n) and the exact
 /// displacement prescribed on the outer sphere (which removes rigid motions).
 pub fn lame_sphere(level: usize, layers: usize) -> Result<LameResult> {
+    Ok(lame_sphere_solution(level, layers)?.1)
+}
+
+/// [`lame_sphere`] with the solved mesh: point data `displacement`,
+/// `exact_displacement`, `error` (|u − u_exact|) and cell data `von_mises`.
+pub fn lame_sphere_solution(level: usize, layers: usize) -> Result<(TetMesh, LameResult)> {
     let (a, b, pr) = (1.0, 2.0, 0.01);
     let mat = Material::new(1.0, 0.3)?;
     let (lambda, mu) = mat.lame();
-    let mesh: TetMesh = generate::spherical_shell(Point3::origin(), a, b, level, layers);
+    let mut mesh: TetMesh = generate::spherical_shell(Point3::origin(), a, b, level, layers);
     let n = mesh.vertices.len();
     let boundary = topology::boundary_faces(&mesh);
     let inner_faces: Vec<[usize; 3]> = boundary
@@ -254,6 +260,7 @@ pub fn lame_sphere(level: usize, layers: usize) -> Result<LameResult> {
     let u = el.solve(&mesh.vertices, &lame, 0.0, rhs, &bc)?;
     let ua = lame_radial(a, a, b, pr, lambda, mu);
     let (mut inner, mut all) = (0.0f64, 0.0f64);
+    let mut exact_u = Vec::with_capacity(n);
     for (p, ui) in mesh.vertices.iter().zip(&u) {
         let r = p.coords.norm();
         let exact = p.coords / r * lame_radial(r, a, b, pr, lambda, mu);
@@ -261,15 +268,29 @@ pub fn lame_sphere(level: usize, layers: usize) -> Result<LameResult> {
         if (r - a).abs() < 1e-9 {
             inner = inner.max((ui.dot(&(p.coords / r)) - exact.norm()).abs() / ua);
         }
+        exact_u.push(exact);
     }
-    Ok(LameResult {
+    let fields = super::post::element_fields(&mesh.vertices, &mesh.tets, &lame, &u);
+    let err: Vec<f64> = u
+        .iter()
+        .zip(&exact_u)
+        .map(|(x, y)| (x - y).norm())
+        .collect();
+    mesh.data.set_point(DataArray::vectors("displacement", &u));
+    mesh.data
+        .set_point(DataArray::vectors("exact_displacement", &exact_u));
+    mesh.data.set_point(DataArray::scalars("error", err));
+    mesh.data
+        .set_cell(DataArray::scalars("von_mises", fields.von_mises));
+    let result = LameResult {
         level,
         layers,
         nodes: n,
         tets: mesh.tets.len(),
         inner_rel_error: inner,
         max_rel_error: all,
-    })
+    };
+    Ok((mesh, result))
 }
 
 /// A small deterministic generator (SplitMix64) so results do not depend on a crate version.
