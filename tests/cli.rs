@@ -211,7 +211,7 @@ fn bad_meshes_exit_2_without_output() {
     };
     bad("empty.vtu", b"", "empty");
     let text = std::fs::read(&c.mesh).unwrap();
-    bad("truncated.vtu", &text[..text.len() / 2], "VTK");
+    bad("truncated.vtu", &text[..text.len() / 2], "truncated");
     let mut m = masque::io::read_tet_mesh(&c.mesh).unwrap();
     m.vertices[7].y = f64::NAN;
     masque::io::write_tet_mesh(&c.dir.join("nan.vtu"), &m).unwrap();

@@ -10,10 +10,21 @@ ROOT = Path(__file__).resolve().parent.parent
 SHARED = ROOT.parent / "shared"
 
 
+_BUILT = []
+
+
 def masque_bin() -> Path:
-    """Build the release binary once and return its path."""
+    """The release binary: $MASQUE_BIN, or target/release/masque, (re)built
+    when missing or older than the sources (the one `cargo test --release`
+    leaves is reused as is)."""
+    if os.environ.get("MASQUE_BIN"):
+        return Path(os.environ["MASQUE_BIN"])
     exe = ROOT / "target" / "release" / "masque"
-    subprocess.run(["cargo", "build", "--release", "--quiet", "--bin", "masque"], cwd=ROOT, check=True)
+    if not _BUILT:
+        newest = max(p.stat().st_mtime for p in list((ROOT / "src").rglob("*.rs")) + [ROOT / "Cargo.toml"])
+        if not exe.exists() or exe.stat().st_mtime < newest:
+            subprocess.run(["cargo", "build", "--release", "--quiet", "--bin", "masque"], cwd=ROOT, check=True)
+        _BUILT.append(True)
     return exe
 
 
@@ -46,23 +57,3 @@ def need(tool: str, hint: str):
     if shutil.which(tool) is None:
         sys.exit(f"{tool} not found: {hint}")
 
-
-def write_legacy_vtk(path, pts, tets, cell_labels=None, point_labels=None):
-    """A legacy ASCII .vtk unstructured grid of tets (version 4.2 layout),
-    with integer cell labels (region) and point labels."""
-    L = ["# vtk DataFile Version 4.2", "written by masque validation", "ASCII", "DATASET UNSTRUCTURED_GRID"]
-    L.append(f"POINTS {len(pts)} double")
-    L += [f"{float(p[0])!r} {float(p[1])!r} {float(p[2])!r}" for p in pts]
-    L.append(f"CELLS {len(tets)} {5 * len(tets)}")
-    L += ["4 " + " ".join(str(int(v)) for v in t) for t in tets]
-    L.append(f"CELL_TYPES {len(tets)}")
-    L += ["10"] * len(tets)
-    if cell_labels:
-        L.append(f"CELL_DATA {len(tets)}")
-        for name, vals in cell_labels.items():
-            L += [f"SCALARS {name} int 1", "LOOKUP_TABLE default"] + [str(int(v)) for v in vals]
-    if point_labels:
-        L.append(f"POINT_DATA {len(pts)}")
-        for name, vals in point_labels.items():
-            L += [f"SCALARS {name} int 1", "LOOKUP_TABLE default"] + [str(int(v)) for v in vals]
-    Path(path).write_text("\n".join(L) + "\n")

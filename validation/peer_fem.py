@@ -13,7 +13,7 @@ import subprocess
 import sys
 import numpy as np
 
-from common import outdir, run_masque, table, need, write_legacy_vtk
+from common import outdir, run_masque, table, need
 
 import meshio
 import skfem
@@ -38,8 +38,8 @@ def case_bar():
     tets = m.cells_dict["tetra"].astype(np.int64)  # meshio reads VTK UInt64 connectivity as float
     cent = pts[tets].mean(axis=1)
     region = np.where(cent[:, 0] < 10, 1, 2).astype(np.int32)
-    mesh_path = OUT / "bar.vtk"
-    write_legacy_vtk(mesh_path, pts, tets, cell_labels={"region": region})
+    mesh_path = OUT / "bar.vtu"  # written by meshio (zlib-compressed VTU), read by masque
+    meshio.write(mesh_path, meshio.Mesh(pts, [("tetra", tets)], cell_data={"region": [region]}))
     spec = dict(
         materials={1: (0.003, 0.45), 2: (0.01, 0.3)},
         dirichlet=[(lambda x: x[0] < 1e-9, (0.0, 0.0, 0.0))],
@@ -97,8 +97,8 @@ value = 0.0003
 """
     # Dirichlet on the outer sphere: masque selects by a point-data label.
     outer = (r > 20 - 1e-6).astype(np.int32)
-    path = OUT / "shell.vtk"
-    write_legacy_vtk(path, pts, tets, cell_labels={"region": region}, point_labels={"outer": outer})
+    path = OUT / "shell_labelled.vtu"
+    meshio.write(path, meshio.Mesh(pts, [("tetra", tets)], point_data={"outer": outer}, cell_data={"region": [region]}))
     toml = toml.replace("select = { half_space = { point = [0, 0, 0], normal = [0, 0, 1] } }", 'select = { label = { name = "outer", value = 1 } }')
     return "spherical shell (inner pressure, prescribed outer displacement)", path, toml, spec, pts, tets, region
 

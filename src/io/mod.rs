@@ -11,6 +11,7 @@ mod off;
 mod ply;
 mod stl;
 mod vtk;
+pub mod vtk_read;
 
 pub use ply::PlyFormat;
 pub use stl::StlFormat;

@@ -1,4 +1,5 @@
-//! VTK legacy (`.vtk`) and XML (`.vtu`, `.vtp`, `.vti`) through vtkio.
+//! VTK legacy (`.vtk`) and XML (`.vtu`, `.vtp`, `.vti`): written through
+//! vtkio, read by [`vtk_read`] (which also reads what meshio and ParaView write).
 //!
 //! A tet mesh is written as an unstructured grid of tetrahedra followed by its
 //! labelled boundary faces as triangle cells; cell data `region` (per tet,
@@ -6,7 +7,7 @@
 //! ParaView, and reading splits them again. Named point and cell data
 //! round-trip (floating arrays as Float64, labels as Int32).
 
-use super::atomic_write;
+use super::{atomic_write, vtk_read};
 use crate::error::{Error, Result};
 use crate::mesh::{Attributes, DataArray, DataValues, TetMesh, TriMesh};
 use nalgebra::Point3;
@@ -28,228 +29,127 @@ const PATCH: &str = "patch";
 const REGION_ALIASES: [&str; 4] = [REGION, "gmsh:physical", "CellEntityIds", "tetgen:ref"];
 
 pub fn read_vtk(path: &Path) -> Result<VtkMesh> {
-    super::read_bytes(path)?; // clear error for a missing or empty file
-    let p = path.to_path_buf();
-    // vtkio may panic on malformed input; turn that into a parse error.
-    let vtk = std::panic::catch_unwind(move || Vtk::import(&p))
-        .map_err(|_| Error::parse(path, None, "malformed VTK file (the parser gave up)"))?
-        .map_err(|e| Error::parse(path, None, format!("not a readable VTK file: {e}")))?;
-    let parse = |m: &str| Error::parse(path, None, m.to_string());
-    match vtk.data {
-        DataSet::UnstructuredGrid { pieces, .. } => {
-            let piece = first_piece(pieces, path)?;
-            let points = points(piece.points, path)?;
-            let (conn, offsets) = piece.cells.cell_verts.into_xml();
-            let types = piece.cells.types;
-            if types.len() != offsets.len() {
-                return Err(parse("cell types and cell connectivity disagree in length"));
-            }
-            let mut tets = Vec::new();
-            let mut tris = Vec::new();
-            let mut kinds = Vec::with_capacity(types.len()); // 0 tet, 1 tri, 2 ignored
-            let mut start = 0usize;
-            for (c, (&t, &end)) in types.iter().zip(&offsets).enumerate() {
-                let end = end as usize;
-                if end < start || end > conn.len() {
-                    return Err(parse(&format!("cell {c} has an invalid offset")));
-                }
-                let v: Vec<usize> = conn[start..end].iter().map(|&i| i as usize).collect();
-                start = end;
-                match (t, v.len()) {
-                    (CellType::Tetra, 4) => {
-                        tets.push([v[0], v[1], v[2], v[3]]);
-                        kinds.push(0)
-                    }
-                    (CellType::Triangle, 3) => {
-                        tris.push([v[0], v[1], v[2]]);
-                        kinds.push(1)
-                    }
-                    (CellType::Vertex | CellType::Line | CellType::PolyLine | CellType::PolyVertex, _) => kinds.push(2),
-                    (other, n) => {
-                        return Err(parse(&format!(
-                            "cell {c} is a {other:?} with {n} points: masque reads tetrahedra and triangles only"
-                        )))
-                    }
-                }
-            }
-            let (point_data, cell_data) = attributes(piece.data, path)?;
-            let split = |keep: u8| -> Vec<DataArray> {
-                cell_data
-                    .iter()
-                    .map(|a| select_rows(a, &kinds, keep))
-                    .collect()
-            };
-            if !tets.is_empty() {
-                let mut tet_data = split(0);
-                let mut face_data = split(1);
-                let regions = take_labels(&mut tet_data, &REGION_ALIASES);
-                let patches = take_labels(
-                    &mut face_data,
-                    &[PATCH, REGION, "gmsh:physical", "CellEntityIds"],
-                );
-                tet_data.retain(|a| a.name != PATCH);
-                let face_patches = if tris.is_empty() {
-                    vec![]
-                } else {
-                    patches.unwrap_or_else(|| vec![-1; tris.len()])
-                };
-                Ok(VtkMesh::Volume(TetMesh {
-                    vertices: points,
-                    tets,
-                    regions: regions.unwrap_or_default(),
-                    faces: tris,
-                    face_patches,
-                    data: Attributes {
-                        point: point_data,
-                        cell: tet_data,
-                    },
-                }))
-            } else {
-                let mut tri_data = split(1);
-                let patches = take_labels(&mut tri_data, &[PATCH, REGION]);
-                Ok(VtkMesh::Surface(TriMesh {
-                    vertices: points,
-                    triangles: tris,
-                    patches: patches.unwrap_or_default(),
-                    data: Attributes {
-                        point: point_data,
-                        cell: tri_data,
-                    },
-                }))
-            }
-        }
-        DataSet::PolyData { pieces, .. } => {
-            let piece = first_piece(pieces, path)?;
-            let points = points(piece.points, path)?;
-            let mut triangles = Vec::new();
-            let mut per_cell_rows = Vec::new(); // source cell of each triangle
-            let nverts = piece.verts.as_ref().map_or(0, |v| v.num_cells())
-                + piece.lines.as_ref().map_or(0, |v| v.num_cells());
-            if let Some(polys) = piece.polys {
-                let (conn, offsets) = polys.into_xml();
-                let mut start = 0usize;
-                for (c, &end) in offsets.iter().enumerate() {
-                    let end = end as usize;
-                    if end < start + 3 || end > conn.len() {
-                        return Err(parse(&format!(
-                            "polygon {c} has an invalid offset or fewer than 3 points"
-                        )));
-                    }
-                    let v = &conn[start..end];
-                    for k in 1..v.len() - 1 {
-                        triangles.push([v[0] as usize, v[k] as usize, v[k + 1] as usize]);
-                        per_cell_rows.push(nverts + c);
-                    }
-                    start = end;
-                }
-            }
-            if piece.strips.as_ref().is_some_and(|s| s.num_cells() > 0) {
-                return Err(parse(
-                    "triangle strips are not supported; convert to polygons",
-                ));
-            }
-            let (point_data, cell_data) = attributes(piece.data, path)?;
-            let mut tri_data: Vec<DataArray> = cell_data
-                .iter()
-                .map(|a| gather_rows(a, &per_cell_rows))
-                .collect();
-            let patches = take_labels(&mut tri_data, &[PATCH, REGION]);
-            Ok(VtkMesh::Surface(TriMesh {
-                vertices: points,
-                triangles,
-                patches: patches.unwrap_or_default(),
-                data: Attributes {
-                    point: point_data,
-                    cell: tri_data,
-                },
-            }))
-        }
-        _ => Err(parse(
-            "VTK data set is neither an unstructured grid nor poly data",
-        )),
-    }
-}
-
-fn first_piece<P: model::PieceData>(pieces: Vec<Piece<P>>, path: &Path) -> Result<P> {
-    if pieces.len() > 1 {
-        return Err(Error::parse(
-            path,
-            None,
-            "multi-piece VTK files are not supported",
-        ));
-    }
-    pieces
-        .into_iter()
-        .next()
-        .ok_or_else(|| Error::parse(path, None, "VTK file has no data piece"))?
-        .into_loaded_piece_data(None)
-        .map_err(|e| Error::parse(path, None, format!("cannot load VTK piece: {e}")))
-}
-
-fn points(buf: IOBuffer, path: &Path) -> Result<Vec<Point3<f64>>> {
-    let v: Vec<f64> = buf
-        .cast_into::<f64>()
-        .ok_or_else(|| Error::parse(path, None, "point coordinates are not numeric"))?;
-    if v.len() % 3 != 0 {
-        return Err(Error::parse(
-            path,
-            None,
-            "point coordinate count is not a multiple of 3",
-        ));
-    }
-    Ok(v.chunks_exact(3)
-        .map(|c| Point3::new(c[0], c[1], c[2]))
-        .collect())
-}
-
-fn to_values(buf: IOBuffer) -> Option<DataValues> {
-    Some(match buf {
-        IOBuffer::F32(_) | IOBuffer::F64(_) => DataValues::F64(buf.cast_into::<f64>()?),
-        IOBuffer::Bit(_) => return None,
-        other => DataValues::I32(
-            other
-                .cast_into::<i64>()?
-                .into_iter()
-                .map(|x| x.clamp(i32::MIN as i64, i32::MAX as i64) as i32)
-                .collect(),
-        ),
-    })
-}
-
-fn attributes(data: model::Attributes, path: &Path) -> Result<(Vec<DataArray>, Vec<DataArray>)> {
-    let conv = |attrs: Vec<Attribute>| -> Result<Vec<DataArray>> {
-        let mut out = Vec::new();
-        for a in attrs {
-            if let Attribute::DataArray(d) = a {
-                let components = d.elem.num_comp() as usize;
-                let name = d.name.clone();
-                let values = to_values(d.data).ok_or_else(|| {
-                    Error::parse(
-                        path,
-                        None,
-                        format!("data array '{name}' has an unsupported type"),
-                    )
-                })?;
-                out.push(DataArray {
-                    name,
-                    components,
-                    values,
-                });
-            }
-        }
-        Ok(out)
+    let bytes = super::read_bytes(path)?;
+    let legacy = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("vtk"));
+    let g = if legacy {
+        vtk_read::read_legacy(path, &bytes)?
+    } else {
+        vtk_read::read_xml(path, &bytes)?
     };
-    Ok((conv(data.point)?, conv(data.cell)?))
-}
-
-fn select_rows(a: &DataArray, kinds: &[u8], keep: u8) -> DataArray {
-    let rows: Vec<usize> = kinds
-        .iter()
-        .enumerate()
-        .filter(|(_, &k)| k == keep)
-        .map(|(i, _)| i)
+    let parse = |m: &str| Error::parse(path, None, m.to_string());
+    if g.points.len() % 3 != 0 {
+        return Err(parse("point coordinate count is not a multiple of 3"));
+    }
+    let points: Vec<Point3<f64>> = g
+        .points
+        .chunks_exact(3)
+        .map(|c| Point3::new(c[0], c[1], c[2]))
         .collect();
-    gather_rows(a, &rows)
+    for a in g.point_data.iter() {
+        if a.tuples() != points.len() {
+            return Err(parse(&format!(
+                "point data '{}' has {} tuples for {} points",
+                a.name,
+                a.tuples(),
+                points.len()
+            )));
+        }
+    }
+    for a in g.cell_data.iter() {
+        if a.tuples() != g.cells.len() {
+            return Err(parse(&format!(
+                "cell data '{}' has {} tuples for {} cells",
+                a.name,
+                a.tuples(),
+                g.cells.len()
+            )));
+        }
+    }
+    let mut tets = Vec::new();
+    let mut tris = Vec::new();
+    // Source cell of each tet / triangle, to carry the cell data.
+    let mut tet_rows = Vec::new();
+    let mut tri_rows = Vec::new();
+    for (c, (t, v)) in g.cells.iter().enumerate() {
+        match (*t, v.len()) {
+            (vtk_read::VTK_TETRA, 4) => {
+                tets.push([v[0], v[1], v[2], v[3]]);
+                tet_rows.push(c);
+            }
+            (vtk_read::VTK_TRIANGLE | vtk_read::VTK_POLYGON | vtk_read::VTK_QUAD, n) if n >= 3 => {
+                for k in 1..n - 1 {
+                    tris.push([v[0], v[k], v[k + 1]]);
+                    tri_rows.push(c);
+                }
+            }
+            (vtk_read::VTK_TRIANGLE_STRIP, n) if n >= 3 => {
+                for k in 0..n - 2 {
+                    tris.push(if k % 2 == 0 { [v[k], v[k + 1], v[k + 2]] } else { [v[k + 1], v[k], v[k + 2]] });
+                    tri_rows.push(c);
+                }
+            }
+            (vtk_read::VTK_VERTEX | vtk_read::VTK_POLY_VERTEX | vtk_read::VTK_LINE | vtk_read::VTK_POLY_LINE, _) => {}
+            (other, n) => {
+                return Err(parse(&format!(
+                    "cell {c} has VTK type {other} with {n} points: masque reads tetrahedra (10) and triangles/polygons only"
+                )))
+            }
+        }
+    }
+    let point_data = g.point_data;
+    if !tets.is_empty() {
+        let mut tet_data: Vec<DataArray> = g
+            .cell_data
+            .iter()
+            .map(|a| gather_rows(a, &tet_rows))
+            .collect();
+        let mut face_data: Vec<DataArray> = g
+            .cell_data
+            .iter()
+            .map(|a| gather_rows(a, &tri_rows))
+            .collect();
+        let regions = take_labels(&mut tet_data, &REGION_ALIASES);
+        let patches = take_labels(
+            &mut face_data,
+            &[PATCH, REGION, "gmsh:physical", "CellEntityIds"],
+        );
+        tet_data.retain(|a| a.name != PATCH);
+        let face_patches = if tris.is_empty() {
+            vec![]
+        } else {
+            patches.unwrap_or_else(|| vec![-1; tris.len()])
+        };
+        Ok(VtkMesh::Volume(TetMesh {
+            vertices: points,
+            tets,
+            regions: regions.unwrap_or_default(),
+            faces: tris,
+            face_patches,
+            data: Attributes {
+                point: point_data,
+                cell: tet_data,
+            },
+        }))
+    } else {
+        let mut tri_data: Vec<DataArray> = g
+            .cell_data
+            .iter()
+            .map(|a| gather_rows(a, &tri_rows))
+            .collect();
+        let patches = take_labels(&mut tri_data, &[PATCH, REGION]);
+        Ok(VtkMesh::Surface(TriMesh {
+            vertices: points,
+            triangles: tris,
+            patches: patches.unwrap_or_default(),
+            data: Attributes {
+                point: point_data,
+                cell: tri_data,
+            },
+        }))
+    }
 }
 
 fn gather_rows(a: &DataArray, rows: &[usize]) -> DataArray {
