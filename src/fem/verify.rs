@@ -235,7 +235,12 @@ pub fn lame_sphere_solution(level: usize, layers: usize) -> Result<(TetMesh, Lam
     let (a, b, pr) = (1.0, 2.0, 0.01);
     let mat = Material::new(1.0, 0.3)?;
     let (lambda, mu) = mat.lame();
-    let mut mesh: TetMesh = generate::spherical_shell(Point3::origin(), a, b, level, layers);
+    // Layers uniform in 1/r, so thickness grows like r²: the Lamé term B/r²
+    // has u'' ∝ r⁻⁴, and this equidistributes the interpolation error h²|u''|.
+    let radii: Vec<f64> = (0..=layers)
+        .map(|l| 1.0 / (1.0 / a - (1.0 / a - 1.0 / b) * l as f64 / layers as f64))
+        .collect();
+    let mut mesh: TetMesh = generate::spherical_shell_with_radii(Point3::origin(), level, &radii);
     let n = mesh.vertices.len();
     let boundary = topology::boundary_faces(&mesh);
     let inner_faces: Vec<[usize; 3]> = boundary

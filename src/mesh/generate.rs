@@ -164,8 +164,8 @@ pub fn layered_prisms(
 }
 
 /// A spherical shell r ≤ |x − c| ≤ R: an icosphere of the given level,
-/// `layers` radial layers graded geometrically so that elements stay close
-/// to isotropic.
+/// `layers` radial layers graded geometrically (radii r·q^l) so that
+/// elements stay close to isotropic.
 pub fn spherical_shell(
     center: Point3<f64>,
     r: f64,
@@ -173,17 +173,21 @@ pub fn spherical_shell(
     level: usize,
     layers: usize,
 ) -> TetMesh {
+    let q = (big_r / r).powf(1.0 / layers as f64);
+    let radii: Vec<f64> = (0..=layers).map(|l| r * q.powi(l as i32)).collect();
+    spherical_shell_with_radii(center, level, &radii)
+}
+
+/// A spherical shell whose layer boundaries are the given increasing radii.
+pub fn spherical_shell_with_radii(center: Point3<f64>, level: usize, radii: &[f64]) -> TetMesh {
     let s = icosphere(level);
+    let (r, big_r) = (radii[0], radii[radii.len() - 1]);
     let inner: Vec<_> = s.vertices.iter().map(|p| center + p.coords * r).collect();
     let outer: Vec<_> = s
         .vertices
         .iter()
         .map(|p| center + p.coords * big_r)
         .collect();
-    // Radii in geometric progression r·q^l, mapped to the linear parameter s.
-    let q = (big_r / r).powf(1.0 / layers as f64);
-    let spacing: Vec<f64> = (0..=layers)
-        .map(|l| (r * q.powi(l as i32) - r) / (big_r - r))
-        .collect();
+    let spacing: Vec<f64> = radii.iter().map(|&x| (x - r) / (big_r - r)).collect();
     layered_prisms(&inner, &outer, &s.triangles, &spacing)
 }
