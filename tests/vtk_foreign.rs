@@ -67,7 +67,15 @@ fn damaged_foreign_files_are_refused_cleanly() {
         "meshio_ascii.vtu",
     ] {
         let bytes = std::fs::read(data(name)).unwrap();
-        for cut in [bytes.len() / 3, bytes.len() * 2 / 3] {
+        // XML must end with </VTKFile>. A legacy file has no end marker: a cut
+        // between two sections (or in its trailing METADATA) leaves a valid
+        // shorter file, so legacy cuts are taken inside data blocks.
+        let cuts = if name.ends_with(".vtk") {
+            [bytes.len() / 3, bytes.len() / 2]
+        } else {
+            [bytes.len() / 3, bytes.len() - 5]
+        };
+        for cut in cuts {
             let p = dir.path().join(format!("cut_{cut}_{name}"));
             std::fs::write(&p, &bytes[..cut]).unwrap();
             let e = io::read_tet_mesh(&p).expect_err(name);

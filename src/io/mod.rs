@@ -9,6 +9,7 @@
 mod obj;
 mod off;
 mod ply;
+mod scalar;
 mod stl;
 mod vtk;
 pub mod vtk_read;

@@ -3,6 +3,7 @@
 //! and elements are skipped by their declared types.
 
 use super::read_bytes;
+use super::scalar::Ty;
 use crate::error::{Error, Result};
 use crate::mesh::TriMesh;
 use nalgebra::Point3;
@@ -16,46 +17,10 @@ pub enum PlyFormat {
     BinaryBigEndian,
 }
 
-#[derive(Clone, Copy, Debug)]
-enum Scalar {
-    I8,
-    U8,
-    I16,
-    U16,
-    I32,
-    U32,
-    F32,
-    F64,
-}
-
-impl Scalar {
-    fn parse(s: &str) -> Option<Scalar> {
-        Some(match s {
-            "char" | "int8" => Scalar::I8,
-            "uchar" | "uint8" => Scalar::U8,
-            "short" | "int16" => Scalar::I16,
-            "ushort" | "uint16" => Scalar::U16,
-            "int" | "int32" => Scalar::I32,
-            "uint" | "uint32" => Scalar::U32,
-            "float" | "float32" => Scalar::F32,
-            "double" | "float64" => Scalar::F64,
-            _ => return None,
-        })
-    }
-    fn size(self) -> usize {
-        match self {
-            Scalar::I8 | Scalar::U8 => 1,
-            Scalar::I16 | Scalar::U16 => 2,
-            Scalar::I32 | Scalar::U32 | Scalar::F32 => 4,
-            Scalar::F64 => 8,
-        }
-    }
-}
-
 #[derive(Clone, Debug)]
 enum Property {
-    Scalar(String, Scalar),
-    List(String, Scalar, Scalar),
+    One(String, Ty),
+    List(String, Ty, Ty),
 }
 
 #[derive(Clone, Debug)]
@@ -74,7 +39,7 @@ struct Body<'a> {
 }
 
 impl Body<'_> {
-    fn value(&mut self, t: Scalar, path: &Path) -> Result<f64> {
+    fn value(&mut self, t: Ty, path: &Path) -> Result<f64> {
         match self.format {
             PlyFormat::Ascii => {
                 while self.pos < self.bytes.len() && self.bytes[self.pos].is_ascii_whitespace() {
@@ -108,22 +73,12 @@ impl Body<'_> {
                         "binary body ends early (truncated)",
                     ));
                 }
-                let mut b = [0u8; 8];
-                b[..n].copy_from_slice(&self.bytes[self.pos..self.pos + n]);
-                if self.format == PlyFormat::BinaryBigEndian {
-                    b[..n].reverse();
-                }
+                let v = t.decode(
+                    &self.bytes[self.pos..self.pos + n],
+                    self.format == PlyFormat::BinaryBigEndian,
+                )[0];
                 self.pos += n;
-                Ok(match t {
-                    Scalar::I8 => b[0] as i8 as f64,
-                    Scalar::U8 => b[0] as f64,
-                    Scalar::I16 => i16::from_le_bytes([b[0], b[1]]) as f64,
-                    Scalar::U16 => u16::from_le_bytes([b[0], b[1]]) as f64,
-                    Scalar::I32 => i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-                    Scalar::U32 => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-                    Scalar::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64,
-                    Scalar::F64 => f64::from_le_bytes(b),
-                })
+                Ok(v)
             }
         }
     }
@@ -190,17 +145,17 @@ pub fn read(path: &Path) -> Result<TriMesh> {
                 let bad =
                     || Error::parse(path, Some(ln), format!("malformed property line '{line}'"));
                 if tok.get(1) == Some(&"list") {
-                    let c = tok.get(2).and_then(|s| Scalar::parse(s)).ok_or_else(bad)?;
-                    let v = tok.get(3).and_then(|s| Scalar::parse(s)).ok_or_else(bad)?;
+                    let c = tok.get(2).and_then(|s| Ty::from_name(s)).ok_or_else(bad)?;
+                    let v = tok.get(3).and_then(|s| Ty::from_name(s)).ok_or_else(bad)?;
                     el.props.push(Property::List(
                         tok.get(4).ok_or_else(bad)?.to_string(),
                         c,
                         v,
                     ));
                 } else {
-                    let t = tok.get(1).and_then(|s| Scalar::parse(s)).ok_or_else(bad)?;
+                    let t = tok.get(1).and_then(|s| Ty::from_name(s)).ok_or_else(bad)?;
                     el.props
-                        .push(Property::Scalar(tok.get(2).ok_or_else(bad)?.to_string(), t));
+                        .push(Property::One(tok.get(2).ok_or_else(bad)?.to_string(), t));
                 }
             }
             _ => {}
@@ -225,7 +180,7 @@ pub fn read(path: &Path) -> Result<TriMesh> {
             .props
             .iter()
             .map(|p| match p {
-                Property::Scalar(n, _) if is_vertex => ["x", "y", "z"].iter().position(|c| c == n),
+                Property::One(n, _) if is_vertex => ["x", "y", "z"].iter().position(|c| c == n),
                 _ => None,
             })
             .collect();
@@ -236,7 +191,7 @@ pub fn read(path: &Path) -> Result<TriMesh> {
             let mut p = [0.0; 3];
             for (k, prop) in el.props.iter().enumerate() {
                 match prop {
-                    Property::Scalar(_, t) => {
+                    Property::One(_, t) => {
                         let v = body.value(*t, path)?;
                         if let Some(c) = xyz[k] {
                             p[c] = v;

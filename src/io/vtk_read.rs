@@ -8,6 +8,7 @@
 //! Both readers produce a [`RawGrid`]: points, cells with their VTK type, and
 //! named point and cell data.
 
+use super::scalar::Ty;
 use crate::error::{Error, Result};
 use crate::mesh::{DataArray, DataValues};
 use std::io::Read;
@@ -38,76 +39,6 @@ fn perr(path: &Path, msg: impl Into<String>) -> Error {
 }
 
 // ------------------------------------------------------------------ scalars
-
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Ty {
-    I8,
-    U8,
-    I16,
-    U16,
-    I32,
-    U32,
-    I64,
-    U64,
-    F32,
-    F64,
-}
-
-impl Ty {
-    fn xml(s: &str) -> Option<Ty> {
-        Some(match s.to_ascii_lowercase().as_str() {
-            "int8" | "char" => Ty::I8,
-            "uint8" | "unsigned_char" => Ty::U8,
-            "int16" | "short" => Ty::I16,
-            "uint16" | "unsigned_short" => Ty::U16,
-            "int32" | "int" => Ty::I32,
-            "uint32" | "unsigned_int" => Ty::U32,
-            "int64" | "long" | "vtktypeint64" | "long_long" => Ty::I64,
-            // VTK's legacy writer stores vtkIdType arrays as 32-bit ints.
-            "vtkidtype" => Ty::I32,
-            "uint64" | "unsigned_long" | "vtktypeuint64" | "unsigned_long_long" => Ty::U64,
-            "float32" | "float" => Ty::F32,
-            "float64" | "double" => Ty::F64,
-            "vtktypeint32" => Ty::I32,
-            _ => return None,
-        })
-    }
-    fn size(self) -> usize {
-        match self {
-            Ty::I8 | Ty::U8 => 1,
-            Ty::I16 | Ty::U16 => 2,
-            Ty::I32 | Ty::U32 | Ty::F32 => 4,
-            Ty::I64 | Ty::U64 | Ty::F64 => 8,
-        }
-    }
-    fn is_float(self) -> bool {
-        matches!(self, Ty::F32 | Ty::F64)
-    }
-    fn decode(self, b: &[u8], big_endian: bool) -> Vec<f64> {
-        let n = self.size();
-        b.chunks_exact(n)
-            .map(|c| {
-                let mut a = [0u8; 8];
-                a[..n].copy_from_slice(c);
-                if big_endian {
-                    a[..n].reverse();
-                }
-                match self {
-                    Ty::I8 => a[0] as i8 as f64,
-                    Ty::U8 => a[0] as f64,
-                    Ty::I16 => i16::from_le_bytes([a[0], a[1]]) as f64,
-                    Ty::U16 => u16::from_le_bytes([a[0], a[1]]) as f64,
-                    Ty::I32 => i32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
-                    Ty::U32 => u32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
-                    Ty::I64 => i64::from_le_bytes(a) as f64,
-                    Ty::U64 => u64::from_le_bytes(a) as f64,
-                    Ty::F32 => f32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
-                    Ty::F64 => f64::from_le_bytes(a),
-                }
-            })
-            .collect()
-    }
-}
 
 fn array(name: &str, components: usize, ty: Ty, v: Vec<f64>) -> DataArray {
     DataArray {
@@ -264,6 +195,16 @@ fn scan_tags(doc: &[u8], end: usize) -> Vec<Tag> {
 }
 
 pub fn read_xml(path: &Path, doc: &[u8]) -> Result<RawGrid> {
+    let end = doc
+        .iter()
+        .rposition(|c| !c.is_ascii_whitespace())
+        .map_or(0, |p| p + 1);
+    if !doc[..end].ends_with(b"</VTKFile>") {
+        return Err(perr(
+            path,
+            "the file does not end with </VTKFile>: truncated or not a VTK XML file",
+        ));
+    }
     // Appended data may hold any byte: the markup ends where it starts.
     let app_tag = find(doc, b"<AppendedData");
     let markup_end = app_tag.unwrap_or(doc.len());
@@ -281,7 +222,9 @@ pub fn read_xml(path: &Path, doc: &[u8]) -> Result<RawGrid> {
     }
     let big_endian = file.attr("byte_order") == Some("BigEndian");
     let header_ty = match file.attr("header_type") {
-        Some(h) => Ty::xml(h).ok_or_else(|| perr(path, format!("unknown header_type '{h}'")))?,
+        Some(h) => {
+            Ty::from_name(h).ok_or_else(|| perr(path, format!("unknown header_type '{h}'")))?
+        }
         None => Ty::U32,
     };
     let compressed = match file.attr("compressor") {
@@ -392,7 +335,7 @@ pub fn read_xml(path: &Path, doc: &[u8]) -> Result<RawGrid> {
         let ty_s = t
             .attr("type")
             .ok_or_else(|| perr(path, format!("{what} has no type")))?;
-        let ty = Ty::xml(ty_s)
+        let ty = Ty::from_name(ty_s)
             .ok_or_else(|| perr(path, format!("{what}: unsupported type '{ty_s}'")))?;
         let nc: usize = t
             .attr("NumberOfComponents")
@@ -529,36 +472,60 @@ pub fn read_xml(path: &Path, doc: &[u8]) -> Result<RawGrid> {
         }
         Ok(out)
     };
-    if kind == "UnstructuredGrid" {
-        let cells = split(&conn, &offs, "cell")?;
+    let lists: Vec<(u8, Vec<Vec<usize>>)> = if kind == "UnstructuredGrid" {
+        vec![(0, split(&conn, &offs, "cell")?)]
+    } else {
+        poly_sets
+            .iter()
+            .map(|(k, c, o)| Ok((*k, split(c, o, "polygon")?)))
+            .collect::<Result<_>>()?
+    };
+    g.cells = finish_cells(path, kind == "UnstructuredGrid", &types, lists)?;
+    Ok(g)
+}
+
+/// The cells of a data set from its parsed sections: for an unstructured grid
+/// the one list (kind 0) with its types; for poly data the verts, lines, polys
+/// and strips lists, in VTK's order (the order of the cell data).
+fn finish_cells(
+    path: &Path,
+    unstructured: bool,
+    types: &[f64],
+    lists: Vec<(u8, Vec<Vec<usize>>)>,
+) -> Result<Vec<(u8, Vec<usize>)>> {
+    if unstructured {
+        let cells = lists
+            .into_iter()
+            .find(|c| c.0 == 0)
+            .map(|c| c.1)
+            .unwrap_or_default();
         if types.len() != cells.len() {
             return Err(perr(
                 path,
                 format!("{} cell types for {} cells", types.len(), cells.len()),
             ));
         }
-        g.cells = types.iter().map(|&t| t as u8).zip(cells).collect();
-    } else {
-        // VTK order of PolyData cells (for cell data): verts, lines, polys, strips.
-        for kind in [
-            VTK_POLY_VERTEX,
-            VTK_POLY_LINE,
-            VTK_POLYGON,
-            VTK_TRIANGLE_STRIP,
-        ] {
-            if let Some((_, c, o)) = poly_sets.iter().find(|s| s.0 == kind) {
-                for v in split(c, o, "polygon")? {
-                    let k = if kind == VTK_POLYGON && v.len() == 3 {
-                        VTK_TRIANGLE
-                    } else {
-                        kind
-                    };
-                    g.cells.push((k, v));
-                }
+        return Ok(types.iter().map(|&t| t as u8).zip(cells).collect());
+    }
+    let mut out = Vec::new();
+    for kind in [
+        VTK_POLY_VERTEX,
+        VTK_POLY_LINE,
+        VTK_POLYGON,
+        VTK_TRIANGLE_STRIP,
+    ] {
+        for (_, cells) in lists.iter().filter(|c| c.0 == kind) {
+            for v in cells {
+                let k = if kind == VTK_POLYGON && v.len() == 3 {
+                    VTK_TRIANGLE
+                } else {
+                    kind
+                };
+                out.push((k, v.clone()));
             }
         }
     }
-    Ok(g)
+    Ok(out)
 }
 
 fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
@@ -693,8 +660,6 @@ pub fn read_legacy(path: &Path, b: &[u8]) -> Result<RawGrid> {
     let mut types: Vec<f64> = Vec::new();
     let mut data_target: u8 = 0; // 1 point, 2 cell
     let mut data_n = 0usize;
-    // A POINT_DATA / CELL_DATA header must be followed by at least one array.
-    let mut pending_header: Option<String> = None;
     while let Some(l) = r.keyword_line() {
         let tok: Vec<&str> = l.split_whitespace().collect();
         let key = tok[0].to_ascii_uppercase();
@@ -705,7 +670,7 @@ pub fn read_legacy(path: &Path, b: &[u8]) -> Result<RawGrid> {
         };
         let ty_at = |i: usize| -> Result<Ty> {
             tok.get(i)
-                .and_then(|s| Ty::xml(s))
+                .and_then(|s| Ty::from_name(s))
                 .ok_or_else(|| perr(path, format!("unknown data type in '{l}'")))
         };
         match key.as_str() {
@@ -729,7 +694,7 @@ pub fn read_legacy(path: &Path, b: &[u8]) -> Result<RawGrid> {
                     let ty = next
                         .split_whitespace()
                         .nth(1)
-                        .and_then(Ty::xml)
+                        .and_then(Ty::from_name)
                         .unwrap_or(Ty::I64);
                     let offs = r.values(n, ty, "OFFSETS")?;
                     let cl = r.keyword_line().unwrap_or_default();
@@ -739,7 +704,7 @@ pub fn read_legacy(path: &Path, b: &[u8]) -> Result<RawGrid> {
                     let ty = cl
                         .split_whitespace()
                         .nth(1)
-                        .and_then(Ty::xml)
+                        .and_then(Ty::from_name)
                         .unwrap_or(Ty::I64);
                     let conn = r.values(size, ty, "CONNECTIVITY")?;
                     let mut out = Vec::new();
@@ -775,7 +740,6 @@ pub fn read_legacy(path: &Path, b: &[u8]) -> Result<RawGrid> {
             }
             "CELL_TYPES" => types = r.values(num(1)?, Ty::I32, "CELL_TYPES")?,
             "POINT_DATA" => {
-                pending_header = Some(l.clone());
                 data_target = 1;
                 data_n = num(1)?;
                 if data_n != g.points.len() / 3 {
@@ -786,7 +750,6 @@ pub fn read_legacy(path: &Path, b: &[u8]) -> Result<RawGrid> {
                 }
             }
             "CELL_DATA" => {
-                pending_header = Some(l.clone());
                 data_target = 2;
                 data_n = num(1)?;
                 let ncells: usize = cell_lists.iter().map(|c| c.1.len()).sum();
@@ -808,7 +771,6 @@ pub fn read_legacy(path: &Path, b: &[u8]) -> Result<RawGrid> {
                         format!("'{key}' before POINT_DATA or CELL_DATA"),
                     ));
                 }
-                pending_header = None;
                 let mut arrays = Vec::new();
                 match key.as_str() {
                     "SCALARS" => {
@@ -866,7 +828,7 @@ pub fn read_legacy(path: &Path, b: &[u8]) -> Result<RawGrid> {
                                 at.first(),
                                 at.get(1).and_then(|s| s.parse::<usize>().ok()),
                                 at.get(2).and_then(|s| s.parse::<usize>().ok()),
-                                at.get(3).and_then(|s| Ty::xml(s)),
+                                at.get(3).and_then(|s| Ty::from_name(s)),
                             ) else {
                                 return Err(perr(
                                     path,
@@ -896,43 +858,6 @@ pub fn read_legacy(path: &Path, b: &[u8]) -> Result<RawGrid> {
             other => return Err(perr(path, format!("unknown legacy VTK section '{other}'"))),
         }
     }
-    if let Some(h) = pending_header {
-        return Err(perr(
-            path,
-            format!("'{h}' is followed by no data array: the file is truncated"),
-        ));
-    }
-    if kind == "UNSTRUCTURED_GRID" {
-        let cells = cell_lists
-            .into_iter()
-            .find(|c| c.0 == 0)
-            .map(|c| c.1)
-            .unwrap_or_default();
-        if types.len() != cells.len() {
-            return Err(perr(
-                path,
-                format!("{} CELL_TYPES for {} CELLS", types.len(), cells.len()),
-            ));
-        }
-        g.cells = types.iter().map(|&t| t as u8).zip(cells).collect();
-    } else {
-        for kind in [
-            VTK_POLY_VERTEX,
-            VTK_POLY_LINE,
-            VTK_POLYGON,
-            VTK_TRIANGLE_STRIP,
-        ] {
-            if let Some((_, lists)) = cell_lists.iter().find(|c| c.0 == kind) {
-                for v in lists {
-                    let k = if kind == VTK_POLYGON && v.len() == 3 {
-                        VTK_TRIANGLE
-                    } else {
-                        kind
-                    };
-                    g.cells.push((k, v.clone()));
-                }
-            }
-        }
-    }
+    g.cells = finish_cells(path, kind == "UNSTRUCTURED_GRID", &types, cell_lists)?;
     Ok(g)
 }
