@@ -13,6 +13,7 @@
 
 pub mod error;
 pub mod fem;
+pub mod geometry;
 pub mod io;
 pub mod mesh;
 

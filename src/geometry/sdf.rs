@@ -1,0 +1,304 @@
+//! Signed distance (negative inside, seed 001 §3) to a surface or to a domain
+//! bounded by several surfaces, and its sampling on a regular grid with
+//! trilinear interpolation of value and gradient.
+
+use super::bvh::TriangleIndex;
+use super::triangle::Feature;
+use crate::error::{Error, Result};
+use crate::mesh::{topology, DataArray, TriMesh};
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// How inside and outside are told apart.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum SignMethod {
+    /// Generalized winding number > 1/2: robust to holes, gaps, several components.
+    WindingNumber,
+    /// Angle-weighted pseudonormal of the closest feature (Bærentzen & Aanæs
+    /// 2005): exact and faster, for closed, manifold, consistently oriented surfaces.
+    Pseudonormal,
+}
+
+struct Pseudonormals {
+    face: Vec<Vector3<f64>>,
+    edge: HashMap<(usize, usize), Vector3<f64>>,
+    vertex: Vec<Vector3<f64>>,
+}
+
+impl Pseudonormals {
+    fn new(mesh: &TriMesh) -> Self {
+        let v = &mesh.vertices;
+        let mut face = Vec::with_capacity(mesh.triangles.len());
+        let mut edge: HashMap<(usize, usize), Vector3<f64>> = HashMap::new();
+        let mut vertex = vec![Vector3::zeros(); v.len()];
+        for t in &mesh.triangles {
+            let n = (v[t[1]] - v[t[0]]).cross(&(v[t[2]] - v[t[0]]));
+            let n = if n.norm() > 0.0 { n.normalize() } else { n };
+            face.push(n);
+            for k in 0..3 {
+                let (a, b, c) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+                *edge.entry((a.min(b), a.max(b))).or_default() += n;
+                let (e1, e2) = (v[b] - v[a], v[c] - v[a]);
+                let angle = e1.angle(&e2);
+                if angle.is_finite() {
+                    vertex[a] += n * angle;
+                }
+            }
+        }
+        Pseudonormals { face, edge, vertex }
+    }
+}
+
+/// Signed distance to one surface.
+pub struct SignedDistance {
+    pub index: TriangleIndex,
+    pub method: SignMethod,
+    normals: Option<Pseudonormals>,
+}
+
+impl SignedDistance {
+    /// `mesh` should have merged vertices (an STL soup is merged here).
+    /// `Pseudonormal` requires a closed, manifold, oriented surface.
+    pub fn new(mesh: &TriMesh, method: SignMethod) -> Result<Self> {
+        let mut m = mesh.clone();
+        topology::merge_duplicate_vertices(&mut m, 0.0);
+        let index = TriangleIndex::new(&m)?;
+        let normals = match method {
+            SignMethod::WindingNumber => None,
+            SignMethod::Pseudonormal => {
+                let t = topology::surface_topology(&m);
+                if !(t.watertight && t.manifold && t.oriented) {
+                    return Err(Error::mesh(
+                        "surface",
+                        format!(
+                            "pseudonormal signs need a closed, manifold, consistently oriented surface \
+                             (boundary edges {}, non-manifold edges {}, misoriented edges {}); use the winding number",
+                            t.boundary_edges, t.non_manifold_edges, t.inconsistently_oriented_edges
+                        ),
+                    ));
+                }
+                Some(Pseudonormals::new(&m))
+            }
+        };
+        Ok(SignedDistance {
+            index,
+            method,
+            normals,
+        })
+    }
+
+    /// Signed distance at p: negative inside.
+    pub fn distance(&self, p: &Point3<f64>) -> f64 {
+        let c = self.index.closest_point(p);
+        let inside = match &self.normals {
+            Some(n) => {
+                let t = self.index.triangles[c.triangle];
+                let normal = match c.feature {
+                    Feature::Face => n.face[c.triangle],
+                    Feature::Vertex(k) => n.vertex[t[k as usize]],
+                    Feature::Edge(k) => {
+                        let (a, b) = (t[k as usize], t[(k as usize + 1) % 3]);
+                        n.edge[&(a.min(b), a.max(b))]
+                    }
+                };
+                (p - c.point).dot(&normal) < 0.0
+            }
+            None => self.index.winding_number(p) > 0.5,
+        };
+        if inside {
+            -c.distance
+        } else {
+            c.distance
+        }
+    }
+
+    pub fn is_inside(&self, p: &Point3<f64>) -> bool {
+        self.distance(p) < 0.0
+    }
+}
+
+/// A domain given by surfaces: the points inside every `inside` surface and
+/// outside every `outside` surface (a soft-tissue mask: inside the face,
+/// outside the skull). Its signed distance is max_i(±d_i) — exact inside and
+/// near the boundary, a lower bound of the distance far outside.
+pub struct Domain {
+    parts: Vec<(SignedDistance, bool)>,
+}
+
+impl Domain {
+    pub fn inside(surface: SignedDistance) -> Self {
+        Domain {
+            parts: vec![(surface, true)],
+        }
+    }
+
+    /// Inside `outer` and outside `inner`; refuses surfaces that are not
+    /// nested (a vertex of `inner` outside `outer`).
+    pub fn between(outer: SignedDistance, inner: SignedDistance) -> Result<Self> {
+        let bad = inner
+            .index
+            .vertices
+            .par_iter()
+            .filter(|p| outer.index.winding_number(p) < 0.5)
+            .count();
+        if bad > 0 {
+            return Err(Error::input(format!(
+                "the surfaces are not nested: {bad} of {} vertices of the inner surface lie outside the outer one",
+                inner.index.vertices.len()
+            )));
+        }
+        Ok(Domain {
+            parts: vec![(outer, true), (inner, false)],
+        })
+    }
+
+    pub fn distance(&self, p: &Point3<f64>) -> f64 {
+        self.parts
+            .iter()
+            .map(|(s, inside)| {
+                if *inside {
+                    s.distance(p)
+                } else {
+                    -s.distance(p)
+                }
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// Bounds of all surfaces.
+    pub fn bounds(&self) -> (Point3<f64>, Point3<f64>) {
+        self.parts.iter().fold(
+            (
+                Point3::from([f64::INFINITY; 3]),
+                Point3::from([f64::NEG_INFINITY; 3]),
+            ),
+            |(lo, hi), (s, _)| {
+                let (a, b) = s.index.bounding_box();
+                (lo.inf(&a), hi.sup(&b))
+            },
+        )
+    }
+}
+
+/// A scalar field sampled at the nodes of a regular grid (x fastest).
+#[derive(Clone, Debug)]
+pub struct Grid {
+    pub origin: Point3<f64>,
+    pub spacing: f64,
+    pub dims: [usize; 3],
+    pub values: Vec<f64>,
+}
+
+/// Memory the machine can give now (MemAvailable), in bytes, if known.
+fn available_memory() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = s.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+impl Grid {
+    /// Grid dimensions for the box [lo − margin, hi + margin] at spacing h.
+    pub fn dims_for(
+        lo: &Point3<f64>,
+        hi: &Point3<f64>,
+        h: f64,
+        margin: f64,
+    ) -> Result<([usize; 3], Point3<f64>)> {
+        if !(h > 0.0 && h.is_finite()) || !(margin >= 0.0) {
+            return Err(Error::input(format!(
+                "grid spacing {h} must be positive and margin {margin} non-negative"
+            )));
+        }
+        let origin = lo - Vector3::repeat(margin);
+        let ext = hi - lo + Vector3::repeat(2.0 * margin);
+        let dims = [0, 1, 2].map(|k| (ext[k] / h).ceil() as usize + 1);
+        let n = dims.iter().map(|&d| d as u128).product::<u128>();
+        let bytes = n * 8;
+        if let Some(avail) = available_memory() {
+            if bytes > avail as u128 / 2 {
+                return Err(Error::input(format!(
+                    "a {}×{}×{} grid needs {:.1} GiB, more than half of the {:.1} GiB available: use a larger spacing",
+                    dims[0],
+                    dims[1],
+                    dims[2],
+                    bytes as f64 / (1u64 << 30) as f64,
+                    avail as f64 / (1u64 << 30) as f64
+                )));
+            }
+        }
+        Ok((dims, origin))
+    }
+
+    /// Sample `f` on the grid covering [lo − margin, hi + margin] at spacing h, in parallel.
+    pub fn sample(
+        f: impl Fn(&Point3<f64>) -> f64 + Sync,
+        lo: &Point3<f64>,
+        hi: &Point3<f64>,
+        h: f64,
+        margin: f64,
+    ) -> Result<Grid> {
+        let (dims, origin) = Self::dims_for(lo, hi, h, margin)?;
+        let [nx, ny, _] = dims;
+        let n = dims[0] * dims[1] * dims[2];
+        let values: Vec<f64> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let (x, y, z) = (i % nx, (i / nx) % ny, i / (nx * ny));
+                f(&(origin + Vector3::new(x as f64, y as f64, z as f64) * h))
+            })
+            .collect();
+        Ok(Grid {
+            origin,
+            spacing: h,
+            dims,
+            values,
+        })
+    }
+
+    fn at(&self, i: usize, j: usize, k: usize) -> f64 {
+        self.values[i + self.dims[0] * (j + self.dims[1] * k)]
+    }
+
+    /// Trilinear interpolation of the value and its gradient (the exact
+    /// gradient of the trilinear interpolant). Points outside the grid are
+    /// clamped to it.
+    pub fn interpolate(&self, p: &Point3<f64>) -> (f64, Vector3<f64>) {
+        let mut idx = [0usize; 3];
+        let mut f = [0.0; 3];
+        for k in 0..3 {
+            let x = ((p[k] - self.origin[k]) / self.spacing).clamp(0.0, (self.dims[k] - 1) as f64);
+            let i = (x.floor() as usize).min(self.dims[k].saturating_sub(2));
+            idx[k] = i;
+            f[k] = x - i as f64;
+        }
+        let [i, j, k] = idx;
+        let c = |a: usize, b: usize, d: usize| self.at(i + a, j + b, k + d);
+        let (fx, fy, fz) = (f[0], f[1], f[2]);
+        let c00 = c(0, 0, 0) * (1.0 - fx) + c(1, 0, 0) * fx;
+        let c10 = c(0, 1, 0) * (1.0 - fx) + c(1, 1, 0) * fx;
+        let c01 = c(0, 0, 1) * (1.0 - fx) + c(1, 0, 1) * fx;
+        let c11 = c(0, 1, 1) * (1.0 - fx) + c(1, 1, 1) * fx;
+        let c0 = c00 * (1.0 - fy) + c10 * fy;
+        let c1 = c01 * (1.0 - fy) + c11 * fy;
+        let value = c0 * (1.0 - fz) + c1 * fz;
+        let dx0 = (c(1, 0, 0) - c(0, 0, 0)) * (1.0 - fy) + (c(1, 1, 0) - c(0, 1, 0)) * fy;
+        let dx1 = (c(1, 0, 1) - c(0, 0, 1)) * (1.0 - fy) + (c(1, 1, 1) - c(0, 1, 1)) * fy;
+        let gx = dx0 * (1.0 - fz) + dx1 * fz;
+        let gy = (c10 - c00) * (1.0 - fz) + (c11 - c01) * fz;
+        let gz = c1 - c0;
+        (value, Vector3::new(gx, gy, gz) / self.spacing)
+    }
+
+    /// Write as `.vti` image data with the point array `signed_distance`.
+    pub fn write_vti(&self, path: &std::path::Path) -> Result<()> {
+        crate::io::write_image_data(
+            path,
+            [self.origin.x, self.origin.y, self.origin.z],
+            [self.spacing; 3],
+            self.dims,
+            &[DataArray::scalars("signed_distance", self.values.clone())],
+        )
+    }
+}

@@ -1,0 +1,283 @@
+//! Geometry queries against brute force and analytic answers.
+use masque::fem::verify::SplitMix;
+use masque::geometry::triangle::{closest_point_on_triangle, segment_triangle};
+use masque::geometry::{
+    surface_distances, Domain, Grid, SignMethod, SignedDistance, TriangleIndex,
+};
+use masque::mesh::{generate, TriMesh};
+use nalgebra::{Point3, Vector3};
+use std::path::Path;
+
+fn sphere(r: f64, c: Point3<f64>, level: usize) -> TriMesh {
+    let mut s = generate::icosphere(level);
+    for p in &mut s.vertices {
+        *p = c + p.coords * r;
+    }
+    s
+}
+
+fn brute_closest(m: &TriMesh, p: &Point3<f64>) -> f64 {
+    (0..m.triangles.len())
+        .filter(|&t| m.face_normal_area2(t).norm() > 0.0)
+        .map(|t| {
+            let [a, b, c] = m.triangle(t);
+            (closest_point_on_triangle(p, &a, &b, &c).0 - p).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn random_points(n: usize, lo: Point3<f64>, hi: Point3<f64>, seed: u64) -> Vec<Point3<f64>> {
+    let mut r = SplitMix(seed);
+    (0..n)
+        .map(|_| {
+            Point3::new(
+                lo.x + (hi.x - lo.x) * r.next_f64(),
+                lo.y + (hi.y - lo.y) * r.next_f64(),
+                lo.z + (hi.z - lo.z) * r.next_f64(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn closest_point_and_sign_match_brute_force_on_a_sphere() {
+    let s = sphere(10.0, Point3::new(1.0, 2.0, 3.0), 3);
+    let idx = TriangleIndex::new(&s).unwrap();
+    let sd_w = SignedDistance::new(&s, SignMethod::WindingNumber).unwrap();
+    let sd_p = SignedDistance::new(&s, SignMethod::Pseudonormal).unwrap();
+    for p in random_points(
+        2000,
+        Point3::new(-15.0, -15.0, -15.0),
+        Point3::new(17.0, 19.0, 21.0),
+        1,
+    ) {
+        let d = idx.closest_point(&p).distance;
+        assert!((d - brute_closest(&s, &p)).abs() <= 1e-12 * (1.0 + d));
+        let inside = (p - Point3::new(1.0, 2.0, 3.0)).norm() < 10.0;
+        let margin = d > 1e-6;
+        if margin {
+            // Exact polyhedral inside/outside: compare the two sign methods.
+            assert_eq!(sd_w.distance(&p) < 0.0, sd_p.distance(&p) < 0.0, "{p:?}");
+            // Far from the facets, the polyhedron and the sphere agree.
+            if ((p - Point3::new(1.0, 2.0, 3.0)).norm() - 10.0).abs() > 0.2 {
+                assert_eq!(sd_p.distance(&p) < 0.0, inside);
+            }
+        }
+    }
+}
+
+#[test]
+fn winding_number_is_robust_and_matches_exact_sum() {
+    let s = sphere(1.0, Point3::origin(), 3);
+    let idx = TriangleIndex::new(&s).unwrap();
+    for p in random_points(
+        500,
+        Point3::new(-2.0, -2.0, -2.0),
+        Point3::new(2.0, 2.0, 2.0),
+        2,
+    ) {
+        let w = idx.winding_number(&p);
+        let we = idx.winding_number_exact(&p);
+        assert!((w - we).abs() < 0.05, "{p:?}: fast {w} exact {we}");
+        let r = p.coords.norm();
+        if (r - 1.0).abs() > 0.05 {
+            assert!(
+                (we - if r < 1.0 { 1.0 } else { 0.0 }).abs() < 1e-9,
+                "{p:?}: {we}"
+            );
+        }
+    }
+    // A sphere with a hole still classifies points well away from the hole.
+    let mut holed = s.clone();
+    let drop: Vec<usize> = (0..holed.triangles.len())
+        .filter(|&t| holed.triangle(t)[0].z > 0.9)
+        .collect();
+    for &t in drop.iter().rev() {
+        holed.triangles.remove(t);
+    }
+    let h = TriangleIndex::new(&holed).unwrap();
+    assert!(h.winding_number(&Point3::new(0.0, 0.0, -0.5)) > 0.5);
+    assert!(h.winding_number(&Point3::new(0.0, 0.0, -1.5)) < 0.5);
+}
+
+#[test]
+fn segment_hits_are_exact_and_ordered() {
+    let s = sphere(2.0, Point3::origin(), 2);
+    let idx = TriangleIndex::new(&s).unwrap();
+    let a = Point3::new(-5.0, 0.1, 0.2);
+    let b = Point3::new(5.0, 0.1, 0.2);
+    let hits = idx.segment_hits(&a, &b);
+    assert_eq!(hits.len(), 2);
+    assert!(hits[0].t < hits[1].t);
+    let brute: Vec<f64> = (0..s.triangles.len())
+        .filter_map(|t| {
+            let [p, q, r] = s.triangle(t);
+            segment_triangle(&a, &(b - a), 1.0, &p, &q, &r)
+        })
+        .collect();
+    assert_eq!(brute.len(), 2);
+    let first = idx.first_hit(&a, &b).unwrap();
+    assert_eq!(first, hits[0]);
+    assert!((first.point.x + 2.0).abs() < 0.05);
+    // A segment that stops short of the surface hits nothing.
+    assert!(idx.first_hit(&a, &Point3::new(-3.0, 0.1, 0.2)).is_none());
+    let ray = idx
+        .ray_first_hit(&Point3::origin(), &Vector3::new(0.0, 0.0, 1.0), 10.0)
+        .unwrap();
+    assert!((ray.t - ray.point.z).abs() < 1e-12 && ray.t > 1.9 && ray.t <= 2.0);
+}
+
+#[test]
+fn box_distances_are_analytic() {
+    let m = generate::box_tets(Point3::origin(), Point3::new(2.0, 4.0, 6.0), [1, 2, 3]);
+    let b = masque::mesh::topology::extract_boundary(&m).surface;
+    let sd = SignedDistance::new(&b, SignMethod::Pseudonormal).unwrap();
+    let exact = |p: &Point3<f64>| {
+        let q = Vector3::new(
+            (p.x - 1.0).abs() - 1.0,
+            (p.y - 2.0).abs() - 2.0,
+            (p.z - 3.0).abs() - 3.0,
+        );
+        let outside = q.map(|x| x.max(0.0)).norm();
+        outside + q.x.max(q.y).max(q.z).min(0.0)
+    };
+    for p in random_points(
+        3000,
+        Point3::new(-3.0, -3.0, -3.0),
+        Point3::new(5.0, 7.0, 9.0),
+        3,
+    ) {
+        let d = sd.distance(&p);
+        assert!((d - exact(&p)).abs() < 1e-12, "{p:?}: {d} vs {}", exact(&p));
+    }
+}
+
+#[test]
+fn discrepancy_between_concentric_spheres_is_the_radius_gap() {
+    // Exact distance from a point on a polyhedral sphere of radius a to a fine one of radius b.
+    let a = sphere(5.0, Point3::origin(), 4);
+    let b = sphere(7.0, Point3::origin(), 5);
+    let d = surface_distances(&a, &b, 0.5).unwrap();
+    eprintln!("{d:?}");
+    // Faceting: vertices lie on the spheres, facet centres up to r(1 − cos θ) inside.
+    assert!((d.a_to_b.discrepancy - 2.0).abs() < 0.02, "{d:?}");
+    assert!((d.b_to_a.discrepancy - 2.0).abs() < 0.02, "{d:?}");
+    assert!(d.hausdorff >= 2.0 - 1e-9 && d.hausdorff < 2.05, "{d:?}");
+    // Identical surfaces: zero.
+    let z = surface_distances(&a, &a, 0.5).unwrap();
+    assert!(z.hausdorff < 1e-12 && z.a_to_b.discrepancy < 1e-12);
+}
+
+#[test]
+fn grid_interpolates_value_and_gradient() {
+    let s = sphere(3.0, Point3::origin(), 4);
+    let sd = SignedDistance::new(&s, SignMethod::Pseudonormal).unwrap();
+    let (lo, hi) = s.bounds().unwrap();
+    let g = Grid::sample(|p| sd.distance(p), &lo, &hi, 0.25, 1.0).unwrap();
+    assert_eq!(
+        g.dims,
+        [0, 1, 2].map(|k| ((hi[k] - lo[k] + 2.0) / 0.25).ceil() as usize + 1)
+    );
+    // Near the surface, |∇d| ≈ 1 and d ≈ |x| − 3.
+    for p in random_points(
+        200,
+        Point3::new(-3.5, -3.5, -3.5),
+        Point3::new(3.5, 3.5, 3.5),
+        4,
+    ) {
+        let r = p.coords.norm();
+        if (r - 3.0).abs() < 0.5 && r > 1.0 {
+            let (v, gr) = g.interpolate(&p);
+            assert!((v - (r - 3.0)).abs() < 0.05, "{p:?}: {v} vs {}", r - 3.0);
+            assert!((gr.norm() - 1.0).abs() < 0.1, "{gr:?}");
+            assert!(gr.normalize().dot(&(p.coords / r)) > 0.98);
+        }
+    }
+    // A linear field is reproduced exactly, with its gradient.
+    let lin = Grid::sample(|p| 2.0 * p.x - p.y + 0.5 * p.z + 1.0, &lo, &hi, 0.5, 0.0).unwrap();
+    let (v, gr) = lin.interpolate(&Point3::new(0.3, -1.1, 2.2));
+    assert!((v - (0.6 + 1.1 + 1.1 + 1.0)).abs() < 1e-12);
+    assert!((gr - Vector3::new(2.0, -1.0, 0.5)).norm() < 1e-12);
+}
+
+#[test]
+fn mask_domain_is_inside_face_and_outside_skull() {
+    let face =
+        SignedDistance::new(&sphere(10.0, Point3::origin(), 3), SignMethod::Pseudonormal).unwrap();
+    let skull =
+        SignedDistance::new(&sphere(6.0, Point3::origin(), 3), SignMethod::Pseudonormal).unwrap();
+    let mask = Domain::between(face, skull).unwrap();
+    assert!(mask.distance(&Point3::new(8.0, 0.0, 0.0)) < 0.0);
+    assert!(mask.distance(&Point3::new(0.0, 0.0, 0.0)) > 0.0); // inside the skull: not tissue
+    assert!(mask.distance(&Point3::new(0.0, 12.0, 0.0)) > 0.0);
+    // Not nested: refused.
+    let a =
+        SignedDistance::new(&sphere(5.0, Point3::origin(), 2), SignMethod::WindingNumber).unwrap();
+    let b = SignedDistance::new(
+        &sphere(5.0, Point3::new(8.0, 0.0, 0.0), 2),
+        SignMethod::WindingNumber,
+    )
+    .unwrap();
+    let e = Domain::between(a, b).err().unwrap();
+    assert!(e.to_string().contains("not nested"));
+}
+
+#[test]
+fn bad_surfaces_are_refused_and_degenerate_triangles_ignored() {
+    assert!(TriangleIndex::new(&TriMesh::default()).is_err());
+    let mut s = sphere(1.0, Point3::origin(), 1);
+    s.vertices[0].x = f64::NAN;
+    assert!(TriangleIndex::new(&s)
+        .unwrap_err()
+        .to_string()
+        .contains("non-finite"));
+    // Degenerate triangles are left out; queries are unchanged.
+    let mut s = sphere(1.0, Point3::origin(), 2);
+    let n = s.vertices.len();
+    s.triangles.push([0, 0, 1]);
+    s.triangles.push([0, 1, n - 1]);
+    s.vertices.push(s.vertices[0]);
+    let last = s.triangles.len() - 1;
+    s.triangles[last] = [0, n, 1]; // zero area: vertex n duplicates vertex 0
+    let idx = TriangleIndex::new(&s).unwrap();
+    assert_eq!(idx.degenerate, 2);
+    let p = Point3::new(0.3, 0.2, 2.0);
+    assert!((idx.closest_point(&p).distance - brute_closest(&s, &p)).abs() < 1e-12);
+    // A grid too large for memory is refused with its size.
+    let e = Grid::dims_for(&Point3::origin(), &Point3::new(1e4, 1e4, 1e4), 0.01, 0.0).unwrap_err();
+    assert!(e.to_string().contains("GiB"), "{e}");
+}
+
+fn realdata(name: &str) -> Option<TriMesh> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/realdata")
+        .join(name);
+    if !p.exists() {
+        eprintln!(
+            "skipping: {} not found (../shared/realdata is absent)",
+            p.display()
+        );
+        return None;
+    }
+    Some(masque::io::read_surface(&p).unwrap())
+}
+
+#[test]
+fn closest_point_equals_brute_force_on_real_surfaces() {
+    for name in ["mne_sample_outer_skin.stl", "skull_scan_defective.stl"] {
+        let Some(mut m) = realdata(name) else { return };
+        masque::mesh::topology::merge_duplicate_vertices(&mut m, 0.0);
+        let idx = TriangleIndex::new(&m).unwrap();
+        let (lo, hi) = m.bounds().unwrap();
+        let ext = hi - lo;
+        let n = if m.triangles.len() > 20000 { 300 } else { 2000 };
+        for p in random_points(n, lo - ext * 0.2, hi + ext * 0.2, 5) {
+            let d = idx.closest_point(&p).distance;
+            let b = brute_closest(&m, &p);
+            assert!(
+                (d - b).abs() <= 1e-12 * ext.norm(),
+                "{name}: {p:?}: {d} vs {b}"
+            );
+        }
+    }
+}
