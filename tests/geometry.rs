@@ -281,3 +281,71 @@ fn closest_point_equals_brute_force_on_real_surfaces() {
         }
     }
 }
+
+/// An asymmetric closed blob (no symmetry for the alignment to confuse).
+fn blob(level: usize) -> TriMesh {
+    let mut s = generate::icosphere(level);
+    for p in &mut s.vertices {
+        let u = p.coords;
+        let r =
+            10.0 * (1.0 + 0.25 * u.x + 0.15 * u.x * u.y + 0.2 * u.z * u.z - 0.1 * u.y * u.z * u.x);
+        *p = Point3::from(Vector3::new(1.3 * u.x, 0.9 * u.y, 0.7 * u.z) * r);
+    }
+    s
+}
+
+#[test]
+fn icp_recovers_a_known_rigid_and_similarity_transform() {
+    use masque::geometry::icp::{align, IcpOptions};
+    let fixed = blob(4);
+    let rot = nalgebra::Rotation3::from_euler_angles(0.4, -0.3, 0.8).into_inner();
+    let t = Vector3::new(5.0, -3.0, 12.0);
+    for (scale, s) in [(false, 1.0), (true, 1.3)] {
+        // moving = inverse transform of fixed, so aligning it back must give (s, rot, t).
+        let mut moving = fixed.clone();
+        for p in &mut moving.vertices {
+            *p = Point3::from(rot.transpose() * (p.coords - t) / s);
+        }
+        let r = align(
+            &moving,
+            &fixed,
+            IcpOptions {
+                scale,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert!(r.rms_initial > 1.0);
+        assert!(r.rms_final < 1e-6, "{r:?}");
+        let m = r.transform.matrix();
+        assert!((m - rot).norm() < 1e-6, "{r:?}");
+        assert!(
+            (Vector3::from(r.transform.translation) - t).norm() < 1e-5,
+            "{r:?}"
+        );
+        assert!((r.transform.scale - s).abs() < 1e-7, "{r:?}");
+    }
+}
+
+#[test]
+fn icp_aligns_a_partial_surface_from_a_rough_start() {
+    use masque::geometry::icp::{align, IcpOptions};
+    let fixed = blob(4);
+    // The moving surface is only part of the fixed one (its vertices with y > −2),
+    // so principal axes do not match and ICP has to converge by itself.
+    let rot = nalgebra::Rotation3::from_euler_angles(0.15, -0.1, 0.2).into_inner();
+    let t = Vector3::new(1.5, -1.0, 2.0);
+    let keep: Vec<usize> = (0..fixed.vertices.len())
+        .filter(|&i| fixed.vertices[i].y > -2.0)
+        .collect();
+    let moving = TriMesh::new(
+        keep.iter()
+            .map(|&i| Point3::from(rot.transpose() * (fixed.vertices[i].coords - t)))
+            .collect(),
+        vec![],
+    );
+    let r = align(&moving, &fixed, IcpOptions::default()).unwrap();
+    assert!(r.rms_initial > 0.5, "{r:?}");
+    assert!(r.rms_final < 1e-6, "{r:?}");
+    assert!((r.transform.matrix() - rot).norm() < 1e-5, "{r:?}");
+}

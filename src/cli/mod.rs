@@ -3,6 +3,7 @@
 mod convert;
 mod demo;
 mod generate;
+mod geometry;
 mod info;
 mod solve;
 
@@ -29,6 +30,12 @@ pub enum Command {
     Solve(solve::Args),
     /// Generate a test mesh: a box or a spherical shell of tets.
     Generate(generate::Args),
+    /// Signed distance (negative inside) of a surface or a mask domain, sampled on a grid (.vti).
+    Sdf(geometry::SdfArgs),
+    /// Distances between two surfaces: the discrepancy D, mean, Hausdorff both ways.
+    Distance(geometry::DistanceArgs),
+    /// Rigid or similarity alignment (point-to-plane ICP) of one surface onto another.
+    Align(geometry::AlignArgs),
     /// The main job on embedded data: every stage of masque, with its figures.
     Demo(demo::Args),
 }
@@ -40,6 +47,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Solve(a) => solve::run(a),
         Command::Generate(a) => generate::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Sdf(a) => geometry::sdf(a),
+        Command::Distance(a) => geometry::distance_cmd(a),
+        Command::Align(a) => geometry::align_cmd(a),
     }
 }
 

@@ -5,6 +5,7 @@
 
 pub mod bvh;
 pub mod distance;
+pub mod icp;
 pub mod sdf;
 pub mod triangle;
 

@@ -1,0 +1,214 @@
+//! `masque sdf`, `masque distance`, `masque align`.
+
+use masque::geometry::icp::{align, IcpOptions};
+use masque::geometry::{distance, surface_distances, Domain, Grid, SignMethod, SignedDistance};
+use masque::mesh::{topology, DataArray, TriMesh};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+fn read(path: &Path) -> anyhow::Result<TriMesh> {
+    let mut m = masque::io::read_surface(path)?;
+    topology::merge_duplicate_vertices(&mut m, 0.0);
+    Ok(m)
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum Sign {
+    /// Generalized winding number: robust to holes and several components.
+    Winding,
+    /// Angle-weighted pseudonormals: closed manifold surfaces only, faster.
+    Pseudonormal,
+}
+
+impl From<Sign> for SignMethod {
+    fn from(s: Sign) -> Self {
+        match s {
+            Sign::Winding => SignMethod::WindingNumber,
+            Sign::Pseudonormal => SignMethod::Pseudonormal,
+        }
+    }
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SdfArgs {
+    /// The surface whose inside is the domain (e.g. the face).
+    #[arg(long)]
+    pub surface: PathBuf,
+    /// A surface whose inside is removed from the domain (e.g. the skull, for a mask).
+    #[arg(long = "outside-of")]
+    pub outside_of: Option<PathBuf>,
+    /// Grid spacing (units of the input).
+    #[arg(long)]
+    pub spacing: f64,
+    /// Margin around the surfaces' bounding box (default: 5 spacings).
+    #[arg(long)]
+    pub margin: Option<f64>,
+    #[arg(long, value_enum, default_value = "winding")]
+    pub sign: Sign,
+    /// Output image data (.vti) with point data `signed_distance`.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Serialize)]
+struct SdfReport {
+    dims: [usize; 3],
+    points: usize,
+    origin: [f64; 3],
+    spacing: f64,
+    min: f64,
+    max: f64,
+    seconds: f64,
+    queries_per_second: f64,
+    output: String,
+}
+
+pub fn sdf(a: SdfArgs) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let s = read(&a.surface)?;
+    let outer = SignedDistance::new(&s, a.sign.into()).map_err(|e| e.in_file(&a.surface))?;
+    let domain = match &a.outside_of {
+        None => Domain::inside(outer),
+        Some(p) => {
+            let inner = SignedDistance::new(&read(p)?, a.sign.into()).map_err(|e| e.in_file(p))?;
+            Domain::between(outer, inner)?
+        }
+    };
+    let (lo, hi) = domain.bounds();
+    let margin = a.margin.unwrap_or(5.0 * a.spacing);
+    let t1 = Instant::now();
+    let g = Grid::sample(|p| domain.distance(p), &lo, &hi, a.spacing, margin)?;
+    let dt = t1.elapsed().as_secs_f64();
+    g.write_vti(&a.out)?;
+    let r = SdfReport {
+        dims: g.dims,
+        points: g.values.len(),
+        origin: [g.origin.x, g.origin.y, g.origin.z],
+        spacing: g.spacing,
+        min: g.values.iter().copied().fold(f64::INFINITY, f64::min),
+        max: g.values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        seconds: t0.elapsed().as_secs_f64(),
+        queries_per_second: g.values.len() as f64 / dt,
+        output: a.out.display().to_string(),
+    };
+    if a.json {
+        return super::print_json(&r);
+    }
+    println!(
+        "{}×{}×{} grid, spacing {}, signed distance in [{:.4}, {:.4}], {:.2} s ({:.0} queries/s); wrote {}",
+        r.dims[0], r.dims[1], r.dims[2], r.spacing, r.min, r.max, r.seconds, r.queries_per_second, r.output
+    );
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct DistanceArgs {
+    pub a: PathBuf,
+    pub b: PathBuf,
+    /// Sampling resolution on each surface (default: 1/200 of A's bounding-box diagonal).
+    #[arg(long)]
+    pub resolution: Option<f64>,
+    /// Write A with point data `signed_distance` (to B, negative inside B) and `error_mm` (its magnitude).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn distance_cmd(a: DistanceArgs) -> anyhow::Result<()> {
+    let ma = read(&a.a)?;
+    let mb = read(&a.b)?;
+    let diag = ma.bounds().map(|(l, h)| (h - l).norm()).unwrap_or(1.0);
+    let h = a.resolution.unwrap_or(diag / 200.0);
+    if !(h > 0.0) {
+        anyhow::bail!(masque::Error::input("--resolution must be positive"));
+    }
+    let d = surface_distances(&ma, &mb, h)?;
+    if let Some(out) = &a.out {
+        let sd =
+            SignedDistance::new(&mb, SignMethod::WindingNumber).map_err(|e| e.in_file(&a.b))?;
+        let v = distance::vertex_distances(&ma, &sd);
+        let mut m = ma.clone();
+        m.data.set_point(DataArray::scalars(
+            "error_mm",
+            v.iter().map(|x| x.abs()).collect(),
+        ));
+        m.data.set_point(DataArray::scalars("signed_distance", v));
+        masque::io::write_surface(out, &m)?;
+    }
+    if a.json {
+        return super::print_json(&d);
+    }
+    println!(
+        "A = {}, B = {}, sampling resolution {h:.4}",
+        a.a.display(),
+        a.b.display()
+    );
+    println!("                    A → B        B → A");
+    println!(
+        "  D (RMS)       {:>10.5}   {:>10.5}",
+        d.a_to_b.discrepancy, d.b_to_a.discrepancy
+    );
+    println!(
+        "  mean          {:>10.5}   {:>10.5}",
+        d.a_to_b.mean, d.b_to_a.mean
+    );
+    println!(
+        "  Hausdorff     {:>10.5}   {:>10.5}",
+        d.a_to_b.hausdorff, d.b_to_a.hausdorff
+    );
+    println!("  symmetric Hausdorff {:.5}", d.hausdorff);
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct AlignArgs {
+    #[arg(long)]
+    pub moving: PathBuf,
+    #[arg(long)]
+    pub fixed: PathBuf,
+    /// The moving surface after alignment.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Similarity (with a uniform scale) instead of rigid.
+    #[arg(long)]
+    pub scale: bool,
+    #[arg(long, default_value_t = 100)]
+    pub max_iter: usize,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn align_cmd(a: AlignArgs) -> anyhow::Result<()> {
+    let moving = masque::io::read_surface(&a.moving)?;
+    let fixed = read(&a.fixed)?;
+    let r = align(
+        &moving,
+        &fixed,
+        IcpOptions {
+            scale: a.scale,
+            max_iterations: a.max_iter,
+            ..Default::default()
+        },
+    )?;
+    let mut out = moving.clone();
+    for p in &mut out.vertices {
+        *p = r.transform.apply(p);
+    }
+    masque::io::write_surface(&a.out, &out)?;
+    if a.json {
+        return super::print_json(&r);
+    }
+    println!(
+        "{} iterations: RMS distance {:.5} → {:.5}, scale {:.6}; wrote {}",
+        r.iterations,
+        r.rms_initial,
+        r.rms_final,
+        r.transform.scale,
+        a.out.display()
+    );
+    Ok(())
+}
