@@ -39,8 +39,12 @@ pub struct SdfArgs {
     #[arg(long = "outside-of")]
     pub outside_of: Option<PathBuf>,
     /// Grid spacing (units of the input).
+    #[arg(long, required_unless_present = "points")]
+    pub spacing: Option<f64>,
+    /// Instead of a grid: evaluate at the points of this text file (x y z per
+    /// line, spaces or commas) and write `x,y,z,signed_distance` rows to `--out` (.csv).
     #[arg(long)]
-    pub spacing: f64,
+    pub points: Option<PathBuf>,
     /// Margin around the surfaces' bounding box (default: 5 spacings).
     #[arg(long)]
     pub margin: Option<f64>,
@@ -77,10 +81,14 @@ pub fn sdf(a: SdfArgs) -> anyhow::Result<()> {
             Domain::between(outer, inner)?
         }
     };
+    if let Some(pts) = &a.points {
+        return sdf_points(&domain, pts, &a.out, a.json, t0);
+    }
+    let spacing = a.spacing.unwrap_or_default();
     let (lo, hi) = domain.bounds();
-    let margin = a.margin.unwrap_or(5.0 * a.spacing);
+    let margin = a.margin.unwrap_or(5.0 * spacing);
     let t1 = Instant::now();
-    let g = Grid::sample(|p| domain.distance(p), &lo, &hi, a.spacing, margin)?;
+    let g = Grid::sample(|p| domain.distance(p), &lo, &hi, spacing, margin)?;
     let dt = t1.elapsed().as_secs_f64();
     g.write_vti(&a.out)?;
     let r = SdfReport {
@@ -101,6 +109,67 @@ pub fn sdf(a: SdfArgs) -> anyhow::Result<()> {
         "{}×{}×{} grid, spacing {}, signed distance in [{:.4}, {:.4}], {:.2} s ({:.0} queries/s); wrote {}",
         r.dims[0], r.dims[1], r.dims[2], r.spacing, r.min, r.max, r.seconds, r.queries_per_second, r.output
     );
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct PointsReport {
+    points: usize,
+    query_seconds: f64,
+    queries_per_second: f64,
+    seconds: f64,
+    output: String,
+}
+
+fn read_points(path: &Path) -> masque::Result<Vec<nalgebra::Point3<f64>>> {
+    let text = std::fs::read_to_string(path).map_err(|e| masque::Error::io(path, e))?;
+    let mut out = Vec::new();
+    for (ln, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let v: Vec<f64> = line
+            .split(|c: char| c == ',' || c.is_whitespace())
+            .filter(|s| !s.is_empty())
+            .map(|s| s.parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| masque::Error::parse(path, Some(ln + 1), "expected three numbers x y z"))?;
+        if v.len() != 3 || !v.iter().all(|x| x.is_finite()) {
+            return Err(masque::Error::parse(path, Some(ln + 1), "expected three finite numbers x y z"));
+        }
+        out.push(nalgebra::Point3::new(v[0], v[1], v[2]));
+    }
+    if out.is_empty() {
+        return Err(masque::Error::parse(path, None, "no points"));
+    }
+    Ok(out)
+}
+
+fn sdf_points(domain: &Domain, pts: &Path, out: &Path, json: bool, t0: Instant) -> anyhow::Result<()> {
+    use rayon::prelude::*;
+    use std::fmt::Write as _;
+    let p = read_points(pts)?;
+    let t1 = Instant::now();
+    let d: Vec<f64> = p.par_iter().map(|x| domain.distance(x)).collect();
+    let qs = t1.elapsed().as_secs_f64();
+    let mut text = String::with_capacity(p.len() * 64);
+    text.push_str("x,y,z,signed_distance\n");
+    for (x, v) in p.iter().zip(&d) {
+        let _ = writeln!(text, "{:?},{:?},{:?},{:?}", x.x, x.y, x.z, v);
+    }
+    masque::io::atomic_write(out, |w| w.write_all(text.as_bytes()))?;
+    let r = PointsReport {
+        points: p.len(),
+        query_seconds: qs,
+        queries_per_second: p.len() as f64 / qs,
+        seconds: t0.elapsed().as_secs_f64(),
+        output: out.display().to_string(),
+    };
+    if json {
+        return super::print_json(&r);
+    }
+    println!("{} points in {:.3} s ({:.0} queries/s); wrote {}", r.points, r.query_seconds, r.queries_per_second, r.output);
     Ok(())
 }
 
