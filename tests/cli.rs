@@ -245,7 +245,14 @@ fn geometry_commands_report_numbers_and_refuse_bad_input() {
     write_sphere(&inner, 6.0, [0.0; 3], 4);
     write_sphere(&far, 6.0, [30.0, 0.0, 0.0], 2);
     // distance: D between concentric spheres is the radius gap.
-    let (code, out, err) = run(&["distance", s(&outer), s(&inner), "--json", "--out", s(&d.join("map.vtp"))]);
+    let (code, out, err) = run(&[
+        "distance",
+        s(&outer),
+        s(&inner),
+        "--json",
+        "--out",
+        s(&d.join("map.vtp")),
+    ]);
     assert_eq!(code, 0, "{err}");
     let j: serde_json::Value = serde_json::from_str(&out).unwrap();
     let dab = j["a_to_b"]["discrepancy"].as_f64().unwrap();
@@ -254,7 +261,18 @@ fn geometry_commands_report_numbers_and_refuse_bad_input() {
     assert!(map.data.point("signed_distance").is_some() && map.data.point("error_mm").is_some());
     // sdf of a mask: inside the outer sphere, outside the inner one.
     let vti = d.join("mask.vti");
-    let (code, out, err) = run(&["sdf", "--surface", s(&outer), "--outside-of", s(&inner), "--spacing", "1", "--json", "--out", s(&vti)]);
+    let (code, out, err) = run(&[
+        "sdf",
+        "--surface",
+        s(&outer),
+        "--outside-of",
+        s(&inner),
+        "--spacing",
+        "1",
+        "--json",
+        "--out",
+        s(&vti),
+    ]);
     assert_eq!(code, 0, "{err}");
     let j: serde_json::Value = serde_json::from_str(&out).unwrap();
     // Deepest tissue point is midway: −2 (polyhedral spheres: a little less).
@@ -268,18 +286,86 @@ fn geometry_commands_report_numbers_and_refuse_bad_input() {
         assert!(!out.exists(), "{args:?} wrote {}", out.display());
     };
     let o = d.join("x.vti");
-    bad(&["sdf", "--surface", s(&outer), "--outside-of", s(&far), "--spacing", "1", "--out", s(&o)], &o, "not nested");
-    bad(&["sdf", "--surface", s(&outer), "--spacing", "0.0001", "--out", s(&o)], &o, "GiB");
+    bad(
+        &[
+            "sdf",
+            "--surface",
+            s(&outer),
+            "--outside-of",
+            s(&far),
+            "--spacing",
+            "1",
+            "--out",
+            s(&o),
+        ],
+        &o,
+        "not nested",
+    );
+    bad(
+        &[
+            "sdf",
+            "--surface",
+            s(&outer),
+            "--spacing",
+            "0.0001",
+            "--out",
+            s(&o),
+        ],
+        &o,
+        "GiB",
+    );
     let empty = d.join("empty.stl");
     std::fs::write(&empty, b"").unwrap();
-    bad(&["sdf", "--surface", s(&empty), "--spacing", "1", "--out", s(&o)], &o, "empty");
+    bad(
+        &[
+            "sdf",
+            "--surface",
+            s(&empty),
+            "--spacing",
+            "1",
+            "--out",
+            s(&o),
+        ],
+        &o,
+        "empty",
+    );
     let open = d.join("open.obj");
     std::fs::write(&open, b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
-    bad(&["sdf", "--surface", s(&open), "--sign", "pseudonormal", "--spacing", "0.1", "--out", s(&o)], &o, "closed");
+    bad(
+        &[
+            "sdf",
+            "--surface",
+            s(&open),
+            "--sign",
+            "pseudonormal",
+            "--spacing",
+            "0.1",
+            "--out",
+            s(&o),
+        ],
+        &o,
+        "closed",
+    );
     let nan = d.join("nan.obj");
     std::fs::write(&nan, b"v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n").unwrap();
     let m = d.join("m.vtp");
-    bad(&["distance", s(&nan), s(&outer), "--out", s(&m)], &m, "non-finite");
+    bad(
+        &["distance", s(&nan), s(&outer), "--out", s(&m)],
+        &m,
+        "non-finite",
+    );
     let al = d.join("al.stl");
-    bad(&["align", "--moving", s(&empty), "--fixed", s(&outer), "--out", s(&al)], &al, "empty");
+    bad(
+        &[
+            "align",
+            "--moving",
+            s(&empty),
+            "--fixed",
+            s(&outer),
+            "--out",
+            s(&al),
+        ],
+        &al,
+        "empty",
+    );
 }

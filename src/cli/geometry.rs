@@ -134,9 +134,15 @@ fn read_points(path: &Path) -> masque::Result<Vec<nalgebra::Point3<f64>>> {
             .filter(|s| !s.is_empty())
             .map(|s| s.parse::<f64>())
             .collect::<Result<_, _>>()
-            .map_err(|_| masque::Error::parse(path, Some(ln + 1), "expected three numbers x y z"))?;
+            .map_err(|_| {
+                masque::Error::parse(path, Some(ln + 1), "expected three numbers x y z")
+            })?;
         if v.len() != 3 || !v.iter().all(|x| x.is_finite()) {
-            return Err(masque::Error::parse(path, Some(ln + 1), "expected three finite numbers x y z"));
+            return Err(masque::Error::parse(
+                path,
+                Some(ln + 1),
+                "expected three finite numbers x y z",
+            ));
         }
         out.push(nalgebra::Point3::new(v[0], v[1], v[2]));
     }
@@ -146,7 +152,13 @@ fn read_points(path: &Path) -> masque::Result<Vec<nalgebra::Point3<f64>>> {
     Ok(out)
 }
 
-fn sdf_points(domain: &Domain, pts: &Path, out: &Path, json: bool, t0: Instant) -> anyhow::Result<()> {
+fn sdf_points(
+    domain: &Domain,
+    pts: &Path,
+    out: &Path,
+    json: bool,
+    t0: Instant,
+) -> anyhow::Result<()> {
     use rayon::prelude::*;
     use std::fmt::Write as _;
     let p = read_points(pts)?;
@@ -169,7 +181,10 @@ fn sdf_points(domain: &Domain, pts: &Path, out: &Path, json: bool, t0: Instant) 
     if json {
         return super::print_json(&r);
     }
-    println!("{} points in {:.3} s ({:.0} queries/s); wrote {}", r.points, r.query_seconds, r.queries_per_second, r.output);
+    println!(
+        "{} points in {:.3} s ({:.0} queries/s); wrote {}",
+        r.points, r.query_seconds, r.queries_per_second, r.output
+    );
     Ok(())
 }
 

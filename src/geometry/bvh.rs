@@ -13,7 +13,7 @@ use crate::mesh::TriMesh;
 use nalgebra::{Point3, Vector3};
 use std::f64::consts::PI;
 
-const LEAF: usize = 4;
+const LEAF: usize = 12;
 
 #[derive(Clone, Debug)]
 struct Node {
@@ -23,7 +23,12 @@ struct Node {
     start: u32,
     count: u32,
     leaf: bool,
-    /// Σ area·n over the node's triangles, and its area-weighted centre and radius (for the dipole term).
+}
+
+/// Per node: Σ area·n over its triangles, their area-weighted centre and the
+/// radius of a ball about it holding them (for the dipole term).
+#[derive(Clone, Debug)]
+struct Dipole {
     dipole: Vector3<f64>,
     center: Point3<f64>,
     radius: f64,
@@ -54,7 +59,13 @@ pub struct TriangleIndex {
     pub vertices: Vec<Point3<f64>>,
     pub triangles: Vec<[usize; 3]>,
     nodes: Vec<Node>,
+    dipoles: Vec<Dipole>,
     order: Vec<u32>,
+    /// Corner coordinates of the indexed triangles, in leaf order (cache-friendly queries).
+    corners: Vec<[Point3<f64>; 3]>,
+    /// Unit normal and offset (n·x = c) of each triangle's plane, in leaf order:
+    /// the plane distance bounds the triangle distance from below.
+    planes: Vec<(Vector3<f64>, f64)>,
     /// Triangles left out of the index as degenerate.
     pub degenerate: usize,
 }
@@ -94,11 +105,29 @@ impl TriangleIndex {
             vertices: v.clone(),
             triangles: mesh.triangles.clone(),
             nodes: Vec::with_capacity(2 * ids.len() / LEAF + 1),
+            dipoles: Vec::with_capacity(2 * ids.len() / LEAF + 1),
             order: Vec::new(),
+            corners: Vec::new(),
+            planes: Vec::new(),
             degenerate,
         };
         let n = ids.len();
         idx.build(&mut ids, 0, n, &centroids);
+        idx.corners = ids
+            .iter()
+            .map(|&t| {
+                let [a, b, c] = idx.triangles[t as usize];
+                [idx.vertices[a], idx.vertices[b], idx.vertices[c]]
+            })
+            .collect();
+        idx.planes = idx
+            .corners
+            .iter()
+            .map(|[a, b, c]| {
+                let n = (b - a).cross(&(c - a)).normalize();
+                (n, n.dot(&a.coords))
+            })
+            .collect();
         idx.order = ids;
         Ok(idx)
     }
@@ -136,6 +165,8 @@ impl TriangleIndex {
             start: offset as u32,
             count: ids.len() as u32,
             leaf: true,
+        });
+        self.dipoles.push(Dipole {
             dipole,
             center,
             radius,
@@ -213,43 +244,59 @@ impl TriangleIndex {
             barycentric: [0.0; 3],
         };
         let mut best2 = f64::INFINITY;
-        let mut stack: Vec<usize> = Vec::with_capacity(64);
-        stack.push(0);
-        while let Some(i) = stack.pop() {
-            let n = &self.nodes[i];
-            if Self::box_dist2(n, p) >= best2 {
+        // Depth-first, nearer child first; entries carry their box distance.
+        let mut stack = [(0u32, 0.0f64); 96];
+        let mut top = 1usize;
+        stack[0] = (0, Self::box_dist2(&self.nodes[0], p));
+        while top > 0 {
+            top -= 1;
+            let (i, d) = stack[top];
+            if d >= best2 {
                 continue;
             }
+            let n = &self.nodes[i as usize];
             if n.leaf {
-                for &t in &self.order[n.start as usize..(n.start + n.count) as usize] {
-                    let (a, b, c) = self.tri(t as usize);
-                    let (q, f, bc) = closest_point_on_triangle(p, &a, &b, &c);
+                let (s0, s1) = (n.start as usize, (n.start + n.count) as usize);
+                for k in s0..s1 {
+                    let (nrm, off) = &self.planes[k];
+                    let h = nrm.dot(&p.coords) - off;
+                    if h * h > best2 {
+                        continue;
+                    }
+                    let [a, b, c] = &self.corners[k];
+                    let (q, f, bc) = closest_point_on_triangle(p, a, b, c);
                     let d2 = (q - p).norm_squared();
+                    let t = self.order[k] as usize;
                     // Ties: the lower triangle id, so the answer does not depend on the tree.
-                    if d2 < best2 || (d2 == best2 && (t as usize) < best.triangle) {
+                    if d2 < best2 || (d2 == best2 && t < best.triangle) {
                         best2 = d2;
                         best = Closest {
                             point: q,
                             distance: 0.0,
-                            triangle: t as usize,
+                            triangle: t,
                             feature: f,
                             barycentric: bc,
                         };
                     }
                 }
             } else {
-                let (l, r) = (n.start as usize, n.count as usize);
+                let (l, r) = (n.start, n.count);
                 let (dl, dr) = (
-                    Self::box_dist2(&self.nodes[l], p),
-                    Self::box_dist2(&self.nodes[r], p),
+                    Self::box_dist2(&self.nodes[l as usize], p),
+                    Self::box_dist2(&self.nodes[r as usize], p),
                 );
-                // Push the farther child first so the nearer is explored first.
-                if dl < dr {
-                    stack.push(r);
-                    stack.push(l);
+                let (near, far) = if dl < dr {
+                    ((l, dl), (r, dr))
                 } else {
-                    stack.push(l);
-                    stack.push(r);
+                    ((r, dr), (l, dl))
+                };
+                if far.1 < best2 {
+                    stack[top] = far;
+                    top += 1;
+                }
+                if near.1 < best2 {
+                    stack[top] = near;
+                    top += 1;
                 }
             }
         }
@@ -363,15 +410,15 @@ impl TriangleIndex {
         let mut stack = vec![0usize];
         while let Some(i) = stack.pop() {
             let n = &self.nodes[i];
-            let r = n.center - p;
+            let dp = &self.dipoles[i];
+            let r = dp.center - p;
             let dist = r.norm();
-            if dist > beta * n.radius {
+            if dist > beta * dp.radius {
                 // Dipole: Ω ≈ N·(c − p)/|c − p|³.
-                w += n.dipole.dot(&r) / (dist * dist * dist);
+                w += dp.dipole.dot(&r) / (dist * dist * dist);
             } else if n.leaf {
-                for &t in &self.order[n.start as usize..(n.start + n.count) as usize] {
-                    let (a, b, c) = self.tri(t as usize);
-                    w += solid_angle(p, &a, &b, &c);
+                for [a, b, c] in &self.corners[n.start as usize..(n.start + n.count) as usize] {
+                    w += solid_angle(p, a, b, c);
                 }
             } else {
                 stack.push(n.start as usize);
