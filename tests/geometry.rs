@@ -349,3 +349,22 @@ fn icp_aligns_a_partial_surface_from_a_rough_start() {
     assert!(r.rms_final < 1e-6, "{r:?}");
     assert!((r.transform.matrix() - rot).norm() < 1e-5, "{r:?}");
 }
+
+#[test]
+fn batch_queries_in_morton_order_equal_single_queries() {
+    let s = blob(3);
+    let dom = Domain::inside(SignedDistance::new(&s, SignMethod::Pseudonormal).unwrap());
+    let pts = random_points(
+        5000,
+        Point3::new(-20.0, -20.0, -20.0),
+        Point3::new(20.0, 20.0, 20.0),
+        9,
+    );
+    let batch = dom.distances(&pts);
+    for (p, d) in pts.iter().zip(&batch) {
+        assert_eq!(d.to_bits(), dom.distance(p).to_bits());
+    }
+    let mut order = masque::geometry::sdf::morton_order(&pts);
+    order.sort_unstable();
+    assert_eq!(order, (0..pts.len()).collect::<Vec<_>>());
+}

@@ -159,11 +159,10 @@ fn sdf_points(
     json: bool,
     t0: Instant,
 ) -> anyhow::Result<()> {
-    use rayon::prelude::*;
     use std::fmt::Write as _;
     let p = read_points(pts)?;
     let t1 = Instant::now();
-    let d: Vec<f64> = p.par_iter().map(|x| domain.distance(x)).collect();
+    let d = domain.distances(&p);
     let qs = t1.elapsed().as_secs_f64();
     let mut text = String::with_capacity(p.len() * 64);
     text.push_str("x,y,z,signed_distance\n");

@@ -167,6 +167,22 @@ impl Domain {
     }
 
     /// Bounds of all surfaces.
+    /// Signed distance at many points, in parallel. The points are visited in
+    /// Morton (Z-curve) order so that consecutive queries share tree nodes in
+    /// cache; the result is in the input order.
+    pub fn distances(&self, points: &[Point3<f64>]) -> Vec<f64> {
+        let order = morton_order(points);
+        let sorted: Vec<f64> = order
+            .par_iter()
+            .map(|&i| self.distance(&points[i]))
+            .collect();
+        let mut out = vec![0.0; points.len()];
+        for (k, &i) in order.iter().enumerate() {
+            out[i] = sorted[k];
+        }
+        out
+    }
+
     pub fn bounds(&self) -> (Point3<f64>, Point3<f64>) {
         self.parts.iter().fold(
             (
@@ -179,6 +195,33 @@ impl Domain {
             },
         )
     }
+}
+
+/// Indices of `points` sorted along a Z-order (Morton) curve of their bounding box.
+pub fn morton_order(points: &[Point3<f64>]) -> Vec<usize> {
+    let Some((lo, hi)) = crate::mesh::bounds(points) else {
+        return vec![];
+    };
+    let ext = (hi - lo).map(|x| if x > 0.0 { x } else { 1.0 });
+    let spread = |mut x: u64| {
+        // Spread the low 21 bits of x to every third bit.
+        x &= 0x1f_ffff;
+        x = (x | x << 32) & 0x1f00000000ffff;
+        x = (x | x << 16) & 0x1f0000ff0000ff;
+        x = (x | x << 8) & 0x100f00f00f00f00f;
+        x = (x | x << 4) & 0x10c30c30c30c30c3;
+        (x | x << 2) & 0x1249249249249249
+    };
+    let mut keyed: Vec<(u64, usize)> = points
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let q = |k: usize| (((p[k] - lo[k]) / ext[k]).clamp(0.0, 1.0) * 2_097_151.0) as u64;
+            (spread(q(0)) | spread(q(1)) << 1 | spread(q(2)) << 2, i)
+        })
+        .collect();
+    keyed.par_sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
 }
 
 /// A scalar field sampled at the nodes of a regular grid (x fastest).
