@@ -263,22 +263,45 @@ fn realdata(name: &str) -> Option<TriMesh> {
 }
 
 #[test]
-fn closest_point_equals_brute_force_on_real_surfaces() {
-    for name in ["mne_sample_outer_skin.stl", "skull_scan_defective.stl"] {
+fn closest_point_and_signed_distance_equal_brute_force_on_real_surfaces() {
+    use rayon::prelude::*;
+    for (name, method) in [
+        ("mne_sample_outer_skin.stl", SignMethod::Pseudonormal),
+        ("mne_sample_outer_skull.stl", SignMethod::Pseudonormal),
+        ("skull_scan_defective.stl", SignMethod::WindingNumber),
+    ] {
         let Some(mut m) = realdata(name) else { return };
         masque::mesh::topology::merge_duplicate_vertices(&mut m, 0.0);
         let idx = TriangleIndex::new(&m).unwrap();
+        let sd = SignedDistance::new(&m, method).unwrap();
         let (lo, hi) = m.bounds().unwrap();
         let ext = hi - lo;
-        let n = if m.triangles.len() > 20000 { 300 } else { 2000 };
-        for p in random_points(n, lo - ext * 0.2, hi + ext * 0.2, 5) {
-            let d = idx.closest_point(&p).distance;
-            let b = brute_closest(&m, &p);
-            assert!(
-                (d - b).abs() <= 1e-12 * ext.norm(),
-                "{name}: {p:?}: {d} vs {b}"
-            );
-        }
+        let pts = random_points(10_000, lo - ext * 0.2, hi + ext * 0.2, 5);
+        let bad: Vec<String> = pts
+            .par_iter()
+            .filter_map(|p| {
+                let b = brute_closest(&m, p);
+                let d = idx.closest_point(p).distance;
+                if (d - b).abs() > 1e-12 * ext.norm() {
+                    return Some(format!("{p:?}: closest {d} vs brute force {b}"));
+                }
+                // Brute-force sign: the exact winding number summed over every triangle.
+                let w = idx.winding_number_exact(p);
+                if (w - 0.5).abs() < 0.05 {
+                    return None; // on the fence of an open surface: no reference sign
+                }
+                let exact = if w > 0.5 { -b } else { b };
+                let s = sd.distance(p);
+                ((s - exact).abs() > 1e-12 * ext.norm())
+                    .then(|| format!("{p:?}: signed {s} vs brute force {exact} (w = {w})"))
+            })
+            .collect();
+        assert!(
+            bad.is_empty(),
+            "{name}: {} of 10000 differ, e.g. {}",
+            bad.len(),
+            bad[0]
+        );
     }
 }
 

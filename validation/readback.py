@@ -62,6 +62,20 @@ def main():
         good = all(c[1] for c in checks)
         ok &= good
         rows.append([f.name, ", ".join(name for name, _ in checks), "ok" if good else "FAILED: " + ", ".join(n for n, c in checks if not c)])
+    # A signed-distance grid (.vti) of the box boundary: VTK reads its dims and values.
+    vti = OUT / "sdf.vti"
+    rep = run_masque("sdf", "--surface", OUT / "boundary.stl", "--spacing", 0.25, "--margin", 0.5, "--sign", "pseudonormal", "--out", vti, "--json", json_out=True)
+    img = pv.read(vti)
+    d = np.asarray(img.point_data["signed_distance"])
+    centre = img.find_closest_point((1.5, 1.0, 0.5))
+    checks = [
+        ("pyvista dims", tuple(img.dimensions) == tuple(rep["dims"])),
+        ("pyvista range", abs(d.min() - rep["min"]) < 1e-12 and abs(d.max() - rep["max"]) < 1e-12),
+        ("centre value", abs(d[centre] + 0.5) < 1e-9),
+    ]
+    good = all(c[1] for c in checks)
+    ok &= good
+    rows.append([vti.name, ", ".join(n for n, _ in checks), "ok" if good else "FAILED: " + ", ".join(n for n, c in checks if not c)])
     print(f"pyvista {pv.__version__} (VTK {pv.vtk_version_info.major}.{pv.vtk_version_info.minor}), meshio {meshio.__version__}")
     table(["file", "checked", "result"], rows)
     return 0 if ok else 1

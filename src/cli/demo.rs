@@ -35,8 +35,76 @@ struct FemStage {
 }
 
 #[derive(Serialize)]
+struct GeometryStage {
+    /// D between concentric polyhedral spheres of radii 60 and 50 (exact: 10).
+    discrepancy_outer_to_inner: f64,
+    discrepancy_inner_to_outer: f64,
+    hausdorff: f64,
+    /// Signed distance of the mask domain (inside r = 60, outside r = 50) sampled on a grid.
+    grid_dims: [usize; 3],
+    /// At r = 52 (in the tissue, exact −2; trilinear on the grid) and at the centre (inside the skull, exact +50).
+    sdf_mid_tissue: f64,
+    sdf_centre: f64,
+    /// ICP of a rotated and shifted copy: rotation error (Frobenius) and RMS after.
+    icp_rotation_error: f64,
+    icp_rms_final: f64,
+    mask_grid: String,
+    seconds: f64,
+}
+
+fn geometry_stage(out: &std::path::Path) -> anyhow::Result<GeometryStage> {
+    use masque::geometry::icp::{align, IcpOptions};
+    use masque::geometry::{surface_distances, Domain, Grid, SignMethod, SignedDistance};
+    use nalgebra::{Point3, Rotation3, Vector3};
+    let t0 = Instant::now();
+    let sphere = |r: f64| {
+        let mut s = masque::mesh::generate::icosphere(4);
+        for p in &mut s.vertices {
+            *p = Point3::from(p.coords * r);
+        }
+        s
+    };
+    let (face, skull) = (sphere(60.0), sphere(50.0));
+    let d = surface_distances(&face, &skull, 1.0)?;
+    let mask = Domain::between(
+        SignedDistance::new(&face, SignMethod::Pseudonormal)?,
+        SignedDistance::new(&skull, SignMethod::Pseudonormal)?,
+    )?;
+    let (lo, hi) = mask.bounds();
+    let g = Grid::sample(|p| mask.distance(p), &lo, &hi, 2.0, 4.0)?;
+    let path = out.join("geometry_mask_sdf.vti");
+    g.write_vti(&path)?;
+    let rot = Rotation3::from_euler_angles(0.3, -0.2, 0.5).into_inner();
+    let mut moving = face.clone();
+    for p in &mut moving.vertices {
+        // A lumpy, anisotropic copy so that the shape has no symmetry ICP could settle on.
+        let u = p.coords / 60.0;
+        let bump = 1.0 + 0.25 * u.x + 0.15 * u.x * u.y + 0.2 * u.z * u.z - 0.1 * u.x * u.y * u.z;
+        *p = Point3::from(Vector3::new(1.3 * p.x, 0.9 * p.y, 0.7 * p.z) * bump);
+    }
+    let fixed = moving.clone();
+    for p in &mut moving.vertices {
+        *p = Point3::from(rot.transpose() * (p.coords - Vector3::new(4.0, -2.0, 3.0)));
+    }
+    let icp = align(&moving, &fixed, IcpOptions::default())?;
+    Ok(GeometryStage {
+        discrepancy_outer_to_inner: d.a_to_b.discrepancy,
+        discrepancy_inner_to_outer: d.b_to_a.discrepancy,
+        hausdorff: d.hausdorff,
+        grid_dims: g.dims,
+        sdf_mid_tissue: g.interpolate(&Point3::new(52.0, 0.0, 0.0)).0,
+        sdf_centre: mask.distance(&Point3::origin()),
+        icp_rotation_error: (icp.transform.matrix() - rot).norm(),
+        icp_rms_final: icp.rms_final,
+        mask_grid: path.display().to_string(),
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+#[derive(Serialize)]
 struct Report {
     fem: FemStage,
+    geometry: GeometryStage,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -72,7 +140,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
         lame.push(r);
     }
+    say("[geometry] sphere distances, mask signed distance grid, ICP".into());
+    let geometry = geometry_stage(&a.out)?;
     let report = Report {
+        geometry,
         fem: FemStage {
             patch_test_max_rel_error: patch,
             manufactured: rates,
@@ -118,11 +189,22 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             r.level, r.layers, r.nodes, r.tets, r.inner_rel_error, r.max_rel_error
         );
     }
+    println!("  wrote {} ({:.1} s)", f.lame_mesh, f.seconds);
+    let g = &report.geometry;
+    println!("Geometry");
     println!(
-        "  wrote {} and {} ({:.1} s)",
-        f.lame_mesh,
-        rp.display(),
-        f.seconds
+        "  D between spheres r = 60 and r = 50 (exact 10): {:.4} / {:.4}, Hausdorff {:.4}",
+        g.discrepancy_outer_to_inner, g.discrepancy_inner_to_outer, g.hausdorff
     );
+    println!(
+        "  mask signed distance on a {}×{}×{} grid: {:.4} at r = 52 (exact −2), {:.4} at the centre (exact +50)",
+        g.grid_dims[0], g.grid_dims[1], g.grid_dims[2], g.sdf_mid_tissue, g.sdf_centre
+    );
+    println!(
+        "  ICP of a rotated copy: rotation error {:.2e}, RMS after {:.2e}",
+        g.icp_rotation_error, g.icp_rms_final
+    );
+    println!("  wrote {} ({:.1} s)", g.mask_grid, g.seconds);
+    println!("report: {}", rp.display());
     Ok(())
 }
