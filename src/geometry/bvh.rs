@@ -111,8 +111,7 @@ impl TriangleIndex {
             planes: Vec::new(),
             degenerate,
         };
-        let n = ids.len();
-        idx.build(&mut ids, 0, n, &centroids);
+        idx.build(&mut ids, 0, &centroids);
         idx.corners = ids
             .iter()
             .map(|&t| {
@@ -133,13 +132,7 @@ impl TriangleIndex {
     }
 
     /// Recursive median split on the longest axis of the centroid bounds; returns the node index.
-    fn build(
-        &mut self,
-        ids: &mut [u32],
-        offset: usize,
-        _n: usize,
-        centroids: &[Point3<f64>],
-    ) -> usize {
+    fn build(&mut self, ids: &mut [u32], offset: usize, centroids: &[Point3<f64>]) -> usize {
         let me = self.nodes.len();
         let (lo, hi) = self.bounds(ids);
         let mut dipole = Vector3::zeros();
@@ -194,8 +187,8 @@ impl TriangleIndex {
             centroids[a as usize][axis].total_cmp(&centroids[b as usize][axis])
         });
         let (left_ids, right_ids) = ids.split_at_mut(mid);
-        let l = self.build(left_ids, offset, mid, centroids);
-        let r = self.build(right_ids, offset + mid, right_ids.len(), centroids);
+        let l = self.build(left_ids, offset, centroids);
+        let r = self.build(right_ids, offset + mid, centroids);
         let node = &mut self.nodes[me];
         node.leaf = false;
         node.start = l as u32;

@@ -157,7 +157,6 @@ pub fn align(moving: &TriMesh, fixed: &TriMesh, opts: IcpOptions) -> Result<IcpR
             best_t = (r, t, s);
         }
         if prev.is_finite() && (prev - e).abs() <= opts.tolerance * prev {
-            prev = e;
             break;
         }
         prev = e;
@@ -215,7 +214,6 @@ pub fn align(moving: &TriMesh, fixed: &TriMesh, opts: IcpOptions) -> Result<IcpR
     if rms(&last, &index) > best_e {
         (r, t, s) = best_t;
     }
-    let _ = prev;
     let moved: Vec<Point3<f64>> = pts
         .iter()
         .map(|p| Point3::from(r * p.coords * s + t))
