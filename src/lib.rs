@@ -16,5 +16,6 @@ pub mod fem;
 pub mod geometry;
 pub mod io;
 pub mod mesh;
+pub mod report;
 
 pub use error::{Error, Result};

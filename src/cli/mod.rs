@@ -5,6 +5,7 @@ mod demo;
 mod generate;
 mod geometry;
 mod info;
+mod render;
 mod solve;
 
 use clap::{Parser, Subcommand};
@@ -36,6 +37,8 @@ pub enum Command {
     Distance(geometry::DistanceArgs),
     /// Rigid or similarity alignment (point-to-plane ICP) of one surface onto another.
     Align(geometry::AlignArgs),
+    /// Render a surface or a tet mesh's boundary to PNG (front, side or both), optionally coloured by a field.
+    Render(render::Args),
     /// The main job on embedded data: every stage of masque, with its figures.
     Demo(demo::Args),
 }
@@ -47,6 +50,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Solve(a) => solve::run(a),
         Command::Generate(a) => generate::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Render(a) => render::run(a),
         Command::Sdf(a) => geometry::sdf(a),
         Command::Distance(a) => geometry::distance_cmd(a),
         Command::Align(a) => geometry::align_cmd(a),

@@ -1,0 +1,7 @@
+//! Reports for people: rendered pictures of surfaces (and, later, plots and
+//! report files).
+
+mod font;
+pub mod render;
+
+pub use render::{render, render_both, Image, RenderOptions, View};

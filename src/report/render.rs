@@ -1,0 +1,330 @@
+//! A small software rasterizer so a person can look at a surface — a face,
+//! a skull, an error map — without ParaView: orthographic front or side view,
+//! z-buffer, Lambert shading with a headlight, a perceptual colormap
+//! (viridis) for a scalar field, a colour bar with its range and units.
+//!
+//! Conventions: RAS-like coordinates (x to the subject's right... left of the
+//! image in the front view, y anterior, z superior). Front view: the camera on
+//! +y looking towards −y; side view: the camera on the subject's right (+x).
+
+use super::font::glyph;
+use crate::error::{Error, Result};
+use crate::mesh::TriMesh;
+use nalgebra::{Point3, Vector3};
+
+/// Which side the camera looks from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum View {
+    Front,
+    Side,
+}
+
+/// An RGB image.
+#[derive(Clone, Debug)]
+pub struct Image {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: Vec<u8>,
+}
+
+impl Image {
+    pub fn new(width: usize, height: usize, background: [u8; 3]) -> Self {
+        Image {
+            width,
+            height,
+            rgb: background
+                .iter()
+                .copied()
+                .cycle()
+                .take(3 * width * height)
+                .collect(),
+        }
+    }
+    pub fn pixel(&self, x: usize, y: usize) -> [u8; 3] {
+        let i = 3 * (y * self.width + x);
+        [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
+    }
+    fn put(&mut self, x: usize, y: usize, c: [u8; 3]) {
+        if x < self.width && y < self.height {
+            let i = 3 * (y * self.width + x);
+            self.rgb[i..i + 3].copy_from_slice(&c);
+        }
+    }
+    /// Place `other` at column `x0`.
+    pub fn blit(&mut self, other: &Image, x0: usize) {
+        for y in 0..other.height.min(self.height) {
+            for x in 0..other.width {
+                self.put(x0 + x, y, other.pixel(x, y));
+            }
+        }
+    }
+    fn text(&mut self, x0: usize, y0: usize, s: &str, scale: usize, c: [u8; 3]) {
+        let mut x = x0;
+        for ch in s.chars() {
+            if let Some(g) = glyph(ch) {
+                for (r, row) in g.iter().enumerate() {
+                    for col in 0..5 {
+                        if row >> (4 - col) & 1 == 1 {
+                            for dy in 0..scale {
+                                for dx in 0..scale {
+                                    self.put(x + col * scale + dx, y0 + r * scale + dy, c);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            x += 6 * scale;
+        }
+    }
+
+    /// Write as PNG (atomically).
+    pub fn write_png(&self, path: &std::path::Path) -> Result<()> {
+        crate::io::atomic_write(path, |w| {
+            let mut enc = png::Encoder::new(w, self.width as u32, self.height as u32);
+            enc.set_color(png::ColorType::Rgb);
+            enc.set_depth(png::BitDepth::Eight);
+            let mut wr = enc.write_header().map_err(std::io::Error::other)?;
+            wr.write_image_data(&self.rgb)
+                .map_err(std::io::Error::other)?;
+            wr.finish().map_err(std::io::Error::other)
+        })
+    }
+}
+
+/// Viridis, sampled at 9 points and interpolated linearly (perceptually uniform, colour-blind safe).
+pub fn viridis(t: f64) -> [u8; 3] {
+    const C: [[f64; 3]; 9] = [
+        [68.0, 1.0, 84.0],
+        [71.0, 44.0, 122.0],
+        [59.0, 81.0, 139.0],
+        [44.0, 113.0, 142.0],
+        [33.0, 144.0, 141.0],
+        [39.0, 173.0, 129.0],
+        [92.0, 200.0, 99.0],
+        [170.0, 220.0, 50.0],
+        [253.0, 231.0, 37.0],
+    ];
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let x = t * 8.0;
+    let i = (x.floor() as usize).min(7);
+    let f = x - i as f64;
+    let c = [0, 1, 2].map(|k| (C[i][k] * (1.0 - f) + C[i + 1][k] * f).round() as u8);
+    c
+}
+
+/// Rendering options.
+#[derive(Clone, Debug)]
+pub struct RenderOptions {
+    pub size: usize,
+    pub view: View,
+    /// Colour range of the field; None uses its min and max.
+    pub range: Option<(f64, f64)>,
+    pub units: String,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            size: 600,
+            view: View::Front,
+            range: None,
+            units: "mm".into(),
+        }
+    }
+}
+
+fn camera(view: View) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    let up = Vector3::z();
+    let dir = match view {
+        View::Front => -Vector3::y(),
+        View::Side => -Vector3::x(),
+    };
+    (dir, dir.cross(&up), up)
+}
+
+/// Render a surface, coloured by `field` (one value per vertex) when given.
+pub fn render(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Result<Image> {
+    if mesh.triangles.is_empty() {
+        return Err(Error::input(
+            "nothing to render: the surface has no triangles",
+        ));
+    }
+    mesh.validate("render")?;
+    if let Some(f) = field {
+        if f.len() != mesh.vertices.len() {
+            return Err(Error::input(format!(
+                "field has {} values for {} vertices",
+                f.len(),
+                mesh.vertices.len()
+            )));
+        }
+    }
+    let (dir, right, up) = camera(opts.view);
+    let n = opts.size.max(16);
+    let bar = if field.is_some() { n / 4 } else { 0 };
+    let mut img = Image::new(n + bar, n, [255, 255, 255]);
+    // Fit the projected bounding box with a 5 % border.
+    let proj: Vec<(f64, f64, f64)> = mesh
+        .vertices
+        .iter()
+        .map(|p| (p.coords.dot(&right), p.coords.dot(&up), p.coords.dot(&dir)))
+        .collect();
+    let (mut u0, mut u1, mut v0, mut v1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for &(u, v, _) in &proj {
+        u0 = u0.min(u);
+        u1 = u1.max(u);
+        v0 = v0.min(v);
+        v1 = v1.max(v);
+    }
+    let span = (u1 - u0).max(v1 - v0).max(1e-300);
+    let scale = 0.9 * n as f64 / span;
+    let (cu, cv) = (0.5 * (u0 + u1), 0.5 * (v0 + v1));
+    let to_px = |u: f64, v: f64| {
+        (
+            n as f64 / 2.0 + (u - cu) * scale,
+            n as f64 / 2.0 - (v - cv) * scale,
+        )
+    };
+    let (lo, hi) = match (opts.range, field) {
+        (Some(r), _) => r,
+        (None, Some(f)) => {
+            let fin = f.iter().copied().filter(|x| x.is_finite());
+            let lo = fin.clone().fold(f64::INFINITY, f64::min);
+            let hi = fin.fold(f64::NEG_INFINITY, f64::max);
+            if lo.is_finite() {
+                (lo, hi)
+            } else {
+                (0.0, 1.0)
+            }
+        }
+        _ => (0.0, 1.0),
+    };
+    let mut depth = vec![f64::INFINITY; n * n];
+    for t in &mesh.triangles {
+        let p: [Point3<f64>; 3] = t.map(|i| mesh.vertices[i]);
+        let normal = (p[1] - p[0]).cross(&(p[2] - p[0]));
+        let len = normal.norm();
+        if len == 0.0 {
+            continue;
+        }
+        // Two-sided Lambert with a headlight, plus ambient.
+        let shade = 0.25 + 0.75 * (normal.dot(&dir) / len).abs();
+        let s: [(f64, f64, f64); 3] = t.map(|i| {
+            let (x, y) = to_px(proj[i].0, proj[i].1);
+            (x, y, proj[i].2)
+        });
+        let (minx, maxx) = (
+            s.iter().map(|q| q.0).fold(f64::INFINITY, f64::min),
+            s.iter().map(|q| q.0).fold(f64::NEG_INFINITY, f64::max),
+        );
+        let (miny, maxy) = (
+            s.iter().map(|q| q.1).fold(f64::INFINITY, f64::min),
+            s.iter().map(|q| q.1).fold(f64::NEG_INFINITY, f64::max),
+        );
+        let area = (s[1].0 - s[0].0) * (s[2].1 - s[0].1) - (s[2].0 - s[0].0) * (s[1].1 - s[0].1);
+        if area.abs() < 1e-12 {
+            continue;
+        }
+        let x0 = minx.floor().max(0.0) as usize;
+        let x1 = (maxx.ceil() as isize).min(n as isize - 1);
+        let y0 = miny.floor().max(0.0) as usize;
+        let y1 = (maxy.ceil() as isize).min(n as isize - 1);
+        if x1 < 0 || y1 < 0 {
+            continue;
+        }
+        for y in y0..=y1 as usize {
+            for x in x0..=x1 as usize {
+                let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
+                let w0 = ((s[1].0 - px) * (s[2].1 - py) - (s[2].0 - px) * (s[1].1 - py)) / area;
+                let w1 = ((s[2].0 - px) * (s[0].1 - py) - (s[0].0 - px) * (s[2].1 - py)) / area;
+                let w2 = 1.0 - w0 - w1;
+                if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
+                    continue;
+                }
+                let z = w0 * s[0].2 + w1 * s[1].2 + w2 * s[2].2;
+                // The camera looks along dir: smaller dir·x is nearer.
+                if z >= depth[y * n + x] {
+                    continue;
+                }
+                depth[y * n + x] = z;
+                let base = match field {
+                    Some(f) => {
+                        let v = w0 * f[t[0]] + w1 * f[t[1]] + w2 * f[t[2]];
+                        viridis(if hi > lo { (v - lo) / (hi - lo) } else { 0.5 })
+                    }
+                    None => [227, 218, 201], // bone / skin neutral
+                };
+                img.put(
+                    x,
+                    y,
+                    base.map(|c| (c as f64 * shade).round().min(255.0) as u8),
+                );
+            }
+        }
+    }
+    if field.is_some() {
+        draw_colour_bar(&mut img, n, bar, lo, hi, &opts.units);
+    }
+    Ok(img)
+}
+
+fn label(v: f64) -> String {
+    if v == 0.0 || (v.abs() >= 0.01 && v.abs() < 1e4) {
+        format!("{v:.2}")
+    } else {
+        format!("{v:.1e}")
+    }
+}
+
+fn draw_colour_bar(img: &mut Image, x0: usize, w: usize, lo: f64, hi: f64, units: &str) {
+    let h = img.height;
+    let (top, bottom) = (h / 10, h - h / 10);
+    let bx0 = x0 + w / 8;
+    let bx1 = bx0 + w / 5;
+    for y in top..bottom {
+        let t = (bottom - 1 - y) as f64 / (bottom - 1 - top) as f64;
+        let c = viridis(t);
+        for x in bx0..bx1 {
+            img.put(x, y, c);
+        }
+    }
+    let scale = (h / 300).max(1);
+    let tx = bx1 + w / 16;
+    img.text(tx, top, &label(hi), scale, [0, 0, 0]);
+    img.text(tx, bottom - 7 * scale, &label(lo), scale, [0, 0, 0]);
+    img.text(bx0, bottom + 2 * scale, units, scale, [0, 0, 0]);
+}
+
+/// Front and side views side by side.
+pub fn render_both(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Result<Image> {
+    let f = render(
+        mesh,
+        field,
+        &RenderOptions {
+            view: View::Front,
+            ..opts.clone()
+        },
+    )?;
+    let s = render(
+        mesh,
+        field,
+        &RenderOptions {
+            view: View::Side,
+            ..opts.clone()
+        },
+    )?;
+    let mut out = Image::new(f.width + s.width, f.height, [255, 255, 255]);
+    out.blit(&f, 0);
+    out.blit(&s, f.width);
+    Ok(out)
+}
