@@ -16,6 +16,7 @@ pub mod fem;
 pub mod geometry;
 pub mod io;
 pub mod mesh;
+pub mod phantom;
 pub mod report;
 
 pub use error::{Error, Result};

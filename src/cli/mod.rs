@@ -5,6 +5,7 @@ mod demo;
 mod generate;
 mod geometry;
 mod info;
+mod phantom;
 mod render;
 mod solve;
 
@@ -39,6 +40,8 @@ pub enum Command {
     Align(geometry::AlignArgs),
     /// Render a surface or a tet mesh's boundary to PNG (front, side or both), optionally coloured by a field.
     Render(render::Args),
+    /// Generate a database of synthetic craniofacial subjects (skull, scanned skull, face, mask, skull volume, landmarks).
+    Phantom(phantom::Args),
     /// The main job on embedded data: every stage of masque, with its figures.
     Demo(demo::Args),
 }
@@ -50,6 +53,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Solve(a) => solve::run(a),
         Command::Generate(a) => generate::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Phantom(a) => phantom::run(a),
         Command::Render(a) => render::run(a),
         Command::Sdf(a) => geometry::sdf(a),
         Command::Distance(a) => geometry::distance_cmd(a),

@@ -1,0 +1,55 @@
+//! `masque phantom`: generate a database of synthetic subjects.
+
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[arg(long, default_value_t = 26)]
+    pub subjects: usize,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Icosphere level of the surfaces (5: 10,242 vertices per surface; 4 for quick runs).
+    #[arg(long, default_value_t = 5)]
+    pub level: usize,
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    if !(2..=6).contains(&a.level) {
+        anyhow::bail!(masque::Error::input("--level must be between 2 and 6"));
+    }
+    let bar = (!a.json).then(|| {
+        let b = indicatif::ProgressBar::new(a.subjects as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("phantom {bar:30} {pos}/{len} subjects")
+                .unwrap(),
+        );
+        b
+    });
+    let db = masque::phantom::write_database(&a.out, a.subjects, a.seed, a.level, &|k, _| {
+        if let Some(b) = &bar {
+            b.set_position(k as u64);
+        }
+    })?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    if a.json {
+        return super::print_json(&db.subject);
+    }
+    println!(
+        "wrote {} subjects to {} (db.toml)",
+        db.subject.len(),
+        a.out.display()
+    );
+    for s in &db.subject {
+        println!(
+            "  {}  {:<6} age {:>4.1}  bmi {:>4.1}  scale {:.3}",
+            s.id, s.sex, s.age, s.bmi, s.scale
+        );
+    }
+    Ok(())
+}

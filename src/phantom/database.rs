@@ -1,0 +1,166 @@
+//! The database format: one folder with `db.toml` and a sub-folder per
+//! subject holding `skull.stl`, `skull_scan.stl`, `face.stl` (and `face.vtp`
+//! with the `patch` labels), `mask.vtu`, `skull_volume.vtu`, `landmarks.csv`.
+
+use super::model::{
+    generate_subject, GenOptions, Subject, SubjectParams, PATCH_EARS, PATCH_FACE, PATCH_RIM,
+    PATCH_SKULL,
+};
+use crate::error::{Error, Result};
+use crate::fem::verify::SplitMix;
+use crate::io;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// One subject's entry in `db.toml` (paths relative to the database folder).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct SubjectEntry {
+    pub id: String,
+    pub sex: String,
+    pub age: f64,
+    pub bmi: f64,
+    pub scale: f64,
+    pub skull: String,
+    pub skull_scan: String,
+    pub face: String,
+    pub face_patches: String,
+    pub mask: String,
+    pub skull_volume: String,
+    pub landmarks: String,
+}
+
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Patches {
+    pub skull: i32,
+    pub face: i32,
+    pub ears: i32,
+    pub rim: i32,
+}
+
+/// `db.toml`.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct Database {
+    pub format: String,
+    pub seed: u64,
+    pub generator: String,
+    pub patches: Patches,
+    pub subject: Vec<SubjectEntry>,
+    #[serde(skip)]
+    pub root: PathBuf,
+}
+
+impl Database {
+    pub fn read(dir: &Path) -> Result<Self> {
+        let p = dir.join("db.toml");
+        let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+        let mut db: Database = toml::from_str(&text)
+            .map_err(|e| Error::input(format!("{}: {}", p.display(), e.to_string().trim_end())))?;
+        db.root = dir.to_path_buf();
+        Ok(db)
+    }
+    pub fn path(&self, rel: &str) -> PathBuf {
+        self.root.join(rel)
+    }
+}
+
+fn landmarks_csv(s: &Subject) -> String {
+    let mut out = String::from("name,surface,x,y,z\n");
+    for l in &s.landmarks {
+        let _ = writeln!(
+            out,
+            "{},{},{:.6},{:.6},{:.6}",
+            l.name, l.surface, l.point.x, l.point.y, l.point.z
+        );
+    }
+    out
+}
+
+/// Generate `n` subjects from `seed` into `dir` (created). Reproducible: the
+/// same seed and options give byte-identical files.
+pub fn write_database(
+    dir: &Path,
+    n: usize,
+    seed: u64,
+    level: usize,
+    progress: &dyn Fn(usize, usize),
+) -> Result<Database> {
+    if n == 0 {
+        return Err(Error::input("--subjects must be at least 1"));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let mut rng = SplitMix(seed);
+    // Prism layers so that layers are about as thick as the surface edges
+    // (about 10 mm at level 4, 5 mm at level 5) over the thin tissue.
+    let layers = match level {
+        0..=4 => 1,
+        5 => 2,
+        _ => 4,
+    };
+    let opts = GenOptions {
+        level,
+        layers,
+        ..Default::default()
+    };
+    let mut entries = Vec::new();
+    for k in 0..n {
+        progress(k, n);
+        let id = format!("S{k:02}");
+        let params = SubjectParams::random(&id, &mut rng);
+        let s = generate_subject(
+            &params,
+            opts,
+            seed.wrapping_mul(1000).wrapping_add(k as u64),
+        );
+        let sub = dir.join(&id);
+        std::fs::create_dir_all(&sub).map_err(|e| Error::io(&sub, e))?;
+        let rel = |f: &str| format!("{id}/{f}");
+        io::write_surface(&sub.join("skull.stl"), &s.skull)?;
+        io::write_surface(&sub.join("skull_scan.stl"), &s.skull_scan)?;
+        let mut face_plain = s.face.clone();
+        face_plain.patches.clear();
+        io::write_surface(&sub.join("face.stl"), &face_plain)?;
+        io::write_surface(&sub.join("face.vtp"), &s.face)?;
+        io::write_tet_mesh(&sub.join("mask.vtu"), &s.mask)?;
+        io::write_tet_mesh(&sub.join("skull_volume.vtu"), &s.skull_volume)?;
+        let csv = landmarks_csv(&s);
+        io::atomic_write(&sub.join("landmarks.csv"), |w| w.write_all(csv.as_bytes()))?;
+        entries.push(SubjectEntry {
+            id: id.clone(),
+            sex: if params.sex > 0.5 {
+                "male".into()
+            } else {
+                "female".into()
+            },
+            age: (params.age * 10.0).round() / 10.0,
+            bmi: (params.bmi * 10.0).round() / 10.0,
+            scale: (params.scale * 1e4).round() / 1e4,
+            skull: rel("skull.stl"),
+            skull_scan: rel("skull_scan.stl"),
+            face: rel("face.stl"),
+            face_patches: rel("face.vtp"),
+            mask: rel("mask.vtu"),
+            skull_volume: rel("skull_volume.vtu"),
+            landmarks: rel("landmarks.csv"),
+        });
+    }
+    progress(n, n);
+    let db = Database {
+        format: "masque-phantom-db 1".into(),
+        seed,
+        generator: format!(
+            "masque {} phantom, icosphere level {level}",
+            env!("CARGO_PKG_VERSION")
+        ),
+        patches: Patches {
+            skull: PATCH_SKULL,
+            face: PATCH_FACE,
+            ears: PATCH_EARS,
+            rim: PATCH_RIM,
+        },
+        subject: entries,
+        root: dir.to_path_buf(),
+    };
+    let text = toml::to_string(&db).map_err(|e| Error::Numerical(e.to_string()))?;
+    io::atomic_write(&dir.join("db.toml"), |w| w.write_all(text.as_bytes()))?;
+    Ok(db)
+}
