@@ -14,6 +14,9 @@ pub struct Args {
     /// Print the report as JSON instead of tables.
     #[arg(long)]
     pub json: bool,
+    /// A smaller, faster run (3 coarser phantom subjects).
+    #[arg(long)]
+    pub quick: bool,
 }
 
 #[derive(Serialize)]
@@ -102,7 +105,87 @@ fn geometry_stage(out: &std::path::Path) -> anyhow::Result<GeometryStage> {
 }
 
 #[derive(Serialize)]
+struct PhantomStage {
+    database: String,
+    subjects: usize,
+    /// D between subject 0's face and each other face after rigid ICP alignment (mm).
+    face_discrepancy_after_alignment: Vec<f64>,
+    mask_min_scaled_jacobian: Vec<f64>,
+    mask_tets: Vec<usize>,
+    pictures: Vec<String>,
+    seconds: f64,
+}
+
+fn phantom_stage(
+    out: &std::path::Path,
+    quick: bool,
+    say: &dyn Fn(String),
+) -> anyhow::Result<PhantomStage> {
+    use masque::geometry::icp::{align, IcpOptions};
+    use masque::geometry::surface_distances;
+    use masque::report::{render_both, RenderOptions};
+    let t0 = Instant::now();
+    let dir = out.join("phantom_db");
+    let n = if quick { 3 } else { 6 };
+    let level = if quick { 4 } else { 5 };
+    let db = masque::phantom::write_database(&dir, n, 1, level, &|k, n| {
+        say(format!("  subject {k}/{n}"))
+    })?;
+    let read = |rel: &str| -> anyhow::Result<masque::mesh::TriMesh> {
+        let mut m = masque::io::read_surface(&db.path(rel))?;
+        masque::mesh::topology::merge_duplicate_vertices(&mut m, 0.0);
+        Ok(m)
+    };
+    let f0 = read(&db.subject[0].face)?;
+    let mut d = Vec::new();
+    let mut sj = Vec::new();
+    let mut tets = Vec::new();
+    let mut pictures = Vec::new();
+    for (k, s) in db.subject.iter().enumerate() {
+        let face = read(&s.face)?;
+        if k > 0 {
+            let r = align(&face, &f0, IcpOptions::default())?;
+            let mut moved = face.clone();
+            for p in &mut moved.vertices {
+                *p = r.transform.apply(p);
+            }
+            let dist = surface_distances(&moved, &f0, 2.0)?;
+            d.push(0.5 * (dist.a_to_b.discrepancy + dist.b_to_a.discrepancy));
+        }
+        let mask = masque::io::read_tet_mesh(&db.path(&s.mask))?;
+        let q = masque::mesh::quality::tet_quality(&mask);
+        sj.push(q.min_scaled_jacobian);
+        tets.push(mask.tets.len());
+        if k < 3 {
+            for (what, rel) in [("face", &s.face), ("skull", &s.skull)] {
+                let img = render_both(
+                    &read(rel)?,
+                    None,
+                    &RenderOptions {
+                        size: 300,
+                        ..Default::default()
+                    },
+                )?;
+                let p = out.join(format!("phantom_{}_{what}.png", s.id));
+                img.write_png(&p)?;
+                pictures.push(p.display().to_string());
+            }
+        }
+    }
+    Ok(PhantomStage {
+        database: dir.display().to_string(),
+        subjects: n,
+        face_discrepancy_after_alignment: d,
+        mask_min_scaled_jacobian: sj,
+        mask_tets: tets,
+        pictures,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+#[derive(Serialize)]
 struct Report {
+    phantom: PhantomStage,
     fem: FemStage,
     geometry: GeometryStage,
 }
@@ -114,6 +197,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             eprintln!("{s}");
         }
     };
+    say("[phantom] generating the subject database".into());
+    let phantom = phantom_stage(&a.out, a.quick, &say)?;
     let t0 = Instant::now();
     say("[fem] patch test, manufactured solution, Lamé thick sphere".into());
     let patch = verify::patch_test(6, 1)?;
@@ -178,6 +263,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     say("[geometry] sphere distances, mask signed distance grid, ICP".into());
     let geometry = geometry_stage(&a.out)?;
     let report = Report {
+        phantom,
         geometry,
         fem: FemStage {
             patch_test_max_rel_error: patch,
@@ -194,6 +280,33 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         println!("{json}");
         return Ok(());
     }
+    let ph = &report.phantom;
+    println!(
+        "Phantom database: {} subjects in {}",
+        ph.subjects, ph.database
+    );
+    println!(
+        "  face discrepancy D to subject S00 after rigid alignment (mm): {}",
+        ph.face_discrepancy_after_alignment
+            .iter()
+            .map(|x| format!("{x:.2}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    println!(
+        "  masks: {} tets each (about), min scaled Jacobian {}",
+        ph.mask_tets[0],
+        ph.mask_min_scaled_jacobian
+            .iter()
+            .map(|x| format!("{x:.3}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    println!(
+        "  pictures: {} ({:.1} s)",
+        ph.pictures.join(", "),
+        ph.seconds
+    );
     let f = &report.fem;
     println!("FEM core (P1 linear elasticity)");
     println!(
