@@ -377,3 +377,28 @@ fn writes_are_atomic_and_leave_no_temporary_files() {
     // Writing into a missing directory fails without creating anything.
     assert!(io::write_tet_mesh(&dir.path().join("no/such/dir.vtu"), &labelled_box()).is_err());
 }
+
+#[test]
+fn ordered_prism_splits_conform_for_any_key() {
+    // A sheared, bumpy shell; any vertex order must give a conforming mesh
+    // whose boundary is just the two surfaces (no internal cracks).
+    let s = generate::icosphere(2);
+    let inner: Vec<Point3<f64>> = s
+        .vertices
+        .iter()
+        .map(|p| Point3::from(p.coords * (5.0 + p.x)))
+        .collect();
+    let outer: Vec<Point3<f64>> = s
+        .vertices
+        .iter()
+        .map(|p| Point3::from(p.coords * (7.0 + p.x + 0.5 * p.y * p.z)))
+        .collect();
+    let key: Vec<f64> = outer.iter().map(|p| p.coords.norm()).collect();
+    for k in [None, Some(&key[..])] {
+        let m = generate::layered_prisms_ordered(&inner, &outer, &s.triangles, &[0.0, 0.5, 1.0], k);
+        assert_eq!(quality::tet_quality(&m).inverted, 0);
+        let b = topology::extract_boundary(&m);
+        assert_eq!(b.surface.triangles.len(), 2 * s.triangles.len());
+        assert!(topology::surface_topology(&b.surface).watertight);
+    }
+}

@@ -135,6 +135,23 @@ pub fn layered_prisms(
     triangles: &[[usize; 3]],
     spacing: &[f64],
 ) -> TetMesh {
+    layered_prisms_ordered(inner, outer, triangles, spacing, None)
+}
+
+/// [`layered_prisms`] with the split rule taken from a vertex order: each quad
+/// side's diagonal runs from the bottom of the vertex that comes first to the
+/// top of the other. Any strict order gives a conforming mesh; ordering by a
+/// `key` (ties by index) lets the caller pick short diagonals: where the
+/// prisms are sheared along the surface gradient of the key, ordering by
+/// decreasing key makes every diagonal the shorter one (to first order). For
+/// radial prisms the shear follows the surface gradient of |x|, so the key is |x|.
+pub fn layered_prisms_ordered(
+    inner: &[Point3<f64>],
+    outer: &[Point3<f64>],
+    triangles: &[[usize; 3]],
+    spacing: &[f64],
+    key: Option<&[f64]>,
+) -> TetMesh {
     assert_eq!(inner.len(), outer.len());
     let n = inner.len();
     let layers = spacing.len() - 1;
@@ -149,7 +166,10 @@ pub fn layered_prisms(
         let (lo, hi) = (l * n, (l + 1) * n);
         for tri in triangles {
             let mut s = *tri;
-            s.sort_unstable();
+            match key {
+                None => s.sort_unstable(),
+                Some(k) => s.sort_unstable_by(|&x, &y| k[y].total_cmp(&k[x]).then(x.cmp(&y))),
+            }
             let [a, b, c] = s;
             let (v0, v1, v2) = (lo + a, lo + b, lo + c);
             let (w0, w1, w2) = (hi + a, hi + b, hi + c);

@@ -264,7 +264,10 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
     let spacing: Vec<f64> = (0..=opts.layers)
         .map(|l| l as f64 / opts.layers as f64)
         .collect();
-    let mut mask = generate::layered_prisms(&skull_pts, &face_pts, &keep, &spacing);
+    // Radial prisms shear along the surface gradient of |x|: order by radius for short diagonals.
+    let radius: Vec<f64> = face_pts.iter().map(|p| p.coords.norm()).collect();
+    let mut mask =
+        generate::layered_prisms_ordered(&skull_pts, &face_pts, &keep, &spacing, Some(&radius));
     label_mask(&mut mask, &keep, &dirs, skull_pts.len(), opts.layers);
     compact(&mut mask);
     let skull_volume = skull_volume(&skull_pts, &sphere.triangles);
@@ -376,15 +379,31 @@ fn compact(m: &mut TetMesh) {
 }
 
 /// A closed tet mesh of the skull's inside: layers from the surface towards a
-/// core at 30 % of the radius, the core filled by a fan to the centre.
+/// core at 25 % of the radius, graded geometrically so that each layer is about
+/// as thick as the triangles are wide at its radius; the core is filled by a
+/// fan to the centre (its tets are the flattest of the mesh).
 fn skull_volume(surface: &[Point3<f64>], triangles: &[[usize; 3]]) -> TetMesh {
+    const CORE: f64 = 0.25;
     let core: Vec<Point3<f64>> = surface
         .iter()
-        .map(|p| Point3::from(p.coords * 0.3))
+        .map(|p| Point3::from(p.coords * CORE))
         .collect();
-    let spacing = [0.0, 0.35, 0.65, 1.0];
+    let (mut e, mut r) = (0.0, 0.0);
+    for t in triangles {
+        e += (surface[t[1]] - surface[t[0]]).norm();
+        r += surface[t[0]].coords.norm();
+    }
+    let rel = (e / r).max(1e-3);
+    // Capped at 6 layers: the skull volume is solved on many times by skull matching.
+    let layers = (((1.0 / CORE).ln() / (1.0 + rel).ln()).ceil() as usize).clamp(1, 6);
+    let q = (1.0 / CORE).powf(1.0 / layers as f64);
+    let spacing: Vec<f64> = (0..=layers)
+        .map(|l| (CORE * q.powi(l as i32) - CORE) / (1.0 - CORE))
+        .collect();
+    let radius: Vec<f64> = surface.iter().map(|p| p.coords.norm()).collect();
     // Layer 0 is the core, the last layer the surface.
-    let mut m = generate::layered_prisms(&core, surface, triangles, &spacing);
+    let mut m =
+        generate::layered_prisms_ordered(&core, surface, triangles, &spacing, Some(&radius));
     let centre = m.vertices.len();
     m.vertices.push(Point3::origin());
     for t in triangles {
