@@ -71,26 +71,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 let b = topology::extract_boundary(&m);
                 let mut s = b.surface;
                 for arr in &m.data.point {
-                    let c = arr.components;
-                    let values = match &arr.values {
-                        DataValues::F64(v) => DataValues::F64(
-                            b.to_volume
-                                .iter()
-                                .flat_map(|&i| v[i * c..(i + 1) * c].to_vec())
-                                .collect(),
-                        ),
-                        DataValues::I32(v) => DataValues::I32(
-                            b.to_volume
-                                .iter()
-                                .flat_map(|&i| v[i * c..(i + 1) * c].to_vec())
-                                .collect(),
-                        ),
-                    };
-                    s.data.set_point(DataArray {
-                        name: arr.name.clone(),
-                        components: c,
-                        values,
-                    });
+                    s.data.set_point(arr.gather(&b.to_volume));
                 }
                 s
             }

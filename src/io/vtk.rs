@@ -101,16 +101,10 @@ pub fn read_vtk(path: &Path) -> Result<VtkMesh> {
     }
     let point_data = g.point_data;
     if !tets.is_empty() {
-        let mut tet_data: Vec<DataArray> = g
-            .cell_data
-            .iter()
-            .map(|a| gather_rows(a, &tet_rows))
-            .collect();
-        let mut face_data: Vec<DataArray> = g
-            .cell_data
-            .iter()
-            .map(|a| gather_rows(a, &tri_rows))
-            .collect();
+        let mut tet_data: Vec<DataArray> =
+            g.cell_data.iter().map(|a| a.gather(&tet_rows)).collect();
+        let mut face_data: Vec<DataArray> =
+            g.cell_data.iter().map(|a| a.gather(&tri_rows)).collect();
         let regions = take_labels(&mut tet_data, &REGION_ALIASES);
         let patches = take_labels(
             &mut face_data,
@@ -134,11 +128,8 @@ pub fn read_vtk(path: &Path) -> Result<VtkMesh> {
             },
         }))
     } else {
-        let mut tri_data: Vec<DataArray> = g
-            .cell_data
-            .iter()
-            .map(|a| gather_rows(a, &tri_rows))
-            .collect();
+        let mut tri_data: Vec<DataArray> =
+            g.cell_data.iter().map(|a| a.gather(&tri_rows)).collect();
         let patches = take_labels(&mut tri_data, &[PATCH, REGION]);
         Ok(VtkMesh::Surface(TriMesh {
             vertices: points,
@@ -149,27 +140,6 @@ pub fn read_vtk(path: &Path) -> Result<VtkMesh> {
                 cell: tri_data,
             },
         }))
-    }
-}
-
-fn gather_rows(a: &DataArray, rows: &[usize]) -> DataArray {
-    let c = a.components;
-    let values = match &a.values {
-        DataValues::F64(v) => DataValues::F64(
-            rows.iter()
-                .flat_map(|&r| v[r * c..(r + 1) * c].iter().copied())
-                .collect(),
-        ),
-        DataValues::I32(v) => DataValues::I32(
-            rows.iter()
-                .flat_map(|&r| v[r * c..(r + 1) * c].iter().copied())
-                .collect(),
-        ),
-    };
-    DataArray {
-        name: a.name.clone(),
-        components: c,
-        values,
     }
 }
 

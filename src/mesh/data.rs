@@ -67,6 +67,25 @@ impl DataArray {
     pub fn tuples(&self) -> usize {
         self.values.len() / self.components.max(1)
     }
+
+    /// The array restricted (or re-ordered, or repeated) to the given tuples.
+    pub fn gather(&self, rows: &[usize]) -> DataArray {
+        let c = self.components;
+        fn pick<T: Copy>(v: &[T], rows: &[usize], c: usize) -> Vec<T> {
+            rows.iter()
+                .flat_map(|&r| v[r * c..(r + 1) * c].iter().copied())
+                .collect()
+        }
+        let values = match &self.values {
+            DataValues::F64(v) => DataValues::F64(pick(v, rows, c)),
+            DataValues::I32(v) => DataValues::I32(pick(v, rows, c)),
+        };
+        DataArray {
+            name: self.name.clone(),
+            components: c,
+            values,
+        }
+    }
 }
 
 /// Point data and cell data of a mesh.

@@ -361,19 +361,7 @@ fn compact(m: &mut TetMesh) {
         o
     };
     for a in &mut m.data.point {
-        let c = a.components;
-        a.values = match &a.values {
-            crate::mesh::DataValues::F64(v) => crate::mesh::DataValues::F64(
-                old.iter()
-                    .flat_map(|&i| v[i * c..(i + 1) * c].to_vec())
-                    .collect(),
-            ),
-            crate::mesh::DataValues::I32(v) => crate::mesh::DataValues::I32(
-                old.iter()
-                    .flat_map(|&i| v[i * c..(i + 1) * c].to_vec())
-                    .collect(),
-            ),
-        };
+        *a = a.gather(&old);
     }
     m.vertices = verts;
 }
