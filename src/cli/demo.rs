@@ -224,12 +224,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             mesh_path = p.display().to_string();
             // A picture: the inner sphere coloured by the nodal error |u − u_exact|.
             let b = masque::mesh::topology::extract_boundary(&mesh);
-            let err = mesh.data.point("error").map(|e| {
-                b.to_volume
-                    .iter()
-                    .map(|&i| e.values.get_f64(i))
-                    .collect::<Vec<f64>>()
-            });
             let inner: Vec<usize> = (0..b.surface.triangles.len())
                 .filter(|&t| b.surface.triangle(t)[0].coords.norm() < 1.5)
                 .collect();
@@ -237,16 +231,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 b.surface.vertices.clone(),
                 inner.iter().map(|&t| b.surface.triangles[t]).collect(),
             );
-            let map = masque::mesh::topology::remove_unreferenced_vertices(&mut s);
-            let err = err.map(|e| {
-                let mut out = vec![0.0; s.vertices.len()];
-                for (old, &new) in map.iter().enumerate() {
-                    if new != usize::MAX {
-                        out[new] = e[old];
-                    }
-                }
-                out
-            });
+            if let Some(e) = mesh.data.point("error") {
+                s.data.set_point(e.gather(&b.to_volume));
+            }
+            masque::mesh::topology::remove_unreferenced_vertices(&mut s);
+            let err: Option<Vec<f64>> = s
+                .data
+                .point("error")
+                .map(|e| (0..e.tuples()).map(|i| e.values.get_f64(i)).collect());
             let img = masque::report::render_both(
                 &s,
                 err.as_deref(),

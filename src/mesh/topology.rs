@@ -347,20 +347,49 @@ fn non_manifold_vertices(mesh: &TriMesh) -> usize {
     count
 }
 
-/// Drop vertices no triangle references; returns the old→new map (usize::MAX for dropped).
-pub fn remove_unreferenced_vertices(mesh: &mut TriMesh) -> Vec<usize> {
-    let mut map = vec![usize::MAX; mesh.vertices.len()];
-    let mut verts = Vec::new();
-    for t in &mut mesh.triangles {
-        for v in t.iter_mut() {
+/// Renumber the vertices of `cells` in order of first use; returns the
+/// old→new map (usize::MAX for unused vertices) and the new→old list.
+fn renumber_by_first_use<const N: usize>(
+    cells: &mut [[usize; N]],
+    n_vertices: usize,
+) -> (Vec<usize>, Vec<usize>) {
+    let mut map = vec![usize::MAX; n_vertices];
+    let mut old = Vec::new();
+    for c in cells.iter_mut() {
+        for v in c.iter_mut() {
             if map[*v] == usize::MAX {
-                map[*v] = verts.len();
-                verts.push(mesh.vertices[*v]);
+                map[*v] = old.len();
+                old.push(*v);
             }
             *v = map[*v];
         }
     }
-    mesh.vertices = verts;
-    mesh.data.point.clear();
+    (map, old)
+}
+
+/// Drop vertices no triangle references, carrying the point data along;
+/// returns the old→new map (usize::MAX for dropped vertices).
+pub fn remove_unreferenced_vertices(mesh: &mut TriMesh) -> Vec<usize> {
+    let (map, old) = renumber_by_first_use(&mut mesh.triangles, mesh.vertices.len());
+    mesh.vertices = old.iter().map(|&i| mesh.vertices[i]).collect();
+    for a in &mut mesh.data.point {
+        *a = a.gather(&old);
+    }
+    map
+}
+
+/// Drop vertices no tet references, renumbering tets, labelled faces and
+/// point data; returns the old→new map (usize::MAX for dropped vertices).
+pub fn remove_unreferenced_tet_vertices(mesh: &mut TetMesh) -> Vec<usize> {
+    let (map, old) = renumber_by_first_use(&mut mesh.tets, mesh.vertices.len());
+    for f in &mut mesh.faces {
+        for v in f.iter_mut() {
+            *v = map[*v];
+        }
+    }
+    mesh.vertices = old.iter().map(|&i| mesh.vertices[i]).collect();
+    for a in &mut mesh.data.point {
+        *a = a.gather(&old);
+    }
     map
 }

@@ -269,7 +269,7 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
     let mut mask =
         generate::layered_prisms_ordered(&skull_pts, &face_pts, &keep, &spacing, Some(&radius));
     label_mask(&mut mask, &keep, &dirs, skull_pts.len(), opts.layers);
-    compact(&mut mask);
+    crate::mesh::topology::remove_unreferenced_tet_vertices(&mut mask);
     let skull_volume = skull_volume(&skull_pts, &sphere.triangles);
     let skull_scan = scan(&skull, &dirs, scan_seed);
     let mut landmarks = Vec::new();
@@ -331,39 +331,6 @@ fn label_mask(
     // Point data: which layer a node is on (0 = skull) for users who select by label.
     let layer: Vec<i32> = (0..mask.vertices.len()).map(|i| (i / n) as i32).collect();
     mask.data.set_point(DataArray::labels("layer", layer));
-}
-
-/// Drop vertices no tet uses, renumbering tets, faces and point data.
-fn compact(m: &mut TetMesh) {
-    let mut map = vec![usize::MAX; m.vertices.len()];
-    let mut verts = Vec::new();
-    for t in &mut m.tets {
-        for v in t.iter_mut() {
-            if map[*v] == usize::MAX {
-                map[*v] = verts.len();
-                verts.push(m.vertices[*v]);
-            }
-            *v = map[*v];
-        }
-    }
-    for f in &mut m.faces {
-        for v in f.iter_mut() {
-            *v = map[*v];
-        }
-    }
-    let old: Vec<usize> = {
-        let mut o = vec![0; verts.len()];
-        for (i, &nw) in map.iter().enumerate() {
-            if nw != usize::MAX {
-                o[nw] = i;
-            }
-        }
-        o
-    };
-    for a in &mut m.data.point {
-        *a = a.gather(&old);
-    }
-    m.vertices = verts;
 }
 
 /// A closed tet mesh of the skull's inside: layers from the surface towards a
