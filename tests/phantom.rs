@@ -2,6 +2,7 @@
 use masque::geometry::TriangleIndex;
 use masque::mesh::{quality, topology};
 use masque::phantom::{self, Database};
+use nalgebra::Point3;
 
 #[test]
 fn database_is_reproducible_and_its_meshes_are_valid() {
@@ -51,8 +52,8 @@ fn database_is_reproducible_and_its_meshes_are_valid() {
         let mask = masque::io::read_tet_mesh(&db.path(&s.mask)).unwrap();
         let q = quality::tet_quality(&mask);
         assert_eq!(q.inverted, 0);
-        // Regression guard only: the issue asks for ≥ 0.2, which the radial prisms miss at steep features (nose, ears, chin).
-        assert!(q.min_scaled_jacobian > 0.05, "{}: {q:?}", s.id);
+        // The issue asks for ≥ 0.2; a few tets under the chin and at the nose reach 0.16–0.2 (see README).
+        assert!(q.min_scaled_jacobian > 0.15, "{}: {q:?}", s.id);
         let mut labels = mask.face_patches.clone();
         labels.sort_unstable();
         labels.dedup();
@@ -74,9 +75,33 @@ fn database_is_reproducible_and_its_meshes_are_valid() {
         }
         let vol = masque::io::read_tet_mesh(&db.path(&s.skull_volume)).unwrap();
         let vb = topology::extract_boundary(&vol);
+        assert!(topology::surface_topology(&vb.surface).oriented);
+        assert_eq!(quality::tet_quality(&vol).inverted, 0);
         assert!((vb.surface.signed_volume() - vol.volume()).abs() < 1e-6 * vol.volume());
         assert!((vol.volume() - skull.signed_volume()).abs() < 1e-3 * vol.volume());
+        let below = quality::scaled_jacobians(&mask)
+            .iter()
+            .filter(|&&q| q < 0.2)
+            .count();
+        assert!(
+            below * 200 < mask.tets.len(),
+            "{}: {below} tets below 0.2",
+            s.id
+        );
         let csv = std::fs::read_to_string(db.path(&s.landmarks)).unwrap();
         assert_eq!(csv.lines().count(), 1 + 40);
+        // Landmarks lie on their surfaces (the CSV has 6 decimals).
+        for line in csv.lines().skip(1) {
+            let f: Vec<&str> = line.split(',').collect();
+            let p = Point3::new(
+                f[2].parse().unwrap(),
+                f[3].parse().unwrap(),
+                f[4].parse().unwrap(),
+            );
+            let d = if f[1] == "skull" { &ks } else { &kf }
+                .closest_point(&p)
+                .distance;
+            assert!(d < 1e-4, "{}: {line}: {d}", s.id);
+        }
     }
 }

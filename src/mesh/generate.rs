@@ -57,6 +57,21 @@ pub fn box_tets(lo: Point3<f64>, hi: Point3<f64>, n: [usize; 3]) -> TetMesh {
 /// Unit icosphere: an icosahedron subdivided `level` times, projected on the
 /// unit sphere; outward oriented. 10·4^level + 2 vertices.
 pub fn icosphere(level: usize) -> TriMesh {
+    let (v, levels) = icosphere_levels(level);
+    let f = levels.into_iter().next_back().expect("level 0 exists");
+    let mut m = TriMesh::new(v, f);
+    if m.signed_volume() < 0.0 {
+        m.flip();
+    }
+    m
+}
+
+/// The icosphere hierarchy: the vertices of the finest level (those of level
+/// k are the first ones, so every level shares the numbering) and the
+/// outward-oriented triangles of levels 0..=level. Triangle i = [a, b, c] of
+/// level k has children 4i..4i+4 of level k+1: [a, ab, ca], [b, bc, ab],
+/// [c, ca, bc], [ab, bc, ca] (ab the vertex at the middle of edge ab).
+pub fn icosphere_levels(level: usize) -> (Vec<Point3<f64>>, Vec<Vec<[usize; 3]>>) {
     let t = (1.0 + 5f64.sqrt()) / 2.0;
     let mut v: Vec<Point3<f64>> = [
         [-1.0, t, 0.0],
@@ -75,7 +90,7 @@ pub fn icosphere(level: usize) -> TriMesh {
     .iter()
     .map(|c| Point3::from(Vector3::from(*c).normalize()))
     .collect();
-    let mut f: Vec<[usize; 3]> = vec![
+    let f: Vec<[usize; 3]> = vec![
         [0, 11, 5],
         [0, 5, 1],
         [0, 1, 7],
@@ -97,6 +112,7 @@ pub fn icosphere(level: usize) -> TriMesh {
         [8, 6, 7],
         [9, 8, 1],
     ];
+    let mut levels = vec![f];
     for _ in 0..level {
         let mut mid: HashMap<(usize, usize), usize> = HashMap::new();
         let mut midpoint = |a: usize, b: usize, v: &mut Vec<Point3<f64>>| {
@@ -106,20 +122,118 @@ pub fn icosphere(level: usize) -> TriMesh {
                 v.len() - 1
             })
         };
+        let f = levels.last().expect("level 0");
         let mut nf = Vec::with_capacity(f.len() * 4);
-        for &[a, b, c] in &f {
+        for &[a, b, c] in f {
             let ab = midpoint(a, b, &mut v);
             let bc = midpoint(b, c, &mut v);
             let ca = midpoint(c, a, &mut v);
             nf.extend_from_slice(&[[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
         }
-        f = nf;
+        levels.push(nf);
     }
-    let mut m = TriMesh::new(v, f);
-    if m.signed_volume() < 0.0 {
-        m.flip();
+    (v, levels)
+}
+
+/// A tet mesh of the inside of a surface that is star-shaped about `center`
+/// and has the connectivity of `icosphere(level)` (`surface[i]` lies near
+/// the direction of icosphere vertex i; the inner shells follow the
+/// directions of the surface's own vertices). Its boundary is that surface, node for
+/// node (nodes 0..surface.len() are the surface's vertices).
+///
+/// Going inwards, each shell halves the resolution: the cell between a
+/// triangle of level k−1 and its four children of level k is cut into 7 tets
+/// (a corner tet at each corner and an octahedron in the middle), and the
+/// side faces, a quad with a vertex at the middle of its top edge, are cut
+/// the same way from both sides, so the cells conform. Shell k sits at
+/// λ_k·(w_k·S(u) + (1 − w_k)·ρ·u), λ falling by about one edge length per
+/// shell and w from 1 (the surface) to 0 (a sphere of radius λ_0·ρ, ρ the
+/// smallest radius of the surface), so the deep shells are round; the
+/// icosahedron at the centre is a fan of 20 near-regular tets.
+pub fn star_volume(surface: &[Point3<f64>], level: usize, center: Point3<f64>) -> TetMesh {
+    let (dirs, levels) = icosphere_levels(level);
+    assert_eq!(
+        surface.len(),
+        dirs.len(),
+        "surface must have the icosphere's vertices"
+    );
+    let rho = surface
+        .iter()
+        .map(|p| (p - center).norm())
+        .fold(f64::INFINITY, f64::min);
+    // λ per shell (index = level), from the surface inwards.
+    let mut lambda = vec![1.0; level + 1];
+    for k in (1..=level).rev() {
+        let edge = 1.05 / (1u64 << k) as f64;
+        lambda[k - 1] = lambda[k] * (1.0 - 0.9 * edge).max(0.3);
     }
-    m
+    let l0 = lambda[0];
+    let mut vertices: Vec<Point3<f64>> = surface.to_vec();
+    // node[k][i]: the node of icosphere vertex i (< its count at level k) on shell k.
+    let count = |k: usize| 10 * (1usize << (2 * k)) + 2;
+    let mut node: Vec<Vec<usize>> = vec![Vec::new(); level + 1];
+    node[level] = (0..surface.len()).collect();
+    for k in (0..level).rev() {
+        let w = if level == 0 {
+            1.0
+        } else {
+            ((lambda[k] - l0) / (1.0 - l0)).powi(2)
+        };
+        node[k] = (0..count(k))
+            .map(|i| {
+                let s = surface[i] - center;
+                let p = center + (s * w + s.normalize() * rho * (1.0 - w)) * lambda[k];
+                vertices.push(p);
+                vertices.len() - 1
+            })
+            .collect();
+    }
+    let mut tets = Vec::new();
+    for k in 1..=level {
+        let (bottom, top) = (&node[k - 1], &node[k]);
+        let children = &levels[k];
+        for (i, &[a, b, c]) in levels[k - 1].iter().enumerate() {
+            let (ab, ca, bc) = (
+                children[4 * i][1],
+                children[4 * i][2],
+                children[4 * i + 1][1],
+            );
+            let (ba, bb, bcn) = (bottom[a], bottom[b], bottom[c]);
+            let (ta, tb, tc) = (top[a], top[b], top[c]);
+            let (mab, mbc, mca) = (top[ab], top[bc], top[ca]);
+            tets.push([ba, ta, mab, mca]);
+            tets.push([bb, tb, mbc, mab]);
+            tets.push([bcn, tc, mca, mbc]);
+            tets.push([ba, mbc, bb, mab]);
+            tets.push([ba, mbc, mab, mca]);
+            tets.push([ba, mbc, mca, bcn]);
+            tets.push([ba, mbc, bcn, bb]);
+        }
+    }
+    let centre = vertices.len();
+    vertices.push(center);
+    for &[a, b, c] in &levels[0] {
+        tets.push([centre, node[0][a], node[0][b], node[0][c]]);
+    }
+    // Orient by construction: each tet as it is on the unit sphere's shells
+    // (where the construction is sound), so that a fold in the real geometry
+    // shows up as an inverted tet instead of being hidden.
+    let mut reference: Vec<Point3<f64>> = dirs.clone();
+    for k in (0..level).rev() {
+        reference.extend(
+            dirs[..count(k)]
+                .iter()
+                .map(|d| Point3::from(d.coords * lambda[k])),
+        );
+    }
+    reference.push(Point3::origin());
+    for t in &mut tets {
+        let [a, b, c, d] = t.map(|v| reference[v]);
+        if quality::tet_signed_volume(&a, &b, &c, &d) < 0.0 {
+            t.swap(0, 1);
+        }
+    }
+    TetMesh::new(vertices, tets)
 }
 
 /// Tets filling the space between two surfaces with the same connectivity
@@ -154,13 +268,32 @@ pub fn layered_prisms_ordered(
 ) -> TetMesh {
     assert_eq!(inner.len(), outer.len());
     let n = inner.len();
-    let layers = spacing.len() - 1;
-    let mut vertices = Vec::with_capacity(n * (layers + 1));
+    let mut vertices = Vec::with_capacity(n * spacing.len());
     for &s in spacing {
         for i in 0..n {
             vertices.push(inner[i] + (outer[i] - inner[i]) * s);
         }
     }
+    prisms_on_layers(vertices, n, triangles, key)
+}
+
+/// The prism columns over `triangles` through given layers of nodes:
+/// `vertices` holds `layers + 1` layers of `n` nodes each, layer-major
+/// (node `l·n + i` is vertex i on layer l, layer 0 the bottom). The split
+/// rule is that of [`layered_prisms_ordered`]. Tets are oriented by
+/// construction, not one by one: with the triangles oriented towards the
+/// top layer every tet of a sound mesh is positive, and a folded column
+/// shows up as inverted tets instead of being hidden (triangles oriented the
+/// other way are handled: the whole mesh is flipped when its volume is
+/// negative).
+pub fn prisms_on_layers(
+    vertices: Vec<Point3<f64>>,
+    n: usize,
+    triangles: &[[usize; 3]],
+    key: Option<&[f64]>,
+) -> TetMesh {
+    assert!(n > 0 && vertices.len().is_multiple_of(n) && vertices.len() >= 2 * n);
+    let layers = vertices.len() / n - 1;
     let mut tets = Vec::with_capacity(3 * layers * triangles.len());
     for l in 0..layers {
         let (lo, hi) = (l * n, (l + 1) * n);
@@ -170,16 +303,27 @@ pub fn layered_prisms_ordered(
                 None => s.sort_unstable(),
                 Some(k) => s.sort_unstable_by(|&x, &y| k[y].total_cmp(&k[x]).then(x.cmp(&y))),
             }
+            // A cyclic shift keeps the orientation, a swap reverses it.
+            let even = s == *tri || s == [tri[1], tri[2], tri[0]] || s == [tri[2], tri[0], tri[1]];
             let [a, b, c] = s;
             let (v0, v1, v2) = (lo + a, lo + b, lo + c);
             let (w0, w1, w2) = (hi + a, hi + b, hi + c);
-            tets.push([v0, v1, v2, w2]);
-            tets.push([v0, v1, w1, w2]);
-            tets.push([v0, w0, w1, w2]);
+            // Positive for a right prism over a counter-clockwise base.
+            let mut cell = [[v0, v1, v2, w2], [v0, w1, v1, w2], [v0, w0, w1, w2]];
+            if !even {
+                for t in &mut cell {
+                    t.swap(0, 1);
+                }
+            }
+            tets.extend_from_slice(&cell);
         }
     }
     let mut mesh = TetMesh::new(vertices, tets);
-    quality::orient_tets_positive(&mut mesh);
+    if mesh.volume() < 0.0 {
+        for t in &mut mesh.tets {
+            t.swap(0, 1);
+        }
+    }
     mesh
 }
 

@@ -8,6 +8,7 @@
 mod data;
 pub mod generate;
 pub mod quality;
+pub mod smooth;
 pub mod topology;
 
 pub use data::{Attributes, DataArray, DataValues};

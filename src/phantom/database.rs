@@ -89,18 +89,17 @@ pub fn write_database(
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let mut rng = SplitMix(seed);
-    // Prism layers so that layers are about as thick as the surface edges
-    // (about 10 mm at level 4, 5 mm at level 5) over the thin tissue.
+    // Prism layers so that no layer is taller than ~1.6 edge lengths where
+    // the tissue is thickest (nose, ears: ~25 mm) nor flatter than ~0.25
+    // where it is thinnest (4.5 mm): the bounds of a scaled Jacobian ≥ 0.2
+    // for a prism cut in three tets. Edges: ~6.4 mm at level 4, 3.2 at 5.
     let layers = match level {
-        0..=4 => 1,
-        5 => 2,
-        _ => 4,
+        0..=3 => 2,
+        4 => 2,
+        5 => 3,
+        _ => 6,
     };
-    let opts = GenOptions {
-        level,
-        layers,
-        ..Default::default()
-    };
+    let opts = GenOptions { level, layers };
     let mut entries = Vec::new();
     for k in 0..n {
         progress(k, n);

@@ -1,157 +1,17 @@
-//! The radial skull / face model and the meshes built from it.
+//! The meshes of one subject, built from its [`Anatomy`].
 
+use super::anatomy::Anatomy;
+pub use super::anatomy::SubjectParams;
 use crate::fem::verify::SplitMix;
-use crate::mesh::{generate, quality, DataArray, TetMesh, TriMesh};
+use crate::mesh::{generate, DataArray, TetMesh, TriMesh};
 use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
 
 /// Boundary patch labels of a mask (also written in `db.toml`).
 pub const PATCH_SKULL: i32 = 1;
 pub const PATCH_FACE: i32 = 2;
 pub const PATCH_EARS: i32 = 3;
 pub const PATCH_RIM: i32 = 4;
-
-/// The parameters that make one subject.
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
-pub struct SubjectParams {
-    pub id: String,
-    /// 0 female-like … 1 male-like (brow ridge, mandible, size).
-    pub sex: f64,
-    pub age: f64,
-    /// Body-mass-like index (18–35): scales the thick soft tissue of cheeks and chin.
-    pub bmi: f64,
-    pub scale: f64,
-    /// Shape-mode amplitudes (standard normal), one per feature.
-    pub modes: Vec<f64>,
-}
-
-impl SubjectParams {
-    pub fn random(id: &str, rng: &mut SplitMix) -> Self {
-        let mut normal = || {
-            // Box–Muller.
-            let (u1, u2) = (rng.next_f64().max(1e-12), rng.next_f64());
-            (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-        };
-        let sex = if normal() > 0.0 { 1.0 } else { 0.0 };
-        let age = 20.0 + 50.0 * (0.5 + 0.2 * normal()).clamp(0.0, 1.0);
-        let bmi = (24.0 + 4.0 * normal()).clamp(17.0, 38.0);
-        let scale = (1.0 + 0.04 * normal() + 0.04 * (sex - 0.5)).clamp(0.85, 1.15);
-        let modes = (0..FEATURES.len()).map(|_| normal()).collect();
-        SubjectParams {
-            id: id.into(),
-            sex,
-            age,
-            bmi,
-            scale,
-            modes,
-        }
-    }
-}
-
-/// A named angular feature: centre direction, angular width, amplitude (mm),
-/// relative variation between subjects, and how much sex adds (fraction).
-struct Feature {
-    dir: [f64; 3],
-    width: f64,
-    amp: f64,
-    var: f64,
-    sex: f64,
-}
-
-const fn f(dir: [f64; 3], width: f64, amp: f64, var: f64, sex: f64) -> Feature {
-    Feature {
-        dir,
-        width,
-        amp,
-        var,
-        sex,
-    }
-}
-
-/// Skull features (the left/right pairs are listed with x = ±).
-const FEATURES: [Feature; 18] = [
-    f([0.3, 0.85, 0.38], 0.14, 4.0, 0.3, 0.6),  // brow ridge L
-    f([-0.3, 0.85, 0.38], 0.14, 4.0, 0.3, 0.6), // brow ridge R
-    f([0.33, 0.88, 0.15], 0.13, -16.0, 0.15, 0.0), // orbit L
-    f([-0.33, 0.88, 0.15], 0.13, -16.0, 0.15, 0.0), // orbit R
-    f([0.0, 0.96, -0.08], 0.09, -8.0, 0.2, 0.0), // nasal aperture
-    f([0.0, 0.97, 0.1], 0.08, 4.0, 0.3, 0.2),   // nasal bones
-    f([0.72, 0.6, -0.05], 0.16, 9.0, 0.25, 0.3), // zygomatic L
-    f([-0.72, 0.6, -0.05], 0.16, 9.0, 0.25, 0.3), // zygomatic R
-    f([0.0, 0.88, -0.32], 0.2, 13.0, 0.2, 0.2), // maxilla
-    f([0.0, 0.72, -0.62], 0.24, 20.0, 0.2, 0.4), // mandible body
-    f([0.0, 0.8, -0.56], 0.11, 6.0, 0.35, 0.5), // chin (pogonion)
-    f([0.62, 0.22, -0.68], 0.2, 11.0, 0.25, 0.5), // gonial angle L
-    f([-0.62, 0.22, -0.68], 0.2, 11.0, 0.25, 0.5), // gonial angle R
-    f([0.0, -0.92, 0.12], 0.25, 5.0, 0.3, 0.3), // occiput
-    f([0.0, -0.25, -0.95], 0.35, -18.0, 0.1, 0.0), // cranial base
-    f([0.0, 0.35, 0.93], 0.5, 3.0, 0.5, 0.0),   // vault height
-    f([0.95, -0.1, 0.2], 0.4, 2.0, 0.5, 0.0),   // parietal L
-    f([-0.95, -0.1, 0.2], 0.4, 2.0, 0.5, 0.0),  // parietal R
-];
-
-fn unit(d: [f64; 3]) -> Vector3<f64> {
-    Vector3::from(d).normalize()
-}
-
-/// Angular Gaussian: amp·exp(−(1 − u·c)/w²).
-fn bump(u: &Vector3<f64>, c: &Vector3<f64>, w: f64, amp: f64) -> f64 {
-    amp * (-(1.0 - u.dot(c)) / (w * w)).exp()
-}
-
-/// Skull radius along the unit direction u.
-pub fn skull_radius(p: &SubjectParams, u: &Vector3<f64>) -> f64 {
-    let (ax, ay, az) = (68.0, 88.0, 74.0);
-    let base = 1.0 / ((u.x / ax).powi(2) + (u.y / ay).powi(2) + (u.z / az).powi(2)).sqrt();
-    let mut r = base;
-    for (k, ft) in FEATURES.iter().enumerate() {
-        let amp = ft.amp
-            * (1.0 + ft.var * p.modes.get(k).copied().unwrap_or(0.0))
-            * (1.0 + ft.sex * (p.sex - 0.5));
-        r += bump(u, &unit(ft.dir), ft.width, amp);
-    }
-    p.scale * r
-}
-
-/// Soft-tissue thickness (mm) along u, before the ears.
-pub fn thickness(p: &SubjectParams, u: &Vector3<f64>) -> f64 {
-    let fat = p.bmi / 24.0;
-    let mut t = 5.0;
-    // Scalp thinner on the vault, a little more at the back of the neck.
-    t += bump(u, &unit([0.0, 0.0, 1.0]), 0.6, -1.0);
-    // Forehead and nasion stay thin (4–6 mm).
-    t += bump(u, &unit([0.0, 0.9, 0.42]), 0.15, 0.5);
-    // Cheeks: 15–25 mm with fat.
-    for sx in [1.0, -1.0] {
-        t += bump(u, &unit([0.58 * sx, 0.72, -0.28]), 0.2, 11.0 * fat);
-        // Eyelids and orbital fat fill part of the orbits.
-        t += bump(u, &unit([0.33 * sx, 0.88, 0.15]), 0.1, 11.0);
-    }
-    // Nose (pronasale), lips, chin.
-    t += bump(u, &unit([0.0, 0.985, -0.05]), 0.085, 15.0);
-    t += bump(u, &unit([0.0, 0.97, -0.02]), 0.12, 5.0);
-    t += bump(u, &unit([0.0, 0.92, -0.38]), 0.07, 9.0);
-    t += bump(u, &unit([0.0, 0.9, -0.46]), 0.06, 7.0);
-    t += bump(u, &unit([0.0, 0.8, -0.58]), 0.12, 5.0 * fat);
-    // Under the jaw and the neck.
-    t += bump(u, &unit([0.0, 0.3, -0.95]), 0.35, 8.0 * fat);
-    t
-}
-
-const EAR_DIRS: [[f64; 3]; 2] = [[1.0, -0.05, 0.05], [-1.0, -0.05, 0.05]];
-const EAR_WIDTH: f64 = 0.12;
-
-fn ear(u: &Vector3<f64>) -> f64 {
-    EAR_DIRS
-        .iter()
-        .map(|d| bump(u, &unit(*d), EAR_WIDTH, 10.0))
-        .sum()
-}
-
-fn in_ear_patch(u: &Vector3<f64>) -> bool {
-    EAR_DIRS
-        .iter()
-        .any(|d| u.dot(&unit(*d)) > 1.0 - 2.2 * EAR_WIDTH * EAR_WIDTH)
-}
 
 /// A named landmark on the skull or the face.
 #[derive(Clone, Debug)]
@@ -161,30 +21,6 @@ pub struct Landmark {
     pub surface: &'static str,
     pub point: Point3<f64>,
 }
-
-/// Landmark directions: (name, direction, on skull, on face).
-const LANDMARKS: [(&str, [f64; 3]); 20] = [
-    ("vertex", [0.0, 0.1, 1.0]),
-    ("glabella", [0.0, 0.9, 0.38]),
-    ("nasion", [0.0, 0.95, 0.24]),
-    ("rhinion", [0.0, 0.97, 0.08]),
-    ("subspinale", [0.0, 0.93, -0.2]),
-    ("prosthion", [0.0, 0.9, -0.33]),
-    ("pogonion", [0.0, 0.8, -0.56]),
-    ("menton", [0.0, 0.6, -0.78]),
-    ("gonion_l", [0.62, 0.22, -0.68]),
-    ("gonion_r", [-0.62, 0.22, -0.68]),
-    ("zygion_l", [0.8, 0.5, -0.05]),
-    ("zygion_r", [-0.8, 0.5, -0.05]),
-    ("orbitale_l", [0.33, 0.86, 0.02]),
-    ("orbitale_r", [-0.33, 0.86, 0.02]),
-    ("frontotemporale_l", [0.55, 0.7, 0.45]),
-    ("frontotemporale_r", [-0.55, 0.7, 0.45]),
-    ("opisthocranion", [0.0, -1.0, 0.15]),
-    ("euryon_l", [1.0, -0.1, 0.35]),
-    ("euryon_r", [-1.0, -0.1, 0.35]),
-    ("mid_philtrum", [0.0, 0.95, -0.28]),
-];
 
 /// Everything generated for one subject.
 pub struct Subject {
@@ -197,6 +33,9 @@ pub struct Subject {
     pub landmarks: Vec<Landmark>,
 }
 
+/// How far the sphere's directions are drawn towards the face (0: uniform).
+const FACE_DENSITY: f64 = 0.25;
+
 /// Options of the generator.
 #[derive(Clone, Copy, Debug)]
 pub struct GenOptions {
@@ -204,8 +43,6 @@ pub struct GenOptions {
     pub level: usize,
     /// Prism layers through the soft tissue.
     pub layers: usize,
-    /// The mask is cut at the neck below this z (mm).
-    pub neck_z: f64,
 }
 
 impl Default for GenOptions {
@@ -213,38 +50,233 @@ impl Default for GenOptions {
         GenOptions {
             level: 5,
             layers: 3,
-            neck_z: -60.0,
         }
+    }
+}
+
+/// Vertex normals of a closed surface (area-weighted), smoothed by
+/// `iterations` rounds of averaging over the vertex neighbours: the offset
+/// directions of the face, smooth enough that offsets of 15–30 mm into the
+/// orbits and over the nose do not fold.
+fn smoothed_normals(m: &TriMesh, iterations: usize) -> Vec<Vector3<f64>> {
+    let n = m.vertices.len();
+    let mut normal = vec![Vector3::zeros(); n];
+    let mut nbrs: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (t, tri) in m.triangles.iter().enumerate() {
+        let a = m.face_normal_area2(t);
+        for k in 0..3 {
+            normal[tri[k]] += a;
+            nbrs[tri[k]].push(tri[(k + 1) % 3]);
+        }
+    }
+    for _ in 0..iterations {
+        let next: Vec<Vector3<f64>> = (0..n)
+            .map(|i| {
+                let s: Vector3<f64> = nbrs[i].iter().map(|&j| normal[j].normalize()).sum();
+                normal[i].normalize() + s / nbrs[i].len() as f64
+            })
+            .collect();
+        normal = next;
+    }
+    normal.into_iter().map(|v| v.normalize()).collect()
+}
+
+/// Vertex neighbours of a triangle mesh (each listed once per triangle corner).
+fn neighbours(n: usize, triangles: &[[usize; 3]]) -> Vec<Vec<usize>> {
+    let mut nbrs: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for t in triangles {
+        for k in 0..3 {
+            nbrs[t[k]].push(t[(k + 1) % 3]);
+        }
+    }
+    nbrs
+}
+
+/// Span the bone's overhangs (as seen from the origin) with a taut
+/// membrane, as a wrapped skull does: raise radii until the surface nowhere
+/// falls off steeper than `SLOPE` (|∂r/∂s| along the sphere, s the arc length
+/// at that radius), so that steps in the radius (the lower border of the
+/// mandible, the zygomatic arches, the brow over the orbits) become slopes
+/// and no triangle is stretched into a sliver along a ray.
+fn membrane(radius: &mut [f64], nbrs: &[Vec<usize>], dirs: &[Point3<f64>]) {
+    const SLOPE: f64 = 1.6;
+    for _ in 0..1000 {
+        let next: Vec<f64> = (0..radius.len())
+            .map(|i| {
+                nbrs[i].iter().fold(radius[i], |r, &j| {
+                    let arc = (dirs[i] - dirs[j]).norm() * radius[j];
+                    r.max(radius[j] - SLOPE * arc)
+                })
+            })
+            .collect();
+        let change = next
+            .iter()
+            .zip(radius.iter())
+            .map(|(a, b)| a - b)
+            .fold(0.0, f64::max);
+        radius.copy_from_slice(&next);
+        if change < 1e-6 {
+            break;
+        }
+    }
+}
+
+/// Even out a surface's triangles without changing its shape: move each
+/// vertex half-way to the centroid of its neighbours within its tangent
+/// plane, then back onto the original surface (closest point). Where the
+/// rays from the origin meet the bone at a grazing angle the sphere's
+/// triangles are stretched along the slope; this undoes most of it.
+fn relax_tangentially(
+    points: Vec<Point3<f64>>,
+    triangles: &[[usize; 3]],
+    nbrs: &[Vec<usize>],
+    iterations: usize,
+) -> Vec<Point3<f64>> {
+    let original = TriMesh::new(points.clone(), triangles.to_vec());
+    let index = match crate::geometry::TriangleIndex::new(&original) {
+        Ok(i) => i,
+        Err(_) => return points,
+    };
+    let mut p = points;
+    for _ in 0..iterations {
+        let normals = smoothed_normals(&TriMesh::new(p.clone(), triangles.to_vec()), 0);
+        p = (0..p.len())
+            .into_par_iter()
+            .map(|i| {
+                // Neighbours weighted by edge length: long edges pull harder,
+                // which evens out edge lengths faster than uniform weights.
+                let (mut c, mut w) = (Vector3::zeros(), 0.0);
+                for &j in &nbrs[i] {
+                    let l = (p[j] - p[i]).norm();
+                    c += p[j].coords * l;
+                    w += l;
+                }
+                let d = c / w.max(1e-300) - p[i].coords;
+                let t = d - normals[i] * d.dot(&normals[i]);
+                index.closest_point(&(p[i] + t * 0.5)).point
+            })
+            .collect();
+    }
+    p
+}
+
+/// Laplacian smoothing (λ = 0.5) of a surface's vertices, each moving only
+/// along its own direction `dir[i]`: the face stays an offset of the skull
+/// along the same directions, so the mask's prism columns stay straight.
+fn smooth_along(
+    points: &mut [Point3<f64>],
+    nbrs: &[Vec<usize>],
+    dir: &[Vector3<f64>],
+    iterations: usize,
+) {
+    for _ in 0..iterations {
+        let next: Vec<Point3<f64>> = (0..points.len())
+            .map(|i| {
+                let mean: Vector3<f64> = nbrs[i]
+                    .iter()
+                    .map(|&j| points[j].coords)
+                    .sum::<Vector3<f64>>()
+                    / nbrs[i].len() as f64;
+                points[i] + dir[i] * (0.5 * (mean - points[i].coords).dot(&dir[i]))
+            })
+            .collect();
+        points.copy_from_slice(&next);
     }
 }
 
 /// Generate one subject deterministically from its parameters.
 pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64) -> Subject {
-    let sphere = generate::icosphere(opts.level);
-    let dirs: Vec<Vector3<f64>> = sphere.vertices.iter().map(|p| p.coords).collect();
-    let rs: Vec<f64> = dirs.iter().map(|u| skull_radius(params, u)).collect();
-    let rf: Vec<f64> = dirs
+    let anatomy = Anatomy::new(params);
+    let (dirs, levels) = generate::icosphere_levels(opts.level);
+    // Sample the face more densely than the back of the head: the lower face
+    // lies ~1.5× farther from the origin than the mean and meets the rays at
+    // a slant, so a uniform sphere would give it triangles twice as large.
+    let towards = Vector3::new(0.0, 0.75, -0.66).normalize();
+    let dirs: Vec<Point3<f64>> = dirs
         .iter()
-        .zip(&rs)
-        .map(|(u, r)| r + thickness(params, u) + ear(u))
+        .map(|u| Point3::from((u.coords + towards * FACE_DENSITY).normalize()))
         .collect();
+    let triangles = levels[opts.level].clone();
+    let mut radius: Vec<f64> = dirs
+        .par_iter()
+        .map(|u| anatomy.skull_radius(&u.coords))
+        .collect();
+    let nbrs = neighbours(dirs.len(), &triangles);
+    membrane(&mut radius, &nbrs, &dirs);
+    // The slope limit leaves a saw-tooth along the steepest ramps: smooth the radius a little.
+    for _ in 0..4 {
+        let next: Vec<f64> = (0..radius.len())
+            .map(|i| {
+                let mean = nbrs[i].iter().map(|&j| radius[j]).sum::<f64>() / nbrs[i].len() as f64;
+                0.5 * (radius[i] + mean)
+            })
+            .collect();
+        radius = next;
+    }
     let skull_pts: Vec<Point3<f64>> = dirs
         .iter()
-        .zip(&rs)
-        .map(|(u, r)| Point3::from(u * *r))
+        .zip(&radius)
+        .map(|(u, r)| Point3::from(u.coords * *r))
         .collect();
-    let face_pts: Vec<Point3<f64>> = dirs
+    let skull_pts = relax_tangentially(skull_pts, &triangles, &nbrs, 8);
+    let skull = TriMesh::new(skull_pts.clone(), triangles.clone());
+    // Offset directions smoothed over about 15 mm whatever the level.
+    let iterations = (16.0 * 4f64.powi(opts.level as i32 - 5)).round().max(3.0) as usize;
+    let normals = smoothed_normals(&skull, iterations);
+    // The soft tissue smooths the bone's relief: offset a smoothed skull
+    // (Laplacian, ~15 mm, which partly fills the orbits and the nasal
+    // aperture) by the tissue that follows the bone, keep at least the
+    // minimum thickness over the true skull, then add the features the bone
+    // only partly determines (nose, lips, eyes, ears) along the normals of
+    // that surface.
+    let mut smooth = skull_pts.clone();
+    smooth_along(&mut smooth, &nbrs, &normals, 3 * iterations);
+    let smooth_normals =
+        smoothed_normals(&TriMesh::new(smooth.clone(), triangles.clone()), iterations);
+    let mut face_pts: Vec<Point3<f64>> = smooth
         .iter()
-        .zip(&rf)
-        .map(|(u, r)| Point3::from(u * *r))
+        .zip(&smooth_normals)
+        .zip(&skull_pts)
+        .map(|((m, n), s)| m + n * anatomy.thickness(s))
         .collect();
-    let skull = TriMesh::new(skull_pts.clone(), sphere.triangles.clone());
-    let mut face = TriMesh::new(face_pts.clone(), sphere.triangles.clone());
-    face.patches = sphere
-        .triangles
+    // Alternate the minimum-thickness constraint with light smoothing, so the
+    // tissue drapes smoothly over the bone's prominences (a taut skin).
+    // The floor is most of the local thickness, so the smoothing rounds off
+    // the skin between prominences without thinning the tissue over them
+    // (pogonion, gonion, zygion keep their published thickness).
+    let floor: Vec<f64> = skull_pts
+        .iter()
+        .map(|s| anatomy.min_thickness().max(0.85 * anatomy.thickness(s)))
+        .collect();
+    for round in 0..=8 {
+        if round > 0 {
+            smooth_along(&mut face_pts, &nbrs, &normals, iterations / 2 + 1);
+        }
+        for (((f, s), n), &min) in face_pts
+            .iter_mut()
+            .zip(&skull_pts)
+            .zip(&normals)
+            .zip(&floor)
+        {
+            let t = (*f - s).dot(n);
+            if t < min {
+                *f += n * (min - t);
+            }
+        }
+    }
+    let face_normals = smoothed_normals(
+        &TriMesh::new(face_pts.clone(), triangles.clone()),
+        2 * iterations,
+    );
+    for ((f, s), n) in face_pts.iter_mut().zip(&skull_pts).zip(&face_normals) {
+        *f += n * anatomy.features(s);
+    }
+    let ear: Vec<bool> = skull_pts.iter().map(|s| anatomy.in_ear(s)).collect();
+    let mut face = TriMesh::new(face_pts.clone(), triangles.clone());
+    face.patches = triangles
         .iter()
         .map(|t| {
-            if t.iter().all(|&v| in_ear_patch(&dirs[v])) {
+            if t.iter().all(|&v| ear[v]) {
                 PATCH_EARS
             } else {
                 PATCH_FACE
@@ -252,39 +284,71 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
         })
         .collect();
     // Mask: prisms over the triangles above the neck cut.
-    let keep: Vec<[usize; 3]> = sphere
-        .triangles
+    let keep: Vec<[usize; 3]> = triangles
         .iter()
         .filter(|t| {
-            t.iter()
-                .all(|&v| face_pts[v].z > opts.neck_z && skull_pts[v].z > opts.neck_z)
+            t.iter().all(|&v| {
+                anatomy.above_neck(&face_pts[v]) > 0.0 && anatomy.above_neck(&skull_pts[v]) > 0.0
+            })
         })
         .copied()
         .collect();
-    let spacing: Vec<f64> = (0..=opts.layers)
-        .map(|l| l as f64 / opts.layers as f64)
-        .collect();
-    // Radial prisms shear along the surface gradient of |x|: order by radius for short diagonals.
-    let radius: Vec<f64> = face_pts.iter().map(|p| p.coords.norm()).collect();
-    let mut mask =
-        generate::layered_prisms_ordered(&skull_pts, &face_pts, &keep, &spacing, Some(&radius));
-    label_mask(&mut mask, &keep, &dirs, skull_pts.len(), opts.layers);
+    // Prism columns leave the bone along its (smoothed) normal and reach the
+    // skin along the skin's: cubic Hermite curves, so that the prisms stay
+    // nearly right where the skin is steep over the bone (nose, ears, chin).
+    let face_mesh = TriMesh::new(face_pts.clone(), triangles.clone());
+    let skin_normals = smoothed_normals(&face_mesh, iterations / 2);
+    let n = skull_pts.len();
+    let mut nodes = Vec::with_capacity(n * (opts.layers + 1));
+    for l in 0..=opts.layers {
+        let s = l as f64 / opts.layers as f64;
+        let (h00, h10, h01, h11) = (
+            2.0 * s * s * s - 3.0 * s * s + 1.0,
+            s * s * s - 2.0 * s * s + s,
+            -2.0 * s * s * s + 3.0 * s * s,
+            s * s * s - s * s,
+        );
+        for i in 0..n {
+            let (a, b) = (skull_pts[i].coords, face_pts[i].coords);
+            let c = (b - a).norm();
+            nodes.push(Point3::from(
+                a * h00 + normals[i] * (c * h10) + b * h01 + skin_normals[i] * (c * h11),
+            ));
+        }
+    }
+    let mut mask = generate::prisms_on_layers(nodes, n, &keep, None);
+    label_mask(&mut mask, &ear, skull_pts.len(), opts.layers);
     crate::mesh::topology::remove_unreferenced_tet_vertices(&mut mask);
-    let skull_volume = skull_volume(&skull_pts, &sphere.triangles);
-    let skull_scan = scan(&skull, &dirs, scan_seed);
+    // Straighten the inner layers where the prisms are oblique (steep bone,
+    // nose, ears) and at the neck cut; skull and face nodes stay where they are.
+    let mut free = vec![true; mask.vertices.len()];
+    for (f, &p) in mask.faces.iter().zip(&mask.face_patches) {
+        if p != PATCH_RIM {
+            for &v in f {
+                free[v] = false;
+            }
+        }
+    }
+    crate::mesh::smooth::improve_quality(&mut mask, &free, 0.3, 20);
+    let skull_volume = generate::star_volume(&skull_pts, opts.level, Point3::origin());
+    let skull_scan = scan(&skull, &anatomy, scan_seed);
     let mut landmarks = Vec::new();
-    for (name, d) in LANDMARKS {
-        let u = unit(d);
-        let r = skull_radius(params, &u);
+    for (name, d) in anatomy.landmark_directions() {
+        let (tri, b) = ray_triangle(&skull_pts, &triangles, &d);
+        let at = |p: &[Point3<f64>]| {
+            Point3::from(
+                p[tri[0]].coords * b[0] + p[tri[1]].coords * b[1] + p[tri[2]].coords * b[2],
+            )
+        };
         landmarks.push(Landmark {
             name: name.into(),
             surface: "skull",
-            point: Point3::from(u * r),
+            point: at(&skull_pts),
         });
         landmarks.push(Landmark {
             name: name.into(),
             surface: "face",
-            point: Point3::from(u * (r + thickness(params, &u) + ear(&u))),
+            point: at(&face_pts),
         });
     }
     Subject {
@@ -298,14 +362,39 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
     }
 }
 
+/// The triangle of a star-shaped surface crossed by the ray from the origin
+/// along `d`, with the barycentric coordinates of the crossing: the same
+/// coordinates on the skull and the face give corresponding points that lie
+/// exactly on both meshes.
+fn ray_triangle(
+    dirs: &[Point3<f64>],
+    tris: &[[usize; 3]],
+    d: &Vector3<f64>,
+) -> ([usize; 3], [f64; 3]) {
+    let mut best = (tris[0], [1.0, 0.0, 0.0], f64::NEG_INFINITY);
+    for t in tris {
+        let (a, b, c) = (dirs[t[0]].coords, dirs[t[1]].coords, dirs[t[2]].coords);
+        if d.dot(&(a + b + c)) <= 0.0 {
+            continue;
+        }
+        // Solve s·d = α a + β b + γ c with α + β + γ = 1: barycentrics ∝ the
+        // volumes of (d, b, c), (a, d, c), (a, b, d).
+        let w = [d.dot(&b.cross(&c)), a.dot(&d.cross(&c)), a.dot(&b.cross(d))];
+        let sum = w[0] + w[1] + w[2];
+        let bary = [w[0] / sum, w[1] / sum, w[2] / sum];
+        let worst = bary[0].min(bary[1]).min(bary[2]);
+        if worst > best.2 {
+            best = (*t, bary, worst);
+        }
+    }
+    let (t, b, _) = best;
+    let b = b.map(|x| x.max(0.0));
+    let s = b[0] + b[1] + b[2];
+    (t, b.map(|x| x / s))
+}
+
 /// Label the mask's boundary faces: skull (layer 0), face / ears (top layer), rim (sides).
-fn label_mask(
-    mask: &mut TetMesh,
-    keep: &[[usize; 3]],
-    dirs: &[Vector3<f64>],
-    n: usize,
-    layers: usize,
-) {
+fn label_mask(mask: &mut TetMesh, ear: &[bool], n: usize, layers: usize) {
     let b = crate::mesh::topology::boundary_faces(mask);
     let top = layers * n;
     let mut faces = Vec::with_capacity(b.len());
@@ -314,7 +403,7 @@ fn label_mask(
         let label = if f.iter().all(|&v| v < n) {
             PATCH_SKULL
         } else if f.iter().all(|&v| v >= top) {
-            if f.iter().all(|&v| in_ear_patch(&dirs[v - top])) {
+            if f.iter().all(|&v| ear[v - top]) {
                 PATCH_EARS
             } else {
                 PATCH_FACE
@@ -325,7 +414,6 @@ fn label_mask(
         faces.push(f);
         patches.push(label);
     }
-    let _ = keep;
     mask.faces = faces;
     mask.face_patches = patches;
     // Point data: which layer a node is on (0 = skull) for users who select by label.
@@ -333,61 +421,18 @@ fn label_mask(
     mask.data.set_point(DataArray::labels("layer", layer));
 }
 
-/// A closed tet mesh of the skull's inside: layers from the surface towards a
-/// core at 25 % of the radius, graded geometrically so that each layer is about
-/// as thick as the triangles are wide at its radius; the core is filled by a
-/// fan to the centre (its tets are the flattest of the mesh).
-fn skull_volume(surface: &[Point3<f64>], triangles: &[[usize; 3]]) -> TetMesh {
-    const CORE: f64 = 0.25;
-    let core: Vec<Point3<f64>> = surface
-        .iter()
-        .map(|p| Point3::from(p.coords * CORE))
-        .collect();
-    let (mut e, mut r) = (0.0, 0.0);
-    for t in triangles {
-        e += (surface[t[1]] - surface[t[0]]).norm();
-        r += surface[t[0]].coords.norm();
-    }
-    let rel = (e / r).max(1e-3);
-    // Capped at 6 layers: the skull volume is solved on many times by skull matching.
-    let layers = (((1.0 / CORE).ln() / (1.0 + rel).ln()).ceil() as usize).clamp(1, 6);
-    let q = (1.0 / CORE).powf(1.0 / layers as f64);
-    let spacing: Vec<f64> = (0..=layers)
-        .map(|l| (CORE * q.powi(l as i32) - CORE) / (1.0 - CORE))
-        .collect();
-    let radius: Vec<f64> = surface.iter().map(|p| p.coords.norm()).collect();
-    // Layer 0 is the core, the last layer the surface.
-    let mut m =
-        generate::layered_prisms_ordered(&core, surface, triangles, &spacing, Some(&radius));
-    let centre = m.vertices.len();
-    m.vertices.push(Point3::origin());
-    for t in triangles {
-        m.tets.push([centre, t[0], t[1], t[2]]);
-    }
-    quality::orient_tets_positive(&mut m);
-    m
-}
-
-/// The "CT reconstruction" of a skull: holes at the orbits and foramina, the
-/// scan cut at its bottom, small internal components, noise; written as an
-/// STL soup it also has every vertex duplicated.
-fn scan(skull: &TriMesh, dirs: &[Vector3<f64>], seed: u64) -> TriMesh {
+/// The "CT reconstruction" of a skull: holes at the backs of the orbits and
+/// at the foramina, the scan cut at its bottom, small internal components,
+/// noise; written as an STL soup it also has every vertex duplicated.
+fn scan(skull: &TriMesh, anatomy: &Anatomy, seed: u64) -> TriMesh {
     let mut rng = SplitMix(seed);
-    let holes = [
-        unit([0.33, 0.88, 0.15]),
-        unit([-0.33, 0.88, 0.15]),
-        unit([0.0, -0.25, -0.95]),
-        unit([0.3, 0.6, -0.5]),
-        unit([-0.3, 0.6, -0.5]),
-    ];
-    let hole_size = [0.985, 0.985, 0.99, 0.998, 0.998];
     let keep: Vec<[usize; 3]> = skull
         .triangles
         .iter()
         .filter(|t| {
-            let c = (dirs[t[0]] + dirs[t[1]] + dirs[t[2]]).normalize();
-            let in_hole = holes.iter().zip(hole_size).any(|(h, s)| c.dot(h) > s);
-            let below = t.iter().all(|&v| skull.vertices[v].z < -55.0);
+            let p = &skull.vertices;
+            let in_hole = t.iter().any(|&v| anatomy.in_scan_hole(&p[v]));
+            let below = t.iter().all(|&v| anatomy.above_neck(&p[v]) < 10.0);
             !in_hole && !below
         })
         .copied()
@@ -410,8 +455,8 @@ fn scan(skull: &TriMesh, dirs: &[Vector3<f64>], seed: u64) -> TriMesh {
         let c = Vector3::new(
             -20.0 + 13.0 * k as f64,
             -10.0 + 5.0 * rng.next_f64(),
-            5.0 * rng.next_f64(),
-        );
+            25.0 + 5.0 * rng.next_f64(),
+        ) * anatomy.scale;
         let off = vertices.len();
         vertices.extend(
             s.vertices

@@ -209,6 +209,18 @@ pub fn render(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Re
         }
         _ => (0.0, 1.0),
     };
+    // Vertex normals (area-weighted) interpolated over each triangle (Phong
+    // shading), so that a smooth surface looks smooth at any resolution.
+    let mut vnormal = vec![Vector3::zeros(); mesh.vertices.len()];
+    for t in &mesh.triangles {
+        let p: [Point3<f64>; 3] = t.map(|i| mesh.vertices[i]);
+        let a = (p[1] - p[0]).cross(&(p[2] - p[0]));
+        for &i in t {
+            vnormal[i] += a;
+        }
+    }
+    // A key light above and to the left of the camera, and a weaker headlight.
+    let key = (-dir + up * 0.6 + right * -0.4).normalize();
     let mut depth = vec![f64::INFINITY; n * n];
     for t in &mesh.triangles {
         let p: [Point3<f64>; 3] = t.map(|i| mesh.vertices[i]);
@@ -217,8 +229,14 @@ pub fn render(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Re
         if len == 0.0 {
             continue;
         }
-        // Two-sided Lambert with a headlight, plus ambient.
-        let shade = 0.25 + 0.75 * (normal.dot(&dir) / len).abs();
+        let vn: [Vector3<f64>; 3] = t.map(|i| {
+            let m = vnormal[i].norm();
+            if m > 0.0 {
+                vnormal[i] / m
+            } else {
+                normal / len
+            }
+        });
         let s: [(f64, f64, f64); 3] = t.map(|i| {
             let (x, y) = to_px(proj[i].0, proj[i].1);
             (x, y, proj[i].2)
@@ -257,6 +275,16 @@ pub fn render(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Re
                     continue;
                 }
                 depth[y * n + x] = z;
+                let mut nn = vn[0] * w0 + vn[1] * w1 + vn[2] * w2;
+                let m = nn.norm();
+                if m > 0.0 {
+                    nn /= m;
+                }
+                // Two-sided: the side facing the camera is lit.
+                if nn.dot(&dir) > 0.0 {
+                    nn = -nn;
+                }
+                let shade = 0.18 + 0.62 * nn.dot(&key).max(0.0) + 0.25 * (-nn.dot(&dir)).max(0.0);
                 let base = match field {
                     Some(f) => {
                         let v = w0 * f[t[0]] + w1 * f[t[1]] + w2 * f[t[2]];

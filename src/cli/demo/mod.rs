@@ -1,6 +1,8 @@
 //! `masque demo`: the main job on embedded data (no input files needed).
 //! Stage "fem": the FEM core against analytic answers.
 
+mod markdown;
+
 use masque::fem::verify;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -20,39 +22,39 @@ pub struct Args {
 }
 
 #[derive(Serialize)]
-struct Rate {
-    h: f64,
-    l2_error: f64,
-    h1_error: f64,
-    l2_rate: Option<f64>,
-    h1_rate: Option<f64>,
+pub(crate) struct Rate {
+    pub(crate) h: f64,
+    pub(crate) l2_error: f64,
+    pub(crate) h1_error: f64,
+    pub(crate) l2_rate: Option<f64>,
+    pub(crate) h1_rate: Option<f64>,
 }
 
 #[derive(Serialize)]
-struct FemStage {
-    patch_test_max_rel_error: f64,
-    manufactured: Vec<Rate>,
-    lame: Vec<verify::LameResult>,
-    lame_mesh: String,
-    seconds: f64,
+pub(crate) struct FemStage {
+    pub(crate) patch_test_max_rel_error: f64,
+    pub(crate) manufactured: Vec<Rate>,
+    pub(crate) lame: Vec<verify::LameResult>,
+    pub(crate) lame_mesh: String,
+    pub(crate) seconds: f64,
 }
 
 #[derive(Serialize)]
-struct GeometryStage {
+pub(crate) struct GeometryStage {
     /// D between concentric polyhedral spheres of radii 60 and 50 (exact: 10).
-    discrepancy_outer_to_inner: f64,
-    discrepancy_inner_to_outer: f64,
-    hausdorff: f64,
+    pub(crate) discrepancy_outer_to_inner: f64,
+    pub(crate) discrepancy_inner_to_outer: f64,
+    pub(crate) hausdorff: f64,
     /// Signed distance of the mask domain (inside r = 60, outside r = 50) sampled on a grid.
-    grid_dims: [usize; 3],
+    pub(crate) grid_dims: [usize; 3],
     /// At r = 52 (in the tissue, exact −2; trilinear on the grid) and at the centre (inside the skull, exact +50).
-    sdf_mid_tissue: f64,
-    sdf_centre: f64,
+    pub(crate) sdf_mid_tissue: f64,
+    pub(crate) sdf_centre: f64,
     /// ICP of a rotated and shifted copy: rotation error (Frobenius) and RMS after.
-    icp_rotation_error: f64,
-    icp_rms_final: f64,
-    mask_grid: String,
-    seconds: f64,
+    pub(crate) icp_rotation_error: f64,
+    pub(crate) icp_rms_final: f64,
+    pub(crate) mask_grid: String,
+    pub(crate) seconds: f64,
 }
 
 fn geometry_stage(out: &std::path::Path) -> anyhow::Result<GeometryStage> {
@@ -105,15 +107,23 @@ fn geometry_stage(out: &std::path::Path) -> anyhow::Result<GeometryStage> {
 }
 
 #[derive(Serialize)]
-struct PhantomStage {
-    database: String,
-    subjects: usize,
+pub(crate) struct PhantomStage {
+    pub(crate) database: String,
+    pub(crate) subjects: usize,
     /// D between subject 0's face and each other face after rigid ICP alignment (mm).
-    face_discrepancy_after_alignment: Vec<f64>,
-    mask_min_scaled_jacobian: Vec<f64>,
-    mask_tets: Vec<usize>,
-    pictures: Vec<String>,
-    seconds: f64,
+    pub(crate) face_discrepancy_after_alignment: Vec<f64>,
+    /// Mean of `face_discrepancy_after_alignment`.
+    pub(crate) face_discrepancy_mean: f64,
+    pub(crate) mask_min_scaled_jacobian: Vec<f64>,
+    /// Fraction of each mask's tets with a scaled Jacobian below 0.2.
+    pub(crate) mask_fraction_below_0_2: Vec<f64>,
+    pub(crate) mask_inverted: Vec<usize>,
+    pub(crate) mask_tets: Vec<usize>,
+    pub(crate) skull_volume_min_scaled_jacobian: Vec<f64>,
+    /// Soft-tissue thickness at landmarks (mm): name, mean and range over the subjects.
+    pub(crate) tissue_thickness: Vec<(String, f64, f64, f64)>,
+    pub(crate) pictures: Vec<String>,
+    pub(crate) seconds: f64,
 }
 
 fn phantom_stage(
@@ -140,6 +150,8 @@ fn phantom_stage(
     let mut d = Vec::new();
     let mut sj = Vec::new();
     let mut tets = Vec::new();
+    let (mut below_02, mut inverted, mut vol_sj) = (Vec::new(), Vec::new(), Vec::new());
+    let mut thickness: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
     let mut pictures = Vec::new();
     for (k, s) in db.subject.iter().enumerate() {
         let face = read(&s.face)?;
@@ -155,7 +167,31 @@ fn phantom_stage(
         let mask = masque::io::read_tet_mesh(&db.path(&s.mask))?;
         let q = masque::mesh::quality::tet_quality(&mask);
         sj.push(q.min_scaled_jacobian);
+        let below = masque::mesh::quality::scaled_jacobians(&mask)
+            .iter()
+            .filter(|&&x| x < 0.2)
+            .count();
+        below_02.push(below as f64 / mask.tets.len() as f64);
+        inverted.push(q.inverted);
         tets.push(mask.tets.len());
+        let vol = masque::io::read_tet_mesh(&db.path(&s.skull_volume))?;
+        vol_sj.push(masque::mesh::quality::tet_quality(&vol).min_scaled_jacobian);
+        let csv = std::fs::read_to_string(db.path(&s.landmarks))?;
+        let mut at: std::collections::BTreeMap<String, [Option<[f64; 3]>; 2]> = Default::default();
+        for line in csv.lines().skip(1) {
+            let f: Vec<&str> = line.split(',').collect();
+            if f.len() == 5 {
+                let p = [f[2], f[3], f[4]].map(|x| x.parse::<f64>().unwrap_or(f64::NAN));
+                at.entry(f[0].to_string()).or_default()[usize::from(f[1] == "face")] = Some(p);
+            }
+        }
+        for (name, [a, b]) in at {
+            if let (Some(a), Some(b)) = (a, b) {
+                let t =
+                    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+                thickness.entry(name).or_default().push(t);
+            }
+        }
         if k < 3 {
             for (what, rel) in [("face", &s.face), ("skull", &s.skull)] {
                 let img = render_both(
@@ -172,22 +208,49 @@ fn phantom_stage(
             }
         }
     }
+    let order = [
+        "glabella",
+        "nasion",
+        "rhinion",
+        "mid_philtrum",
+        "pogonion",
+        "menton",
+        "gonion_l",
+        "zygion_l",
+        "vertex",
+    ];
+    let tissue_thickness = order
+        .iter()
+        .filter_map(|name| {
+            thickness.get(*name).map(|v| {
+                let mean = v.iter().sum::<f64>() / v.len() as f64;
+                let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+                let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                (name.to_string(), mean, lo, hi)
+            })
+        })
+        .collect();
     Ok(PhantomStage {
         database: dir.display().to_string(),
         subjects: n,
+        face_discrepancy_mean: d.iter().sum::<f64>() / d.len().max(1) as f64,
         face_discrepancy_after_alignment: d,
         mask_min_scaled_jacobian: sj,
+        mask_fraction_below_0_2: below_02,
+        mask_inverted: inverted,
         mask_tets: tets,
+        skull_volume_min_scaled_jacobian: vol_sj,
+        tissue_thickness,
         pictures,
         seconds: t0.elapsed().as_secs_f64(),
     })
 }
 
 #[derive(Serialize)]
-struct Report {
-    phantom: PhantomStage,
-    fem: FemStage,
-    geometry: GeometryStage,
+pub(crate) struct Report {
+    pub(crate) phantom: PhantomStage,
+    pub(crate) fem: FemStage,
+    pub(crate) geometry: GeometryStage,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -268,6 +331,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let json = serde_json::to_string_pretty(&report)?;
     let rp = a.out.join("report.json");
     masque::io::atomic_write(&rp, |w| w.write_all(json.as_bytes()))?;
+    let md = markdown::report(&report, &a.out);
+    masque::io::atomic_write(&a.out.join("report.md"), |w| w.write_all(md.as_bytes()))?;
     if a.json {
         println!("{json}");
         return Ok(());

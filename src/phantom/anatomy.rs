@@ -1,0 +1,475 @@
+//! The anatomy of one phantom subject: an implicit skull built from smooth
+//! primitives, the soft-tissue thickness field over it, the ears and the
+//! landmark positions. Lengths in mm, at unit scale (the subject's scale
+//! multiplies everything at the end); x to the subject's left, y anterior,
+//! z superior, origin between the ear canals (about porion height).
+
+use nalgebra::{Point3, Vector3};
+
+/// Number of shape modes (standard-normal amplitudes) a subject carries.
+pub const MODES: usize = 15;
+
+/// The parameters that make one subject.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct SubjectParams {
+    pub id: String,
+    /// 0 female-like … 1 male-like (brow ridge, mandible, nose, size).
+    pub sex: f64,
+    /// Years; older subjects have cheeks set lower and thinner lips.
+    pub age: f64,
+    /// Body-mass-like index (17–38): scales cheeks, chin, submental and neck tissue.
+    pub bmi: f64,
+    pub scale: f64,
+    /// Shape-mode amplitudes (standard normal); see [`Anatomy::new`] for what each moves.
+    pub modes: Vec<f64>,
+}
+
+impl SubjectParams {
+    pub fn random(id: &str, rng: &mut crate::fem::verify::SplitMix) -> Self {
+        let mut normal = || {
+            // Box–Muller.
+            let (u1, u2) = (rng.next_f64().max(1e-12), rng.next_f64());
+            (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+        };
+        let sex = if normal() > 0.0 { 1.0 } else { 0.0 };
+        let age = 20.0 + 50.0 * (0.5 + 0.2 * normal()).clamp(0.0, 1.0);
+        let bmi = (24.0 + 4.0 * normal()).clamp(17.0, 38.0);
+        let scale = (1.0 + 0.03 * normal() + 0.04 * (sex - 0.5)).clamp(0.88, 1.12);
+        let modes = (0..MODES).map(|_| normal()).collect();
+        SubjectParams {
+            id: id.into(),
+            sex,
+            age,
+            bmi,
+            scale,
+            modes,
+        }
+    }
+    fn mode(&self, k: usize) -> f64 {
+        self.modes.get(k).copied().unwrap_or(0.0).clamp(-3.0, 3.0)
+    }
+}
+
+type V = Vector3<f64>;
+
+fn v(x: f64, y: f64, z: f64) -> V {
+    V::new(x, y, z)
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Shape {
+    Ellipsoid { c: V, a: V },
+    Capsule { a: V, b: V, r: f64 },
+    Ball { c: V, r: f64 },
+}
+
+impl Shape {
+    /// Signed distance (exact for balls and capsules; for ellipsoids the
+    /// usual first-order bound k0(k0 − 1)/k1, exact on the surface).
+    fn sd(&self, p: &V) -> f64 {
+        match *self {
+            Shape::Ellipsoid { c, a } => {
+                let q = p - c;
+                let k0 = q.component_div(&a).norm();
+                let k1 = q.component_div(&a.component_mul(&a)).norm();
+                if k1 < 1e-12 {
+                    -a.min()
+                } else {
+                    k0 * (k0 - 1.0) / k1
+                }
+            }
+            Shape::Capsule { a, b, r } => {
+                let (pa, ba) = (p - a, b - a);
+                let h = (pa.dot(&ba) / ba.norm_squared()).clamp(0.0, 1.0);
+                (pa - ba * h).norm() - r
+            }
+            Shape::Ball { c, r } => (p - c).norm() - r,
+        }
+    }
+}
+
+/// Polynomial smooth minimum with blend radius k.
+fn smin(a: f64, b: f64, k: f64) -> f64 {
+    let h = (k - (a - b).abs()).max(0.0) / k;
+    a.min(b) - h * h * k * 0.25
+}
+
+/// A Gaussian bump of amplitude `amp` and width `sigma` at `c`.
+fn gauss(p: &V, c: V, sigma: f64, amp: f64) -> f64 {
+    amp * (-(p - c).norm_squared() / (2.0 * sigma * sigma)).exp()
+}
+
+/// One subject's anatomy at unit scale.
+pub struct Anatomy {
+    /// Bone: smooth union of these (shape, blend radius) …
+    bone: Vec<(Shape, f64)>,
+    /// … minus these (orbits, nasal aperture).
+    cuts: Vec<(Shape, f64)>,
+    /// Soft tissue: base thickness plus Gaussian bumps (centre, σ, amplitude).
+    tissue: Vec<(V, f64, f64)>,
+    /// Features on top of the smoothed tissue (centre, σ, amplitude).
+    features: Vec<(V, f64, f64)>,
+    /// The nasal dorsum: a ridge from the root to the tip (ends, σ at each
+    /// end, height at each end), its height and width growing linearly.
+    nose: (V, V, [f64; 2], [f64; 2]),
+    pub ear_centres: [V; 2],
+    pub ear_radius: f64,
+    landmarks: Vec<(&'static str, V)>,
+    /// The neck cut (unit normal n, offset d at unit scale): the mask keeps n·x > d.
+    neck: (V, f64),
+    pub scale: f64,
+}
+
+/// Base soft-tissue thickness (mm): scalp and forehead.
+const BASE_THICKNESS: f64 = 5.0;
+
+impl Anatomy {
+    /// Modes: 0 cranial length, 1 cranial width, 2 vault height, 3 face
+    /// height, 4 prognathism, 5 zygomatic width, 6 chin projection,
+    /// 7 mandible width, 8 orbit size, 9 brow ridge, 10 nose projection,
+    /// 11 nose width, 12 lips, 13 cheeks, 14 occiput.
+    pub fn new(p: &SubjectParams) -> Self {
+        let m = |k| p.mode(k);
+        let sex = p.sex.clamp(0.0, 1.0);
+        let fat = (p.bmi / 24.0).clamp(0.6, 1.7);
+        let age = (p.age - 40.0).clamp(-25.0, 40.0);
+        let dz = 4.0 * m(3) + 3.0 * sex; // face height
+        let dy = 2.5 * m(4); // prognathism
+        let zw = 49.0 + 2.5 * m(5) + 1.5 * sex; // zygomatic body, x
+        let gx = 46.0 + 3.0 * m(7) + 2.5 * sex; // gonion, x
+        let chin_y = 80.0 + dy + 3.0 * m(6) + 1.5 * sex;
+        let chin_r = 10.5 + 2.0 * sex;
+        let orbit_r = 17.0 + 1.0 * m(8);
+        let brow_r = 4.5 + 2.0 * sex + 0.8 * m(9);
+        let (cl, cw, ch) = (92.0 + 4.0 * m(0), 70.0 + 3.0 * m(1), 82.0 + 4.0 * m(2));
+        let sym = |x: f64, y: f64, z: f64| [v(x, y, z), v(-x, y, z)];
+        let mut bone: Vec<(Shape, f64)> = vec![
+            // Neurocranium and its base.
+            (
+                Shape::Ellipsoid {
+                    c: v(0.0, -8.0, 30.0),
+                    a: v(cw, cl, ch),
+                },
+                0.0,
+            ),
+            (
+                Shape::Ellipsoid {
+                    c: v(0.0, -12.0 - 2.0 * m(14), -10.0),
+                    a: v(52.0, 64.0 + 3.0 * m(14), 42.0),
+                },
+                22.0,
+            ),
+            // Upper face plate (around the orbits) and maxilla.
+            (
+                Shape::Ellipsoid {
+                    c: v(0.0, 50.0 + dy * 0.5, 8.0),
+                    a: v(57.0, 39.0, 28.0),
+                },
+                14.0,
+            ),
+            (
+                Shape::Ellipsoid {
+                    c: v(0.0, 48.0 + dy, -24.0 - dz * 0.4),
+                    a: v(38.0, 42.0, 30.0 + dz * 0.4),
+                },
+                14.0,
+            ),
+            // Dental arches.
+            (
+                Shape::Ellipsoid {
+                    c: v(0.0, 60.0 + dy, -55.0 - dz),
+                    a: v(33.0, 28.0, 13.0),
+                },
+                10.0,
+            ),
+            // Nasal bones.
+            (
+                Shape::Capsule {
+                    a: v(0.0, 84.0 + dy * 0.5, 20.0),
+                    b: v(0.0, 93.0 + dy, 0.0),
+                    r: 4.5,
+                },
+                5.0,
+            ),
+            // Brow ridge.
+            (
+                Shape::Capsule {
+                    a: v(-36.0, 80.0, 30.0),
+                    b: v(36.0, 80.0, 30.0),
+                    r: brow_r,
+                },
+                16.0,
+            ),
+            // Chin and the floor of the mouth between the mandible's sides.
+            (
+                Shape::Ball {
+                    c: v(0.0, chin_y, -78.0 - dz),
+                    r: chin_r,
+                },
+                10.0,
+            ),
+            (
+                Shape::Ellipsoid {
+                    c: v(0.0, 32.0, -58.0 - dz),
+                    a: v(38.0, 44.0, 24.0),
+                },
+                16.0,
+            ),
+        ];
+        for s in [-1.0, 1.0] {
+            bone.push((
+                Shape::Ellipsoid {
+                    c: v(s * zw, 64.0 + dy, -8.0),
+                    a: v(10.0, 12.0, 13.0),
+                },
+                14.0,
+            ));
+            bone.push((
+                Shape::Capsule {
+                    a: v(s * zw, 60.0 + dy, -10.0),
+                    b: v(s * (zw + 9.0), 12.0, -12.0),
+                    r: 6.0,
+                },
+                6.0,
+            ));
+            // Mandible: body from the chin to the gonial angle, ramus up to the condyle.
+            let gonion = v(s * gx, 14.0, -74.0 - dz);
+            bone.push((
+                Shape::Capsule {
+                    a: v(s * 12.0, chin_y - 6.0, -76.0 - dz),
+                    b: gonion,
+                    r: 9.0 + sex,
+                },
+                8.0,
+            ));
+            bone.push((
+                Shape::Capsule {
+                    a: gonion,
+                    b: v(s * (gx + 3.0), 2.0, -22.0),
+                    r: 8.0,
+                },
+                8.0,
+            ));
+            // Mastoid process.
+            bone.push((
+                Shape::Ball {
+                    c: v(s * 52.0, -14.0, -26.0),
+                    r: 11.0,
+                },
+                10.0,
+            ));
+        }
+        let mut cuts = vec![(
+            Shape::Ellipsoid {
+                c: v(0.0, 99.0 + dy, -14.0 - dz * 0.2),
+                a: v(10.5, 10.0, 15.0),
+            },
+            4.0,
+        )];
+        for c in sym(32.0, 88.0 + dy * 0.5, 12.0) {
+            cuts.push((Shape::Ball { c, r: orbit_r }, 5.0));
+        }
+        // Soft tissue (published ranges, e.g. De Greef et al. 2006): forehead
+        // and nasion 5–7 mm, cheeks 15–25 mm, lips 11–14 mm, chin 10–12 mm.
+        let nose = (18.0 + 3.5 * m(10) + 3.0 * sex).max(8.0);
+        let nose_w = (8.5 + 0.8 * m(11)).max(5.0);
+        let lips = (1.0 + 0.15 * m(12) - 0.004 * age).clamp(0.5, 1.6);
+        let cheeks = fat * (1.0 + 0.12 * m(13));
+        let sag = 0.12 * age;
+        let mut features = vec![
+            (v(0.0, 100.0 + dy, -14.0), 1.2 * nose_w, 0.4 * nose),
+            (v(0.0, 92.0 + dy, -40.0 - dz * 0.6), 6.0, 5.0 * lips),
+            (v(0.0, 93.0 + dy, -54.0 - dz * 0.9), 5.0, 6.0 * lips),
+        ];
+        let mut tissue = vec![
+            // The nasal aperture is filled by the cartilage of the nose.
+            (v(0.0, 96.0 + dy, -14.0 - dz * 0.2), 8.0, 4.0),
+            (v(0.0, 92.0 + dy, -47.0 - dz * 0.7), 12.0, 6.0),
+            (v(0.0, chin_y + 8.0, -80.0 - dz), 10.0, 6.0 * fat),
+            (v(0.0, chin_y - 6.0, -96.0 - dz), 12.0, 3.0 + 1.5 * fat),
+            (v(0.0, 25.0, -85.0 - dz), 20.0, 6.0 * fat),
+            (v(0.0, -60.0, -55.0), 25.0, 8.0 * fat),
+        ];
+        for s in [-1.0, 1.0] {
+            features.push((v(s * 32.0, 80.0 + dy * 0.5, 12.0), 6.0, -3.0));
+            tissue.push((v(s * 46.0, 60.0 + dy, -40.0 - sag), 14.0, 11.0 * cheeks));
+            features.push((v(s * 15.0, 95.0 + dy, -17.0), 5.0, 6.0 * nose / 18.0));
+            tissue.push((v(s * 64.0, 30.0, 12.0), 15.0, 4.0));
+            // Masseter over the gonial angle.
+            tissue.push((v(s * (gx + 4.0), 20.0, -66.0 - dz), 12.0, 8.0 * fat.sqrt()));
+        }
+        let ears = [v(73.0, -8.0, -4.0), v(-73.0, -8.0, -4.0)];
+        let landmarks = vec![
+            ("vertex", v(0.0, -5.0, 115.0)),
+            ("glabella", v(0.0, 88.0, 34.0)),
+            ("nasion", v(0.0, 88.0, 20.0)),
+            ("rhinion", v(0.0, 98.0, 2.0)),
+            ("subspinale", v(0.0, 90.0, -34.0)),
+            ("prosthion", v(0.0, 90.0, -46.0)),
+            ("pogonion", v(0.0, 92.0, -80.0)),
+            ("menton", v(0.0, 74.0, -94.0)),
+            ("gonion_l", v(50.0, 12.0, -80.0)),
+            ("gonion_r", v(-50.0, 12.0, -80.0)),
+            ("zygion_l", v(64.0, 42.0, -10.0)),
+            ("zygion_r", v(-64.0, 42.0, -10.0)),
+            ("orbitale_l", v(32.0, 88.0, -7.0)),
+            ("orbitale_r", v(-32.0, 88.0, -7.0)),
+            ("frontotemporale_l", v(45.0, 68.0, 50.0)),
+            ("frontotemporale_r", v(-45.0, 68.0, 50.0)),
+            ("opisthocranion", v(0.0, -100.0, 30.0)),
+            ("euryon_l", v(70.0, -10.0, 40.0)),
+            ("euryon_r", v(-70.0, -10.0, 40.0)),
+            ("mid_philtrum", v(0.0, 92.0, -40.0)),
+        ];
+        // A plane from under the menton to the back of the skull base.
+        let (front, back) = (v(0.0, 74.0, -100.0 - dz), v(0.0, -80.0, -45.0));
+        let t = back - front;
+        let n = v(0.0, -t.z, t.y).normalize();
+        let n = if n.z < 0.0 { -n } else { n };
+        let mut a = Anatomy {
+            neck: (n, n.dot(&front)),
+            bone,
+            cuts,
+            tissue,
+            features,
+            nose: (
+                v(0.0, 90.0 + dy * 0.5, 16.0),
+                v(0.0, 100.0 + dy, -13.0),
+                [4.0, nose_w],
+                [2.0, 0.4 * nose],
+            ),
+            ear_centres: ears,
+            ear_radius: 18.0,
+            landmarks,
+            scale: 1.0,
+        };
+        // The tissue bumps and the ears sit on the bone: put each centre on
+        // the skull along its ray from the origin.
+        let on_bone = |a: &Anatomy, c: V| c.normalize() * a.skull_radius(&c.normalize());
+        let tissue: Vec<(V, f64, f64)> = a
+            .tissue
+            .iter()
+            .map(|&(c, s, amp)| (on_bone(&a, c), s, amp))
+            .collect();
+        let ears = a.ear_centres.map(|c| on_bone(&a, c));
+        a.features = a
+            .features
+            .iter()
+            .map(|&(c, s, amp)| (on_bone(&a, c), s, amp))
+            .collect();
+        a.nose = (
+            on_bone(&a, a.nose.0),
+            on_bone(&a, a.nose.1),
+            a.nose.2,
+            a.nose.3,
+        );
+        a.tissue = tissue;
+        a.ear_centres = ears;
+        a.scale = p.scale;
+        a
+    }
+
+    /// The bone's implicit function at a unit-scale point (< 0 inside).
+    pub fn bone(&self, p: &V) -> f64 {
+        let mut d = f64::INFINITY;
+        for (i, (s, k)) in self.bone.iter().enumerate() {
+            let e = s.sd(p);
+            d = if i == 0 { e } else { smin(d, e, *k) };
+        }
+        for (s, k) in &self.cuts {
+            d = -smin(-d, s.sd(p), *k);
+        }
+        d
+    }
+
+    /// The skull's radius along the unit direction u (subject scale): the
+    /// outermost crossing of the bone's zero level along the ray from the
+    /// origin, so that the skull surface is star-shaped by construction.
+    pub fn skull_radius(&self, u: &V) -> f64 {
+        let (mut hi, step) = (180.0, 1.0);
+        while hi > step && self.bone(&(u * (hi - step))) > 0.0 {
+            hi -= step;
+        }
+        let mut lo = (hi - step).max(0.0);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if self.bone(&(u * mid)) > 0.0 {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        self.scale * 0.5 * (lo + hi)
+    }
+
+    /// Soft-tissue thickness (mm, subject scale) over the skull point `x`
+    /// (subject scale) that follows the bone: scalp, eyelids over the
+    /// orbits, cheeks, chin, under the jaw, neck.
+    pub fn thickness(&self, x: &Point3<f64>) -> f64 {
+        let p = x.coords / self.scale;
+        let mut t = BASE_THICKNESS;
+        for &(c, s, a) in &self.tissue {
+            t += gauss(&p, c, s, a);
+        }
+        self.scale * t
+    }
+
+    /// The thinnest soft tissue anywhere (mm, subject scale).
+    pub fn min_thickness(&self) -> f64 {
+        self.scale * 0.9 * BASE_THICKNESS
+    }
+
+    /// Soft-tissue features added on top of the smoothed tissue (mm,
+    /// subject scale): nose, lips, ears.
+    pub fn features(&self, x: &Point3<f64>) -> f64 {
+        let p = x.coords / self.scale;
+        let mut t = 0.0;
+        for &(c, s, a) in &self.features {
+            t += gauss(&p, c, s, a);
+        }
+        let (a, b, sigma, height) = self.nose;
+        let ba = b - a;
+        let h = ((p - a).dot(&ba) / ba.norm_squared()).clamp(0.0, 1.0);
+        let (s, amp) = (
+            sigma[0] + (sigma[1] - sigma[0]) * h,
+            height[0] + (height[1] - height[0]) * h,
+        );
+        t += gauss(&p, a + ba * h, s, amp);
+        for &c in &self.ear_centres {
+            t += gauss(&p, c, 9.0, 12.0);
+        }
+        self.scale * t
+    }
+
+    /// Whether a skull point (subject scale) carries the ear patch.
+    pub fn in_ear(&self, x: &Point3<f64>) -> bool {
+        let p = x.coords / self.scale;
+        self.ear_centres
+            .iter()
+            .any(|c| (p - c).norm() < self.ear_radius)
+    }
+
+    /// Signed height of a point (subject scale) above the neck cut (mm).
+    pub fn above_neck(&self, x: &Point3<f64>) -> f64 {
+        self.neck.0.dot(&x.coords) - self.scale * self.neck.1
+    }
+
+    /// Whether a skull point (subject scale) lies in one of the scan's holes:
+    /// the backs of the orbits, the foramen magnum, the mental foramina.
+    pub fn in_scan_hole(&self, x: &Point3<f64>) -> bool {
+        let p = x.coords / self.scale;
+        let holes = [
+            (v(30.0, 72.0, 12.0), 10.0),
+            (v(-30.0, 72.0, 12.0), 10.0),
+            (v(0.0, -15.0, -52.0), 16.0),
+            (v(24.0, 84.0, -72.0), 4.0),
+            (v(-24.0, 84.0, -72.0), 4.0),
+        ];
+        holes.iter().any(|(c, r)| (p - c).norm() < *r)
+    }
+
+    /// Landmark names with their direction from the origin.
+    pub fn landmark_directions(&self) -> impl Iterator<Item = (&'static str, V)> + '_ {
+        self.landmarks.iter().map(|(n, p)| (*n, p.normalize()))
+    }
+}

@@ -1,0 +1,97 @@
+//! Volume mesh generators and the quality smoother: validity by
+//! construction, folds reported not hidden, boundaries kept exactly.
+use masque::mesh::{generate, quality, smooth, topology};
+use nalgebra::{Point3, Vector3};
+
+/// A star-shaped blob: r(u) = 10·(1 + 0.25·u_x·u_y + 0.2·u_z²).
+fn blob(level: usize) -> Vec<Point3<f64>> {
+    generate::icosphere(level)
+        .vertices
+        .iter()
+        .map(|u| Point3::from(u.coords * 10.0 * (1.0 + 0.25 * u.x * u.y + 0.2 * u.z * u.z)))
+        .collect()
+}
+
+#[test]
+fn star_volume_fills_a_star_shaped_surface_exactly() {
+    for level in [0, 2, 4] {
+        let surface = blob(level);
+        let tris = generate::icosphere(level).triangles;
+        let m = generate::star_volume(&surface, level, Point3::origin());
+        let q = quality::tet_quality(&m);
+        assert_eq!(q.inverted, 0, "level {level}");
+        assert!(q.min_scaled_jacobian > 0.2, "level {level}: {q:?}");
+        // Nodes 0..n are the surface's vertices, and the boundary is the surface.
+        assert_eq!(&m.vertices[..surface.len()], &surface[..]);
+        let b = topology::extract_boundary(&m);
+        assert_eq!(b.surface.triangles.len(), tris.len());
+        let t = topology::surface_topology(&b.surface);
+        assert!(t.watertight && t.manifold && t.oriented);
+        assert!(b.to_volume.iter().all(|&v| v < surface.len()));
+        let closed = masque::mesh::TriMesh::new(surface.clone(), tris);
+        let (v, s) = (m.volume(), closed.signed_volume());
+        assert!((v - s).abs() < 1e-9 * s, "level {level}: {v} vs {s}");
+        // 7 tets per coarse triangle per level, and the central fan.
+        let cells: usize = (0..level).map(|k| 7 * 20 * 4usize.pow(k as u32)).sum();
+        assert_eq!(m.tets.len(), cells + 20);
+    }
+}
+
+#[test]
+fn folded_prism_columns_show_up_as_inverted_tets() {
+    let s = generate::icosphere(2);
+    let inner: Vec<Point3<f64>> = s
+        .vertices
+        .iter()
+        .map(|p| Point3::from(p.coords * 5.0))
+        .collect();
+    let mut outer: Vec<Point3<f64>> = s
+        .vertices
+        .iter()
+        .map(|p| Point3::from(p.coords * 7.0))
+        .collect();
+    let m = generate::layered_prisms(&inner, &outer, &s.triangles, &[0.0, 0.5, 1.0]);
+    assert_eq!(quality::tet_quality(&m).inverted, 0);
+    // Triangles given the other way round: still a valid mesh.
+    let flipped: Vec<[usize; 3]> = s.triangles.iter().map(|t| [t[0], t[2], t[1]]).collect();
+    let m = generate::layered_prisms(&inner, &outer, &flipped, &[0.0, 1.0]);
+    assert_eq!(quality::tet_quality(&m).inverted, 0);
+    assert!(m.volume() > 0.0);
+    // One column pushed through the inner surface: its tets invert, and are counted.
+    outer[7] = Point3::from(s.vertices[7].coords * 3.0);
+    let m = generate::layered_prisms(&inner, &outer, &s.triangles, &[0.0, 1.0]);
+    assert!(quality::tet_quality(&m).inverted >= 3);
+}
+
+#[test]
+fn quality_smoothing_raises_the_minimum_and_keeps_fixed_nodes() {
+    let mut m = generate::box_tets(Point3::origin(), Point3::new(1.0, 1.0, 1.0), [6, 6, 6]);
+    let free = smooth::interior_nodes(&m);
+    let mut rng = masque::fem::verify::SplitMix(3);
+    for (p, &f) in m.vertices.iter_mut().zip(&free) {
+        if f {
+            *p += Vector3::new(
+                rng.next_f64() - 0.5,
+                rng.next_f64() - 0.5,
+                rng.next_f64() - 0.5,
+            ) * 0.09;
+        }
+    }
+    let before = m.vertices.clone();
+    let q0 = quality::tet_quality(&m);
+    let r = smooth::improve_quality(&mut m, &free, 0.5, 20);
+    let q1 = quality::tet_quality(&m);
+    assert!((r.min_before - q0.min_scaled_jacobian).abs() < 1e-12);
+    assert!((r.min_after - q1.min_scaled_jacobian).abs() < 1e-12);
+    assert!(
+        q1.min_scaled_jacobian > q0.min_scaled_jacobian + 0.05,
+        "{q0:?} → {q1:?}"
+    );
+    assert_eq!(q1.inverted, 0);
+    for ((a, b), &f) in before.iter().zip(&m.vertices).zip(&free) {
+        if !f {
+            assert_eq!(a, b);
+        }
+    }
+    assert!(r.moves > 0);
+}
