@@ -75,6 +75,23 @@ fn database_is_reproducible_and_its_meshes_are_valid() {
         }
         let vol = masque::io::read_tet_mesh(&db.path(&s.skull_volume)).unwrap();
         let vb = topology::extract_boundary(&vol);
+        // In double precision (face.vtp and skull_volume.vtu store f64) the
+        // mask's skull and face nodes are the surfaces' vertices.
+        let fine_face = masque::io::read_surface(&db.path(&s.face_patches)).unwrap();
+        let (ks64, kf64) = (
+            TriangleIndex::new(&vb.surface).unwrap(),
+            TriangleIndex::new(&fine_face).unwrap(),
+        );
+        for (f, &p) in mask.faces.iter().zip(&mask.face_patches) {
+            for &v in f {
+                let x = mask.vertices[v];
+                match p {
+                    1 => assert!(ks64.closest_point(&x).distance <= 1e-9),
+                    2 | 3 => assert!(kf64.closest_point(&x).distance <= 1e-9),
+                    _ => {}
+                }
+            }
+        }
         assert!(topology::surface_topology(&vb.surface).oriented);
         assert_eq!(quality::tet_quality(&vol).inverted, 0);
         assert!((vb.surface.signed_volume() - vol.volume()).abs() < 1e-6 * vol.volume());
