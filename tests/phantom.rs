@@ -52,8 +52,7 @@ fn database_is_reproducible_and_its_meshes_are_valid() {
         let mask = masque::io::read_tet_mesh(&db.path(&s.mask)).unwrap();
         let q = quality::tet_quality(&mask);
         assert_eq!(q.inverted, 0);
-        // The issue asks for ≥ 0.2; a few tets under the chin and at the nose reach 0.16–0.2 (see README).
-        assert!(q.min_scaled_jacobian > 0.15, "{}: {q:?}", s.id);
+        assert!(q.min_scaled_jacobian >= 0.2, "{}: {q:?}", s.id);
         let mut labels = mask.face_patches.clone();
         labels.sort_unstable();
         labels.dedup();

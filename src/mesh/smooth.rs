@@ -31,8 +31,22 @@ pub fn improve_quality(
     target: f64,
     sweeps: usize,
 ) -> SmoothReport {
+    assert_eq!(free.len(), mesh.vertices.len());
+    improve_quality_with(mesh, &|v| free[v], &|_, x| *x, target, sweeps)
+}
+
+/// [`improve_quality`] with constrained nodes: `movable(v)` says whether
+/// node v may move at all, and every candidate position x of node v is
+/// replaced by `project(v, x)` before it is tried (e.g. the closest point
+/// of the surface the node must stay on; the identity for a free node).
+pub fn improve_quality_with(
+    mesh: &mut TetMesh,
+    movable: &dyn Fn(usize) -> bool,
+    project: &dyn Fn(usize, &Point3<f64>) -> Point3<f64>,
+    target: f64,
+    sweeps: usize,
+) -> SmoothReport {
     let n = mesh.vertices.len();
-    assert_eq!(free.len(), n);
     let mut node_tets: Vec<Vec<usize>> = vec![Vec::new(); n];
     for (t, tet) in mesh.tets.iter().enumerate() {
         for &v in tet {
@@ -54,7 +68,7 @@ pub fn improve_quality(
         done += 1;
         let mut moved = 0;
         for v in 0..n {
-            if !free[v] || node_tets[v].is_empty() {
+            if node_tets[v].is_empty() || !movable(v) {
                 continue;
             }
             let p = mesh.vertices[v];
@@ -92,6 +106,7 @@ pub fn improve_quality(
             let away = away.normalize();
             let mut best = (p, q0);
             let try_at = |x: Point3<f64>, best: &mut (Point3<f64>, f64)| {
+                let x = project(v, &x);
                 let q = worst_at(mesh, v, &x);
                 if q > best.1 {
                     *best = (x, q);

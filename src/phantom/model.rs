@@ -34,7 +34,7 @@ pub struct Subject {
 }
 
 /// How far the sphere's directions are drawn towards the face (0: uniform).
-const FACE_DENSITY: f64 = 0.25;
+const FACE_DENSITY: f64 = 0.1;
 
 /// Options of the generator.
 #[derive(Clone, Copy, Debug)]
@@ -218,7 +218,7 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
         .zip(&radius)
         .map(|(u, r)| Point3::from(u.coords * *r))
         .collect();
-    let skull_pts = relax_tangentially(skull_pts, &triangles, &nbrs, 8);
+    let mut skull_pts = relax_tangentially(skull_pts, &triangles, &nbrs, 8);
     let skull = TriMesh::new(skull_pts.clone(), triangles.clone());
     // Offset directions smoothed over about 15 mm whatever the level.
     let iterations = (16.0 * 4f64.powi(opts.level as i32 - 5)).round().max(3.0) as usize;
@@ -272,17 +272,6 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
         *f += n * anatomy.features(s);
     }
     let ear: Vec<bool> = skull_pts.iter().map(|s| anatomy.in_ear(s)).collect();
-    let mut face = TriMesh::new(face_pts.clone(), triangles.clone());
-    face.patches = triangles
-        .iter()
-        .map(|t| {
-            if t.iter().all(|&v| ear[v]) {
-                PATCH_EARS
-            } else {
-                PATCH_FACE
-            }
-        })
-        .collect();
     // Mask: prisms over the triangles above the neck cut.
     let keep: Vec<[usize; 3]> = triangles
         .iter()
@@ -317,20 +306,65 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
         }
     }
     let mut mask = generate::prisms_on_layers(nodes, n, &keep, None);
-    label_mask(&mut mask, &ear, skull_pts.len(), opts.layers);
-    crate::mesh::topology::remove_unreferenced_tet_vertices(&mut mask);
-    // Straighten the inner layers where the prisms are oblique (steep bone,
-    // nose, ears) and at the neck cut; skull and face nodes stay where they are.
-    let mut free = vec![true; mask.vertices.len()];
-    for (f, &p) in mask.faces.iter().zip(&mask.face_patches) {
-        if p != PATCH_RIM {
-            for &v in f {
-                free[v] = false;
+    // Raise the worst scaled Jacobians: inner nodes move freely, skull and
+    // face nodes only along their surfaces (each candidate position is put
+    // back on the surface it started on), so both surfaces keep their shape
+    // and the mask's boundary stays on them exactly.
+    let face_mesh = TriMesh::new(face_pts.clone(), triangles.clone());
+    if let (Ok(on_skull), Ok(on_face)) = (
+        crate::geometry::TriangleIndex::new(&skull),
+        crate::geometry::TriangleIndex::new(&face_mesh),
+    ) {
+        let top = opts.layers * n;
+        // A surface vertex at the neck cut also carries triangles outside the
+        // mask, which the smoother does not see: those vertices stay put.
+        let mut star = vec![0i32; n];
+        for t in &triangles {
+            for &v in t {
+                star[v] += 1;
             }
         }
+        for t in &keep {
+            for &v in t {
+                star[v] -= 1;
+            }
+        }
+        crate::mesh::smooth::improve_quality_with(
+            &mut mask,
+            &|v| (v >= n && v < top) || star[v % n] == 0,
+            &|v, x| {
+                if v < n {
+                    on_skull.closest_point(x).point
+                } else if v >= top {
+                    on_face.closest_point(x).point
+                } else {
+                    *x
+                }
+            },
+            0.3,
+            20,
+        );
+        skull_pts.copy_from_slice(&mask.vertices[..n]);
+        face_pts.copy_from_slice(&mask.vertices[top..]);
     }
-    crate::mesh::smooth::improve_quality(&mut mask, &free, 0.3, 20);
-    let skull_volume = generate::star_volume(&skull_pts, opts.level, Point3::origin());
+    label_mask(&mut mask, &ear, n, opts.layers);
+    crate::mesh::topology::remove_unreferenced_tet_vertices(&mut mask);
+    let skull = TriMesh::new(skull_pts.clone(), triangles.clone());
+    let mut face = TriMesh::new(face_pts.clone(), triangles.clone());
+    face.patches = triangles
+        .iter()
+        .map(|t| {
+            if t.iter().all(|&v| ear[v]) {
+                PATCH_EARS
+            } else {
+                PATCH_FACE
+            }
+        })
+        .collect();
+    let mut skull_volume = generate::star_volume(&skull_pts, opts.level, Point3::origin());
+    // Its boundary is the skull (the mask's skull boundary): only inner nodes move.
+    let inner = crate::mesh::smooth::interior_nodes(&skull_volume);
+    crate::mesh::smooth::improve_quality(&mut skull_volume, &inner, 0.3, 20);
     let skull_scan = scan(&skull, &anatomy, scan_seed);
     let mut landmarks = Vec::new();
     for (name, d) in anatomy.landmark_directions() {
