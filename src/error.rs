@@ -74,13 +74,14 @@ impl Error {
             Error::Numerical(_) => false,
         }
     }
-    /// Prefix the context of a mesh error with a file name, so that the user knows which file is wrong.
+    /// Prefix the context of a mesh or input error with a file name, so that the user knows which file is wrong.
     pub fn in_file(self, path: &Path) -> Self {
         match self {
             Error::InvalidMesh { context, msg } => Error::InvalidMesh {
                 context: format!("{} ({})", path.display(), context),
                 msg,
             },
+            Error::InvalidInput(msg) => Error::InvalidInput(format!("{}: {msg}", path.display())),
             other => other,
         }
     }

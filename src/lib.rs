@@ -18,5 +18,6 @@ pub mod io;
 pub mod mesh;
 pub mod phantom;
 pub mod report;
+pub mod wrap;
 
 pub use error::{Error, Result};

@@ -369,3 +369,37 @@ fn geometry_commands_report_numbers_and_refuse_bad_input() {
         "empty",
     );
 }
+
+#[test]
+fn wrap_refuses_inputs_that_enclose_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = |name: &str, text: &str, want: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        let out = dir.path().join(format!("{name}.wrapped.stl"));
+        let (code, _, err) = run(&["wrap", "--input", s(&p), "--out", s(&out)]);
+        assert_eq!(code, 2, "{name}: {err}");
+        assert!(
+            err.contains(name) && err.contains(want),
+            "{name}: expected '{want}': {err}"
+        );
+        assert!(!out.exists());
+    };
+    bad("empty.stl", "", "empty");
+    bad("one.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "flat");
+    bad(
+        "line.obj",
+        "v 0 0 0\nv 1 1 1\nv 2 2 2\nv 3 3 3\nf 1 2 3\nf 2 3 4\n",
+        "flat",
+    );
+    bad(
+        "nan.obj",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 nan\nf 1 2 3\nf 1 2 4\n",
+        "non-finite",
+    );
+    bad(
+        "cloud.ply",
+        "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n",
+        "no triangles",
+    );
+}

@@ -8,6 +8,7 @@ mod info;
 mod phantom;
 mod render;
 mod solve;
+mod wrap;
 
 use clap::{Parser, Subcommand};
 
@@ -42,6 +43,8 @@ pub enum Command {
     Render(render::Args),
     /// Generate a database of synthetic craniofacial subjects (skull, scanned skull, face, mask, skull volume, landmarks).
     Phantom(phantom::Args),
+    /// Sphere wrapping (seed 001 §2): deflate a spherical shell onto a defective skull scan, giving a closed surface.
+    Wrap(wrap::Args),
     /// The main job on embedded data: every stage of masque, with its figures.
     Demo(demo::Args),
 }
@@ -54,6 +57,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Generate(a) => generate::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Phantom(a) => phantom::run(a),
+        Command::Wrap(a) => wrap::run(a),
         Command::Render(a) => render::run(a),
         Command::Sdf(a) => geometry::sdf(a),
         Command::Distance(a) => geometry::distance_cmd(a),

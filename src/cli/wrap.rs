@@ -1,0 +1,121 @@
+//! `masque wrap`: sphere wrapping of a defective skull scan (seed 001 §2).
+
+use masque::wrap::{self, WrapOptions};
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The scanned skull: any triangle soup (STL, OBJ, PLY, OFF, VTK).
+    #[arg(long)]
+    pub input: PathBuf,
+    /// The wrapped, closed surface (any surface format).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 200)]
+    pub iterations: usize,
+    /// Stop after this many iterations without a new contact (holes in the input).
+    #[arg(long, default_value_t = 5)]
+    pub patience: usize,
+    /// Icosphere level of the shell's inner sphere (5: 10,242 nodes; 4 for quick runs).
+    #[arg(long, default_value_t = 5)]
+    pub resolution: usize,
+    /// Largest move of a node per iteration, as a fraction of the input's bounding-box diagonal.
+    #[arg(long, default_value_t = 0.015)]
+    pub step: f64,
+    /// Write report.json here (default: beside the output, `<out>.report.json`).
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Write the wrapped surface with a `clamped` point label and the final shell (.vtu) to this folder.
+    #[arg(long)]
+    pub series: Option<PathBuf>,
+    /// Write before/after PNG renders beside the output.
+    #[arg(long)]
+    pub render: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let ts = masque::io::read_surface(&a.input)?;
+    wrap::check_input(&ts).map_err(|e| e.in_file(&a.input))?;
+    let opts = WrapOptions {
+        max_iterations: a.iterations,
+        patience: a.patience,
+        resolution: a.resolution,
+        step: a.step,
+        ..Default::default()
+    };
+    let quiet = a.json;
+    let w = wrap::wrap(&ts, &opts, &|it| {
+        if !quiet {
+            eprintln!(
+                "  iteration {:>3}: clamped {:>5.1} %  (+{:>5})  d_H {:>9.3}  min SJ {:.3}  step {:.4}  {:.2} s",
+                it.iteration,
+                100.0 * it.clamped_fraction,
+                it.new_contacts,
+                it.hausdorff,
+                it.min_scaled_jacobian,
+                it.step,
+                it.seconds
+            );
+        }
+    })?;
+    if let Some(parent) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| masque::Error::io(parent, e))?;
+    }
+    masque::io::write_surface(&a.out, &w.surface)?;
+    let report_path = a
+        .report
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{}.report.json", a.out.display())));
+    let json = serde_json::to_string_pretty(&w.report)?;
+    masque::io::atomic_write(&report_path, |f| f.write_all(json.as_bytes()))?;
+    if let Some(dir) = &a.series {
+        std::fs::create_dir_all(dir).map_err(|e| masque::Error::io(dir, e))?;
+        let mut s = w.surface.clone();
+        s.data.set_point(masque::mesh::DataArray::labels(
+            "clamped",
+            w.clamped.iter().map(|&c| i32::from(c)).collect(),
+        ));
+        masque::io::write_surface(&dir.join("wrapped.vtp"), &s)?;
+        masque::io::write_tet_mesh(&dir.join("shell.vtu"), &w.shell)?;
+    }
+    if a.render {
+        let opts = masque::report::RenderOptions::default();
+        let stem = a.out.with_extension("");
+        masque::report::render_both(&ts, None, &opts)?
+            .write_png(&PathBuf::from(format!("{}_input.png", stem.display())))?;
+        masque::report::render_both(&w.surface, None, &opts)?
+            .write_png(&PathBuf::from(format!("{}_wrapped.png", stem.display())))?;
+    }
+    if a.json {
+        println!("{json}");
+        return Ok(());
+    }
+    let r = &w.report;
+    println!(
+        "wrapped {} in {} iterations ({}), {:.1} s",
+        a.input.display(),
+        r.iterations,
+        r.stop_reason,
+        r.seconds
+    );
+    println!(
+        "  clamped {:.1} % of {} vertices; min scaled Jacobian of the shell {:.3}",
+        100.0 * r.clamped_fraction,
+        r.gamma_vertices,
+        r.min_scaled_jacobian
+    );
+    println!(
+        "  Hausdorff wrapped→input {:.4} ({:.2} % of the diagonal {:.3}), input→wrapped {:.4} ({:.2} %); mean {:.4} / {:.4}",
+        r.hausdorff_wrapped_to_input,
+        100.0 * r.hausdorff_wrapped_to_input / r.bbox_diagonal,
+        r.bbox_diagonal,
+        r.hausdorff_input_to_wrapped,
+        100.0 * r.hausdorff_input_to_wrapped / r.bbox_diagonal,
+        r.mean_wrapped_to_input,
+        r.mean_input_to_wrapped
+    );
+    println!("wrote {} and {}", a.out.display(), report_path.display());
+    Ok(())
+}
