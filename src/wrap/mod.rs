@@ -388,6 +388,17 @@ fn respace_columns(
             normal[v] += a;
         }
     }
+    // Smoothed normals: raw ones cross over creases of Γ and fold the first layer.
+    for _ in 0..3 {
+        let next: Vec<Vector3<f64>> = (0..n)
+            .map(|i| {
+                let own = normal[i].normalize();
+                let s: Vector3<f64> = nbrs[i].iter().map(|&j| normal[j].normalize()).sum();
+                own + s / nbrs[i].len().max(1) as f64
+            })
+            .collect();
+        normal = next;
+    }
     let first: Vec<Point3<f64>> = (0..n)
         .into_par_iter()
         .map(|i| {
