@@ -16,6 +16,42 @@ pub use data::{Attributes, DataArray, DataValues};
 use crate::error::{Error, Result};
 use nalgebra::{Point3, Vector3};
 
+/// Area-weighted vertex normals (not normalised: each is the sum of twice
+/// the areas times the unit normals of the triangles around the vertex).
+pub fn vertex_normals(points: &[Point3<f64>], triangles: &[[usize; 3]]) -> Vec<Vector3<f64>> {
+    let mut normal = vec![Vector3::zeros(); points.len()];
+    for t in triangles {
+        let a = (points[t[1]] - points[t[0]]).cross(&(points[t[2]] - points[t[0]]));
+        for &v in t {
+            normal[v] += a;
+        }
+    }
+    normal
+}
+
+/// Unit vertex normals smoothed by `iterations` rounds of averaging: each
+/// round replaces a normal by itself plus the mean of its neighbours' (all
+/// normalised). Offset directions that do not cross over creases.
+pub fn smoothed_vertex_normals(
+    points: &[Point3<f64>],
+    triangles: &[[usize; 3]],
+    iterations: usize,
+) -> Vec<Vector3<f64>> {
+    let n = points.len();
+    let mut normal = vertex_normals(points, triangles);
+    let nbrs = topology::vertex_neighbours(n, triangles);
+    for _ in 0..iterations {
+        let next: Vec<Vector3<f64>> = (0..n)
+            .map(|i| {
+                let s: Vector3<f64> = nbrs[i].iter().map(|&j| normal[j].normalize()).sum();
+                normal[i].normalize() + s / nbrs[i].len().max(1) as f64
+            })
+            .collect();
+        normal = next;
+    }
+    normal.into_iter().map(|v| v.normalize()).collect()
+}
+
 /// Local vertex indices of the four faces of a tet, each oriented outward
 /// for a positively oriented tet. Face `i` is opposite vertex `i`.
 pub const TET_FACES: [[usize; 3]; 4] = [[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]];

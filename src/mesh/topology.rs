@@ -393,3 +393,16 @@ pub fn remove_unreferenced_tet_vertices(mesh: &mut TetMesh) -> Vec<usize> {
     }
     map
 }
+
+/// The neighbours of each vertex of a triangle surface: for every triangle
+/// corner, the next vertex of that triangle (on a closed manifold surface,
+/// each neighbour once).
+pub fn vertex_neighbours(n: usize, triangles: &[[usize; 3]]) -> Vec<Vec<usize>> {
+    let mut nbrs: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for t in triangles {
+        for k in 0..3 {
+            nbrs[t[k]].push(t[(k + 1) % 3]);
+        }
+    }
+    nbrs
+}

@@ -59,37 +59,7 @@ impl Default for GenOptions {
 /// directions of the face, smooth enough that offsets of 15–30 mm into the
 /// orbits and over the nose do not fold.
 fn smoothed_normals(m: &TriMesh, iterations: usize) -> Vec<Vector3<f64>> {
-    let n = m.vertices.len();
-    let mut normal = vec![Vector3::zeros(); n];
-    let mut nbrs: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for (t, tri) in m.triangles.iter().enumerate() {
-        let a = m.face_normal_area2(t);
-        for k in 0..3 {
-            normal[tri[k]] += a;
-            nbrs[tri[k]].push(tri[(k + 1) % 3]);
-        }
-    }
-    for _ in 0..iterations {
-        let next: Vec<Vector3<f64>> = (0..n)
-            .map(|i| {
-                let s: Vector3<f64> = nbrs[i].iter().map(|&j| normal[j].normalize()).sum();
-                normal[i].normalize() + s / nbrs[i].len() as f64
-            })
-            .collect();
-        normal = next;
-    }
-    normal.into_iter().map(|v| v.normalize()).collect()
-}
-
-/// Vertex neighbours of a triangle mesh (each listed once per triangle corner).
-fn neighbours(n: usize, triangles: &[[usize; 3]]) -> Vec<Vec<usize>> {
-    let mut nbrs: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for t in triangles {
-        for k in 0..3 {
-            nbrs[t[k]].push(t[(k + 1) % 3]);
-        }
-    }
-    nbrs
+    crate::mesh::smoothed_vertex_normals(&m.vertices, &m.triangles, iterations)
 }
 
 /// Span the bone's overhangs (as seen from the origin) with a taut
@@ -201,7 +171,7 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
         .par_iter()
         .map(|u| anatomy.skull_radius(&u.coords))
         .collect();
-    let nbrs = neighbours(dirs.len(), &triangles);
+    let nbrs = crate::mesh::topology::vertex_neighbours(dirs.len(), &triangles);
     membrane(&mut radius, &nbrs, &dirs);
     // The slope limit leaves a saw-tooth along the steepest ramps: smooth the radius a little.
     for _ in 0..4 {

@@ -211,14 +211,7 @@ pub fn render(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Re
     };
     // Vertex normals (area-weighted) interpolated over each triangle (Phong
     // shading), so that a smooth surface looks smooth at any resolution.
-    let mut vnormal = vec![Vector3::zeros(); mesh.vertices.len()];
-    for t in &mesh.triangles {
-        let p: [Point3<f64>; 3] = t.map(|i| mesh.vertices[i]);
-        let a = (p[1] - p[0]).cross(&(p[2] - p[0]));
-        for &i in t {
-            vnormal[i] += a;
-        }
-    }
+    let vnormal = crate::mesh::vertex_normals(&mesh.vertices, &mesh.triangles);
     // A key light above and to the left of the camera, and a weaker headlight.
     let key = (-dir + up * 0.6 + right * -0.4).normalize();
     let mut depth = vec![f64::INFINITY; n * n];

@@ -169,12 +169,7 @@ pub fn wrap(ts: &TriMesh, opts: &WrapOptions, progress: &dyn Fn(&Iteration)) -> 
     let lame = Material::new(1.0, opts.poisson)?.lame();
     let lame = vec![lame; shell.tets.len()];
     let mut fem = Elasticity::new(n, &shell.tets)?;
-    let mut nbrs: Vec<Vec<usize>> = vec![Vec::new(); n_gamma];
-    for t in &sphere.triangles {
-        for k in 0..3 {
-            nbrs[t[k]].push(t[(k + 1) % 3]);
-        }
-    }
+    let nbrs = crate::mesh::topology::vertex_neighbours(n_gamma, &sphere.triangles);
     let mut clamped = vec![false; n_gamma];
     let mut stuck = vec![false; n_gamma];
     let pressure = vec![1.0; n];
@@ -337,13 +332,7 @@ fn smooth_free_gamma(
     fixed: impl Fn(usize) -> bool + Sync,
 ) {
     let n = nbrs.len();
-    let mut normal = vec![Vector3::zeros(); n];
-    for t in triangles {
-        let a = (x[t[1]] - x[t[0]]).cross(&(x[t[2]] - x[t[0]]));
-        for &v in t {
-            normal[v] += a;
-        }
-    }
+    let normal = crate::mesh::vertex_normals(&x[..n], triangles);
     let next: Vec<Point3<f64>> = (0..n)
         .into_par_iter()
         .map(|i| {
@@ -380,25 +369,9 @@ fn respace_columns(
     layers: usize,
 ) {
     let n = nbrs.len();
-    let mut normal = vec![Vector3::zeros(); n];
-    for t in triangles {
-        // The icosphere's triangles face away from the centre: outwards, into the shell.
-        let a = (x[t[1]] - x[t[0]]).cross(&(x[t[2]] - x[t[0]]));
-        for &v in t {
-            normal[v] += a;
-        }
-    }
-    // Smoothed normals: raw ones cross over creases of Γ and fold the first layer.
-    for _ in 0..3 {
-        let next: Vec<Vector3<f64>> = (0..n)
-            .map(|i| {
-                let own = normal[i].normalize();
-                let s: Vector3<f64> = nbrs[i].iter().map(|&j| normal[j].normalize()).sum();
-                own + s / nbrs[i].len().max(1) as f64
-            })
-            .collect();
-        normal = next;
-    }
+    // The icosphere's triangles face away from the centre: outwards, into the
+    // shell. Smoothed: raw normals cross over creases of Γ and fold the first layer.
+    let normal = crate::mesh::smoothed_vertex_normals(&x[..n], triangles, 3);
     let first: Vec<Point3<f64>> = (0..n)
         .into_par_iter()
         .map(|i| {
