@@ -199,6 +199,9 @@ pub fn wrap(ts: &TriMesh, opts: &WrapOptions, progress: &dyn Fn(&Iteration)) -> 
                 .zip(&u)
                 .map(|(p, d)| p + d * s)
                 .collect();
+            // Free nodes also slide in Γ's tangent planes; the whole move,
+            // from the old position to the new, is what is checked for contact.
+            smooth_free_gamma(&mut x, &nbrs, &sphere.triangles, |i| clamped[i] || stuck[i]);
             let hits: Vec<(usize, Point3<f64>)> = (0..n_gamma)
                 .into_par_iter()
                 .filter(|&i| !clamped[i] && !stuck[i])
@@ -211,10 +214,6 @@ pub fn wrap(ts: &TriMesh, opts: &WrapOptions, progress: &dyn Fn(&Iteration)) -> 
             for &(i, p) in &hits {
                 x[i] = p;
             }
-            let hit: std::collections::HashSet<usize> = hits.iter().map(|h| h.0).collect();
-            smooth_free_gamma(&mut x, &nbrs, &sphere.triangles, |i| {
-                clamped[i] || stuck[i] || hit.contains(&i)
-            });
             let valid = |x: &[Point3<f64>]| {
                 shell.tets.par_iter().all(|t| {
                     quality::tet_signed_volume(&x[t[0]], &x[t[1]], &x[t[2]], &x[t[3]]) > 0.0
