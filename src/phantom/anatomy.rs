@@ -292,7 +292,7 @@ impl Anatomy {
         ];
         for s in [-1.0, 1.0] {
             features.push((v(s * 32.0, 80.0 + dy * 0.5, 12.0), 6.0, -3.0));
-            tissue.push((v(s * 46.0, 60.0 + dy, -40.0 - sag), 14.0, 11.0 * cheeks));
+            tissue.push((v(s * 46.0, 60.0 + dy, -40.0 - sag), 15.0, 15.0 * cheeks));
             features.push((v(s * 15.0, 95.0 + dy, -17.0), 5.0, 6.0 * nose / 18.0));
             tissue.push((v(s * 64.0, 30.0, 12.0), 15.0, 4.0));
             // Masseter over the gonial angle.
