@@ -19,7 +19,7 @@ fn wrapping_a_sphere_clamps_every_node_onto_it() {
         resolution: 3,
         ..Default::default()
     };
-    let w = wrap(&ts, &opts, &|_| {}).unwrap();
+    let w = wrap(&ts, &opts, &|_, _| {}).unwrap();
     let r = &w.report;
     // Issue 5 asks for all of them: a few nodes (1 %) are still stopped by
     // the fold guard just before they reach the sphere.

@@ -25,7 +25,7 @@ pub struct Args {
     /// Write report.json here (default: beside the output, `<out>.report.json`).
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Write the wrapped surface with a `clamped` point label and the final shell (.vtu) to this folder.
+    /// Write Γ_k of every iteration (gamma_001.vtp …), the wrapped surface with a `clamped` point label and the final shell (.vtu) to this folder, for ParaView.
     #[arg(long)]
     pub series: Option<PathBuf>,
     /// Write before/after PNG renders beside the output.
@@ -46,7 +46,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ..Default::default()
     };
     let quiet = a.json;
-    let w = wrap::wrap(&ts, &opts, &|it| {
+    if let Some(dir) = &a.series {
+        std::fs::create_dir_all(dir).map_err(|e| masque::Error::io(dir, e))?;
+    }
+    let series_error = std::sync::Mutex::new(None);
+    let w = wrap::wrap(&ts, &opts, &|it, gamma| {
+        if let Some(dir) = &a.series {
+            let p = dir.join(format!("gamma_{:03}.vtp", it.iteration));
+            if let Err(e) = masque::io::write_surface(&p, gamma) {
+                series_error.lock().unwrap().get_or_insert(e);
+            }
+        }
         if !quiet {
             eprintln!(
                 "  iteration {:>3}: clamped {:>5.1} %  (+{:>5})  d_H {:>9.3}  min SJ {:.3}  step {:.4}  {:.2} s",
@@ -60,6 +70,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             );
         }
     })?;
+    if let Some(e) = series_error.into_inner().unwrap() {
+        return Err(e.into());
+    }
     if let Some(parent) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| masque::Error::io(parent, e))?;
     }
@@ -71,7 +84,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let json = serde_json::to_string_pretty(&w.report)?;
     masque::io::atomic_write(&report_path, |f| f.write_all(json.as_bytes()))?;
     if let Some(dir) = &a.series {
-        std::fs::create_dir_all(dir).map_err(|e| masque::Error::io(dir, e))?;
         let mut s = w.surface.clone();
         s.data.set_point(masque::mesh::DataArray::labels(
             "clamped",

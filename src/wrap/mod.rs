@@ -136,8 +136,13 @@ pub fn check_input(ts: &TriMesh) -> Result<()> {
 }
 
 /// Wrap `ts` (any triangle soup: holes, several components, duplicated
-/// vertices are fine). `progress` is called after each iteration.
-pub fn wrap(ts: &TriMesh, opts: &WrapOptions, progress: &dyn Fn(&Iteration)) -> Result<Wrapped> {
+/// vertices are fine). `progress` is called after each iteration with its
+/// figures and Γ_k.
+pub fn wrap(
+    ts: &TriMesh,
+    opts: &WrapOptions,
+    progress: &dyn Fn(&Iteration, &TriMesh),
+) -> Result<Wrapped> {
     let t0 = Instant::now();
     check_input(ts)?;
     if opts.layers == 0 || opts.step <= 0.0 || opts.resolution > 7 {
@@ -279,7 +284,7 @@ pub fn wrap(ts: &TriMesh, opts: &WrapOptions, progress: &dyn Fn(&Iteration)) -> 
             step,
             seconds: ti.elapsed().as_secs_f64(),
         };
-        progress(&rec);
+        progress(&rec, &gamma);
         history.push(rec);
         // Patience counts from the first contact: the shell starts away from T_S.
         if n_clamped > 0 {
