@@ -54,14 +54,6 @@ impl Default for GenOptions {
     }
 }
 
-/// Vertex normals of a closed surface (area-weighted), smoothed by
-/// `iterations` rounds of averaging over the vertex neighbours: the offset
-/// directions of the face, smooth enough that offsets of 15–30 mm into the
-/// orbits and over the nose do not fold.
-fn smoothed_normals(m: &TriMesh, iterations: usize) -> Vec<Vector3<f64>> {
-    crate::mesh::smoothed_vertex_normals(&m.vertices, &m.triangles, iterations)
-}
-
 /// Span the bone's overhangs (as seen from the origin) with a taut
 /// membrane, as a wrapped skull does: raise radii until the surface nowhere
 /// falls off steeper than `SLOPE` (|∂r/∂s| along the sphere, s the arc length
@@ -109,7 +101,7 @@ fn relax_tangentially(
     };
     let mut p = points;
     for _ in 0..iterations {
-        let normals = smoothed_normals(&TriMesh::new(p.clone(), triangles.to_vec()), 0);
+        let normals = crate::mesh::smoothed_vertex_normals(&p, triangles, 0);
         p = (0..p.len())
             .into_par_iter()
             .map(|i| {
@@ -192,7 +184,7 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
     let skull = TriMesh::new(skull_pts.clone(), triangles.clone());
     // Offset directions smoothed over about 15 mm whatever the level.
     let iterations = (16.0 * 4f64.powi(opts.level as i32 - 5)).round().max(3.0) as usize;
-    let normals = smoothed_normals(&skull, iterations);
+    let normals = crate::mesh::smoothed_vertex_normals(&skull_pts, &triangles, iterations);
     // The soft tissue smooths the bone's relief: offset a smoothed skull
     // (Laplacian, ~15 mm, which partly fills the orbits and the nasal
     // aperture) by the tissue that follows the bone, keep at least the
@@ -201,8 +193,7 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
     // that surface.
     let mut smooth = skull_pts.clone();
     smooth_along(&mut smooth, &nbrs, &normals, 3 * iterations);
-    let smooth_normals =
-        smoothed_normals(&TriMesh::new(smooth.clone(), triangles.clone()), iterations);
+    let smooth_normals = crate::mesh::smoothed_vertex_normals(&smooth, &triangles, iterations);
     let mut face_pts: Vec<Point3<f64>> = smooth
         .iter()
         .zip(&smooth_normals)
@@ -234,10 +225,7 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
             }
         }
     }
-    let face_normals = smoothed_normals(
-        &TriMesh::new(face_pts.clone(), triangles.clone()),
-        2 * iterations,
-    );
+    let face_normals = crate::mesh::smoothed_vertex_normals(&face_pts, &triangles, 2 * iterations);
     for ((f, s), n) in face_pts.iter_mut().zip(&skull_pts).zip(&face_normals) {
         *f += n * anatomy.features(s);
     }
@@ -256,7 +244,7 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
     // skin along the skin's: cubic Hermite curves, so that the prisms stay
     // nearly right where the skin is steep over the bone (nose, ears, chin).
     let face_mesh = TriMesh::new(face_pts.clone(), triangles.clone());
-    let skin_normals = smoothed_normals(&face_mesh, iterations / 2);
+    let skin_normals = crate::mesh::smoothed_vertex_normals(&face_pts, &triangles, iterations / 2);
     let n = skull_pts.len();
     let mut nodes = Vec::with_capacity(n * (opts.layers + 1));
     for l in 0..=opts.layers {
@@ -280,7 +268,6 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
     // face nodes only along their surfaces (each candidate position is put
     // back on the surface it started on), so both surfaces keep their shape
     // and the mask's boundary stays on them exactly.
-    let face_mesh = TriMesh::new(face_pts.clone(), triangles.clone());
     if let (Ok(on_skull), Ok(on_face)) = (
         crate::geometry::TriangleIndex::new(&skull),
         crate::geometry::TriangleIndex::new(&face_mesh),
@@ -371,13 +358,17 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
 /// coordinates on the skull and the face give corresponding points that lie
 /// exactly on both meshes.
 fn ray_triangle(
-    dirs: &[Point3<f64>],
+    points: &[Point3<f64>],
     tris: &[[usize; 3]],
     d: &Vector3<f64>,
 ) -> ([usize; 3], [f64; 3]) {
     let mut best = (tris[0], [1.0, 0.0, 0.0], f64::NEG_INFINITY);
     for t in tris {
-        let (a, b, c) = (dirs[t[0]].coords, dirs[t[1]].coords, dirs[t[2]].coords);
+        let (a, b, c) = (
+            points[t[0]].coords,
+            points[t[1]].coords,
+            points[t[2]].coords,
+        );
         if d.dot(&(a + b + c)) <= 0.0 {
             continue;
         }

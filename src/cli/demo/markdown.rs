@@ -19,6 +19,13 @@ fn list(v: &[f64], digits: usize) -> String {
         .join(", ")
 }
 
+fn counts(v: &[usize]) -> String {
+    v.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 pub fn report(r: &Report, out: &Path) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# masque demo report\n");
@@ -44,15 +51,7 @@ pub fn report(r: &Report, out: &Path) -> String {
         list(&p.face_discrepancy_after_alignment, 2),
         p.face_discrepancy_mean
     );
-    let _ = writeln!(
-        s,
-        "| mask tets | {} | — |",
-        p.mask_tets
-            .iter()
-            .map(|x| x.to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
+    let _ = writeln!(s, "| mask tets | {} | — |", counts(&p.mask_tets));
     let _ = writeln!(
         s,
         "| mask min scaled Jacobian | {} | ≥ 0.2 |",
@@ -72,11 +71,7 @@ pub fn report(r: &Report, out: &Path) -> String {
     let _ = writeln!(
         s,
         "| mask inverted tets | {} | 0 |",
-        p.mask_inverted
-            .iter()
-            .map(|x| x.to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
+        counts(&p.mask_inverted)
     );
     let _ = writeln!(
         s,
