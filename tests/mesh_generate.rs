@@ -95,3 +95,44 @@ fn quality_smoothing_raises_the_minimum_and_keeps_fixed_nodes() {
     }
     assert!(r.moves > 0);
 }
+
+#[test]
+fn graded_shell_fills_the_space_between_two_icospheres() {
+    let c = Point3::new(1.0, -2.0, 0.5);
+    for (level, coarsenings) in [(3, 2), (4, 3), (5, 3)] {
+        let big_r = 2.0 * (1.0 + generate::graded_shell_thickness(level, coarsenings));
+        let g = generate::graded_shell(c, 2.0, big_r, level, coarsenings);
+        let m = &g.mesh;
+        let q = quality::tet_quality(m);
+        assert_eq!(q.inverted, 0, "level {level}");
+        assert!(q.min_scaled_jacobian > 0.1, "level {level}: {q:?}");
+        // Volume: the outer (coarse) polyhedron minus the inner (fine) one.
+        let poly = |k: usize, rad: f64| {
+            let s = generate::icosphere(k);
+            let v = s.vertices.iter().map(|p| c + p.coords * rad).collect();
+            masque::mesh::TriMesh::new(v, s.triangles).signed_volume()
+        };
+        let want = poly(level - coarsenings, big_r) - poly(level, 2.0);
+        assert!((m.volume() - want).abs() < 1e-9 * want, "level {level}");
+        // Boundary: the two spheres, closed and oriented; nodes on their rays.
+        let b = topology::extract_boundary(m);
+        let t = topology::surface_topology(&b.surface);
+        assert!(t.watertight && t.manifold && t.oriented);
+        let n_inner = generate::icosphere(level).triangles.len();
+        let n_outer = generate::icosphere(level - coarsenings).triangles.len();
+        assert_eq!(b.surface.triangles.len(), n_inner + n_outer);
+        let dirs = generate::icosphere(level).vertices;
+        for (v, p) in m.vertices.iter().enumerate() {
+            let d = (p - c) / g.radii[g.shell[v]];
+            assert!((d - dirs[g.column[v]].coords).norm() < 1e-12);
+        }
+        assert!((g.radii[g.radii.len() - 1] - big_r).abs() < 1e-12 && g.radii[0] == 2.0);
+        assert_eq!(g.offsets[1], dirs.len());
+        println!(
+            "level {level}: {} nodes, {} tets, min SJ {:.3}",
+            m.vertices.len(),
+            m.tets.len(),
+            q.min_scaled_jacobian
+        );
+    }
+}

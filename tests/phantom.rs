@@ -121,3 +121,47 @@ fn database_is_reproducible_and_its_meshes_are_valid() {
         }
     }
 }
+
+/// The wrap evaluation against the clean skull: zero for the clean skull
+/// itself, the pockets found where they are, and a displaced copy measured
+/// by its displacement.
+#[test]
+fn wrap_evaluation_measures_known_offsets() {
+    let params = &phantom::subject_params(2, 7)[1];
+    let s = phantom::generate_subject(
+        params,
+        phantom::GenOptions {
+            level: 3,
+            layers: 2,
+        },
+        1,
+    );
+    let clean = &s.skull;
+    let all = vec![true; clean.vertices.len()];
+    let e = phantom::evaluate_wrap(params, clean, &all, clean, 1.0).unwrap();
+    assert!(e.hausdorff < 1e-9 && e.hausdorff_outside < 1e-9, "{e:?}");
+    assert_eq!(e.clamped_fraction_outside, 1.0);
+    // The pockets hold some vertices, not most.
+    let n = clean.vertices.len();
+    assert!(
+        e.vertices_outside < n && e.vertices_outside > n / 2,
+        "{} of {n}",
+        e.vertices_outside
+    );
+    // Every vertex pushed out 1.5 mm along its normal: about 1.5 both ways.
+    let normals = masque::mesh::vertex_normals(&clean.vertices, &clean.triangles);
+    let mut moved = clean.clone();
+    for (p, nn) in moved.vertices.iter_mut().zip(&normals) {
+        *p += nn.normalize() * 1.5;
+    }
+    let e = phantom::evaluate_wrap(params, &moved, &all, clean, 1.0).unwrap();
+    assert!((e.wrapped_to_clean.mean - 1.5).abs() < 0.1, "{e:?}");
+    assert!(
+        e.hausdorff_outside > 1.4 && e.hausdorff_outside < 2.5,
+        "{e:?}"
+    );
+    // Half the vertices not clamped: half the fraction.
+    let half: Vec<bool> = (0..n).map(|i| i % 2 == 0).collect();
+    let e = phantom::evaluate_wrap(params, clean, &half, clean, 1.0).unwrap();
+    assert!((e.clamped_fraction_outside - 0.5).abs() < 0.05, "{e:?}");
+}

@@ -11,19 +11,24 @@ fn sphere(r: f64, c: Vector3<f64>, level: usize) -> masque::mesh::TriMesh {
     s
 }
 
-#[test]
-fn wrapping_a_sphere_clamps_every_node_onto_it() {
-    let c = Vector3::new(3.0, -2.0, 1.0);
-    let ts = sphere(10.0, c, 4);
+fn wrap_at_level_3(ts: &masque::mesh::TriMesh) -> (WrapOptions, masque::wrap::Wrapped) {
     let opts = WrapOptions {
         resolution: 3,
         ..Default::default()
     };
-    let w = wrap(&ts, &opts, &|_, _| {}).unwrap();
+    let w = wrap(ts, &opts, &|_, _| {}).unwrap();
+    (opts, w)
+}
+
+#[test]
+fn wrapping_a_sphere_clamps_every_node_onto_it() {
+    let c = Vector3::new(3.0, -2.0, 1.0);
+    let ts = sphere(10.0, c, 4);
+    let (_, w) = wrap_at_level_3(&ts);
     let r = &w.report;
-    // Issue 5 asks for all of them: a few nodes (1 %) are still stopped by
-    // the fold guard just before they reach the sphere.
-    assert!(r.clamped_fraction >= 0.98, "{r:?}");
+    // Every node (issue 5).
+    assert_eq!(r.clamped_fraction, 1.0, "{r:?}");
+    assert_eq!(r.stopped_fraction, 0.0, "{r:?}");
     // Clamped nodes lie on the input (a polyhedral sphere: radius between its
     // inradius and 10), the others outside it, near it.
     for (p, &cl) in w.surface.vertices.iter().zip(&w.clamped) {
@@ -43,4 +48,96 @@ fn wrapping_a_sphere_clamps_every_node_onto_it() {
     for pair in r.history.windows(2) {
         assert!(pair[1].hausdorff <= pair[0].hausdorff + 1e-9);
     }
+}
+
+/// A sphere with a polar cap cut away (a hole of half-angle 30°): the shell
+/// must span the hole, not go in through it.
+#[test]
+fn wrapping_a_sphere_with_a_hole_spans_the_hole() {
+    let c = Vector3::new(0.0, 0.0, 0.0);
+    let full = sphere(10.0, c, 4);
+    let cos_cap = (30f64).to_radians().cos();
+    let keep: Vec<[usize; 3]> = full
+        .triangles
+        .iter()
+        .filter(|t| t.iter().any(|&v| full.vertices[v].z < 10.0 * cos_cap))
+        .copied()
+        .collect();
+    let mut ts = masque::mesh::TriMesh::new(full.vertices.clone(), keep);
+    topology::remove_unreferenced_vertices(&mut ts);
+    assert!(!topology::surface_topology(&ts).watertight);
+    let (opts, w) = wrap_at_level_3(&ts);
+    let r = &w.report;
+    // No node went in through the hole: the span sags at most 1.5 (under a
+    // third of the hole's radius, 5) below the plane of its rim (z = 8.66):
+    // a node stops once its distance to T_S grows by a quarter of its move.
+    // The rest is on or outside the sphere.
+    for p in &w.surface.vertices {
+        let d = (p.coords - c).norm();
+        if p.z > d * cos_cap {
+            assert!(p.z > 10.0 * cos_cap - 1.5, "{p}");
+        } else {
+            assert!(d > 9.9, "{p}");
+        }
+    }
+    // Clamped: the nodes away from the hole (the cap is 6.7 % of the area;
+    // the span sags a little into it, so nodes near its rim stop too).
+    let outside_cap: Vec<bool> = w
+        .surface
+        .vertices
+        .iter()
+        .map(|p| (p.coords - c).normalize().z < (40f64).to_radians().cos())
+        .collect();
+    let clamped_away = outside_cap
+        .iter()
+        .zip(&w.clamped)
+        .filter(|(&o, &cl)| o && cl)
+        .count() as f64
+        / outside_cap.iter().filter(|&&o| o).count() as f64;
+    assert!(clamped_away >= 0.98, "{clamped_away} {r:?}");
+    assert!(r.clamped_fraction < 0.97, "{r:?}");
+    // Γ ends watertight and its d_H history never grows.
+    let t = topology::surface_topology(&w.surface);
+    assert!(t.watertight && t.manifold && t.oriented);
+    // d_H(Γ_k, T_S) is the distance from the middle of the span to the rim:
+    // it rises as the span sags below the rim's plane (the seed says strictly
+    // decreasing, which holds without holes), by at most the tolerance of
+    // the hole rule (a quarter of the largest step) in all.
+    let tol = 0.25 * opts.step * r.bbox_diagonal;
+    let lowest = r
+        .history
+        .iter()
+        .map(|h| h.hausdorff)
+        .fold(f64::INFINITY, f64::min);
+    for h in &r.history {
+        assert!(h.hausdorff <= lowest + tol + 1e-9, "{r:?}");
+    }
+    assert!(r.history[r.history.len() - 1].hausdorff < r.history[0].hausdorff);
+}
+
+/// A cube (convex, with sharp edges): every node ends on it.
+#[test]
+fn wrapping_a_cube_clamps_onto_its_faces() {
+    let m = generate::box_tets(
+        Point3::new(-5.0, -4.0, -3.0),
+        Point3::new(5.0, 4.0, 3.0),
+        [5, 4, 3],
+    );
+    let ts = topology::extract_boundary(&m).surface;
+    let (_, w) = wrap_at_level_3(&ts);
+    let r = &w.report;
+    assert_eq!(r.clamped_fraction, 1.0, "{r:?}");
+    // On the box: the largest coordinate ratio is 1 for a clamped node.
+    for (p, &cl) in w.surface.vertices.iter().zip(&w.clamped) {
+        let s = (p.x / 5.0)
+            .abs()
+            .max((p.y / 4.0).abs())
+            .max((p.z / 3.0).abs());
+        if cl {
+            assert!((s - 1.0).abs() < 1e-9, "{p}");
+        } else {
+            assert!(s > 1.0 - 1e-9 && s < 1.2, "{p}");
+        }
+    }
+    assert!(r.hausdorff_wrapped_to_input < 0.5, "{r:?}");
 }

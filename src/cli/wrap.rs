@@ -59,10 +59,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
         if !quiet {
             eprintln!(
-                "  iteration {:>3}: clamped {:>5.1} %  (+{:>5})  d_H {:>9.3}  min SJ {:.3}  step {:.4}  {:.2} s",
+                "  iteration {:>3}: clamped {:>5.1} %  (+{:>5}, stopped {:>4.1} %)  d_H {:>9.3}  min SJ {:.3}  step {:.4}  {:.2} s",
                 it.iteration,
                 100.0 * it.clamped_fraction,
                 it.new_contacts,
+                100.0 * it.stopped_fraction,
                 it.hausdorff,
                 it.min_scaled_jacobian,
                 it.step,
@@ -84,11 +85,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let json = serde_json::to_string_pretty(&w.report)?;
     masque::io::atomic_write(&report_path, |f| f.write_all(json.as_bytes()))?;
     if let Some(dir) = &a.series {
-        let mut s = w.surface.clone();
-        s.data.set_point(masque::mesh::DataArray::labels(
-            "clamped",
-            w.clamped.iter().map(|&c| i32::from(c)).collect(),
-        ));
+        let s = w.labelled_surface();
         masque::io::write_surface(&dir.join("wrapped.vtp"), &s)?;
         masque::io::write_tet_mesh(&dir.join("shell.vtu"), &w.shell)?;
     }
@@ -113,9 +110,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         r.seconds
     );
     println!(
-        "  clamped {:.1} % of {} vertices; min scaled Jacobian of the shell {:.3}",
+        "  clamped {:.1} % of {} vertices (stopped off the input: {:.1} %); min scaled Jacobian of the shell {:.3}",
         100.0 * r.clamped_fraction,
         r.gamma_vertices,
+        100.0 * r.stopped_fraction,
         r.min_scaled_jacobian
     );
     println!(

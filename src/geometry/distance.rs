@@ -16,8 +16,10 @@ pub struct OneSided {
     pub discrepancy: f64,
     /// Area-weighted mean of d(x, B) over A.
     pub mean: f64,
-    /// max over the samples of A (vertices and quadrature points) of d(x, B).
+    /// max over the samples of A (vertices and quadrature points) of d(x, B) …
     pub hausdorff: f64,
+    /// … attained at this sample of A.
+    pub farthest: [f64; 3],
     pub samples: usize,
 }
 
@@ -73,16 +75,35 @@ fn samples(mesh: &TriMesh, t: usize, h: f64) -> Vec<(Point3<f64>, f64)> {
 /// Distances from A to B. `h` is the sampling resolution on A (quadrature
 /// sub-triangle edge); the vertices of A are sampled too for the Hausdorff term.
 pub fn one_sided(a: &TriMesh, b: &TriangleIndex, h: f64) -> OneSided {
-    let per_tri: Vec<(f64, f64, f64, f64, usize)> = (0..a.triangles.len())
+    one_sided_where(a, b, h, &|_| true)
+}
+
+/// [`one_sided`] over the samples of A for which `keep` holds (e.g. outside
+/// regions where the distance is not meaningful); `samples` counts those.
+pub fn one_sided_where(
+    a: &TriMesh,
+    b: &TriangleIndex,
+    h: f64,
+    keep: &(dyn Fn(&Point3<f64>) -> bool + Sync),
+) -> OneSided {
+    // Per triangle: Σw·d², Σw·d, Σw, (max d, where), samples.
+    type Acc = (f64, f64, f64, (f64, Point3<f64>), usize);
+    let per_tri: Vec<Acc> = (0..a.triangles.len())
         .into_par_iter()
         .map(|t| {
-            let (mut s2, mut s1, mut w, mut mx, mut n) = (0.0, 0.0, 0.0, 0.0f64, 0);
+            let (mut s2, mut s1, mut w, mut mx, mut n) =
+                (0.0, 0.0, 0.0, (0.0f64, Point3::origin()), 0);
             for (p, wt) in samples(a, t, h) {
+                if !keep(&p) {
+                    continue;
+                }
                 let d = b.closest_point(&p).distance;
                 s2 += wt * d * d;
                 s1 += wt * d;
                 w += wt;
-                mx = mx.max(d);
+                if d > mx.0 {
+                    mx = (d, p);
+                }
                 n += 1;
             }
             (s2, s1, w, mx, n)
@@ -91,22 +112,32 @@ pub fn one_sided(a: &TriMesh, b: &TriangleIndex, h: f64) -> OneSided {
     let vmax = a
         .vertices
         .par_iter()
-        .map(|p| b.closest_point(p).distance)
-        .reduce(|| 0.0, f64::max);
-    let (s2, s1, w, mx, n) = per_tri.iter().fold((0.0, 0.0, 0.0, 0.0f64, 0), |acc, x| {
-        (
-            acc.0 + x.0,
-            acc.1 + x.1,
-            acc.2 + x.2,
-            acc.3.max(x.3),
-            acc.4 + x.4,
-        )
-    });
+        .filter(|p| keep(p))
+        .map(|p| (b.closest_point(p).distance, *p))
+        .reduce(
+            || (0.0, Point3::origin()),
+            |x, y| if y.0 > x.0 { y } else { x },
+        );
+    let (s2, s1, w, mx, n) =
+        per_tri
+            .iter()
+            .fold((0.0, 0.0, 0.0, (0.0f64, Point3::origin()), 0), |acc, x| {
+                (
+                    acc.0 + x.0,
+                    acc.1 + x.1,
+                    acc.2 + x.2,
+                    if x.3 .0 > acc.3 .0 { x.3 } else { acc.3 },
+                    acc.4 + x.4,
+                )
+            });
+    let mx = if vmax.0 > mx.0 { vmax } else { mx };
+    let w = w.max(f64::MIN_POSITIVE);
     OneSided {
         discrepancy: (s2 / w).sqrt(),
         mean: s1 / w,
-        hausdorff: mx.max(vmax),
-        samples: n + a.vertices.len(),
+        hausdorff: mx.0,
+        farthest: [mx.1.x, mx.1.y, mx.1.z],
+        samples: n + a.vertices.iter().filter(|p| keep(p)).count(),
     }
 }
 

@@ -355,3 +355,128 @@ pub fn spherical_shell_with_radii(center: Point3<f64>, level: usize, radii: &[f6
     let spacing: Vec<f64> = radii.iter().map(|&x| (x - r) / (big_r - r)).collect();
     layered_prisms(&inner, &outer, &s.triangles, &spacing)
 }
+
+/// A spherical shell graded outwards: fine (icosphere `level`) on its inner
+/// sphere, coarser outwards. From the inner sphere: one prism layer at
+/// `level`, half an edge thick; then `coarsenings` times a transition layer
+/// halving the resolution (7 tets per coarse triangle and its 4 children,
+/// as in [`star_volume`]) followed, except after the last, by a prism layer
+/// at the coarser level, each layer about as thick as its triangles are wide;
+/// the thicknesses are scaled so that the outer radius is `big_r`. Elements
+/// stay near isotropic, and the node count is about twice the inner
+/// sphere's (the outer layers are coarse).
+pub struct GradedShell {
+    pub mesh: TetMesh,
+    /// For node v: the shell it lies on (0 = the inner sphere) …
+    pub shell: Vec<usize>,
+    /// … and its icosphere vertex (its column: the nodes of every shell with
+    /// the same vertex lie on one ray from the centre).
+    pub column: Vec<usize>,
+    /// Radius of each shell.
+    pub radii: Vec<f64>,
+    /// Icosphere level of each shell.
+    pub levels: Vec<usize>,
+    /// First node of each shell (shell j holds vertices 0..count of its level).
+    pub offsets: Vec<usize>,
+}
+
+/// The natural thickness of a [`graded_shell`], relative to its inner
+/// radius: every layer as thick as its triangles are wide (half that for
+/// the first); `big_r = r·(1 + this)` gives the best elements.
+pub fn graded_shell_thickness(level: usize, coarsenings: usize) -> f64 {
+    (2.0f64.powi(coarsenings as i32 + 1) - 2.5) * 1.05 / (1u64 << level) as f64
+}
+
+pub fn graded_shell(
+    center: Point3<f64>,
+    r: f64,
+    big_r: f64,
+    level: usize,
+    coarsenings: usize,
+) -> GradedShell {
+    assert!(big_r > r && r > 0.0 && coarsenings <= level);
+    let (dirs, tri_levels) = icosphere_levels(level);
+    let edge = |k: usize| 1.05 / (1u64 << k) as f64;
+    // Shells: (level, thickness of the layer below it).
+    let mut shells = vec![(level, 0.0), (level, 0.5 * edge(level))];
+    for m in 1..=coarsenings {
+        shells.push((level - m, edge(level - m + 1)));
+        if m < coarsenings {
+            shells.push((level - m, edge(level - m)));
+        }
+    }
+    let total: f64 = shells.iter().map(|s| s.1).sum();
+    let mut radii = Vec::with_capacity(shells.len());
+    let mut acc = r;
+    for s in &shells {
+        acc += s.1 / total * (big_r - r);
+        radii.push(acc);
+    }
+    let count = |k: usize| 10 * (1usize << (2 * k)) + 2;
+    let (mut vertices, mut shell, mut column, mut offsets) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut reference = Vec::new();
+    for (j, &(k, _)) in shells.iter().enumerate() {
+        offsets.push(vertices.len());
+        for (i, d) in dirs[..count(k)].iter().enumerate() {
+            vertices.push(center + d.coords * radii[j]);
+            reference.push(Point3::from(d.coords * radii[j] / r));
+            shell.push(j);
+            column.push(i);
+        }
+    }
+    let mut tets = Vec::new();
+    for j in 1..shells.len() {
+        let (lo, hi) = (offsets[j - 1], offsets[j]);
+        let (k_lo, k_hi) = (shells[j - 1].0, shells[j].0);
+        if k_lo == k_hi {
+            for tri in &tri_levels[k_lo] {
+                let [a, b, c] = {
+                    let mut s = *tri;
+                    s.sort_unstable();
+                    s
+                };
+                let (v0, v1, v2) = (lo + a, lo + b, lo + c);
+                let (w0, w1, w2) = (hi + a, hi + b, hi + c);
+                tets.extend_from_slice(&[[v0, v1, v2, w2], [v0, w1, v1, w2], [v0, w0, w1, w2]]);
+            }
+        } else {
+            // Fine shell `lo` (level k_lo), coarse shell `hi` (k_lo − 1).
+            let children = &tri_levels[k_lo];
+            for (i, &[a, b, c]) in tri_levels[k_hi].iter().enumerate() {
+                let (ab, ca, bc) = (
+                    children[4 * i][1],
+                    children[4 * i][2],
+                    children[4 * i + 1][1],
+                );
+                let (ba, bb, bcn) = (hi + a, hi + b, hi + c);
+                let (ta, tb, tc) = (lo + a, lo + b, lo + c);
+                let (mab, mbc, mca) = (lo + ab, lo + bc, lo + ca);
+                tets.extend_from_slice(&[
+                    [ba, ta, mab, mca],
+                    [bb, tb, mbc, mab],
+                    [bcn, tc, mca, mbc],
+                    [ba, mbc, bb, mab],
+                    [ba, mbc, mab, mca],
+                    [ba, mbc, mca, bcn],
+                    [ba, mbc, bcn, bb],
+                ]);
+            }
+        }
+    }
+    // Oriented by construction (on the unit-scaled reference shells).
+    for t in &mut tets {
+        let [a, b, c, d] = t.map(|v| reference[v]);
+        if quality::tet_signed_volume(&a, &b, &c, &d) < 0.0 {
+            t.swap(0, 1);
+        }
+    }
+    GradedShell {
+        mesh: TetMesh::new(vertices, tets),
+        shell,
+        column,
+        radii,
+        levels: shells.iter().map(|s| s.0).collect(),
+        offsets,
+    }
+}

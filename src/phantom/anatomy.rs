@@ -117,6 +117,8 @@ pub struct Anatomy {
     landmarks: Vec<(&'static str, V)>,
     /// The neck cut (unit normal n, offset d at unit scale): the mask keeps n·x > d.
     neck: (V, f64),
+    /// The orbits' balls (centre, radius at unit scale).
+    orbits: Vec<(V, f64)>,
     pub scale: f64,
 }
 
@@ -326,8 +328,13 @@ impl Anatomy {
         let t = back - front;
         let n = v(0.0, -t.z, t.y).normalize();
         let n = if n.z < 0.0 { -n } else { n };
+        let orbits = sym(32.0, 88.0 + dy * 0.5, 12.0)
+            .into_iter()
+            .map(|c| (c, orbit_r))
+            .collect();
         let mut a = Anatomy {
             neck: (n, n.dot(&front)),
+            orbits,
             bone,
             cuts,
             tissue,
@@ -466,6 +473,44 @@ impl Anatomy {
             (v(-24.0, 84.0, -72.0), 4.0),
         ];
         holes.iter().any(|(c, r)| (p - c).norm() < *r)
+    }
+
+    /// The region of a skull point (subject scale) that an enclosing surface
+    /// cannot follow, if any: the orbits (sockets with holes at their
+    /// backs), the skull base below the scan's cut (the scan has no surface
+    /// there, and a wrap spans the opening), the scan's other holes. 5 mm
+    /// margins. Used to evaluate wraps of the scan against the clean skull.
+    pub fn wrap_concavity(&self, x: &Point3<f64>) -> Option<&'static str> {
+        let p = x.coords / self.scale;
+        let margin = 5.0;
+        if self.orbits.iter().any(|(c, r)| (p - c).norm() < r + margin) {
+            return Some("orbits");
+        }
+        // The scan keeps triangles at least 10 mm above the neck plane: the
+        // wrap spans the opening and sags into it; the skull base, the floor
+        // of the mouth and the underside of the chin within 20 mm above the
+        // opening are out of its reach.
+        if self.above_neck(x) < 30.0 * self.scale {
+            return Some("skull base within 20 mm of the scan's open bottom");
+        }
+        // Medial to the mandibular rami, under the skull base: a pocket
+        // open only downwards, which the wrap spans from ramus to ramus.
+        if p.x.abs() < 45.0 + margin
+            && p.y > -20.0 - margin
+            && p.y < 60.0 + margin
+            && p.z < -30.0 + margin
+        {
+            return Some("between the mandibular rami, under the skull base");
+        }
+        let holes = [
+            (v(0.0, -15.0, -52.0), 16.0),
+            (v(24.0, 84.0, -72.0), 4.0),
+            (v(-24.0, 84.0, -72.0), 4.0),
+        ];
+        if holes.iter().any(|(c, r)| (p - c).norm() < r + margin) {
+            return Some("scan holes (foramen magnum, mental foramina)");
+        }
+        None
     }
 
     /// Landmark names with their direction from the origin.

@@ -77,6 +77,14 @@ fn landmarks_csv(s: &Subject) -> String {
 
 /// Generate `n` subjects from `seed` into `dir` (created). Reproducible: the
 /// same seed and options give byte-identical files.
+/// The parameters of the subjects S00, S01, … of a database with this seed.
+pub fn subject_params(n: usize, seed: u64) -> Vec<SubjectParams> {
+    let mut rng = SplitMix(seed);
+    (0..n)
+        .map(|k| SubjectParams::random(&format!("S{k:02}"), &mut rng))
+        .collect()
+}
+
 pub fn write_database(
     dir: &Path,
     n: usize,
@@ -88,7 +96,6 @@ pub fn write_database(
         return Err(Error::input("--subjects must be at least 1"));
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let mut rng = SplitMix(seed);
     // Prism layers so that no layer is taller than ~1.6 edge lengths where
     // the tissue is thickest (nose, ears: ~25 mm) nor flatter than ~0.25
     // where it is thinnest (4.5 mm): the bounds of a scaled Jacobian ≥ 0.2
@@ -101,10 +108,9 @@ pub fn write_database(
     };
     let opts = GenOptions { level, layers };
     let mut entries = Vec::new();
-    for k in 0..n {
+    for (k, params) in subject_params(n, seed).into_iter().enumerate() {
         progress(k, n);
-        let id = format!("S{k:02}");
-        let params = SubjectParams::random(&id, &mut rng);
+        let id = params.id.clone();
         let s = generate_subject(
             &params,
             opts,

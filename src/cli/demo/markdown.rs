@@ -109,6 +109,47 @@ pub fn report(r: &Report, out: &Path) -> String {
         let f = rel(pic, out);
         let _ = writeln!(s, "![{f}]({f})");
     }
+    let w = &r.wrap;
+    let _ = writeln!(
+        s,
+        "\n## Sphere wrapping of the scanned skulls ({:.1} s)\n",
+        w.seconds
+    );
+    let _ = writeln!(
+        s,
+        "Each scanned skull (holes at the backs of the orbits and at the foramina, the bottom cut \
+         open, internal fragments, an STL soup) wrapped by `masque wrap`, then compared with the \
+         subject's clean skull. \"Outside\" leaves out the pockets an enclosing surface cannot enter \
+         (each listed with its own figure).\n"
+    );
+    let _ = writeln!(
+        s,
+        "| subject | level (Γ vertices) | iterations | clamped % (outside the pockets) | stopped % | d_H(Γ_k, scan) first → last (mm), non-increasing | symmetric Hausdorff to the clean skull outside the pockets (mm) | inside each pocket (mm) | seconds |\n|---|---|---|---|---|---|---|---|---|"
+    );
+    for c in &w.cases {
+        let _ = writeln!(
+            s,
+            "| {} | {} ({}) | {} | {:.1} ({:.1}) | {:.1} | {:.2} → {:.2}, {} | {:.2} | {} | {:.1} |",
+            c.subject,
+            c.resolution,
+            c.gamma_vertices,
+            c.iterations,
+            100.0 * c.clamped_fraction,
+            100.0 * c.clean.clamped_fraction_outside,
+            100.0 * c.stopped_fraction,
+            c.hausdorff_first,
+            c.hausdorff_last,
+            c.monotone_text(),
+            c.clean.hausdorff_outside,
+            c.regions_text(),
+            c.seconds
+        );
+    }
+    let _ = writeln!(s, "\nTargets (issue 5): ≥ 95 % clamped; Hausdorff outside the pockets < 2 mm; d_H(Γ_k, T_S) decreasing.\n");
+    for c in &w.cases {
+        let f = rel(&c.picture, out);
+        let _ = writeln!(s, "![{f}]({f})");
+    }
     let f = &r.fem;
     let _ = writeln!(s, "\n## FEM core ({:.1} s)\n", f.seconds);
     let _ = writeln!(

@@ -2,6 +2,7 @@
 //! Stage "fem": the FEM core against analytic answers.
 
 mod markdown;
+mod wrap_stage;
 
 use masque::fem::verify;
 use serde::Serialize;
@@ -249,6 +250,7 @@ fn phantom_stage(
 #[derive(Serialize)]
 pub(crate) struct Report {
     pub(crate) phantom: PhantomStage,
+    pub(crate) wrap: wrap_stage::WrapStage,
     pub(crate) fem: FemStage,
     pub(crate) geometry: GeometryStage,
 }
@@ -262,6 +264,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     say("[phantom] generating the subject database".into());
     let phantom = phantom_stage(&a.out, a.quick, &say)?;
+    say("[wrap] sphere wrapping of the scanned phantom skulls".into());
+    let db = masque::phantom::Database::read(&a.out.join("phantom_db"))?;
+    let wrap = wrap_stage::wrap_stage(&a.out, &db, a.quick, &say)?;
     let t0 = Instant::now();
     say("[fem] patch test, manufactured solution, Lamé thick sphere".into());
     let patch = verify::patch_test(6, 1)?;
@@ -319,6 +324,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let geometry = geometry_stage(&a.out)?;
     let report = Report {
         phantom,
+        wrap,
         geometry,
         fem: FemStage {
             patch_test_max_rel_error: patch,
@@ -364,6 +370,35 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ph.pictures.join(", "),
         ph.seconds
     );
+    println!("Sphere wrapping of the scanned skulls (seed 001 §2)");
+    for c in &report.wrap.cases {
+        println!(
+            "  {} (level {}, {} vertices): {} iterations ({}), {:.1} % clamped ({:.1} % outside the regions below), {:.1} % stopped off the scan, {:.1} s",
+            c.subject,
+            c.resolution,
+            c.gamma_vertices,
+            c.iterations,
+            c.stop_reason,
+            100.0 * c.clamped_fraction,
+            100.0 * c.clean.clamped_fraction_outside,
+            100.0 * c.stopped_fraction,
+            c.seconds
+        );
+        println!(
+            "    to the clean skull: symmetric Hausdorff {:.2} mm outside the pockets ({}); {:.2} mm overall; mean {:.3} / {:.3} mm",
+            c.clean.hausdorff_outside,
+            c.regions_text(),
+            c.clean.hausdorff,
+            c.clean.wrapped_to_clean.mean,
+            c.clean.clean_to_wrapped.mean
+        );
+        println!(
+            "    d_H(Γ_k, scan) {:.2} → {:.2} mm, non-increasing: {}",
+            c.hausdorff_first,
+            c.hausdorff_last,
+            c.monotone_text()
+        );
+    }
     let f = &report.fem;
     println!("FEM core (P1 linear elasticity)");
     println!(
