@@ -251,7 +251,7 @@ pub fn wrap(
     let mut fem = Elasticity::new(n, &shell.tets)?;
     let nbrs = crate::mesh::topology::vertex_neighbours(n_gamma, &sphere.triangles);
     let mut clamped = vec![false; n_gamma];
-    let mut stuck = vec![false; n_gamma];
+    let mut stopped = vec![false; n_gamma];
     let pressure = vec![1.0; n];
     let mut distance: Vec<f64> = shell.vertices[..n_gamma]
         .par_iter()
@@ -262,13 +262,17 @@ pub fn wrap(
     let mut stale = 0;
     let mut stop_reason = String::from("max iterations");
     let mut min_sj = quality::tet_quality(&shell).min_scaled_jacobian;
+    // A tet folds when it is inverted or so flat that the assembly would
+    // reject it.
+    let folds =
+        |x: &[Point3<f64>], t: &[usize; 4]| quality::tet_scaled_jacobian(&t.map(|v| x[v])) <= 1e-3;
     for k in 1..=opts.max_iterations {
         let ti = Instant::now();
         let mut rhs = vec![0.0; 3 * n];
         loads::add_pressure(&shell.vertices, &gamma_faces, &pressure, &mut rhs);
         let u = fem.solve(&shell.vertices, &lame, 0.0, rhs, &dirichlet)?;
         let umax = (0..n_gamma)
-            .filter(|&i| !clamped[i] && !stuck[i])
+            .filter(|&i| !clamped[i] && !stopped[i])
             .map(|i| u[i].norm())
             .fold(0.0, f64::max);
         if umax <= 0.0 || !umax.is_finite() {
@@ -278,7 +282,7 @@ pub fn wrap(
         // The step that worked last time, doubled (up to the largest):
         // halving from the largest every iteration costs trials.
         let mut step = (2.0 * last_step).min(opts.step);
-        let (moved, hits, through) = loop {
+        let (moved, hits, stop) = loop {
             let s = step * diag / umax;
             let mut x: Vec<Point3<f64>> = shell
                 .vertices
@@ -288,10 +292,12 @@ pub fn wrap(
                 .collect();
             // Free nodes also slide in Γ's tangent planes; the whole move,
             // from the old position to the new, is what is checked for contact.
-            smooth_free_gamma(&mut x, &nbrs, &sphere.triangles, |i| clamped[i] || stuck[i]);
+            smooth_free_gamma(&mut x, &nbrs, &sphere.triangles, |i| {
+                clamped[i] || stopped[i]
+            });
             let hits: Vec<(usize, crate::geometry::bvh::Hit)> = (0..n_gamma)
                 .into_par_iter()
-                .filter(|&i| !clamped[i] && !stuck[i])
+                .filter(|&i| !clamped[i] && !stopped[i])
                 .filter_map(|i| index.first_hit(&shell.vertices[i], &x[i]).map(|h| (i, h)))
                 .collect();
             // A node that meets T_S from behind (from inside the bone) has come
@@ -313,49 +319,37 @@ pub fn wrap(
             // where it was, so that Γ spans the hole instead of entering it.
             // Away: farther than its closest approach so far by a quarter of
             // the largest step (tangential sliding alone does not trigger it).
+            let mut stop: Vec<usize> = behind.iter().map(|&(i, _)| i).collect();
             let mut hit = vec![false; n_gamma];
-            for &(i, _) in &hits {
+            for &i in hits.iter().map(|(i, _)| i).chain(&stop) {
                 hit[i] = true;
             }
-            for &(i, _) in &behind {
-                hit[i] = true;
-            }
-            let through: Vec<(usize, f64)> = (0..n_gamma)
+            let away: Vec<usize> = (0..n_gamma)
                 .into_par_iter()
-                .filter(|&i| !clamped[i] && !stuck[i] && !hit[i])
-                .filter_map(|i| {
-                    let d = index.closest_point(&x[i]).distance;
-                    (d > distance[i] + 0.25 * opts.step * diag).then_some((i, d))
+                .filter(|&i| !clamped[i] && !stopped[i] && !hit[i])
+                .filter(|&i| {
+                    index.closest_point(&x[i]).distance > distance[i] + 0.25 * opts.step * diag
                 })
                 .collect();
-            for &(i, _) in &through {
+            for &i in &away {
                 x[i] = shell.vertices[i];
             }
-            let through: Vec<(usize, f64)> = through
-                .into_iter()
-                .chain(behind.iter().map(|&(i, _)| (i, 0.0)))
-                .collect();
-            // Valid: no tet inverted or so flat that the assembly rejects it.
-            let valid = |x: &[Point3<f64>]| {
-                shell
-                    .tets
-                    .par_iter()
-                    .all(|t| quality::tet_scaled_jacobian(&t.map(|v| x[v])) > 1e-3)
-            };
+            stop.extend(away);
+            let valid = |x: &[Point3<f64>]| !shell.tets.par_iter().any(|t| folds(x, t));
             // Remesh behind Γ where that keeps the shell valid; else keep the
             // inner nodes where the solution took them.
             let mut respaced = x.clone();
             respace_columns(&mut respaced, &nbrs, &sphere.triangles, &layout, true);
             if valid(&respaced) {
-                break (respaced, hits, through);
+                break (respaced, hits, stop);
             }
             let mut respaced = x.clone();
             respace_columns(&mut respaced, &nbrs, &sphere.triangles, &layout, false);
             if valid(&respaced) {
-                break (respaced, hits, through);
+                break (respaced, hits, stop);
             }
             if valid(&x) {
-                break (x, hits, through);
+                break (x, hits, stop);
             }
             // The fold may lie behind Γ (an inner node carried into a clamped
             // node's column): move the shell's inner nodes to untangle it.
@@ -365,7 +359,7 @@ pub fn wrap(
                 .collect();
             crate::mesh::smooth::improve_quality(&mut untangled, &inner, 0.05, 20);
             if valid(&untangled.vertices) {
-                break (untangled.vertices, hits, through);
+                break (untangled.vertices, hits, stop);
             }
             if step > opts.step / 8.0 {
                 step *= 0.5;
@@ -383,7 +377,7 @@ pub fn wrap(
             loop {
                 let bad: Vec<usize> = (0..shell.tets.len())
                     .into_par_iter()
-                    .filter(|&t| quality::tet_scaled_jacobian(&shell.tets[t].map(|v| x[v])) <= 1e-3)
+                    .filter(|&t| folds(&x, &shell.tets[t]))
                     .collect();
                 if bad.is_empty() {
                     break;
@@ -398,13 +392,8 @@ pub fn wrap(
                 }
             }
             hits.retain(|&(i, _)| !back[i]);
-            let mut through = through;
-            through.extend(
-                (0..n_gamma)
-                    .filter(|&i| back[i] && !stuck[i])
-                    .map(|i| (i, 0.0)),
-            );
-            break (x, hits, through);
+            stop.extend((0..n_gamma).filter(|&i| back[i] && !stopped[i]));
+            break (x, hits, stop);
         };
         if moved == shell.vertices {
             stop_reason = "the shell cannot move further without folding".into();
@@ -416,21 +405,21 @@ pub fn wrap(
             clamped[i] = true;
             distance[i] = 0.0;
         }
-        for &(i, _) in &through {
-            stuck[i] = true;
+        for &i in &stop {
+            stopped[i] = true;
         }
         distance
             .par_iter_mut()
             .enumerate()
-            .filter(|(i, _)| !clamped[*i] && !stuck[*i])
+            .filter(|(i, _)| !clamped[*i] && !stopped[*i])
             .for_each(|(i, d)| *d = d.min(index.closest_point(&shell.vertices[i]).distance));
         for i in 0..n_gamma {
-            if clamped[i] || stuck[i] {
+            if clamped[i] || stopped[i] {
                 dirichlet.set_node(i, Vector3::zeros());
             }
         }
         let n_clamped = clamped.iter().filter(|&&c| c).count();
-        let n_stuck = stuck.iter().filter(|&&c| c).count();
+        let n_stopped = stopped.iter().filter(|&&c| c).count();
         min_sj = quality::tet_quality(&shell).min_scaled_jacobian;
         let gamma = gamma_surface(&shell, &sphere);
         let rec = Iteration {
@@ -440,7 +429,7 @@ pub fn wrap(
             hausdorff: vertex_hausdorff(&gamma, &index, ts)?,
             min_scaled_jacobian: min_sj,
             step,
-            stopped_fraction: n_stuck as f64 / n_gamma as f64,
+            stopped_fraction: n_stopped as f64 / n_gamma as f64,
             seconds: ti.elapsed().as_secs_f64(),
         };
         progress(&rec, &gamma);
@@ -454,7 +443,7 @@ pub fn wrap(
             let significant = hits.len() >= (n_gamma / 1000).max(1);
             stale = if significant { 0 } else { stale + 1 };
         }
-        if n_clamped + n_stuck == n_gamma {
+        if n_clamped + n_stopped == n_gamma {
             stop_reason = "every node of Γ is clamped or stopped".into();
             break;
         }
@@ -471,7 +460,7 @@ pub fn wrap(
         gamma_vertices: n_gamma,
         shell_tets: shell.tets.len(),
         clamped_fraction: clamped.iter().filter(|&&c| c).count() as f64 / n_gamma as f64,
-        stopped_fraction: stuck.iter().filter(|&&c| c).count() as f64 / n_gamma as f64,
+        stopped_fraction: stopped.iter().filter(|&&c| c).count() as f64 / n_gamma as f64,
         bbox_diagonal: diag,
         hausdorff_wrapped_to_input: d.a_to_b.hausdorff,
         hausdorff_input_to_wrapped: d.b_to_a.hausdorff,
@@ -485,7 +474,7 @@ pub fn wrap(
         surface,
         shell,
         clamped,
-        stopped: stuck,
+        stopped,
         report,
     })
 }

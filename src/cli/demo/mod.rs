@@ -373,7 +373,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     println!("Sphere wrapping of the scanned skulls (seed 001 §2)");
     for c in &report.wrap.cases {
         println!(
-            "  {} (level {}, {} vertices): {} iterations ({}), {:.1} % clamped ({:.1} % outside the regions below), {:.1} % stopped off the scan, {:.1} s",
+            "  {} (level {}, {} vertices): {} iterations ({}), {:.1} % clamped ({:.1} % outside the pockets), {:.1} % stopped off the scan, {:.1} s",
             c.subject,
             c.resolution,
             c.gamma_vertices,
