@@ -15,6 +15,7 @@ pub mod error;
 pub mod fem;
 pub mod geometry;
 pub mod io;
+pub mod matching;
 pub mod mesh;
 pub mod phantom;
 pub mod report;

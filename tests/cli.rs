@@ -403,3 +403,125 @@ fn wrap_refuses_inputs_that_enclose_nothing() {
         "no triangles",
     );
 }
+
+/// The boundary of the box [lo, hi] as an OBJ (12 triangles, outward), with
+/// the face `skip` (0..6) left out when given (an open target).
+fn cube_obj(lo: [f64; 3], hi: [f64; 3], skip: Option<usize>) -> String {
+    let mut s = String::new();
+    for z in [lo[2], hi[2]] {
+        for y in [lo[1], hi[1]] {
+            for x in [lo[0], hi[0]] {
+                s += &format!("v {x} {y} {z}\n");
+            }
+        }
+    }
+    // Vertex i = x + 2y + 4z (1-based in OBJ); two triangles per face, outward.
+    let faces = [
+        [[1, 3, 4], [1, 4, 2]], // z = lo
+        [[5, 6, 8], [5, 8, 7]], // z = hi
+        [[1, 2, 6], [1, 6, 5]], // y = lo
+        [[3, 7, 8], [3, 8, 4]], // y = hi
+        [[1, 5, 7], [1, 7, 3]], // x = lo
+        [[2, 4, 8], [2, 8, 6]], // x = hi
+    ];
+    for (k, f) in faces.iter().enumerate() {
+        if Some(k) != skip {
+            for t in f {
+                s += &format!("f {} {} {}\n", t[0], t[1], t[2]);
+            }
+        }
+    }
+    s
+}
+
+#[test]
+fn match_moves_a_box_onto_a_box_and_refuses_bad_targets() {
+    let c = bar();
+    let d = &c.dir;
+    let write = |name: &str, text: String| {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    // An 11 × 11 × 16 box around the middle of a 10 × 10 × 20 bar (finer than
+    // the fixture's): the bar must shrink along z and grow along x, y onto it.
+    let bar = d.join("fine.vtu");
+    let (code, _, err) = run(&[
+        "generate",
+        "box",
+        "--max",
+        "10",
+        "10",
+        "20",
+        "--cells",
+        "6",
+        "6",
+        "12",
+        "--out",
+        s(&bar),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let target = write(
+        "cube.obj",
+        cube_obj([-0.5, -0.5, 2.0], [10.5, 10.5, 18.0], None),
+    );
+    let out = d.join("m.vtu");
+    let (code, stdout, err) = run(&[
+        "match",
+        "--template",
+        s(&bar),
+        "--target-surface",
+        s(&target),
+        "--out",
+        s(&out),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let r: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(r["inverted"], 0);
+    let (e0, e) = (
+        r["initial_error"].as_f64().unwrap(),
+        r["final_error"].as_f64().unwrap(),
+    );
+    // Sharp edges and corners: the smooth elastic field rounds them a little.
+    assert!(e0 > 1.0 && e < 0.25 * e0, "{e0} → {e}");
+    assert!(out.exists());
+    // Far away, no --align: refused with the advice; with --align it runs.
+    let far = write("far.obj", cube_obj([100.0; 3], [112.0; 3], None));
+    let out2 = d.join("far.vtu");
+    let args = [
+        "match",
+        "--template",
+        s(&bar),
+        "--target-surface",
+        s(&far),
+        "--out",
+        s(&out2),
+    ];
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--align"), "{err}");
+    assert!(!out2.exists());
+    let (code, _, err) = run(&[&args[..], &["--align"]].concat());
+    assert_eq!(code, 0, "{err}");
+    // An open target with pseudonormal signs: refused, naming the file.
+    let open = write(
+        "open.obj",
+        cube_obj([-1.0, -1.0, 4.0], [11.0, 11.0, 16.0], Some(2)),
+    );
+    let out3 = d.join("open.vtu");
+    let (code, _, err) = run(&[
+        "match",
+        "--template",
+        s(&bar),
+        "--target-surface",
+        s(&open),
+        "--out",
+        s(&out3),
+        "--sign",
+        "pseudonormal",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("open.obj"), "{err}");
+    assert!(!out3.exists());
+}

@@ -7,7 +7,7 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-fn read(path: &Path) -> anyhow::Result<TriMesh> {
+pub(crate) fn read(path: &Path) -> anyhow::Result<TriMesh> {
     let mut m = masque::io::read_surface(path)?;
     topology::merge_duplicate_vertices(&mut m, 0.0);
     Ok(m)
@@ -70,17 +70,26 @@ struct SdfReport {
     output: String,
 }
 
-pub fn sdf(a: SdfArgs) -> anyhow::Result<()> {
-    let t0 = Instant::now();
-    let s = read(&a.surface)?;
-    let outer = SignedDistance::new(&s, a.sign.into()).map_err(|e| e.in_file(&a.surface))?;
-    let domain = match &a.outside_of {
+/// The domain inside `surface` (and outside `outside_of`, if given).
+pub(crate) fn domain(
+    surface: &Path,
+    outside_of: Option<&Path>,
+    sign: Sign,
+) -> anyhow::Result<Domain> {
+    let s = read(surface)?;
+    let outer = SignedDistance::new(&s, sign.into()).map_err(|e| e.in_file(surface))?;
+    Ok(match outside_of {
         None => Domain::inside(outer),
         Some(p) => {
-            let inner = SignedDistance::new(&read(p)?, a.sign.into()).map_err(|e| e.in_file(p))?;
+            let inner = SignedDistance::new(&read(p)?, sign.into()).map_err(|e| e.in_file(p))?;
             Domain::between(outer, inner)?
         }
-    };
+    })
+}
+
+pub fn sdf(a: SdfArgs) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let domain = domain(&a.surface, a.outside_of.as_deref(), a.sign)?;
     if let Some(pts) = &a.points {
         return sdf_points(&domain, pts, &a.out, a.json, t0);
     }

@@ -5,6 +5,7 @@ mod demo;
 mod generate;
 mod geometry;
 mod info;
+mod matching;
 mod phantom;
 mod render;
 mod solve;
@@ -45,6 +46,8 @@ pub enum Command {
     Phantom(phantom::Args),
     /// Sphere wrapping (seed 001 §2): deflate a spherical shell onto a defective skull scan, giving a closed surface.
     Wrap(wrap::Args),
+    /// Elastic shape matching (seed 001 §3): deform a template tet mesh onto a target given by its surface(s).
+    Match(matching::Args),
     /// The main job on embedded data: every stage of masque, with its figures.
     Demo(demo::Args),
 }
@@ -58,6 +61,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(a) => demo::run(a),
         Command::Phantom(a) => phantom::run(a),
         Command::Wrap(a) => wrap::run(a),
+        Command::Match(a) => matching::run(a),
         Command::Render(a) => render::run(a),
         Command::Sdf(a) => geometry::sdf(a),
         Command::Distance(a) => geometry::distance_cmd(a),

@@ -2,6 +2,7 @@
 //! report files).
 
 mod font;
+pub mod plot;
 pub mod render;
 
 pub use render::{render, render_both, Image, RenderOptions, View};

@@ -44,7 +44,7 @@ impl Image {
         let i = 3 * (y * self.width + x);
         [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
     }
-    fn put(&mut self, x: usize, y: usize, c: [u8; 3]) {
+    pub(crate) fn put(&mut self, x: usize, y: usize, c: [u8; 3]) {
         if x < self.width && y < self.height {
             let i = 3 * (y * self.width + x);
             self.rgb[i..i + 3].copy_from_slice(&c);
@@ -58,7 +58,7 @@ impl Image {
             }
         }
     }
-    fn text(&mut self, x0: usize, y0: usize, s: &str, scale: usize, c: [u8; 3]) {
+    pub(crate) fn text(&mut self, x0: usize, y0: usize, s: &str, scale: usize, c: [u8; 3]) {
         let mut x = x0;
         for ch in s.chars() {
             if let Some(g) = glyph(ch) {

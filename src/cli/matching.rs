@@ -1,0 +1,239 @@
+//! `masque match`: elastic shape matching of a template tet mesh onto a
+//! target given by its surfaces (seed 001 §3).
+
+use super::geometry::{domain, Sign};
+use masque::geometry::Grid;
+use masque::matching::{match_shape, MatchOptions};
+use std::path::PathBuf;
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum Metric {
+    /// K(Ω0) factorised once, one back-substitution per step.
+    Fixed,
+    /// K(Ω_k) refactorised every `--refactor-every` accepted steps.
+    Updated,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The template: a tet mesh (.vtu, .vtk, .msh, .mesh), e.g. a mask or a skull volume.
+    #[arg(long)]
+    pub template: PathBuf,
+    /// The target's boundary: the surface whose inside is the target (e.g. a skull, or the face of a mask).
+    #[arg(long = "target-surface")]
+    pub target_surface: PathBuf,
+    /// A surface whose inside is removed from the target (the skull, for a mask target).
+    #[arg(long = "outside-of")]
+    pub outside_of: Option<PathBuf>,
+    /// The matched mesh (template connectivity, with `displacement` and `signed_distance` point data).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Boundary patch labels left out of the load (numbers, or the phantom's names: skull, face, ears, rim).
+    #[arg(long = "exclude-patch")]
+    pub exclude_patch: Vec<String>,
+    #[arg(long = "max-iter", default_value_t = 400)]
+    pub max_iter: usize,
+    /// Spacing of the signed-distance grid (default: 1/250 of the target's bounding-box diagonal).
+    #[arg(long)]
+    pub spacing: Option<f64>,
+    #[arg(long, value_enum, default_value = "updated")]
+    pub metric: Metric,
+    #[arg(long = "refactor-every", default_value_t = 10)]
+    pub refactor_every: usize,
+    #[arg(long, value_enum, default_value = "winding")]
+    pub sign: Sign,
+    /// Similarity pre-alignment (ICP with scale) of the template's boundary onto the target surface.
+    #[arg(long)]
+    pub align: bool,
+    /// Write report.json here (default: `<out>.report.json`).
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn patch_label(s: &str) -> anyhow::Result<i32> {
+    use masque::phantom::{PATCH_EARS, PATCH_FACE, PATCH_RIM, PATCH_SKULL};
+    Ok(match s {
+        "skull" => PATCH_SKULL,
+        "face" => PATCH_FACE,
+        "ears" => PATCH_EARS,
+        "rim" => PATCH_RIM,
+        _ => s.parse().map_err(|_| {
+            masque::Error::input(format!(
+                "--exclude-patch {s}: not a patch number nor one of skull, face, ears, rim"
+            ))
+        })?,
+    })
+}
+
+#[derive(serde::Serialize)]
+struct Report<'a> {
+    #[serde(flatten)]
+    matching: &'a masque::matching::MatchReport,
+    /// The pre-alignment (with `--align`), applied before matching.
+    alignment: Option<masque::geometry::icp::IcpReport>,
+    /// Exact distances between the matched boundary and the target surface(s).
+    boundary_to_target: masque::geometry::SurfaceDistances,
+    grid_spacing: f64,
+    convergence_plot: String,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let mut template = masque::io::read_tet_mesh(&a.template)?;
+    let exclude = a
+        .exclude_patch
+        .iter()
+        .map(|s| patch_label(s))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let dom = domain(&a.target_surface, a.outside_of.as_deref(), a.sign)?;
+    let mut target = super::geometry::read(&a.target_surface)?;
+    if let Some(p) = &a.outside_of {
+        let inner = super::geometry::read(p)?;
+        let off = target.vertices.len();
+        target.vertices.extend(inner.vertices);
+        target
+            .triangles
+            .extend(inner.triangles.iter().map(|t| t.map(|v| v + off)));
+    }
+    let alignment = if a.align {
+        let b = masque::mesh::topology::extract_boundary(&template).surface;
+        let r = masque::geometry::icp::align(
+            &b,
+            &target,
+            masque::geometry::icp::IcpOptions {
+                scale: true,
+                ..Default::default()
+            },
+        )?;
+        for p in &mut template.vertices {
+            *p = r.transform.apply(p);
+        }
+        Some(r)
+    } else {
+        None
+    };
+    let (lo, hi) = dom.bounds();
+    let (tlo, thi) = template
+        .bounds()
+        .ok_or_else(|| masque::Error::input("the template has no vertices").in_file(&a.template))?;
+    let diag = (hi - lo).norm();
+    // Template and target must overlap: matching is local (no alignment here).
+    let gap = (nalgebra::center(&tlo, &thi) - nalgebra::center(&lo, &hi)).norm();
+    if gap > 0.25 * diag {
+        return Err(masque::Error::input(format!(
+            "the template's centre is {gap:.3} from the target's ({:.0} % of its diagonal): they are not aligned; \
+             add --align (similarity ICP) — matching deforms locally",
+            100.0 * gap / diag
+        ))
+        .into());
+    }
+    let spacing = a.spacing.unwrap_or(diag / 250.0);
+    let (glo, ghi) = (lo.inf(&tlo), hi.sup(&thi));
+    let grid = Grid::sample(|p| dom.distance(p), &glo, &ghi, spacing, 0.1 * diag)?;
+    let opts = MatchOptions {
+        max_iterations: a.max_iter,
+        refactor_every: match a.metric {
+            Metric::Fixed => 0,
+            Metric::Updated => a.refactor_every.max(1),
+        },
+        exclude_patches: exclude,
+        ..Default::default()
+    };
+    let quiet = a.json;
+    let m = match_shape(&template, &grid, &opts, &|it| {
+        if !quiet && (it.iteration % 10 == 0 || it.iteration < 5) {
+            eprintln!(
+                "  iteration {:>4}: J {:>14.6e}  error {:.4}  max |d| {:.4}  step {:.2e}{}",
+                it.iteration,
+                it.j,
+                it.error,
+                it.max_abs,
+                it.step,
+                if it.refactorised {
+                    "  (refactorised)"
+                } else {
+                    ""
+                }
+            );
+        }
+    })
+    .map_err(|e| e.in_file(&a.template))?;
+    let mut out = m.mesh.clone();
+    out.data.set_point(masque::mesh::DataArray::vectors(
+        "displacement",
+        &m.displacement,
+    ));
+    out.data.set_point(masque::mesh::DataArray::scalars(
+        "signed_distance",
+        m.distance.clone(),
+    ));
+    if let Some(parent) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| masque::Error::io(parent, e))?;
+    }
+    masque::io::write_tet_mesh(&a.out, &out)?;
+    let report_path = a
+        .report
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("{}.report.json", a.out.display())));
+    let boundary = masque::mesh::topology::extract_boundary(&m.mesh).surface;
+    let dist = masque::geometry::surface_distances(&boundary, &target, spacing / 2.0)?;
+    let plot = a.out.with_extension("convergence.png");
+    let errors: Vec<f64> = m.report.history.iter().map(|h| h.error).collect();
+    let maxima: Vec<f64> = m.report.history.iter().map(|h| h.max_abs).collect();
+    masque::report::plot::log_plot(
+        &[
+            masque::report::plot::Series {
+                values: &errors,
+                colour: [31, 119, 180],
+            },
+            masque::report::plot::Series {
+                values: &maxima,
+                colour: [214, 39, 40],
+            },
+        ],
+        640,
+        400,
+    )
+    .write_png(&plot)?;
+    let report = Report {
+        matching: &m.report,
+        alignment,
+        boundary_to_target: dist,
+        grid_spacing: spacing,
+        convergence_plot: plot.display().to_string(),
+    };
+    let json = serde_json::to_string_pretty(&report)?;
+    masque::io::atomic_write(&report_path, |f| f.write_all(json.as_bytes()))?;
+    if a.json {
+        println!("{json}");
+        return Ok(());
+    }
+    let r = &m.report;
+    println!(
+        "matched {} in {} iterations ({}), {:.1} s; grid {}×{}×{} at spacing {:.4}",
+        a.template.display(),
+        r.iterations,
+        r.stop_reason,
+        r.seconds,
+        grid.dims[0],
+        grid.dims[1],
+        grid.dims[2],
+        spacing
+    );
+    println!(
+        "  boundary error (L2 of d_T over the boundary / area) {:.4} → {:.4}; max |d_T| {:.4}; min scaled Jacobian {:.3}, inverted {}; {} factorisations",
+        r.initial_error, r.final_error, r.final_max_abs, r.min_scaled_jacobian, r.inverted, r.factorisations
+    );
+    println!(
+        "  discrepancy D to the target surface(s): {:.4} (matched → target) / {:.4} (target → matched); Hausdorff {:.4}",
+        dist.a_to_b.discrepancy, dist.b_to_a.discrepancy, dist.hausdorff
+    );
+    println!(
+        "wrote {}, {} and {} (boundary error, blue, and max |d_T|, red, per iteration, log scale)",
+        a.out.display(),
+        report_path.display(),
+        plot.display()
+    );
+    Ok(())
+}
