@@ -75,3 +75,46 @@ fn a_ball_matches_an_ellipsoid() {
         assert!(quality::tet_quality(&m.mesh).inverted == 0);
     }
 }
+
+/// Excluded patches carry no load: with every boundary face excluded there
+/// is nothing to drive the match (an error); with half excluded the match
+/// still runs and the loaded half reaches the target.
+#[test]
+fn excluded_patches_carry_no_load() {
+    let level = 3;
+    let ball = ellipsoid(Vector3::repeat(10.0), level);
+    let mut template = generate::star_volume(&ball.vertices, level, Point3::origin());
+    let faces: Vec<[usize; 3]> = masque::mesh::topology::boundary_faces(&template)
+        .into_iter()
+        .map(|f| f.0)
+        .collect();
+    template.face_patches = faces
+        .iter()
+        .map(|f| {
+            if f.iter().all(|&v| template.vertices[v].z > 0.0) {
+                7
+            } else {
+                3
+            }
+        })
+        .collect();
+    template.faces = faces;
+    let target = target_grid(&ellipsoid(Vector3::repeat(11.0), 5), 0.4);
+    let all = MatchOptions {
+        exclude_patches: vec![3, 7],
+        ..Default::default()
+    };
+    assert!(match_shape(&template, &target, &all, &|_| {}).is_err());
+    let upper = MatchOptions {
+        exclude_patches: vec![3],
+        ..Default::default()
+    };
+    let m = match_shape(&template, &target, &upper, &|_| {}).unwrap();
+    // The error counts the loaded (upper) patch: it ends on the target.
+    assert!(
+        m.report.initial_error > 0.9 && m.report.final_error < 0.05,
+        "{:?}",
+        m.report
+    );
+    assert_eq!(m.report.inverted, 0);
+}

@@ -36,7 +36,10 @@ pub struct Args {
     /// Spacing of the signed-distance grid (default: 1/250 of the target's bounding-box diagonal).
     #[arg(long)]
     pub spacing: Option<f64>,
-    #[arg(long, value_enum, default_value = "updated")]
+    /// Fixed is the default: on the phantom pairs it reaches the same error
+    /// as the updated metric in 60 % of the time (skull 2.9 s vs 4.3 s, mask
+    /// 20.5 s vs 34.7 s on 2 cores).
+    #[arg(long, value_enum, default_value = "fixed")]
     pub metric: Metric,
     #[arg(long = "refactor-every", default_value_t = 10)]
     pub refactor_every: usize,

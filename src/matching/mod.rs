@@ -58,7 +58,7 @@ impl Default for MatchOptions {
             min_step: 1e-5,
             poisson: 0.3,
             smoothing: 0.05,
-            refactor_every: 10,
+            refactor_every: 0,
             exclude_patches: Vec::new(),
             truncation: 4.0,
             smooth_below: 0.1,
@@ -228,7 +228,7 @@ pub fn match_shape(
     let mut stop_reason = String::from("max iterations");
     let mut factorisations = 0;
     let mut since_factor = usize::MAX;
-    for k in 1..=opts.max_iterations {
+    for _ in 0..opts.max_iterations {
         let ti = Instant::now();
         let refactor = since_factor == usize::MAX
             || (opts.refactor_every > 0 && since_factor >= opts.refactor_every);
@@ -294,7 +294,7 @@ pub fn match_shape(
                 // go on with the same directions, accepting steps that lower
                 // the boundary error (what the seed reports), until those fail.
                 polishing = true;
-                polish_from = k;
+                polish_from = history.len();
                 step = opts.step;
                 continue;
             }
@@ -330,7 +330,7 @@ pub fn match_shape(
         let (e, max_abs, _) = boundary_error(&x);
         error = e;
         let rec = MatchIteration {
-            iteration: k,
+            iteration: history.len() + 1,
             j,
             error,
             max_abs,
