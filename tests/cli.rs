@@ -524,4 +524,33 @@ fn match_moves_a_box_onto_a_box_and_refuses_bad_targets() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("open.obj"), "{err}");
     assert!(!out3.exists());
+    // A template with an inverted tet: refused at reading, naming the file.
+    let inv = d.join("inverted.vtu");
+    let p = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    let m = masque::mesh::TetMesh::new(
+        p.iter().map(|&c| nalgebra::Point3::from(c)).collect(),
+        vec![[0, 2, 1, 3]],
+    );
+    masque::io::write_tet_mesh(&inv, &m).unwrap();
+    let out4 = d.join("inv_out.vtu");
+    let (code, _, err) = run(&[
+        "match",
+        "--template",
+        s(&inv),
+        "--target-surface",
+        s(&target),
+        "--out",
+        s(&out4),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("inverted.vtu") && err.contains("inverted"),
+        "{err}"
+    );
+    assert!(!out4.exists());
 }
