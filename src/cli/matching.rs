@@ -99,6 +99,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .triangles
             .extend(inner.triangles.iter().map(|t| t.map(|v| v + off)));
     }
+    if !masque::mesh::topology::surface_topology(&target).watertight && !a.json {
+        eprintln!(
+            "warning: {} is not closed: inside and outside come from the winding number, which \
+             bridges small holes; check the signed distance (`masque sdf`) if the match looks wrong",
+            a.target_surface.display()
+        );
+    }
     let alignment = if a.align {
         let b = masque::mesh::topology::extract_boundary(&template).surface;
         let r = masque::geometry::icp::align(
