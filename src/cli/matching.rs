@@ -169,15 +169,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     })
     .map_err(|e| e.in_file(&a.template))?;
-    let mut out = m.mesh.clone();
-    out.data.set_point(masque::mesh::DataArray::vectors(
-        "displacement",
-        &m.displacement,
-    ));
-    out.data.set_point(masque::mesh::DataArray::scalars(
-        "signed_distance",
-        m.distance.clone(),
-    ));
+    let out = m.labelled_mesh();
     if let Some(parent) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|e| masque::Error::io(parent, e))?;
     }

@@ -106,6 +106,23 @@ pub struct Matched {
     pub report: MatchReport,
 }
 
+impl Matched {
+    /// The matched mesh with point data `displacement` (Ω0 → Ω_k) and
+    /// `signed_distance` (d_T), for ParaView.
+    pub fn labelled_mesh(&self) -> TetMesh {
+        let mut m = self.mesh.clone();
+        m.data.set_point(crate::mesh::DataArray::vectors(
+            "displacement",
+            &self.displacement,
+        ));
+        m.data.set_point(crate::mesh::DataArray::scalars(
+            "signed_distance",
+            self.distance.clone(),
+        ));
+        m
+    }
+}
+
 /// J(Ω) (eq. 3.1, P1 quadrature of the nodal d_T), the boundary error
 /// sqrt(∫_∂Ω d² / |∂Ω|) and max |d_T| over the boundary nodes.
 fn measures(

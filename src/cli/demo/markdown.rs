@@ -150,6 +150,36 @@ pub fn report(r: &Report, out: &Path) -> String {
         let f = rel(&c.picture, out);
         let _ = writeln!(s, "![{f}]({f})");
     }
+    let mt = &r.matching;
+    let _ = writeln!(s, "\n## Elastic shape matching ({:.1} s)\n", mt.seconds);
+    let _ = writeln!(
+        s,
+        "`masque match` (seed 001 §3). Error: L2 norm of d_T over the loaded boundary / its area.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| case | tets | iterations | error before → after (mm) | max abs d_T (mm) | min scaled Jacobian | inverted | seconds (grid) |\n|---|---|---|---|---|---|---|---|"
+    );
+    for c in &mt.cases {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.3} → {:.4} | {:.3} | {:.3} | {} | {:.1} ({:.1}) |",
+            c.what,
+            c.tets,
+            c.iterations,
+            c.initial_error,
+            c.final_error,
+            c.final_max_abs,
+            c.min_scaled_jacobian,
+            c.inverted,
+            c.seconds,
+            c.grid_seconds
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nTargets (issue 6): skull ≤ 0.1 mm, mask ≤ 0.2 mm, no inverted tets."
+    );
     let f = &r.fem;
     let _ = writeln!(s, "\n## FEM core ({:.1} s)\n", f.seconds);
     let _ = writeln!(

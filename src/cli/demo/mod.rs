@@ -2,6 +2,7 @@
 //! Stage "fem": the FEM core against analytic answers.
 
 mod markdown;
+mod match_stage;
 mod wrap_stage;
 
 use masque::fem::verify;
@@ -251,6 +252,7 @@ fn phantom_stage(
 pub(crate) struct Report {
     pub(crate) phantom: PhantomStage,
     pub(crate) wrap: wrap_stage::WrapStage,
+    pub(crate) matching: match_stage::MatchStage,
     pub(crate) fem: FemStage,
     pub(crate) geometry: GeometryStage,
 }
@@ -267,6 +269,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     say("[wrap] sphere wrapping of the scanned phantom skulls".into());
     let db = masque::phantom::Database::read(&a.out.join("phantom_db"))?;
     let wrap = wrap_stage::wrap_stage(&a.out, &db, a.quick, &say)?;
+    say(
+        "[match] elastic shape matching of the reference skull and mask onto the next subject"
+            .into(),
+    );
+    let matching = match_stage::match_stage(&a.out, &db, a.quick, &say)?;
     let t0 = Instant::now();
     say("[fem] patch test, manufactured solution, Lamé thick sphere".into());
     let patch = verify::patch_test(6, 1)?;
@@ -325,6 +332,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let report = Report {
         phantom,
         wrap,
+        matching,
         geometry,
         fem: FemStage {
             patch_test_max_rel_error: patch,
@@ -397,6 +405,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             c.hausdorff_first,
             c.hausdorff_last,
             c.monotone_text()
+        );
+    }
+    println!("Elastic shape matching (seed 001 §3)");
+    for c in &report.matching.cases {
+        println!(
+            "  {} ({} tets): boundary error {:.3} → {:.4} mm (max |d_T| {:.3}), {} iterations, min scaled Jacobian {:.3}, {} inverted, {:.1} s (+ {:.1} s for the grid)",
+            c.what, c.tets, c.initial_error, c.final_error, c.final_max_abs, c.iterations,
+            c.min_scaled_jacobian, c.inverted, c.seconds, c.grid_seconds
         );
     }
     let f = &report.fem;

@@ -1,0 +1,106 @@
+//! Demo stage "match" (seed 001 §3): the reference skull volume (S00) onto
+//! the next subject's skull, and the reference mask onto the next mask
+//! (ears and neck rim left out of the load, seed remark 3.1).
+
+use masque::geometry::{Domain, Grid, SignMethod, SignedDistance};
+use masque::matching::{match_shape, MatchOptions};
+use masque::phantom::{Database, PATCH_EARS, PATCH_RIM};
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+
+#[derive(Serialize)]
+pub(crate) struct MatchCase {
+    pub(crate) what: String,
+    pub(crate) tets: usize,
+    pub(crate) iterations: usize,
+    pub(crate) initial_error: f64,
+    pub(crate) final_error: f64,
+    pub(crate) final_max_abs: f64,
+    pub(crate) min_scaled_jacobian: f64,
+    pub(crate) inverted: usize,
+    pub(crate) seconds: f64,
+    pub(crate) grid_seconds: f64,
+    pub(crate) mesh: String,
+}
+
+#[derive(Serialize)]
+pub(crate) struct MatchStage {
+    pub(crate) cases: Vec<MatchCase>,
+    pub(crate) seconds: f64,
+}
+
+pub(crate) fn match_stage(
+    out: &Path,
+    db: &Database,
+    quick: bool,
+    say: &dyn Fn(String),
+) -> anyhow::Result<MatchStage> {
+    let t0 = Instant::now();
+    let (a, b) = (&db.subject[0], &db.subject[1]);
+    let surface = |rel: &str| -> anyhow::Result<SignedDistance> {
+        let mut m = masque::io::read_surface(&db.path(rel))?;
+        masque::mesh::topology::merge_duplicate_vertices(&mut m, 0.0);
+        Ok(SignedDistance::new(&m, SignMethod::Pseudonormal)?)
+    };
+    let jobs = [
+        (
+            format!("skull volume {} → skull {}", a.id, b.id),
+            &a.skull_volume,
+            Domain::inside(surface(&b.skull)?),
+            vec![],
+            "skull",
+        ),
+        (
+            format!("mask {} → mask {} (ears, rim excluded)", a.id, b.id),
+            &a.mask,
+            Domain::between(surface(&b.face)?, surface(&b.skull)?)?,
+            vec![PATCH_EARS, PATCH_RIM],
+            "mask",
+        ),
+    ];
+    let mut cases = Vec::new();
+    for (what, template, dom, exclude, tag) in jobs {
+        say(format!("  {what}"));
+        let template = masque::io::read_tet_mesh(&db.path(template))?;
+        let tg = Instant::now();
+        let (lo, hi) = dom.bounds();
+        let (tlo, thi) = template.bounds().expect("a phantom mesh has vertices");
+        let diag = (hi - lo).norm();
+        let grid = Grid::sample(
+            |p| dom.distance(p),
+            &lo.inf(&tlo),
+            &hi.sup(&thi),
+            // The grid is the larger cost: coarser for --quick.
+            diag / if quick { 150.0 } else { 250.0 },
+            0.1 * diag,
+        )?;
+        let grid_seconds = tg.elapsed().as_secs_f64();
+        let opts = MatchOptions {
+            exclude_patches: exclude,
+            ..Default::default()
+        };
+        let m = match_shape(&template, &grid, &opts, &|_| {})?;
+        let mesh = m.labelled_mesh();
+        let path = out.join(format!("match_{tag}_{}_to_{}.vtu", a.id, b.id));
+        masque::io::write_tet_mesh(&path, &mesh)?;
+        let r = &m.report;
+        cases.push(MatchCase {
+            what,
+            tets: template.tets.len(),
+            iterations: r.iterations,
+            initial_error: r.initial_error,
+            final_error: r.final_error,
+            final_max_abs: r.final_max_abs,
+            min_scaled_jacobian: r.min_scaled_jacobian,
+            inverted: r.inverted,
+            seconds: r.seconds,
+            grid_seconds,
+            mesh: path.display().to_string(),
+        });
+    }
+    Ok(MatchStage {
+        cases,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
