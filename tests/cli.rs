@@ -25,11 +25,8 @@ struct Case {
     mesh: PathBuf,
 }
 
-/// A 10 × 10 × 20 mm bar of 2 × 2 × 4 Kuhn cubes.
-fn bar() -> Case {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path().to_path_buf();
-    let mesh = d.join("bar.vtu");
+/// `masque generate box` of a 10 × 10 × 20 mm bar with `cells` Kuhn cubes per axis, to `path`.
+fn bar_mesh(path: &Path, cells: [&str; 3]) {
     let (c, _, e) = run(&[
         "generate",
         "box",
@@ -38,13 +35,21 @@ fn bar() -> Case {
         "10",
         "20",
         "--cells",
-        "2",
-        "2",
-        "4",
+        cells[0],
+        cells[1],
+        cells[2],
         "--out",
-        s(&mesh),
+        s(path),
     ]);
     assert_eq!(c, 0, "{e}");
+}
+
+/// A 10 × 10 × 20 mm bar of 2 × 2 × 4 Kuhn cubes.
+fn bar() -> Case {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_path_buf();
+    let mesh = d.join("bar.vtu");
+    bar_mesh(&mesh, ["2", "2", "4"]);
     Case {
         _dir: dir,
         dir: d,
@@ -446,21 +451,7 @@ fn match_moves_a_box_onto_a_box_and_refuses_bad_targets() {
     // An 11 × 11 × 16 box around the middle of a 10 × 10 × 20 bar (finer than
     // the fixture's): the bar must shrink along z and grow along x, y onto it.
     let bar = d.join("fine.vtu");
-    let (code, _, err) = run(&[
-        "generate",
-        "box",
-        "--max",
-        "10",
-        "10",
-        "20",
-        "--cells",
-        "6",
-        "6",
-        "12",
-        "--out",
-        s(&bar),
-    ]);
-    assert_eq!(code, 0, "{err}");
+    bar_mesh(&bar, ["6", "6", "12"]);
     let target = write(
         "cube.obj",
         cube_obj([-0.5, -0.5, 2.0], [10.5, 10.5, 18.0], None),

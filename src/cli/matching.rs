@@ -169,17 +169,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     })
     .map_err(|e| e.in_file(&a.template))?;
-    let out = m.labelled_mesh();
-    if let Some(parent) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| masque::Error::io(parent, e))?;
-    }
-    masque::io::write_tet_mesh(&a.out, &out)?;
-    let report_path = a
-        .report
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("{}.report.json", a.out.display())));
+    // Everything is computed before anything is written.
     let boundary = masque::mesh::topology::extract_boundary(&m.mesh).surface;
     let dist = masque::geometry::surface_distances(&boundary, &target, spacing / 2.0)?;
+    let report_path = super::prepare_output(&a.out, a.report.as_deref())?;
+    masque::io::write_tet_mesh(&a.out, &m.labelled_mesh())?;
     let plot = a.out.with_extension("convergence.png");
     let errors: Vec<f64> = m.report.history.iter().map(|h| h.error).collect();
     let maxima: Vec<f64> = m.report.history.iter().map(|h| h.max_abs).collect();
@@ -206,7 +200,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         convergence_plot: plot.display().to_string(),
     };
     let json = serde_json::to_string_pretty(&report)?;
-    masque::io::atomic_write(&report_path, |f| f.write_all(json.as_bytes()))?;
+    super::write_json(&report_path, &json)?;
     if a.json {
         println!("{json}");
         return Ok(());

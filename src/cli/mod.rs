@@ -79,6 +79,26 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
 }
 
 /// Print a serialisable value as pretty JSON on stdout.
+/// Create the folder of `out` and give the report's path: `report`, or
+/// `<out>.report.json` beside the output.
+pub(crate) fn prepare_output(
+    out: &std::path::Path,
+    report: Option<&std::path::Path>,
+) -> anyhow::Result<std::path::PathBuf> {
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| masque::Error::io(parent, e))?;
+    }
+    Ok(report
+        .map(|r| r.to_path_buf())
+        .unwrap_or_else(|| std::path::PathBuf::from(format!("{}.report.json", out.display()))))
+}
+
+/// Write `json` to `path` atomically.
+pub(crate) fn write_json(path: &std::path::Path, json: &str) -> anyhow::Result<()> {
+    masque::io::atomic_write(path, |f| f.write_all(json.as_bytes()))?;
+    Ok(())
+}
+
 pub fn print_json<T: serde::Serialize>(v: &T) -> anyhow::Result<()> {
     println!("{}", serde_json::to_string_pretty(v)?);
     Ok(())

@@ -74,16 +74,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(e) = series_error.into_inner().unwrap() {
         return Err(e.into());
     }
-    if let Some(parent) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).map_err(|e| masque::Error::io(parent, e))?;
-    }
+    let report_path = super::prepare_output(&a.out, a.report.as_deref())?;
     masque::io::write_surface(&a.out, &w.surface)?;
-    let report_path = a
-        .report
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("{}.report.json", a.out.display())));
     let json = serde_json::to_string_pretty(&w.report)?;
-    masque::io::atomic_write(&report_path, |f| f.write_all(json.as_bytes()))?;
+    super::write_json(&report_path, &json)?;
     if let Some(dir) = &a.series {
         let s = w.labelled_surface();
         masque::io::write_surface(&dir.join("wrapped.vtp"), &s)?;
