@@ -301,3 +301,119 @@ fn bad_plans_are_refused_with_their_reason() {
         "{e}"
     );
 }
+
+/// A fissure across the whole bar (z = 10) whose bone is its side wall
+/// x = 0: the upper half's bone moves, the lower half's stays. Opened, the
+/// bar is two pieces each held by its own wall, so (ν = 0 or not) the
+/// upper piece translates rigidly and the lower one does not move: exact.
+/// The crack's two copies of each bone node at z = 10 go to their own
+/// sides (the plane test z ≥ 10 alone would put both in the segment).
+/// A mask opened already (the model's mesh) is not cut again.
+#[test]
+fn a_fissure_separates_the_tissue_exactly() {
+    let mut mesh = generate::box_tets(Point3::origin(), Point3::new(10.0, 10.0, 20.0), [2, 2, 4]);
+    topology::label_boundary(&mut mesh, |c| {
+        if c.iter().all(|p| p.x.abs() < 1e-9) {
+            1
+        } else {
+            2
+        }
+    });
+    let n0 = mesh.vertices.len();
+    let p = plan(
+        r#"
+        [materials.default]
+        E = 0.003
+        nu = 0.45
+        [[segment]]
+        name = "upper"
+        select = { planes = [ { point = [0, 0, 10], normal = [0, 0, 1] } ] }
+        translate = [0.5, 1, -2]
+        [[fissure]]
+        name = "slit"
+        plane = { point = [0, 0, 10], normal = [0, 0, 1] }
+        box = { min = [-1, -1, -1], max = [11, 11, 21] }
+        "#,
+    );
+    let mut model = Model::new(&mesh, &p).unwrap();
+    let opened = model.mesh.clone();
+    // 2 × 2 cells × 2 triangles cut; the 9 nodes of z = 10 doubled.
+    assert_eq!(model.fissure_faces, vec![8]);
+    assert_eq!(opened.vertices.len(), n0 + 9);
+    assert_eq!(topology::tet_components(&opened).1, 2);
+    let walls = opened.face_patches.iter().filter(|&&q| q == 5).count();
+    assert_eq!(walls, 16);
+    let u = model.solve(&p.segment).unwrap().displacement;
+    let t = Vector3::new(0.5, 1.0, -2.0);
+    let (comp, _) = topology::tet_components(&opened);
+    let top = comp[opened
+        .tets
+        .iter()
+        .position(|tet| tet.iter().all(|&v| opened.vertices[v].z >= 10.0))
+        .unwrap()];
+    let mut piece = vec![usize::MAX; opened.vertices.len()];
+    for (tet, &c) in opened.tets.iter().zip(&comp) {
+        tet.iter().for_each(|&v| piece[v] = c);
+    }
+    for (i, ui) in u.iter().enumerate() {
+        let exact = if piece[i] == top { t } else { Vector3::zeros() };
+        assert!(
+            (ui - exact).norm() < 1e-9,
+            "node {i} at {}: {ui} vs {exact}",
+            opened.vertices[i]
+        );
+    }
+    // Opened already: not cut again, the same answer.
+    let mut again = Model::new(&opened, &p).unwrap();
+    assert_eq!(again.fissure_faces, vec![0]);
+    assert_eq!(again.mesh.vertices.len(), opened.vertices.len());
+    let u2 = again.solve(&p.segment).unwrap().displacement;
+    let d = u
+        .iter()
+        .zip(&u2)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(d < 1e-12, "{d:e}");
+}
+
+/// A fissure ending inside the tissue: the nodes on its front keep one
+/// copy, those behind it two; the boundary stays a closed manifold.
+#[test]
+fn a_partial_fissure_keeps_its_front_joined() {
+    let mesh = generate::box_tets(Point3::origin(), Point3::new(10.0, 10.0, 20.0), [2, 2, 4]);
+    let plane = |t: usize| {
+        let c: Vector3<f64> = mesh.tets[t]
+            .iter()
+            .map(|&v| mesh.vertices[v].coords)
+            .sum::<Vector3<f64>>()
+            / 4.0;
+        (c.x < 5.0).then_some(c.z > 10.0)
+    };
+    let cut = masque::mesh::crack::faces_between(&mesh, plane);
+    assert_eq!(cut.len(), 4); // the x < 5 half of the plane z = 10
+    let o = masque::mesh::crack::open(&mesh, &cut, 5).unwrap();
+    // Doubled: the three nodes at x = 0 of z = 10 (on the outer wall); the
+    // front x = 5 and beyond stay single.
+    assert_eq!(o.mesh.vertices.len(), mesh.vertices.len() + 3);
+    for (i, &p) in o.parent.iter().enumerate().skip(mesh.vertices.len()) {
+        let x = mesh.vertices[p];
+        assert!(
+            x.x.abs() < 1e-12 && (x.z - 10.0).abs() < 1e-12,
+            "copy {i} of {x}"
+        );
+    }
+    let b = topology::extract_boundary(&o.mesh);
+    let topo = topology::surface_topology(&b.surface);
+    assert!(
+        topo.watertight && topo.manifold && topo.oriented,
+        "{topo:?}"
+    );
+    // Still one sphere: a slit from the outside is a notch.
+    assert_eq!(topo.euler_characteristic, 2);
+    // An outer face is refused as a cut.
+    let outer = topology::boundary_faces(&mesh)[0].0;
+    let e = masque::mesh::crack::open(&mesh, &[outer], 5)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("on the boundary already"), "{e}");
+}

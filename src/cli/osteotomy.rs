@@ -75,6 +75,8 @@ struct Report {
     tets: usize,
     bone_nodes: usize,
     sliding_nodes: usize,
+    /// Per plan fissure: the faces it cut (0: the mask had it open).
+    fissure_faces: Vec<(String, usize)>,
     segments: Vec<SegmentReport>,
     setup_seconds: f64,
     solve_seconds: f64,
@@ -113,6 +115,21 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         );
     }
     let mut model = Model::new(&mask, &plan)?;
+    let mask = model.mesh.clone(); // with the plan's fissures open
+    if progress {
+        for (f, &c) in plan.fissure.iter().zip(&model.fissure_faces) {
+            match c {
+                0 => eprintln!(
+                    "  fissure '{}': open already (faces labelled {})",
+                    f.name, f.patch
+                ),
+                c => eprintln!(
+                    "  fissure '{}': opened along {c} faces (walls labelled {})",
+                    f.name, f.patch
+                ),
+            }
+        }
+    }
     let pred = model.solve(&plan.segment)?;
     let u = &pred.displacement;
     let bone_u = model.bone_displacement(&plan.segment);
@@ -324,6 +341,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         tets: mask.tets.len(),
         bone_nodes: model.bone.iter().filter(|&&b| b).count(),
         sliding_nodes: model.frames.iter().filter(|f| f.is_some()).count(),
+        fissure_faces: plan
+            .fissure
+            .iter()
+            .map(|f| f.name.clone())
+            .zip(model.fissure_faces.iter().copied())
+            .collect(),
         segments,
         setup_seconds: model.setup_seconds,
         solve_seconds: pred.seconds,

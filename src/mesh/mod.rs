@@ -5,6 +5,7 @@
 //! when `det(b - a, c - a, d - a) > 0`; its outward faces are then
 //! `[b, c, d]`, `[a, d, c]`, `[a, b, d]`, `[a, c, b]` (see [`TET_FACES`]).
 
+pub mod crack;
 mod data;
 pub mod generate;
 pub mod quality;

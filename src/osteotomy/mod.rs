@@ -13,12 +13,12 @@
 
 pub mod plan;
 
-pub use plan::{BoneSelect, Plan, RigidMotion, Segment, Sweep};
+pub use plan::{BoneSelect, Fissure, Plan, RigidMotion, Segment, Sweep};
 
 use crate::error::{Error, Result};
 use crate::fem::{self, Dirichlet, Elasticity};
 use crate::io::landmarks::Landmark;
-use crate::mesh::{topology, TetMesh, TriMesh};
+use crate::mesh::{crack, topology, TetMesh, TriMesh};
 use nalgebra::{Matrix3, Point3, Vector3};
 use std::time::Instant;
 
@@ -40,6 +40,8 @@ pub struct Model {
     /// are the bone normal and two tangents.
     pub frames: Vec<Option<Matrix3<f64>>>,
     pub lame: Vec<(f64, f64)>,
+    /// Per plan fissure: the faces it cut (0 where the mask had it open already).
+    pub fissure_faces: Vec<usize>,
     fem: Elasticity,
     /// K with the sliding nodes' dofs turned, before elimination.
     values: Vec<f64>,
@@ -55,12 +57,18 @@ pub struct Prediction {
 }
 
 impl Model {
-    /// Select the segments and sliding regions on the mask's bone, assemble
-    /// and factorise. Errors name the plan entry at fault.
+    /// Open the plan's fissures, select the segments and sliding regions on
+    /// the mask's bone, assemble and factorise. Errors name the plan entry at
+    /// fault. `self.mesh` is the mask as solved (with its fissures open).
     pub fn new(mask: &TetMesh, plan: &Plan) -> Result<Self> {
         let t0 = Instant::now();
         let src = &plan.source;
+        let (opened, fissure_faces) = open_fissures(mask, plan)?;
+        let mask = &opened;
         let n = mask.vertices.len();
+        // Where the selections test each node: a crack's two sides share
+        // positions, so they are told apart by their tets (see crack::side_points).
+        let points = crack::side_points(mask);
         let boundary = topology::extract_boundary(mask);
         let patches = &boundary.surface.patches;
         let mut bone = vec![false; n];
@@ -93,7 +101,7 @@ impl Model {
         let mut segment_nodes = Vec::new();
         for (k, s) in plan.segment.iter().enumerate() {
             let what = format!("{src}: segment[{k}] '{}'", s.name);
-            let sel = select_bone(mask, &boundary, &bone, &s.select, plan, &what)?;
+            let sel = select_bone(mask, &points, &boundary, &bone, &s.select, plan, &what)?;
             let nodes: Vec<usize> = (0..n).filter(|&i| sel[i] > 0.0).collect();
             if nodes.is_empty() {
                 return Err(Error::input(format!(
@@ -140,7 +148,7 @@ impl Model {
         let mut frames = vec![None; n];
         for (k, s) in plan.sliding.iter().enumerate() {
             let what = format!("{src}: sliding[{k}]");
-            let sel = select_bone(mask, &boundary, &bone, &s.select, plan, &what)?;
+            let sel = select_bone(mask, &points, &boundary, &bone, &s.select, plan, &what)?;
             if !sel.iter().any(|&b| b > 0.0) {
                 return Err(Error::input(format!(
                     "{what}: the selection contains no bone node"
@@ -179,6 +187,7 @@ impl Model {
             weight,
             frames,
             lame,
+            fissure_faces,
             fem,
             values,
             dirichlet,
@@ -271,12 +280,53 @@ impl Model {
     }
 }
 
+/// The mask with the plan's fissures opened, and the faces each cut.
+fn open_fissures(mask: &TetMesh, plan: &Plan) -> Result<(TetMesh, Vec<usize>)> {
+    let mut mesh = mask.clone();
+    let mut counts = Vec::new();
+    for (k, f) in plan.fissure.iter().enumerate() {
+        let what = format!("{}: fissure[{k}] '{}'", plan.source, f.name);
+        if mesh.face_patches.contains(&f.patch) {
+            counts.push(0); // opened already (a mask written by an earlier run)
+            continue;
+        }
+        let nrm = Vector3::from(f.plane.normal).normalize();
+        let p0 = Point3::from(f.plane.point);
+        let (lo, hi) = (f.region.min, f.region.max);
+        let cut = crack::faces_between(&mesh, |t| {
+            let c = Point3::from(
+                mesh.tets[t]
+                    .iter()
+                    .map(|&v| mesh.vertices[v].coords)
+                    .sum::<Vector3<f64>>()
+                    / 4.0,
+            );
+            (0..3)
+                .all(|i| c[i] >= lo[i] && c[i] <= hi[i])
+                .then(|| (c - p0).dot(&nrm) > 0.0)
+        });
+        if cut.is_empty() {
+            return Err(Error::input(format!(
+                "{what}: no interior face of the mask inside box {lo:?}..{hi:?} separates tets on the two sides of the plane; \
+                 check the plane and box against the mask's bounds {:?}",
+                mesh.bounds().map(|(a, b)| ([a.x, a.y, a.z], [b.x, b.y, b.z]))
+            )));
+        }
+        let opened =
+            crack::open(&mesh, &cut, f.patch).map_err(|e| Error::input(format!("{what}: {e}")))?;
+        counts.push(opened.faces);
+        mesh = opened.mesh;
+    }
+    Ok((mesh, counts))
+}
+
 /// The weight of each node in the selection `sel`: 0 off the bone and off
 /// the selection, 1 on it, or the point-data weight in [0, 1] for
 /// `{ weight = "name" }` (a transition band carried from a coarser mesh, or
 /// painted by the user).
 fn select_bone(
     mask: &TetMesh,
+    points: &[Point3<f64>],
     boundary: &topology::Boundary,
     bone: &[bool],
     sel: &BoneSelect,
@@ -310,8 +360,7 @@ fn select_bone(
     }
     let picked: Vec<bool> = match sel {
         BoneSelect::Weight(_) => unreachable!("handled above"),
-        BoneSelect::Planes(planes) => mask
-            .vertices
+        BoneSelect::Planes(planes) => points
             .iter()
             .map(|x| {
                 planes.iter().all(|p| {
@@ -320,8 +369,7 @@ fn select_bone(
                 })
             })
             .collect(),
-        BoneSelect::Box { min, max } => mask
-            .vertices
+        BoneSelect::Box { min, max } => points
             .iter()
             .map(|p| (0..3).all(|k| p[k] >= min[k] && p[k] <= max[k]))
             .collect(),

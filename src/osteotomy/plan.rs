@@ -92,6 +92,33 @@ pub struct Sliding {
     pub select: BoneSelect,
 }
 
+/// A slit to open in the mask before solving (the oral fissure between
+/// lips that a scan or segmentation fused): the tissue inside `box` is cut
+/// where its tets change side of `plane`, and both walls become boundary
+/// faces labelled `patch` (free: zero traction). A mask that already has
+/// faces labelled `patch` is taken as opened and is not cut again.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fissure {
+    pub name: String,
+    pub plane: Plane,
+    #[serde(rename = "box")]
+    pub region: Region,
+    #[serde(default = "default_fissure_patch")]
+    pub patch: i32,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+fn default_fissure_patch() -> i32 {
+    5
+}
+
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LandmarkFile {
@@ -112,6 +139,8 @@ pub struct Plan {
     pub segment: Vec<Segment>,
     #[serde(default)]
     pub sliding: Vec<Sliding>,
+    #[serde(default)]
+    pub fissure: Vec<Fissure>,
     pub landmarks: Option<LandmarkFile>,
     /// The folder relative paths are taken from (the plan file's).
     #[serde(skip)]
@@ -174,6 +203,23 @@ impl Plan {
         }
         for (k, s) in self.sliding.iter().enumerate() {
             check_select(&s.select, &format!("{src}: sliding[{k}]"))?;
+        }
+        for (k, f) in self.fissure.iter().enumerate() {
+            let what = format!("{src}: fissure[{k}] '{}'", f.name);
+            check_select(&BoneSelect::Planes(vec![f.plane.clone()]), &what)?;
+            check_select(
+                &BoneSelect::Box {
+                    min: f.region.min,
+                    max: f.region.max,
+                },
+                &what,
+            )?;
+            if f.patch == self.skull_patch {
+                return Err(Error::input(format!(
+                    "{what}: patch {} is the skull patch; a fissure's walls are soft tissue, give another label",
+                    f.patch
+                )));
+            }
         }
         Ok(())
     }
