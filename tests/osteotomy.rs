@@ -417,3 +417,133 @@ fn a_partial_fissure_keeps_its_front_joined() {
         .to_string();
     assert!(e.contains("on the boundary already"), "{e}");
 }
+
+/// A blended plane: across its band the weight is the quintic smoothstep
+/// of t = d/blend + 1/2 (0 and 1 outside, ½ on the plane, s(t) + s(1 − t) = 1).
+#[test]
+fn a_blended_cut_fades_the_motion_smoothly() {
+    let mut mesh = generate::box_tets(Point3::origin(), Point3::new(10.0, 10.0, 20.0), [1, 1, 20]);
+    topology::label_boundary(&mut mesh, |c| {
+        if c.iter().all(|p| p.x.abs() < 1e-9) {
+            1
+        } else {
+            2
+        }
+    });
+    let p = plan(
+        r#"
+        [materials.default]
+        E = 0.003
+        nu = 0.3
+        [[segment]]
+        name = "upper"
+        select = { planes = [ { point = [0, 0, 10], normal = [0, 0, 1], blend = 4 } ] }
+        translate = [0, 2, 0]
+        "#,
+    );
+    let model = Model::new(&mesh, &p).unwrap();
+    let s = |t: f64| t * t * t * (t * (6.0 * t - 15.0) + 10.0);
+    for (i, x) in mesh.vertices.iter().enumerate() {
+        let t = ((x.z - 10.0) / 4.0 + 0.5).clamp(0.0, 1.0);
+        let w = if model.bone[i] { s(t) } else { 0.0 };
+        assert!(
+            (model.weight[i] - w).abs() < 1e-14,
+            "z = {}: {} vs {w}",
+            x.z,
+            model.weight[i]
+        );
+    }
+    let at = |z: f64| {
+        let i = (0..mesh.vertices.len())
+            .find(|&i| model.bone[i] && (mesh.vertices[i].z - z).abs() < 1e-9)
+            .unwrap();
+        model.weight[i]
+    };
+    assert_eq!(at(7.0), 0.0);
+    assert!((at(10.0) - 0.5).abs() < 1e-15);
+    assert!((at(9.0) + at(11.0) - 1.0).abs() < 1e-14);
+    assert_eq!(at(13.0), 1.0);
+    let g = model.bone_displacement(&p.segment);
+    let i = (0..mesh.vertices.len())
+        .find(|&i| model.bone[i] && (mesh.vertices[i].z - 11.0).abs() < 1e-9)
+        .unwrap();
+    assert!((g[i].y - 2.0 * at(11.0)).abs() < 1e-14);
+    // A negative width is refused.
+    let e = Plan::from_toml(
+        "[materials.default]\nE = 1\nnu = 0.3\n[[segment]]\nname = \"a\"\nselect = { planes = [ { point = [0, 0, 0], normal = [0, 0, 1], blend = -1 } ] }\n",
+        "plan.toml",
+        Path::new("."),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("blend must be a width"), "{e}");
+}
+
+/// A fissure whose plane (z = 11) runs through a layer of tets: the slit is
+/// a staircase of faces, and the bone next to it goes with its tissue's side
+/// (the record `fissure_side_slit`), not with the plane alone, on the mesh
+/// and on its uniform refinement (which interpolates the record). Each
+/// piece is held by its own wall, so the answer is exact on both.
+#[test]
+fn a_staircase_fissure_keeps_each_side_with_its_bone_under_refinement() {
+    let mut mesh = generate::box_tets(Point3::origin(), Point3::new(10.0, 10.0, 20.0), [2, 2, 4]);
+    topology::label_boundary(&mut mesh, |c| {
+        if c.iter().all(|p| p.x.abs() < 1e-9) {
+            1
+        } else {
+            2
+        }
+    });
+    let p = plan(
+        r#"
+        [materials.default]
+        E = 0.003
+        nu = 0.45
+        [[segment]]
+        name = "upper"
+        select = { planes = [ { point = [0, 0, 11], normal = [0, 0, 1] } ] }
+        translate = [1, -0.5, 2]
+        [[fissure]]
+        name = "slit"
+        plane = { point = [0, 0, 11], normal = [0, 0, 1] }
+        box = { min = [-1, -1, -1], max = [11, 11, 21] }
+        "#,
+    );
+    let model = Model::new(&mesh, &p).unwrap();
+    let opened = model.mesh.clone();
+    let fine = masque::mesh::refine::subdivide(&opened);
+    let motion = p.segment[0].motion();
+    for m in [&opened, &fine] {
+        let mut model = Model::new(m, &p).unwrap();
+        assert_eq!(model.fissure_faces, vec![0]);
+        let u = model.solve(&p.segment).unwrap().displacement;
+        let (comp, k) = topology::tet_components(m);
+        assert_eq!(k, 2);
+        let side = m.data.point("fissure_side_slit").unwrap();
+        let mut piece = vec![usize::MAX; m.vertices.len()];
+        for (tet, &c) in m.tets.iter().zip(&comp) {
+            tet.iter().for_each(|&v| piece[v] = c);
+        }
+        // The piece whose nodes are recorded above the slit.
+        let up = piece[(0..m.vertices.len())
+            .find(|&i| side.values.get_f64(i) > 0.5)
+            .unwrap()];
+        let mut some_below_plane = false;
+        for (i, ui) in u.iter().enumerate() {
+            let on_top = piece[i] == up;
+            some_below_plane |= on_top && m.vertices[i].z < 11.0;
+            let exact = if on_top {
+                motion.displacement(&m.vertices[i])
+            } else {
+                Vector3::zeros()
+            };
+            assert!(
+                (ui - exact).norm() < 1e-9,
+                "node {i} at {}: {ui} vs {exact}",
+                m.vertices[i]
+            );
+        }
+        // The staircase dips below the plane: the plane alone would have split the upper piece's bone.
+        assert!(some_below_plane);
+    }
+}

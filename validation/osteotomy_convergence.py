@@ -1,25 +1,22 @@
 #!/usr/bin/env python3
 """Mesh convergence of the osteotomy prediction: the 5 mm Le Fort I
 advancement (`plans/lefort1_advance5.toml`) on the phantom S00 mask (seed 1,
-icosphere level 3, two prism layers) and on its uniform refinements
-(`masque generate refine`, each tet into 8: the same piecewise-linear
-geometry, only the discretisation changes). The skin landmarks' predicted
-displacement vectors are compared between consecutive levels.
+icosphere level 3 or 4) and on its uniform refinements (`masque generate
+refine`, each tet into 8: the same piecewise-linear geometry, only the
+discretisation changes). The skin landmarks' predicted displacement vectors
+are compared between consecutive levels.
 
-Two ways to give the refined meshes the cut:
-- "same problem": the coarse mesh's segment selection is carried to the
-  refined meshes as a weight (`weight_maxilla`, interpolated linearly by
-  `refine`: the cut's transition band is the coarse one on every level), so
-  every level discretises the same boundary-value problem — the convergence
-  study proper;
-- "plane cut per level": the plan's planes select nodes on each mesh anew,
-  so the jump in bone displacement sits within one element of the plane on
-  each level and moves with h; landmarks over a cut then change by about
-  jump × h / depth (reported to show it).
+The plan opens the oral fissure on the base mesh (its tissue.vtu, opened, is
+what is refined, so every level has the same slit) and fades the bone's
+motion across each cut over a 5 mm band (`blend`): the boundary datum is a
+fixed smooth function of position, so every level discretises the same
+boundary-value problem — the convergence study proper. For contrast the same
+plan with sharp cuts (blend removed, the plane tested on each mesh anew): a
+jump in the bone's displacement is not an H¹ datum, the solution next to it
+does not converge, and the jump's position moves with h.
 
 Target (issue 7): every skin landmark's displacement changes by < 0.1 mm
-between the two finest levels (of the "same problem" study). Exit code 1
-when missed.
+between the two finest levels (of the blended plan). Exit code 1 when missed.
 
 Usage:  python3 validation/osteotomy_convergence.py [--levels 3] [--base-level 3] [--plan P.toml]
 """
@@ -39,6 +36,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--levels", type=int, default=3, help="meshes: the base and levels-1 refinements")
     ap.add_argument("--base-level", type=int, default=3, help="icosphere level of the phantom")
+    ap.add_argument("--no-sharp", action="store_true", help="skip the sharp-cut contrast")
     ap.add_argument("--plan", type=Path, default=PLAN, help="a one-segment plan named 'maxilla'")
     a = ap.parse_args()
     OUT = outdir(f"osteotomy_convergence/base{a.base_level}_{a.plan.stem}")
@@ -54,26 +52,27 @@ def main():
               file=sys.stderr)
         return r
 
-    # Level 0 with the plan's planes; its tissue.vtu carries weight_maxilla.
-    coarse = solve(db / "S00" / "mask.vtu", a.plan, "plane_0")
-    weighted = OUT / "lefort1_weighted.toml"
-    weighted.write_text(a.plan.read_text().split("[[segment]]")[0]
-                        + '[[segment]]\nname = "maxilla"\nselect = { weight = "weight_maxilla" }\ntranslate = [0, 5, 0]\n')
-    meshes = [OUT / "plane_0" / "tissue.vtu"]
+    import re
+    sharp_plan = OUT / "lefort1_sharp.toml"
+    sharp_plan.write_text(re.sub(r",\s*blend\s*=\s*[0-9.]+", "", a.plan.read_text()))
+    # Level 0 opens the fissure; its tissue.vtu (opened) is refined.
+    base = solve(db / "S00" / "mask.vtu", a.plan, "blend_0")
+    meshes = [OUT / "blend_0" / "tissue.vtu"]
     for k in range(1, a.levels):
         m = OUT / f"mask_refined_{k}.vtu"
         run_masque("generate", "refine", "--mesh", meshes[-1], "--out", m)
         meshes.append(m)
-    same = [solve(m, weighted, f"same_{k}") for k, m in enumerate(meshes)]
-    planes = [coarse] + [solve(m, a.plan, f"plane_{k}") for k, m in enumerate(meshes) if k > 0]
-    target = report("same problem (coarse cut carried as a weight)", same)
-    report("plane cut selected anew on each level", planes)
-    print(f"\nlargest change between the two finest (same problem): {target:.3f} mm (target < 0.1 mm): "
+    blended = [base] + [solve(m, a.plan, f"blend_{k}") for k, m in enumerate(meshes) if k > 0]
+    sharp = [] if a.no_sharp else [solve(m, sharp_plan, f"sharp_{k}") for k, m in enumerate(meshes)]
+    target = report("blended cuts (the plan: the same boundary-value problem on every level)", blended)
+    if sharp:
+        report("sharp cuts (blend removed; the jump tested on each mesh anew)", sharp)
+    print(f"\nlargest change between the two finest (blended plan): {target:.3f} mm (target < 0.1 mm): "
           f"{'met' if target < 0.1 else 'MISSED'}")
     (OUT / "convergence.json").write_text(json.dumps(
-        {"tets": [r["tets"] for r in same],
-         "same_problem": [{l["name"]: l["displacement"] for l in r["landmarks"]} for r in same],
-         "plane_cut": [{l["name"]: l["displacement"] for l in r["landmarks"]} for r in planes],
+        {"tets": [r["tets"] for r in blended],
+         "blended": [{l["name"]: l["displacement"] for l in r["landmarks"]} for r in blended],
+         "sharp": [{l["name"]: l["displacement"] for l in r["landmarks"]} for r in sharp],
          "worst_change_finest": target}, indent=1))
     return 0 if target < 0.1 else 1
 

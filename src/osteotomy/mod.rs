@@ -18,7 +18,7 @@ pub use plan::{BoneSelect, Fissure, Plan, RigidMotion, Segment, Sweep};
 use crate::error::{Error, Result};
 use crate::fem::{self, Dirichlet, Elasticity};
 use crate::io::landmarks::Landmark;
-use crate::mesh::{crack, topology, TetMesh, TriMesh};
+use crate::mesh::{crack, topology, DataArray, TetMesh, TriMesh};
 use nalgebra::{Matrix3, Point3, Vector3};
 use std::time::Instant;
 
@@ -280,6 +280,11 @@ impl Model {
     }
 }
 
+/// The point data recording which side of fissure `f` each node's tissue is on.
+pub fn fissure_side_name(f: &Fissure) -> String {
+    format!("fissure_side_{}", f.name)
+}
+
 /// The mask with the plan's fissures opened, and the faces each cut.
 fn open_fissures(mask: &TetMesh, plan: &Plan) -> Result<(TetMesh, Vec<usize>)> {
     let mut mesh = mask.clone();
@@ -293,18 +298,24 @@ fn open_fissures(mask: &TetMesh, plan: &Plan) -> Result<(TetMesh, Vec<usize>)> {
         let nrm = Vector3::from(f.plane.normal).normalize();
         let p0 = Point3::from(f.plane.point);
         let (lo, hi) = (f.region.min, f.region.max);
-        let cut = crack::faces_between(&mesh, |t| {
-            let c = Point3::from(
+        let centroid = |t: usize| {
+            Point3::from(
                 mesh.tets[t]
                     .iter()
                     .map(|&v| mesh.vertices[v].coords)
                     .sum::<Vector3<f64>>()
                     / 4.0,
-            );
-            (0..3)
-                .all(|i| c[i] >= lo[i] && c[i] <= hi[i])
-                .then(|| (c - p0).dot(&nrm) > 0.0)
-        });
+            )
+        };
+        let side: Vec<Option<bool>> = (0..mesh.tets.len())
+            .map(|t| {
+                let c = centroid(t);
+                (0..3)
+                    .all(|i| c[i] >= lo[i] && c[i] <= hi[i])
+                    .then(|| (c - p0).dot(&nrm) > 0.0)
+            })
+            .collect();
+        let cut = crack::faces_between(&mesh, |t| side[t]);
         if cut.is_empty() {
             return Err(Error::input(format!(
                 "{what}: no interior face of the mask inside box {lo:?}..{hi:?} separates tets on the two sides of the plane; \
@@ -312,8 +323,34 @@ fn open_fissures(mask: &TetMesh, plan: &Plan) -> Result<(TetMesh, Vec<usize>)> {
                 mesh.bounds().map(|(a, b)| ([a.x, a.y, a.z], [b.x, b.y, b.z]))
             )));
         }
-        let opened =
+        let mut opened =
             crack::open(&mesh, &cut, f.patch).map_err(|e| Error::input(format!("{what}: {e}")))?;
+        // The side each node's tissue is on (+1 the normal's, −1 the other, 0
+        // on the slit's front or away from it), kept as point data so that a
+        // refined mesh (which interpolates it) knows it too: a sharp cut along
+        // this plane follows it (see `select_bone`).
+        let mut up = vec![false; opened.mesh.vertices.len()];
+        let mut down = vec![false; opened.mesh.vertices.len()];
+        for (t, tet) in opened.mesh.tets.iter().enumerate() {
+            for &v in tet {
+                match side[t] {
+                    Some(true) => up[v] = true,
+                    Some(false) => down[v] = true,
+                    None => {}
+                }
+            }
+        }
+        let record: Vec<f64> = (0..up.len())
+            .map(|v| match (up[v], down[v]) {
+                (true, false) => 1.0,
+                (false, true) => -1.0,
+                _ => 0.0,
+            })
+            .collect();
+        opened
+            .mesh
+            .data
+            .set_point(DataArray::scalars(&fissure_side_name(f), record));
         counts.push(opened.faces);
         mesh = opened.mesh;
     }
@@ -358,17 +395,49 @@ fn select_bone(
             .map(|(&x, &b)| if b { x } else { 0.0 })
             .collect());
     }
-    let picked: Vec<bool> = match sel {
-        BoneSelect::Weight(_) => unreachable!("handled above"),
-        BoneSelect::Planes(planes) => points
+    if let BoneSelect::Planes(planes) = sel {
+        let records: Vec<(&Fissure, &DataArray)> = plan
+            .fissure
             .iter()
-            .map(|x| {
-                planes.iter().all(|p| {
-                    let nrm = Vector3::from(p.normal).normalize();
-                    (x - Point3::from(p.point)).dot(&nrm) >= 0.0
-                })
+            .filter_map(|f| {
+                mask.data
+                    .point(&fissure_side_name(f))
+                    .filter(|a| a.components == 1)
+                    .map(|a| (f, a))
             })
-            .collect(),
+            .collect();
+        return Ok((0..n)
+            .map(|i| {
+                if bone[i] {
+                    planes
+                        .iter()
+                        .map(|p| {
+                            if p.blend > 0.0 {
+                                // Continuous: a crack's twins take the same value.
+                                return p.weight(&mask.vertices[i]);
+                            }
+                            // A sharp cut along a fissure's plane: next to the
+                            // slit each node goes with its tissue's side.
+                            for (f, rec) in &records {
+                                if let Some(same) = same_plane(p, &f.plane) {
+                                    let s = rec.values.get_f64(i);
+                                    if s.abs() > 1e-6 {
+                                        return if (s > 0.0) == same { 1.0 } else { 0.0 };
+                                    }
+                                }
+                            }
+                            // Elsewhere the plane, a crack's twins tested on their own side.
+                            p.weight(&points[i])
+                        })
+                        .product()
+                } else {
+                    0.0
+                }
+            })
+            .collect());
+    }
+    let picked: Vec<bool> = match sel {
+        BoneSelect::Weight(_) | BoneSelect::Planes(_) => unreachable!("handled above"),
         BoneSelect::Box { min, max } => points
             .iter()
             .map(|p| (0..3).all(|k| p[k] >= min[k] && p[k] <= max[k]))
@@ -425,6 +494,18 @@ fn select_bone(
         .zip(bone)
         .map(|(&a, &b)| if a && b { 1.0 } else { 0.0 })
         .collect())
+}
+
+/// Whether two planes are the same (Some(true): normals alike, Some(false):
+/// opposite), to 1e-9 in direction and offset.
+fn same_plane(a: &plan::Plane, b: &plan::Plane) -> Option<bool> {
+    let (na, nb) = (
+        Vector3::from(a.normal).normalize(),
+        Vector3::from(b.normal).normalize(),
+    );
+    let c = na.dot(&nb);
+    let offset = (Point3::from(a.point) - Point3::from(b.point)).dot(&na);
+    (c.abs() > 1.0 - 1e-9 && offset.abs() < 1e-9).then_some(c > 0.0)
 }
 
 /// An orthonormal frame whose first row is the unit normal `n`.

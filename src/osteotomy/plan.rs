@@ -45,6 +45,28 @@ use std::path::{Path, PathBuf};
 pub struct Plane {
     pub point: [f64; 3],
     pub normal: [f64; 3],
+    /// Width (mm) of a transition band centred on the plane across which a
+    /// segment's motion fades smoothly to the fixed bone's (0: a sharp cut).
+    /// The tissue over a cut bridges the osteotomy gap; a jump in the bone's
+    /// displacement is not an H¹ boundary datum, so near a sharp cut the
+    /// solution does not converge under mesh refinement.
+    #[serde(default)]
+    pub blend: f64,
+}
+
+impl Plane {
+    /// The fraction of the motion at `x`: 1 on the normal's side, 0 on the
+    /// other, C² quintic smoothstep across the band (t = d/blend + 1/2,
+    /// s = 6t⁵ − 15t⁴ + 10t³).
+    pub fn weight(&self, x: &Point3<f64>) -> f64 {
+        let n = Vector3::from(self.normal).normalize();
+        let d = (x - Point3::from(self.point)).dot(&n);
+        if self.blend <= 0.0 {
+            return if d >= 0.0 { 1.0 } else { 0.0 };
+        }
+        let t = (d / self.blend + 0.5).clamp(0.0, 1.0);
+        t * t * t * (t * (6.0 * t - 15.0) + 10.0)
+    }
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -214,6 +236,11 @@ impl Plan {
                 },
                 &what,
             )?;
+            if f.plane.blend != 0.0 {
+                return Err(Error::input(format!(
+                    "{what}: a fissure's plane has no blend (it is where the tissue is cut)"
+                )));
+            }
             if f.patch == self.skull_patch {
                 return Err(Error::input(format!(
                     "{what}: patch {} is the skull patch; a fissure's walls are soft tissue, give another label",
@@ -235,6 +262,12 @@ fn check_select(sel: &BoneSelect, what: &str) -> Result<()> {
             }
             for p in planes {
                 let n = Vector3::from(p.normal);
+                if !(p.blend >= 0.0 && p.blend.is_finite()) {
+                    return Err(Error::input(format!(
+                        "{what}: a plane's blend must be a width ≥ 0 mm (got {})",
+                        p.blend
+                    )));
+                }
                 if !(n.norm() > 0.0) || !p.point.iter().all(|x| x.is_finite()) {
                     return Err(Error::input(format!(
                         "{what}: a plane needs a finite point and a non-zero normal (got {:?}, {:?})",

@@ -140,7 +140,7 @@ pub(crate) fn osteotomy_stage(
         table.push((x, ls));
     }
     let sweep_seconds = ts.elapsed().as_secs_f64();
-    let mut tissue = mask.clone();
+    let mut tissue = model.mesh.clone(); // the mask with the oral fissure open
     tissue
         .data
         .set_point(DataArray::vectors("displacement", &u));
@@ -163,7 +163,7 @@ pub(crate) fn osteotomy_stage(
     .write_png(&picture)?;
     Ok(OsteotomyStage {
         subject: s.id.clone(),
-        tets: mask.tets.len(),
+        tets: model.mesh.tets.len(),
         bone_nodes_moved: model.segment_nodes.iter().map(Vec::len).sum(),
         cases,
         sweep: table,
