@@ -48,7 +48,7 @@ fn main() -> anyhow::Result<()> {
             level,
             layers,
             tets: s.mask.tets.len(),
-            nodes: s.mask.vertices.len(),
+            nodes: model.mesh.vertices.len(), // with the oral fissure open
             setup_seconds: setup,
             solve_seconds: p.seconds,
             plan_seconds,

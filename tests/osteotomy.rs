@@ -284,6 +284,15 @@ fn bad_plans_are_refused_with_their_reason() {
     assert!(e.contains("no bone stays fixed"), "{e}");
     let e = err("");
     assert!(e.contains("no [[segment]]"), "{e}");
+    let seg = "[[segment]]\nname = \"a\"\nselect = { planes = [ { point = [0, 0, 19.99], normal = [0, 0, 1] } ] }\n";
+    let e = err(&format!(
+        "{seg}[[fissure]]\nname = \"oral\"\nplane = {{ point = [0, 0, 10], normal = [0, 0, 1] }}\nbox = {{ min = [50, 50, 50], max = [60, 60, 60] }}\n"
+    ));
+    assert!(e.contains("fissure[0] 'oral': no interior face"), "{e}");
+    let e = err(&format!(
+        "{seg}[[fissure]]\nname = \"oral\"\nplane = {{ point = [0, 0, 10], normal = [0, 0, 1] }}\nbox = {{ min = [0, 0, 0], max = [9, 9, 9] }}\npatch = 1\n"
+    ));
+    assert!(e.contains("is the skull patch"), "{e}");
     let e = Sweep::parse("translate.w=0:1:1").unwrap_err().to_string();
     assert!(e.contains("unknown parameter"), "{e}");
     // A mask without the bone label.

@@ -7,6 +7,12 @@
 //! components are free (each such node's dofs are turned to its bone normal's
 //! frame, and the normal one is prescribed: exact, no penalty).
 //!
+//! A cut may be blended (the motion fades across a band: an H¹ datum, where
+//! a sharp jump is not and the solution next to it does not converge), and
+//! a plan may open fissures first (the oral fissure between fused lips,
+//! `mesh::crack`); a sharp cut along a fissure's plane follows the side
+//! record the fissure leaves, so each lip goes with its own bone.
+//!
 //! [`Model`] holds the factorised system: the constrained dofs depend only
 //! on the selections, so every motion of the same segments (a sweep) costs
 //! one elimination of the right-hand side and one back-substitution.

@@ -12,12 +12,18 @@
 //!
 //! [[segment]]                       # a bone segment and its rigid motion
 //! name = "maxilla"
-//! select = { planes = [ { point = [0, 0, -25], normal = [0, 0, -1] } ] }
-//! translate = [0, 5, 0]             # mm
+//! select = { planes = [ { point = [0, 0, -25], normal = [0, 0, -1], blend = 5 } ] }
+//! translate = [0, 5, 0]             # mm; blend (mm, optional): a smooth band across the cut
 //! rotate = { angle = 0, axis = [1, 0, 0], pivot = [0, 0, 0] }   # degrees, optional
 //!
 //! [[sliding]]                       # tissue slides on the bone here: normal
 //! select = { box = { min = [..], max = [..] } }   # displacement is the bone's, tangential free
+//!
+//! [[fissure]]                       # optional: open a slit (the oral fissure) before solving
+//! name = "oral"
+//! plane = { point = [0, 0, -47], normal = [0, 0, 1] }
+//! box = { min = [-24, 40, -70], max = [24, 200, -25] }
+//! patch = 5                         # label of its walls (free boundary)
 //!
 //! [landmarks]                       # optional: name,surface,x,y,z (the phantom's landmarks.csv)
 //! file = "landmarks.csv"
