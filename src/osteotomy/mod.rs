@@ -69,6 +69,9 @@ impl Model {
     pub fn new(mask: &TetMesh, plan: &Plan) -> Result<Self> {
         let t0 = Instant::now();
         let src = &plan.source;
+        if !mask.face_patches.contains(&plan.skull_patch) {
+            return Err(no_bone_label(mask, plan));
+        }
         let (opened, fissure_faces) = open_fissures(mask, plan)?;
         let mask = &opened;
         let n = mask.vertices.len();
@@ -88,14 +91,7 @@ impl Model {
             }
         }
         if !bone.iter().any(|&b| b) {
-            let mut present: Vec<i32> = mask.face_patches.clone();
-            present.sort_unstable();
-            present.dedup();
-            return Err(Error::input(format!(
-                "{src}: the mask has no boundary faces labelled skull_patch = {} (face patches present: {present:?}); \
-                 the bone must be labelled to be moved or held",
-                plan.skull_patch
-            )));
+            return Err(no_bone_label(mask, plan));
         }
         let materials = plan.materials.map(mask).map_err(|e| match e {
             Error::InvalidInput(m) => Error::input(format!("{src}: {m}")),
@@ -284,6 +280,18 @@ impl Model {
         }
         (m, to_mask)
     }
+}
+
+/// The error for a mask whose boundary has no face labelled `skull_patch`.
+fn no_bone_label(mask: &TetMesh, plan: &Plan) -> Error {
+    let mut present: Vec<i32> = mask.face_patches.clone();
+    present.sort_unstable();
+    present.dedup();
+    Error::input(format!(
+        "{}: the mask has no boundary faces labelled skull_patch = {} (face patches present: {present:?}); \
+         the bone must be labelled to be moved or held",
+        plan.source, plan.skull_patch
+    ))
 }
 
 /// The point data recording which side of fissure `f` each node's tissue is on.
