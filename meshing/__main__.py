@@ -1,4 +1,4 @@
-"""python -m meshing mask|volume … (see the package docs)."""
+"""python -m meshing mask|volume|isosurface|convert … (see the package docs)."""
 import argparse
 import json
 import sys
@@ -24,9 +24,13 @@ def main(argv=None):
     iso.add_argument("--artefact", type=Path, help="a volume of the same grid, nonzero where voxels are ignored")
     iso.add_argument("--fill", action="store_true", help="fill inner cavities (a skin: the head is solid)")
     iso.add_argument("--largest", action="store_true", help="keep only the largest connected surface")
-    iso.add_argument("--hausdorff", type=float, help="remesh (pymeshlab) within this distance of the raw isosurface")
+    iso.add_argument("--hausdorff", type=float, help="decimate (pymeshlab quadric edge collapse) to as few triangles as keep the measured "
+                          "Hausdorff distance to the raw isosurface within H (world units)")
     iso.add_argument("--out", type=Path, required=True, help="folder: NAME.stl per threshold")
     iso.add_argument("--json", action="store_true")
+    cv = sub.add_parser("convert", help="a mesh from one format to another (meshio: STL, OBJ, PLY, OFF, VTK, VTU, VTP, …)")
+    cv.add_argument("input", type=Path)
+    cv.add_argument("output", type=Path)
     for p in (m, v):
         p.add_argument("--engine", choices=["tetgen", "tetwild"], default="tetgen")
         p.add_argument("--max-volume", type=float, help="TetGen: largest tet volume (mm³)")
@@ -36,6 +40,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if a.cmd == "isosurface":
         return _isosurface(a)
+    if a.cmd == "convert":
+        return _convert(a)
     try:
         if a.out.suffix.lower() != ".vtu":
             raise MeshingError(f"{a.out}: the output must be a .vtu")
@@ -68,6 +74,42 @@ def main(argv=None):
     return 0
 
 
+def _convert(a):
+    """Read any meshio format, check it (points finite, cells in range, not
+    empty), write the other; nothing is written on error."""
+    import meshio
+    import numpy as np
+
+    try:
+        if not a.input.exists():
+            raise MeshingError(f"{a.input}: no such file")
+        if a.input.stat().st_size == 0:
+            raise MeshingError(f"{a.input}: the file is empty")
+        try:
+            m = meshio.read(str(a.input))
+        except Exception as e:
+            raise MeshingError(f"{a.input}: not a readable mesh ({e})") from None
+        if len(m.points) == 0 or not m.cells:
+            raise MeshingError(f"{a.input}: holds no points or no cells")
+        if not np.all(np.isfinite(m.points)):
+            raise MeshingError(f"{a.input}: has non-finite (NaN or infinite) coordinates")
+        for c in m.cells:
+            if c.data.size and (c.data.min() < 0 or c.data.max() >= len(m.points)):
+                raise MeshingError(f"{a.input}: a {c.type} cell refers to a point that does not exist")
+        try:
+            meshio.write(str(a.output), m)
+        except Exception as e:
+            if a.output.exists():
+                a.output.unlink()
+            raise MeshingError(f"{a.output}: cannot write this mesh in this format ({e})") from None
+    except MeshingError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    counts = ", ".join(f"{len(c.data)} {c.type}" for c in m.cells)
+    print(f"{a.input} → {a.output}: {len(m.points)} points, {counts}")
+    return 0
+
+
 def _isosurface(a):
     from . import isosurface
 
@@ -87,13 +129,18 @@ def _isosurface(a):
             except ValueError:
                 raise MeshingError(f"--threshold {spec}: expected NAME=VALUE, e.g. bone=300") from None
             s, removed = isosurface.surface(data, affine, t, a.min_island, art, name, a.fill, a.largest)
-            raw = len(s.t)
-            remeshed = False
+            raw, raw_volume = len(s.t), s.volume()
+            measured = None
             if a.hausdorff:
-                s, remeshed = isosurface.remesh(s, a.hausdorff)
+                s, measured = isosurface.remesh(s, a.hausdorff)
+                from .surfaces import check_closed
+
+                check_closed(s)
             surfaces_out.append((name, s))
             results.append({"name": name, "threshold": t, "islands_removed": removed, "triangles_raw": raw,
-                            "triangles": int(len(s.t)), "remeshed": remeshed, "volume": s.volume(),
+                            "triangles": int(len(s.t)), "remeshed": measured is not None,
+                            "hausdorff_bound": a.hausdorff, "hausdorff_measured": measured,
+                            "volume_raw": raw_volume, "volume": s.volume(),
                             "out": str(a.out / f"{name}.stl")})
         a.out.mkdir(parents=True, exist_ok=True)
         import meshio
@@ -108,7 +155,8 @@ def _isosurface(a):
     else:
         for r in results:
             print(f"{r['name']} (≥ {r['threshold']:g}): {r['triangles_raw']} triangles"
-                  + (f" → {r['triangles']} after remeshing" if r["remeshed"] else "")
+                  + (f" → {r['triangles']} after remeshing (Hausdorff distance to the raw isosurface "
+                     f"{r['hausdorff_measured']:.3g} ≤ {r['hausdorff_bound']:g})" if r["remeshed"] else "")
                   + f", {r['islands_removed']} islands removed, enclosed volume {r['volume']:.1f}; wrote {r['out']}")
     return 0
 

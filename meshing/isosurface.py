@@ -15,7 +15,8 @@ from .surfaces import Surface
 def read_volume(path):
     """(intensities as float array, 4 × 4 voxel → world affine). NIfTI and
     FreeSurfer MGH/MGZ (nibabel), NRRD (pynrrd), MetaImage .mha/.mhd, .npy
-    (voxel units)."""
+    (voxel units), a folder holding one DICOM series (pydicom; patient LPS
+    coordinates)."""
     path = Path(path)
     if not path.exists():
         raise MeshingError(f"{path}: no such file")
@@ -47,9 +48,69 @@ def read_volume(path):
     except Exception as e:
         raise MeshingError(f"{path}: not a readable volume ({e})") from None
     if path.is_dir():
-        raise MeshingError(f"{path}: a DICOM series needs pydicom (not supported yet); convert it to NIfTI first "
-                           "(e.g. dcm2niix)")
+        try:
+            return read_dicom_series(path)
+        except ImportError:
+            raise MeshingError(f"{path}: reading a DICOM series needs pydicom "
+                               "(pip install -r meshing/requirements.txt)") from None
     raise MeshingError(f"{path}: unknown volume format (NIfTI .nii/.nii.gz, MGH .mgz, NRRD, MetaImage .mha/.mhd, .npy)")
+
+
+def read_dicom_series(folder):
+    """A folder of DICOM slices (one series) → (intensities, affine), in
+    DICOM patient coordinates (LPS, mm): slices ordered along the slice
+    normal by ImagePositionPatient, RescaleSlope/Intercept applied, the
+    voxel (column, row, slice) → world map from ImageOrientationPatient,
+    PixelSpacing and the slice step. Files that are not DICOM are skipped;
+    several series, a missing tag, or uneven slice spacing (missing slices,
+    gantry tilt) are refused."""
+    import pydicom
+    from pydicom.errors import InvalidDicomError
+
+    slices = []
+    for f in sorted(p for p in folder.iterdir() if p.is_file()):
+        try:
+            ds = pydicom.dcmread(str(f))
+        except (InvalidDicomError, OSError):
+            continue
+        if "PixelData" in ds:
+            slices.append((f, ds))
+    if not slices:
+        raise MeshingError(f"{folder}: no DICOM slice with pixel data in this folder")
+    series = {}
+    for f, ds in slices:
+        series.setdefault(str(getattr(ds, "SeriesInstanceUID", "?")), []).append((f, ds))
+    if len(series) > 1:
+        sizes = ", ".join(f"{k} ({len(v)} slices)" for k, v in series.items())
+        raise MeshingError(f"{folder}: holds {len(series)} DICOM series ({sizes}); put one series per folder")
+    try:
+        iop = np.asarray(slices[0][1].ImageOrientationPatient, dtype=float)
+        dr, dc = (float(x) for x in slices[0][1].PixelSpacing)
+        x_dir, y_dir = iop[:3], iop[3:]
+        normal = np.cross(x_dir, y_dir)
+        pos = [(float(np.dot(np.asarray(ds.ImagePositionPatient, dtype=float), normal)), f, ds) for f, ds in slices]
+    except AttributeError as e:
+        raise MeshingError(f"{folder}: a slice lacks a geometry tag ({e})") from None
+    pos.sort(key=lambda t: t[0])
+    z = np.array([p[0] for p in pos])
+    if len(z) > 1:
+        steps = np.diff(z)
+        if np.any(steps <= 1e-6 * max(abs(steps).max(), 1.0)) or np.ptp(steps) > 0.01 * abs(steps.mean()):
+            raise MeshingError(f"{folder}: uneven slice spacing (steps {steps.min():.4g} to {steps.max():.4g} mm: "
+                               "missing or duplicated slices, or a tilted gantry); resample it first")
+    first = np.asarray(pos[0][2].ImagePositionPatient, dtype=float)
+    step = (np.asarray(pos[-1][2].ImagePositionPatient, dtype=float) - first) / max(len(pos) - 1, 1) \
+        if len(pos) > 1 else normal * float(getattr(pos[0][2], "SliceThickness", 1.0))
+    vol = []
+    for _, f, ds in pos:
+        img = ds.pixel_array.astype(float) * float(getattr(ds, "RescaleSlope", 1.0)) \
+            + float(getattr(ds, "RescaleIntercept", 0.0))
+        if vol and img.shape != vol[0].shape:
+            raise MeshingError(f"{f}: slice of {img.shape[::-1]} pixels in a series of {vol[0].shape[::-1]}")
+        vol.append(img.T)  # rows run along y: (column, row)
+    a = np.eye(4)
+    a[:3, 0], a[:3, 1], a[:3, 2], a[:3, 3] = x_dir * dc, y_dir * dr, step, first
+    return np.stack(vol, axis=2), a
 
 
 def _read_metaimage(path):
@@ -138,15 +199,55 @@ def surface(data, affine, threshold, min_island=0, artefact=None, name="isosurfa
     return s.outward(), removed
 
 
-def remesh(s, hausdorff):
-    """Decimate with pymeshlab within a Hausdorff bound, when pymeshlab is installed; else return s."""
+def hausdorff_distance(a, b, samples=200_000, seed=0):
+    """Symmetric Hausdorff distance between two surfaces, estimated on
+    area-uniform samples of each against the other's triangles (exact
+    point–triangle distances; sampling can only underestimate, by about
+    the sample spacing × the surfaces' angle)."""
+    from .surfaces import point_triangle_distances
+
+    rng = np.random.default_rng(seed)
+
+    def one_way(x, y):
+        pts = np.vstack([x.v, x.sample(samples, rng)])
+        return float(point_triangle_distances(pts, y).max())
+
+    return max(one_way(a, b), one_way(b, a))
+
+
+def remesh(s, hausdorff, steps=7):
+    """A computational mesh within `hausdorff` (world units) of a raw
+    isosurface, with as few triangles as a bisection finds: quadric edge
+    collapse (pymeshlab; topology, boundary and normals preserved) to a
+    target count, the symmetric Hausdorff distance to the input measured
+    after each try, the count bisected (on a log scale) between the largest
+    that fails and the smallest that holds. Returns (surface, measured)."""
     try:
         import pymeshlab
     except ImportError:
-        return s, False
-    ms = pymeshlab.MeshSet()
-    ms.add_mesh(pymeshlab.Mesh(s.v, s.t))
-    ms.meshing_isotropic_explicit_remeshing(targetlen=pymeshlab.PureValue(2 * hausdorff),
-                                            maxsurfdist=pymeshlab.PureValue(hausdorff))
-    m = ms.current_mesh()
-    return Surface(m.vertex_matrix(), m.face_matrix(), s.name).outward(), True
+        raise MeshingError("--hausdorff needs pymeshlab (pip install -r meshing/requirements.txt)") from None
+    if not hausdorff > 0:
+        raise MeshingError(f"--hausdorff must be a positive distance (got {hausdorff})")
+
+    def decimate(n):
+        ms = pymeshlab.MeshSet()
+        ms.add_mesh(pymeshlab.Mesh(np.asarray(s.v, dtype=float), np.asarray(s.t, dtype=np.int32)))
+        ms.meshing_decimation_quadric_edge_collapse(targetfacenum=int(n), qualitythr=0.3, preserveboundary=True,
+                                                    preservenormal=True, preservetopology=True,
+                                                    optimalplacement=True, planarquadric=True)
+        m = ms.current_mesh()
+        out = Surface(m.vertex_matrix(), m.face_matrix().astype(np.int64), s.name).outward()
+        return out, hausdorff_distance(s, out, samples=100_000)
+
+    lo, hi = 100.0, float(len(s.t))  # counts: lo fails (or is the floor), hi holds (the input itself)
+    best = (s, 0.0)
+    for _ in range(steps):
+        n = np.sqrt(lo * hi)
+        if hi / lo < 1.1:
+            break
+        out, d = decimate(n)
+        if d <= hausdorff:
+            hi, best = n, (out, d)
+        else:
+            lo = n
+    return best

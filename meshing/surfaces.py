@@ -55,6 +55,16 @@ class Surface:
             raise MeshingError(f"{self.name}: found no point inside the surface (is it closed?)")
         return np.asarray(cands[ok[0]])
 
+    def sample(self, n, rng):
+        """n points uniformly distributed over the area."""
+        a, b, c = (self.v[self.t[:, k]] for k in range(3))
+        w = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+        tri = rng.choice(len(w), size=n, p=w / w.sum())
+        r1, r2 = rng.random(n), rng.random(n)
+        s1 = np.sqrt(r1)
+        u, v = 1 - s1, s1 * (1 - r2)
+        return u[:, None] * a[tri] + v[:, None] * b[tri] + (1 - u - v)[:, None] * c[tri]
+
     def samples(self, per_edge=4):
         """Points spread over the triangles (barycentric grid), for nearest-surface queries."""
         k = per_edge
@@ -114,3 +124,60 @@ def nearest_label(points, surfaces_and_labels, per_edge=4):
         best[closer] = d[closer]
         label[closer] = lab
     return label, best
+
+
+def _closest_on_triangles(p, a, b, c):
+    """Closest points on triangles (a, b, c) to points p (all n × 3), by the
+    Voronoi regions of the triangle (Ericson, Real-Time Collision Detection §5.1.5)."""
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+    bp = p - b
+    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
+    cp = p - c
+    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    denom = va + vb + vc
+    denom = np.where(np.abs(denom) > 1e-300, denom, 1e-300)
+    v = vb / denom
+    w = vc / denom
+    out = a + ab * v[:, None] + ac * w[:, None]  # interior
+    eps = 1e-300
+    # Edges.
+    m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+    t = d1 / np.where(np.abs(d1 - d3) > eps, d1 - d3, eps)
+    out[m] = (a + ab * t[:, None])[m]
+    m2 = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+    t = d2 / np.where(np.abs(d2 - d6) > eps, d2 - d6, eps)
+    out[m2] = (a + ac * t[:, None])[m2]
+    m3 = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
+    t = (d4 - d3) / np.where(np.abs((d4 - d3) + (d5 - d6)) > eps, (d4 - d3) + (d5 - d6), eps)
+    out[m3] = (b + (c - b) * t[:, None])[m3]
+    # Vertices.
+    out[(d1 <= 0) & (d2 <= 0)] = a[(d1 <= 0) & (d2 <= 0)]
+    out[(d3 >= 0) & (d4 <= d3)] = b[(d3 >= 0) & (d4 <= d3)]
+    out[(d6 >= 0) & (d5 <= d6)] = c[(d6 >= 0) & (d5 <= d6)]
+    return out
+
+
+def point_triangle_distances(points, s, k=16, chunk=50_000):
+    """Distance from each point to the surface: exact point–triangle
+    distances to the k triangles with the nearest centroids (exact whenever
+    the nearest triangle is among them, which holds for meshes without
+    slivers much longer than k neighbours)."""
+    cen = s.v[s.t].mean(axis=1)
+    tree = cKDTree(cen)
+    k = min(k, len(s.t))
+    out = np.empty(len(points))
+    for i in range(0, len(points), chunk):
+        p = points[i:i + chunk]
+        _, idx = tree.query(p, k=k)
+        idx = idx.reshape(len(p), -1)
+        best = np.full(len(p), np.inf)
+        for j in range(idx.shape[1]):
+            tri = s.t[idx[:, j]]
+            q = _closest_on_triangles(p, s.v[tri[:, 0]], s.v[tri[:, 1]], s.v[tri[:, 2]])
+            best = np.minimum(best, np.linalg.norm(p - q, axis=1))
+        out[i:i + chunk] = best
+    return out

@@ -88,3 +88,79 @@ def test_real_t1_skin_is_one_closed_surface(tmp_path, capsys):
     # A head: 3–6 litres enclosed.
     assert 3.0e6 < s.volume() < 6.0e6, s.volume()
     assert r["triangles"] == len(s.t)
+
+
+def test_remeshing_stays_within_its_hausdorff_bound_with_fewer_triangles(tmp_path, capsys):
+    """The synthetic skin sphere (0.8 mm voxels) remeshed within 0.4 mm
+    (half a voxel) of its raw isosurface: the measured distance holds the
+    bound, the surface stays closed and within a voxel of the analytic
+    radius, with over 3× fewer triangles."""
+    ct, affine, c, _ = synthetic_ct()
+    p = tmp_path / "ct.npy"
+    np.save(p, ct)
+    from meshing.surfaces import Surface, check_closed, point_triangle_distances
+
+    raw, _ = isosurface.surface(ct, affine, -500.0, 50, None, "skin")
+    out, d = isosurface.remesh(raw, 0.4)
+    check_closed(out)
+    assert d <= 0.4
+    assert len(out.t) * 3 < len(raw.t), (len(raw.t), len(out.t))
+    # Independently: every vertex of each within 0.4 of the other (plus sampling slack).
+    assert point_triangle_distances(out.v, raw).max() <= 0.4 + 1e-9
+    r = np.linalg.norm(out.v - c, axis=1)
+    assert np.all(np.abs(r - 25.0) < SPACING), (r.min(), r.max())
+    # A bound that is not a distance is refused.
+    with pytest.raises(MeshingError, match="positive distance"):
+        isosurface.remesh(raw, 0.0)
+    # The exact point–triangle distance against a plane's two triangles.
+    sq = Surface(np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float), np.array([[0, 1, 2], [0, 2, 3]]))
+    q = np.array([[0.5, 0.5, 2.0], [2.0, 0.5, 0.0], [-1.0, -1.0, 1.0]])
+    assert np.allclose(point_triangle_distances(q, sq), [2.0, 1.0, np.sqrt(3.0)])
+
+
+def test_a_dicom_series_reads_as_the_same_volume(tmp_path):
+    """The synthetic CT written as a DICOM series (one slice per file, shuffled
+    file names, rescale slope/intercept, 16-bit storage) reads back with the
+    intensities and the voxel → world map of the NIfTI path."""
+    pydicom = pytest.importorskip("pydicom")
+    from pydicom.dataset import FileDataset, FileMetaDataset
+    from pydicom.uid import ExplicitVRLittleEndian, generate_uid
+
+    ct, affine, c, _ = synthetic_ct()
+    series = tmp_path / "series"
+    series.mkdir()
+    uid = generate_uid()
+    order = np.random.default_rng(0).permutation(N)
+    for k in range(N):
+        meta = FileMetaDataset()
+        meta.MediaStorageSOPClassUID = "1.2.840.10008.5.1.4.1.1.2"
+        meta.MediaStorageSOPInstanceUID = generate_uid()
+        meta.TransferSyntaxUID = ExplicitVRLittleEndian
+        ds = FileDataset(None, {}, file_meta=meta, preamble=b"\0" * 128)
+        ds.SOPClassUID = meta.MediaStorageSOPClassUID
+        ds.SOPInstanceUID = meta.MediaStorageSOPInstanceUID
+        ds.SeriesInstanceUID = uid
+        ds.Modality = "CT"
+        ds.Rows, ds.Columns = N, N
+        ds.PixelSpacing = [SPACING, SPACING]
+        ds.ImageOrientationPatient = [1, 0, 0, 0, 1, 0]
+        ds.ImagePositionPatient = [float(ORIGIN[0]), float(ORIGIN[1]), float(ORIGIN[2] + k * SPACING)]
+        ds.SliceThickness = SPACING
+        ds.RescaleSlope, ds.RescaleIntercept = 0.5, -2048.0
+        ds.BitsAllocated, ds.BitsStored, ds.HighBit = 16, 16, 15
+        ds.PixelRepresentation, ds.SamplesPerPixel = 0, 1
+        ds.PhotometricInterpretation = "MONOCHROME2"
+        stored = np.round((ct[:, :, k] + 2048.0) / 0.5).astype(np.uint16)
+        # DICOM rows run along y (the second axis), columns along x.
+        ds.PixelData = stored.T.copy().tobytes()
+        ds.InstanceNumber = int(order[k]) + 1
+        ds.save_as(str(series / f"IM{order[k]:04d}"), enforce_file_format=True)
+    data, a = isosurface.read_volume(series)
+    assert data.shape == ct.shape
+    assert np.abs(data - ct).max() <= 0.25 + 1e-9  # the 0.5 rescale step, rounded
+    assert np.allclose(a, affine)
+    # Not a series: a folder with no DICOM file.
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(MeshingError, match="no DICOM"):
+        isosurface.read_volume(empty)

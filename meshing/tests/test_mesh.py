@@ -140,3 +140,38 @@ def test_real_mne_mask(engine, tmp_path, capsys):
                                          check=True).stdout)
         assert info["tets"] == r["tets"] and info["quality"]["inverted"] == 0
         assert info["boundary"]["watertight"] and info["labelled_faces"] == r["boundary_faces"]
+
+
+def test_convert_keeps_the_mesh_and_refuses_bad_files(tmp_path, capsys):
+    """STL → OBJ → PLY → VTU: the same points and triangles (the enclosed
+    volume equal); an empty file, NaN coordinates and an unknown format exit 2
+    and write nothing."""
+    import meshio
+    import numpy as np
+
+    from meshing.__main__ import main
+    from meshing.surfaces import read
+
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
+    t = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    src = tmp_path / "tet.stl"
+    meshio.write(str(src), meshio.Mesh(v, [("triangle", t)]))
+    prev = src
+    for ext in ("obj", "ply", "vtu"):
+        out = tmp_path / f"tet.{ext}"
+        assert main(["convert", str(prev), str(out)]) == 0
+        s = read(out)
+        assert len(s.v) == 4 and len(s.t) == 4
+        assert abs(s.volume() - 1 / 6) < 1e-12
+        prev = out
+    empty = tmp_path / "empty.stl"
+    empty.write_bytes(b"")
+    assert main(["convert", str(empty), str(tmp_path / "x.obj")]) == 2
+    assert "empty" in capsys.readouterr().err
+    bad = tmp_path / "nan.obj"
+    bad.write_text("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n")
+    assert main(["convert", str(bad), str(tmp_path / "y.stl")]) == 2
+    assert "non-finite" in capsys.readouterr().err
+    assert main(["convert", str(src), str(tmp_path / "z.unknownext")]) == 2
+    assert not (tmp_path / "x.obj").exists() and not (tmp_path / "y.stl").exists()
+    assert not (tmp_path / "z.unknownext").exists()
