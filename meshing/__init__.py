@@ -4,8 +4,9 @@ skull and a closed skin surface (``mask``) and of a closed surface's inside
 (``volume``), with TetGen (the Debian ``tetgen`` program, on a ``.smesh``
 piecewise-linear complex with a hole point inside the skull) or fTetWild
 (``pytetwild``, robust on defective input); boundary faces labelled by the
-input surface they lie on (patch 1 skull, 2 face), written as ``.vtu`` that
+input surface they lie on (patch 1 skull, 2 face, 3 rim: the planar cap
+where a cutting plane closed an open skin), written as ``.vtu`` that
 ``masque`` reads.
 """
 __version__ = "0.1.0"
-SKULL, FACE = 1, 2
+SKULL, FACE, RIM = 1, 2, 3

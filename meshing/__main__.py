@@ -14,6 +14,9 @@ def main(argv=None):
     m = sub.add_parser("mask", help="tets of the soft tissue between a closed skull and a closed skin surface")
     m.add_argument("--skull", type=Path, required=True)
     m.add_argument("--skin", type=Path, required=True)
+    m.add_argument("--cut-plane", type=float, nargs=6, metavar=("PX", "PY", "PZ", "NX", "NY", "NZ"),
+                   help="keep the side opposite the normal and close the cut with a planar rim (patch 3); "
+                        "the skin may be an open scan whose opening lies beyond the plane (TetGen)")
     v = sub.add_parser("volume", help="tets of a closed surface's inside (e.g. a skull volume for skull matching)")
     v.add_argument("--surface", type=Path, required=True)
     iso = sub.add_parser("isosurface", help="CT/MR volume → one closed surface per threshold (marching cubes)")
@@ -45,7 +48,13 @@ def main(argv=None):
     try:
         if a.out.suffix.lower() != ".vtu":
             raise MeshingError(f"{a.out}: the output must be a .vtu")
-        if a.cmd == "mask":
+        if a.cmd == "mask" and a.cut_plane:
+            if a.engine != "tetgen":
+                raise MeshingError("--cut-plane needs --engine tetgen (the rim is a TetGen facet with a hole)")
+            skull, skin = surfaces.read(a.skull), surfaces.read(a.skin)
+            p, t, f, lab, secs, expected = mesh.mask_cut(skull, skin, a.cut_plane[:3], a.cut_plane[3:],
+                                                         a.max_volume)
+        elif a.cmd == "mask":
             skull, skin = surfaces.read(a.skull), surfaces.read(a.skin)
             p, t, f, lab, secs = mesh.mask(skull, skin, a.engine, a.max_volume, a.edge_length)
             expected = skin.outward().volume() - skull.outward().volume()

@@ -6,7 +6,7 @@ import time
 import meshio
 import numpy as np
 
-from . import FACE, SKULL, tetgen, tetwild
+from . import FACE, RIM, SKULL, clip, tetgen, tetwild
 from .errors import MeshingError
 from .surfaces import check_closed, nearest_label
 
@@ -87,6 +87,54 @@ def mask(skull, skin, engine="tetgen", max_volume=None, edge_length=None):
     else:
         raise MeshingError(f"unknown engine '{engine}' (tetgen or tetwild)")
     return p, t, faces, label, time.perf_counter() - t0
+
+
+def mask_cut(skull, skin, point, normal, max_volume=None):
+    """The tissue between `skull` and `skin` on the side of the plane
+    opposite its normal: both clipped by the plane (the skin may be an open
+    scan whose opening lies beyond it), the section between them closed by
+    a planar facet (patch 3, rim) with the skull's section as its hole.
+    TetGen only. Returns (points, tets, faces, labels, seconds, expected
+    volume)."""
+    t0 = time.perf_counter()
+    point, normal = np.asarray(point, float), np.asarray(normal, float)
+    if not np.linalg.norm(normal) > 0:
+        raise MeshingError("--cut-plane: the normal has zero length")
+    normal = normal / np.linalg.norm(normal)
+    skin_c, skin_loops = clip.cut(skin, point, normal)
+    if not skin_loops:
+        raise MeshingError(f"{skin.name}: the cutting plane does not cut it (nothing to close); drop --cut-plane")
+    check_closed(skull)
+    skull = skull.outward()
+    d = (skull.v - point) @ normal
+    if np.all(d < 0):
+        skull_c, skull_loops = skull, []
+    elif np.all(d > 0):
+        raise MeshingError(f"{skull.name}: it lies wholly beyond the cutting plane")
+    else:
+        skull_c, skull_loops = clip.cut(skull, point, normal)
+    # Orientation: the clipped skin's enclosed volume (with its cap) must be positive.
+    if clip.cap_volume(skin_c, skin_loops) < 0:
+        skin_c = skin_c.flipped()
+        skin_loops = [loop[::-1] for loop in skin_loops]
+    # The rim facet: the skin's sections and the skull's (as holes), each loop reversed
+    # (the facet runs against the surfaces' boundary direction).
+    loops = [[(0, v) for v in loop[::-1]] for loop in skin_loops]
+    loops += [[(1, v) for v in loop[::-1]] for loop in skull_loops]
+    fholes = [clip.point_inside_loop(skull_c.v[loop], normal) for loop in skull_loops]
+    holes = [] if skull_loops else [skull.inside_point()]
+    p, t, f, fm = tetgen.tetrahedralize([skin_c, skull_c], [FACE, SKULL], holes, max_volume=max_volume,
+                                        polygons=[(loops, fholes, RIM)])
+    p, t = _finish(p, t) if np.any(signed_volumes(p, t) < 0) else (p, t)
+    faces = boundary_faces(t)
+    # Labels from TetGen's facet markers (the rim's faces are the plane's).
+    key = {tuple(sorted(x)): int(m) for x, m in zip(f.tolist(), fm.tolist())}
+    labels = np.array([key.get(tuple(sorted(x)), 0) for x in faces.tolist()])
+    if np.any(labels == 0):
+        lab, _ = nearest_label(faces_centroids(p, faces), [(skin_c, FACE), (skull_c, SKULL)])
+        labels = np.where(labels == 0, lab, labels)
+    expected = clip.cap_volume(skin_c, skin_loops) - clip.cap_volume(skull_c, skull_loops)
+    return p, t, faces, labels, time.perf_counter() - t0, expected
 
 
 def volume(surface, engine="tetgen", max_volume=None, edge_length=None, label=SKULL):

@@ -175,3 +175,50 @@ def test_convert_keeps_the_mesh_and_refuses_bad_files(tmp_path, capsys):
     assert main(["convert", str(src), str(tmp_path / "z.unknownext")]) == 2
     assert not (tmp_path / "x.obj").exists() and not (tmp_path / "y.stl").exists()
     assert not (tmp_path / "z.unknownext").exists()
+
+
+@needs_tetgen
+@pytest.mark.parametrize("skull_r", [30.0, 15.0])
+def test_a_cut_plane_closes_an_open_skin_with_a_rim(tmp_path, capsys, skull_r):
+    """A skin sphere (r 50) opened below z = −35 (a scan ending at the neck),
+    a skull sphere crossing the cutting plane z = −20 (r 30: the rim is an
+    annulus, the skull's section its hole) or wholly above it (r 15: a disc,
+    the skull a cavity): the mask on the kept side, its rim on the plane,
+    every face labelled, the volume the clipped spheres' (analytic: ≤ 1.5 %
+    for the faceted spheres), no inverted tet."""
+    from meshing import RIM
+
+    skin = icosphere(4, 50.0)
+    keep = (skin.v[skin.t][:, :, 2] > -35).all(axis=1)
+    open_skin = surfaces.Surface(skin.v, skin.t[keep], "open skin")
+    skull = icosphere(3, skull_r)
+    sp, kp = write_stl(tmp_path / "skin.stl", open_skin), write_stl(tmp_path / "skull.stl", skull)
+    out = tmp_path / "mask.vtu"
+    assert main(["mask", "--skull", str(kp), "--skin", str(sp), "--cut-plane", "0", "0", "-20", "0", "0", "-1",
+                 "--out", str(out), "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["inverted"] == 0
+    assert abs(r["volume_error"]) < 1e-6  # TetGen keeps the facets: the clipped polyhedra's volume
+    import meshio
+
+    m = meshio.read(str(out))
+    p, tris = m.points, m.cells_dict["triangle"]
+    lab = np.concatenate([np.asarray(d).ravel() for b, d in zip(m.cells, m.cell_data["patch"]) if b.type == "triangle"])
+    assert set(lab.tolist()) == {SKULL, FACE, RIM}
+    assert np.allclose(p[tris[lab == RIM]][:, :, 2], -20.0, atol=1e-6)
+    assert np.all(p[:, 2] >= -20.0 - 1e-6)
+
+    def above(R):  # volume of a sphere of radius R above z = −20
+        h = R + min(20.0, R)
+        return np.pi * h * h * (3 * R - h) / 3
+
+    exact = above(50.0) - above(skull_r)
+    assert abs(r["volume"] - exact) < 0.015 * exact, (r["volume"], exact)
+    # An opening on the kept side cannot be closed by the plane.
+    assert main(["mask", "--skull", str(kp), "--skin", str(sp), "--cut-plane", "0", "0", "-40", "0", "0", "-1",
+                 "--out", str(tmp_path / "bad.vtu")]) == 2
+    assert "opening off the cutting plane" in capsys.readouterr().err
+    assert not (tmp_path / "bad.vtu").exists()
+    assert main(["mask", "--skull", str(kp), "--skin", str(sp), "--cut-plane", "0", "0", "-20", "0", "0", "-1",
+                 "--engine", "tetwild", "--out", str(tmp_path / "bad.vtu")]) == 2
+    assert "needs --engine tetgen" in capsys.readouterr().err
