@@ -18,7 +18,7 @@ does not converge, and the jump's position moves with h.
 Target (issue 7): every skin landmark's displacement changes by < 0.1 mm
 between the two finest levels (of the blended plan). Exit code 1 when missed.
 
-Usage:  python3 validation/osteotomy_convergence.py [--levels 3] [--base-level 3] [--plan P.toml]
+Usage:  python3 validation/osteotomy_convergence.py [--levels 3] [--base-level 3] [--layers L] [--no-sharp] [--plan P.toml]
 """
 import argparse
 import json
@@ -36,13 +36,16 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--levels", type=int, default=3, help="meshes: the base and levels-1 refinements")
     ap.add_argument("--base-level", type=int, default=3, help="icosphere level of the phantom")
+    ap.add_argument("--layers", type=int, help="prism layers of the base mask (default: the level's)")
     ap.add_argument("--no-sharp", action="store_true", help="skip the sharp-cut contrast")
     ap.add_argument("--plan", type=Path, default=PLAN, help="a one-segment plan named 'maxilla'")
     a = ap.parse_args()
-    OUT = outdir(f"osteotomy_convergence/base{a.base_level}_{a.plan.stem}")
+    tag = f"base{a.base_level}" + (f"x{a.layers}" if a.layers else "")
+    OUT = outdir(f"osteotomy_convergence/{tag}_{a.plan.stem}")
     db = OUT / "db"
     if not (db / "db.toml").exists():
-        run_masque("phantom", "--subjects", 1, "--seed", 1, "--level", a.base_level, "--out", db)
+        run_masque("phantom", "--subjects", 1, "--seed", 1, "--level", a.base_level,
+                   *(["--layers", a.layers] if a.layers else []), "--out", db)
     lms = db / "S00" / "landmarks.csv"
 
     def solve(mesh, plan, tag):

@@ -11,6 +11,9 @@ pub struct Args {
     /// Icosphere level of the surfaces (5: 10,242 vertices per surface; 4 for quick runs).
     #[arg(long, default_value_t = 5)]
     pub level: usize,
+    /// Prism layers through the soft tissue (default: 2 up to level 4, 3 at 5, 6 at 6).
+    #[arg(long)]
+    pub layers: Option<usize>,
     #[arg(long)]
     pub out: PathBuf,
     #[arg(long)]
@@ -21,6 +24,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if !(2..=6).contains(&a.level) {
         anyhow::bail!(masque::Error::input("--level must be between 2 and 6"));
     }
+    if a.layers.is_some_and(|l| !(1..=12).contains(&l)) {
+        anyhow::bail!(masque::Error::input("--layers must be between 1 and 12"));
+    }
     let bar = (!a.json).then(|| {
         let b = indicatif::ProgressBar::new(a.subjects as u64);
         b.set_style(
@@ -29,11 +35,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         );
         b
     });
-    let db = masque::phantom::write_database(&a.out, a.subjects, a.seed, a.level, &|k, _| {
-        if let Some(b) = &bar {
-            b.set_position(k as u64);
-        }
-    })?;
+    let db = masque::phantom::write_database_layers(
+        &a.out,
+        a.subjects,
+        a.seed,
+        a.level,
+        a.layers,
+        &|k, _| {
+            if let Some(b) = &bar {
+                b.set_position(k as u64);
+            }
+        },
+    )?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }

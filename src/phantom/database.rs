@@ -94,6 +94,19 @@ pub fn write_database(
     level: usize,
     progress: &dyn Fn(usize, usize),
 ) -> Result<Database> {
+    write_database_layers(dir, n, seed, level, None, progress)
+}
+
+/// [`write_database`] with the number of prism layers through the tissue
+/// given (None: the level's default).
+pub fn write_database_layers(
+    dir: &Path,
+    n: usize,
+    seed: u64,
+    level: usize,
+    layers: Option<usize>,
+    progress: &dyn Fn(usize, usize),
+) -> Result<Database> {
     if n == 0 {
         return Err(Error::input("--subjects must be at least 1"));
     }
@@ -102,12 +115,12 @@ pub fn write_database(
     // the tissue is thickest (nose, ears: ~25 mm) nor flatter than ~0.25
     // where it is thinnest (4.5 mm): the bounds of a scaled Jacobian ≥ 0.2
     // for a prism cut in three tets. Edges: ~6.4 mm at level 4, 3.2 at 5.
-    let layers = match level {
+    let layers = layers.unwrap_or(match level {
         0..=3 => 2,
         4 => 2,
         5 => 3,
         _ => 6,
-    };
+    });
     let opts = GenOptions { level, layers };
     let mut entries = Vec::new();
     for (k, params) in subject_params(n, seed).into_iter().enumerate() {

@@ -28,7 +28,7 @@ pub mod evaluate;
 mod model;
 
 pub use anatomy::SubjectParams;
-pub use database::{subject_params, write_database, Database, SubjectEntry};
+pub use database::{subject_params, write_database, write_database_layers, Database, SubjectEntry};
 pub use evaluate::{evaluate_wrap, WrapEvaluation};
 pub use model::{
     generate_subject, GenOptions, Landmark, Subject, PATCH_EARS, PATCH_FACE, PATCH_RIM, PATCH_SKULL,
