@@ -566,6 +566,39 @@ fn osteotomy_predicts_the_skin_and_refuses_bad_plans() {
     assert_eq!(c, 0, "{e}");
     let mask = db.join("S00/mask.vtu");
     let lms = db.join("S00/landmarks.csv");
+    // --layers: three prism layers instead of the level's two, 3/2 the tets; 0 refused.
+    let db3 = d.join("db3");
+    let (c, _, e) = run(&[
+        "phantom",
+        "--subjects",
+        "1",
+        "--level",
+        "3",
+        "--layers",
+        "3",
+        "--out",
+        s(&db3),
+    ]);
+    assert_eq!(c, 0, "{e}");
+    let two = masque::io::read_tet_mesh(&mask).unwrap().tets.len();
+    let three = masque::io::read_tet_mesh(&db3.join("S00/mask.vtu"))
+        .unwrap()
+        .tets
+        .len();
+    assert_eq!(2 * three, 3 * two);
+    let (c, _, e) = run(&[
+        "phantom",
+        "--subjects",
+        "1",
+        "--level",
+        "3",
+        "--layers",
+        "0",
+        "--out",
+        s(&d.join("db0")),
+    ]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("--layers must be between 1 and 12"), "{e}");
     let plan_text = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("plans/lefort1_advance5.toml"),
     )
@@ -600,6 +633,26 @@ fn osteotomy_predicts_the_skin_and_refuses_bad_plans() {
         .unwrap();
     let ratio = ls["ratio"].as_f64().unwrap();
     assert!(ratio > 0.3 && ratio <= 1.05, "{ratio}");
+    // The oral fissure is open: the lower lip stays with the mandible, the
+    // solved mask has the slit's doubled nodes and its side record.
+    assert!(
+        r["fissure_faces"][0][1].as_u64().unwrap() > 0,
+        "{}",
+        r["fissure_faces"]
+    );
+    let li = r["landmarks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|l| l["name"] == "labrale_inferius")
+        .unwrap();
+    assert!(li["magnitude"].as_f64().unwrap() < 0.5, "{li}");
+    let before = masque::io::read_tet_mesh(&mask).unwrap();
+    let solved = masque::io::read_tet_mesh(&out.join("tissue.vtu")).unwrap();
+    assert!(solved.vertices.len() > before.vertices.len());
+    assert_eq!(solved.tets.len(), before.tets.len());
+    assert!(solved.data.point("fissure_side_oral").is_some());
+    assert!(solved.face_patches.contains(&5));
     // The sweep is linear in the advancement: 4 mm gives twice the 2 mm skin motion.
     let rows = r["sweep"][1].as_array().unwrap();
     let m = |k: usize| rows[k]["max_skin_displacement"].as_f64().unwrap();
