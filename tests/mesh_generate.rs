@@ -183,3 +183,78 @@ fn subdivision_keeps_volume_boundary_and_labels() {
             > 0.5 * quality::tet_quality(&m).min_scaled_jacobian
     );
 }
+
+/// Local longest-edge bisection: inside the box every tet ends with edges
+/// ≤ the bound; the mesh stays conforming (watertight, manifold, oriented
+/// boundary, every boundary face still labelled, labels' areas kept), the
+/// volume is kept, a linear point field is carried exactly, no tet inverts
+/// and the quality stays bounded.
+#[test]
+fn local_bisection_refines_inside_and_stays_conforming() {
+    use masque::mesh::{quality, refine, topology, TetMesh};
+    let mut m = generate::box_tets(Point3::origin(), Point3::new(10.0, 8.0, 20.0), [2, 3, 4]);
+    topology::label_boundary(&mut m, |c| if c.iter().all(|p| p.z < 1e-9) { 1 } else { 2 });
+    let f = |p: &Point3<f64>| p.x + 2.0 * p.y - 0.5 * p.z;
+    m.data.set_point(masque::mesh::DataArray::scalars(
+        "f",
+        m.vertices.iter().map(f).collect(),
+    ));
+    let inside = |c: &Point3<f64>| c.z < 8.0 && c.x < 6.0;
+    let r = refine::bisect_region(&m, inside, 1.5);
+    let centroid = |t: &TetMesh, k: usize| {
+        Point3::from(
+            t.tets[k]
+                .iter()
+                .map(|&v| t.vertices[v].coords)
+                .sum::<Vector3<f64>>()
+                / 4.0,
+        )
+    };
+    for k in 0..r.tets.len() {
+        if inside(&centroid(&r, k)) {
+            let tet = r.tets[k];
+            for i in 0..4 {
+                for j in i + 1..4 {
+                    let l = (r.vertices[tet[i]] - r.vertices[tet[j]]).norm();
+                    assert!(l <= 1.5 + 1e-12, "tet {k}: edge {l}");
+                }
+            }
+        }
+    }
+    assert!(r.tets.len() > 4 * m.tets.len());
+    let rf = r.data.point("f").unwrap();
+    for (i, p) in r.vertices.iter().enumerate() {
+        assert!((rf.values.get_f64(i) - f(p)).abs() < 1e-12);
+    }
+    assert_eq!(quality::tet_quality(&r).inverted, 0);
+    assert!((r.volume() - m.volume()).abs() < 1e-9 * m.volume());
+    let b = topology::extract_boundary(&r);
+    let topo = topology::surface_topology(&b.surface);
+    assert!(
+        topo.watertight && topo.manifold && topo.oriented,
+        "{topo:?}"
+    );
+    assert_eq!(topology::boundary_faces(&r).len(), r.faces.len());
+    for k in [1, 2] {
+        let area = |t: &TetMesh| -> f64 {
+            t.faces
+                .iter()
+                .zip(&t.face_patches)
+                .filter(|(_, &p)| p == k)
+                .map(|(f, _)| {
+                    0.5 * (t.vertices[f[1]] - t.vertices[f[0]])
+                        .cross(&(t.vertices[f[2]] - t.vertices[f[0]]))
+                        .norm()
+                })
+                .sum()
+        };
+        assert!((area(&r) - area(&m)).abs() < 1e-9 * area(&m), "patch {k}");
+    }
+    assert!(
+        quality::tet_quality(&r).min_scaled_jacobian
+            > 0.3 * quality::tet_quality(&m).min_scaled_jacobian,
+        "{} vs {}",
+        quality::tet_quality(&r).min_scaled_jacobian,
+        quality::tet_quality(&m).min_scaled_jacobian
+    );
+}

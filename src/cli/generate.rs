@@ -36,7 +36,8 @@ pub enum What {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Uniform refinement of a tet mesh: each tet into 8, labelled faces into 4 (labels and regions kept).
+    /// Uniform refinement of a tet mesh: each tet into 8, labelled faces into 4 (labels and
+    /// regions kept); or, with --box and --max-edge, local longest-edge bisection inside a box.
     Refine {
         /// The tet mesh to refine.
         #[arg(long)]
@@ -44,6 +45,12 @@ pub enum What {
         /// How many times (each multiplies the tets by 8).
         #[arg(long, default_value_t = 1)]
         times: usize,
+        /// Refine only the tets whose centroid is in this box (min x y z, max x y z) ...
+        #[arg(long, num_args = 6, allow_negative_numbers = true, value_names = ["XMIN", "YMIN", "ZMIN", "XMAX", "YMAX", "ZMAX"], requires = "max_edge")]
+        r#box: Option<Vec<f64>>,
+        /// ... until none of their edges is longer than this (bisection; the mesh stays conforming).
+        #[arg(long, requires = "box")]
+        max_edge: Option<f64>,
         #[arg(long)]
         out: PathBuf,
     },
@@ -88,7 +95,25 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 out,
             )
         }
-        What::Refine { mesh, times, out } => {
+        What::Refine {
+            mesh,
+            out,
+            r#box: Some(b),
+            max_edge: Some(h),
+            ..
+        } => {
+            if !(h > 0.0) || (0..3).any(|k| !(b[k + 3] >= b[k])) {
+                anyhow::bail!(masque::Error::input(
+                    "refine: --max-edge must be positive and the box's max ≥ its min"
+                ));
+            }
+            let m = masque::io::read_tet_mesh(&mesh)?;
+            let inside = |c: &Point3<f64>| (0..3).all(|k| c[k] >= b[k] && c[k] <= b[k + 3]);
+            (masque::mesh::refine::bisect_region(&m, inside, h), out)
+        }
+        What::Refine {
+            mesh, times, out, ..
+        } => {
             if times == 0 || times > 4 {
                 anyhow::bail!(masque::Error::input(
                     "refine: --times must be 1 to 4 (each multiplies the tets by 8)"

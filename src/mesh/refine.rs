@@ -127,3 +127,175 @@ pub fn subdivide(mesh: &TetMesh) -> TetMesh {
     }
     out
 }
+
+/// Local refinement by edge bisection: while a tet whose centroid satisfies
+/// `inside` has an edge longer than `max_edge`, its longest edge is split
+/// at its midpoint, together with every tet around that edge (so the mesh
+/// stays conforming; longest-edge bisection keeps the angles bounded,
+/// Rivara 1984). Labelled faces on a split edge are split with their label;
+/// floating-point point data are interpolated as in [`subdivide`]. The
+/// geometry is unchanged. Returns the refined mesh.
+pub fn bisect_region(
+    mesh: &TetMesh,
+    inside: impl Fn(&Point3<f64>) -> bool,
+    max_edge: f64,
+) -> TetMesh {
+    let mut m = mesh.clone();
+    let mut ends: Vec<(usize, usize)> = Vec::new(); // per new vertex, its edge
+    let n0 = m.vertices.len();
+    let len2 = |m: &TetMesh, a: usize, b: usize| (m.vertices[a] - m.vertices[b]).norm_squared();
+    let limit = max_edge * max_edge;
+    let longest_edge = |m: &TetMesh, tet: &[usize; 4]| {
+        let mut best = (0.0, 0, 0);
+        for i in 0..4 {
+            for j in i + 1..4 {
+                let (a, b) = (tet[i].min(tet[j]), tet[i].max(tet[j]));
+                let l = len2(m, a, b);
+                if l > best.0 || (l == best.0 && (a, b) < (best.1, best.2)) {
+                    best = (l, a, b);
+                }
+            }
+        }
+        best
+    };
+    loop {
+        let longest: Vec<(f64, usize, usize)> =
+            m.tets.iter().map(|t| longest_edge(&m, t)).collect();
+        // Targets: the longest edge of each tet inside that is too long.
+        let mut work: Vec<(usize, usize)> = Vec::new();
+        for (t, tet) in m.tets.iter().enumerate() {
+            let c = Point3::from(
+                tet.iter()
+                    .map(|&v| m.vertices[v].coords)
+                    .sum::<nalgebra::Vector3<f64>>()
+                    / 4.0,
+            );
+            if inside(&c) && longest[t].0 > limit {
+                work.push((longest[t].1, longest[t].2));
+            }
+        }
+        if work.is_empty() {
+            break;
+        }
+        let mut node_tets = vec![Vec::new(); m.vertices.len()];
+        for (t, tet) in m.tets.iter().enumerate() {
+            for &v in tet {
+                node_tets[v].push(t);
+            }
+        }
+        let tets_around = |a: usize, b: usize| -> Vec<usize> {
+            node_tets[a]
+                .iter()
+                .copied()
+                .filter(|t| node_tets[b].contains(t))
+                .collect()
+        };
+        // Longest-edge propagation (Rivara's LEPP): an edge is split only when
+        // it is the longest edge of every tet around it; otherwise the
+        // longer edges of those tets are split first.
+        let mut seen: std::collections::HashSet<(usize, usize)> = std::collections::HashSet::new();
+        let mut cand: Vec<(f64, usize, usize)> = Vec::new();
+        let mut around: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
+        while let Some(e) = work.pop() {
+            if !seen.insert(e) {
+                continue;
+            }
+            let ts = tets_around(e.0, e.1);
+            let mut terminal = true;
+            for &t in &ts {
+                let l = (longest[t].1, longest[t].2);
+                if l != e {
+                    terminal = false;
+                    work.push(l);
+                }
+            }
+            if terminal {
+                cand.push((len2(&m, e.0, e.1), e.0, e.1));
+                around.insert(e, ts);
+            }
+        }
+        cand.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        // Split edges whose tets no other split of this round touched.
+        let mut touched = vec![false; m.tets.len()];
+        let mut split: HashMap<(usize, usize), usize> = HashMap::new();
+        let mut new_tets = Vec::new();
+        for &(_, a, b) in &cand {
+            let ts = &around[&(a, b)];
+            if ts.iter().any(|&t| touched[t]) {
+                continue;
+            }
+            let mid = Point3::from((m.vertices[a].coords + m.vertices[b].coords) * 0.5);
+            m.vertices.push(mid);
+            let v = m.vertices.len() - 1;
+            ends.push((a, b));
+            split.insert((a, b), v);
+            for &t in ts {
+                touched[t] = true;
+                let tet = m.tets[t];
+                let mut one = tet;
+                let mut two = tet;
+                for k in 0..4 {
+                    if tet[k] == b {
+                        one[k] = v;
+                    }
+                    if tet[k] == a {
+                        two[k] = v;
+                    }
+                }
+                m.tets[t] = one;
+                new_tets.push((t, two));
+            }
+        }
+        for (t, tet) in new_tets {
+            m.tets.push(tet);
+            if !m.regions.is_empty() {
+                let r = m.regions[t];
+                m.regions.push(r);
+            }
+        }
+        // Labelled faces on a split edge: in two.
+        let mut faces = Vec::with_capacity(m.faces.len());
+        let mut patches = Vec::with_capacity(m.faces.len());
+        for (f, &p) in m.faces.iter().zip(&m.face_patches) {
+            let mut done = false;
+            for i in 0..3 {
+                let (a, b) = (f[i], f[(i + 1) % 3]);
+                if let Some(&v) = split.get(&(a.min(b), a.max(b))) {
+                    let c = f[(i + 2) % 3];
+                    faces.push([a, v, c]);
+                    faces.push([v, b, c]);
+                    patches.push(p);
+                    patches.push(p);
+                    done = true;
+                    break;
+                }
+            }
+            if !done {
+                faces.push(*f);
+                patches.push(p);
+            }
+        }
+        m.faces = faces;
+        m.face_patches = patches;
+    }
+    // Point data: each new vertex the mean of its edge's ends (in creation
+    // order, so an end may itself be new).
+    let mut out = m;
+    let data = std::mem::take(&mut out.data.point);
+    for a in data {
+        if let super::DataValues::F64(v) = &a.values {
+            let c = a.components;
+            let mut w = v.clone();
+            for &(p, q) in &ends {
+                for k in 0..c {
+                    let x = 0.5 * (w[c * p + k] + w[c * q + k]);
+                    w.push(x);
+                }
+            }
+            out.data
+                .set_point(super::DataArray::with_components(&a.name, c, w));
+        }
+    }
+    debug_assert_eq!(out.vertices.len(), n0 + ends.len());
+    out
+}
