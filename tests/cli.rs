@@ -653,6 +653,11 @@ fn osteotomy_predicts_the_skin_and_refuses_bad_plans() {
     assert_eq!(solved.tets.len(), before.tets.len());
     assert!(solved.data.point("fissure_side_oral").is_some());
     assert!(solved.face_patches.contains(&5));
+    // Every labelled face of the solved mask is a boundary face (walls of opened faces only).
+    assert_eq!(
+        masque::mesh::topology::boundary_faces(&solved).len(),
+        solved.faces.len()
+    );
     // The sweep is linear in the advancement: 4 mm gives twice the 2 mm skin motion.
     let rows = r["sweep"][1].as_array().unwrap();
     let m = |k: usize| rows[k]["max_skin_displacement"].as_f64().unwrap();

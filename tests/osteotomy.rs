@@ -411,6 +411,12 @@ fn a_partial_fissure_keeps_its_front_joined() {
             "copy {i} of {x}"
         );
     }
+    // The walls are boundary faces (both sides of each opened face).
+    assert_eq!(o.mesh.faces.len(), 2 * o.faces);
+    assert_eq!(
+        topology::boundary_faces(&o.mesh).len(),
+        topology::boundary_faces(&mesh).len() + o.mesh.faces.len()
+    );
     let b = topology::extract_boundary(&o.mesh);
     let topo = topology::surface_topology(&b.surface);
     assert!(

@@ -16,7 +16,8 @@ pub struct Opened {
     pub mesh: TetMesh,
     /// The node of the input mesh each node copies (the identity on the old nodes).
     pub parent: Vec<usize>,
-    /// Number of faces of the cut (each became two boundary faces).
+    /// Number of faces of the cut that opened (each became two boundary
+    /// faces; a cut face with all three nodes on the slit's front stays shut).
     pub faces: usize,
 }
 
@@ -184,9 +185,20 @@ pub fn open(mesh: &TetMesh, cut: &[[usize; 3]], patch: i32) -> Result<Opened> {
     }
     let mut sorted: Vec<&[usize; 3]> = cut.iter().collect();
     sorted.sort_unstable();
+    let mut opened = 0;
     for f in sorted {
-        for &(t, lf) in &face_tets[f] {
-            faces.push(TET_FACES[lf].map(|k| tets[t][k]));
+        let sides: Vec<[usize; 3]> = face_tets[f]
+            .iter()
+            .map(|&(t, lf)| TET_FACES[lf].map(|k| tets[t][k]))
+            .collect();
+        // A cut face whose three nodes all stayed single (each on the
+        // slit's front) is not opened: its two tets still share it.
+        if key(sides[0]) == key(sides[1]) {
+            continue;
+        }
+        opened += 1;
+        for w in sides {
+            faces.push(w);
             face_patches.push(patch);
         }
     }
@@ -207,7 +219,7 @@ pub fn open(mesh: &TetMesh, cut: &[[usize; 3]], patch: i32) -> Result<Opened> {
             data,
         },
         parent,
-        faces: cut.len(),
+        faces: opened,
     })
 }
 
