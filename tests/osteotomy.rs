@@ -23,6 +23,29 @@ fn bar(rot: &Rotation3<f64>, cells: [usize; 3]) -> TetMesh {
     m
 }
 
+/// The same box with its wall x = 0 as bone (patch 1), the rest skin (2).
+fn walled_bar(cells: [usize; 3]) -> TetMesh {
+    let mut m = generate::box_tets(Point3::origin(), Point3::new(10.0, 10.0, 20.0), cells);
+    topology::label_boundary(&mut m, |c| {
+        if c.iter().all(|p| p.x.abs() < 1e-9) {
+            1
+        } else {
+            2
+        }
+    });
+    m
+}
+
+/// The connected piece (tet component) each node belongs to.
+fn node_pieces(m: &TetMesh) -> Vec<usize> {
+    let (comp, _) = topology::tet_components(m);
+    let mut piece = vec![usize::MAX; m.vertices.len()];
+    for (tet, &c) in m.tets.iter().zip(&comp) {
+        tet.iter().for_each(|&v| piece[v] = c);
+    }
+    piece
+}
+
 fn plan(text: &str) -> Plan {
     Plan::from_toml(text, "plan.toml", Path::new(".")).unwrap()
 }
@@ -320,14 +343,7 @@ fn bad_plans_are_refused_with_their_reason() {
 /// A mask opened already (the model's mesh) is not cut again.
 #[test]
 fn a_fissure_separates_the_tissue_exactly() {
-    let mut mesh = generate::box_tets(Point3::origin(), Point3::new(10.0, 10.0, 20.0), [2, 2, 4]);
-    topology::label_boundary(&mut mesh, |c| {
-        if c.iter().all(|p| p.x.abs() < 1e-9) {
-            1
-        } else {
-            2
-        }
-    });
+    let mesh = walled_bar([2, 2, 4]);
     let n0 = mesh.vertices.len();
     let p = plan(
         r#"
@@ -354,16 +370,12 @@ fn a_fissure_separates_the_tissue_exactly() {
     assert_eq!(walls, 16);
     let u = model.solve(&p.segment).unwrap().displacement;
     let t = Vector3::new(0.5, 1.0, -2.0);
-    let (comp, _) = topology::tet_components(&opened);
-    let top = comp[opened
+    let piece = node_pieces(&opened);
+    let top = piece[opened.tets[opened
         .tets
         .iter()
         .position(|tet| tet.iter().all(|&v| opened.vertices[v].z >= 10.0))
-        .unwrap()];
-    let mut piece = vec![usize::MAX; opened.vertices.len()];
-    for (tet, &c) in opened.tets.iter().zip(&comp) {
-        tet.iter().for_each(|&v| piece[v] = c);
-    }
+        .unwrap()][0]];
     for (i, ui) in u.iter().enumerate() {
         let exact = if piece[i] == top { t } else { Vector3::zeros() };
         assert!(
@@ -437,14 +449,7 @@ fn a_partial_fissure_keeps_its_front_joined() {
 /// of t = d/blend + 1/2 (0 and 1 outside, ½ on the plane, s(t) + s(1 − t) = 1).
 #[test]
 fn a_blended_cut_fades_the_motion_smoothly() {
-    let mut mesh = generate::box_tets(Point3::origin(), Point3::new(10.0, 10.0, 20.0), [1, 1, 20]);
-    topology::label_boundary(&mut mesh, |c| {
-        if c.iter().all(|p| p.x.abs() < 1e-9) {
-            1
-        } else {
-            2
-        }
-    });
+    let mesh = walled_bar([1, 1, 20]);
     let p = plan(
         r#"
         [materials.default]
@@ -501,14 +506,7 @@ fn a_blended_cut_fades_the_motion_smoothly() {
 /// piece is held by its own wall, so the answer is exact on both.
 #[test]
 fn a_staircase_fissure_keeps_each_side_with_its_bone_under_refinement() {
-    let mut mesh = generate::box_tets(Point3::origin(), Point3::new(10.0, 10.0, 20.0), [2, 2, 4]);
-    topology::label_boundary(&mut mesh, |c| {
-        if c.iter().all(|p| p.x.abs() < 1e-9) {
-            1
-        } else {
-            2
-        }
-    });
+    let mesh = walled_bar([2, 2, 4]);
     let p = plan(
         r#"
         [materials.default]
@@ -532,13 +530,9 @@ fn a_staircase_fissure_keeps_each_side_with_its_bone_under_refinement() {
         let mut model = Model::new(m, &p).unwrap();
         assert_eq!(model.fissure_faces, vec![0]);
         let u = model.solve(&p.segment).unwrap().displacement;
-        let (comp, k) = topology::tet_components(m);
-        assert_eq!(k, 2);
+        assert_eq!(topology::tet_components(m).1, 2);
         let side = m.data.point("fissure_side_slit").unwrap();
-        let mut piece = vec![usize::MAX; m.vertices.len()];
-        for (tet, &c) in m.tets.iter().zip(&comp) {
-            tet.iter().for_each(|&v| piece[v] = c);
-        }
+        let piece = node_pieces(m);
         // The piece whose nodes are recorded above the slit.
         let up = piece[(0..m.vertices.len())
             .find(|&i| side.values.get_f64(i) > 0.5)
