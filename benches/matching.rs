@@ -11,7 +11,8 @@
 use masque::geometry::{Domain, Grid, SignMethod, SignedDistance};
 use masque::matching::{match_shape, MatchOptions};
 use masque::mesh::generate;
-use masque::phantom::{self, GenOptions, PATCH_EARS, PATCH_RIM};
+use masque::mesh::labels;
+use masque::phantom::{self, GenOptions};
 use nalgebra::{Point3, Vector3};
 use std::time::Instant;
 
@@ -97,7 +98,7 @@ fn main() -> anyhow::Result<()> {
         let grid = Grid::sample(|p| dom.distance(p), &lo, &hi, diag / 250.0, 0.1 * diag)?;
         let grid_seconds = t.elapsed().as_secs_f64();
         let opts = MatchOptions {
-            exclude_patches: vec![PATCH_EARS, PATCH_RIM],
+            exclude_patches: vec![labels::EARS, labels::RIM],
             ..Default::default()
         };
         let m = match_shape(&a.mask, &grid, &opts, &|_| {})?;

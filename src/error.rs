@@ -75,6 +75,14 @@ impl Error {
             Error::Numerical(_) => false,
         }
     }
+    /// Prefix an input error's message with where it came from (a plan, an
+    /// entry of it); other errors pass unchanged.
+    pub fn in_context(self, source: &str) -> Self {
+        match self {
+            Error::InvalidInput(msg) => Error::InvalidInput(format!("{source}: {msg}")),
+            other => other,
+        }
+    }
     /// Prefix the context of a mesh or input error with a file name, so that the user knows which file is wrong.
     pub fn in_file(self, path: &Path) -> Self {
         match self {

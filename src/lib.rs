@@ -14,7 +14,8 @@
 //! - [`wrap`]: sphere wrapping of defective skull scans (seed 001 §2);
 //! - [`matching`]: elastic shape matching by signed-distance gradient descent (seed 001 §3);
 //! - [`osteotomy`]: surgical plans (bone segments, rigid motions, sliding regions) and the soft-tissue prediction;
-//! - [`phantom`]: synthetic craniofacial subjects, the embedded default data; [`report`]: PNG renders and plots.
+//! - [`phantom`]: synthetic craniofacial subjects, the embedded default data; [`report`]: PNG renders and plots;
+//! - [`rng`]: the deterministic generator the phantom and the tests draw from (no dependency).
 
 pub mod error;
 pub mod fem;
@@ -25,6 +26,7 @@ pub mod mesh;
 pub mod osteotomy;
 pub mod phantom;
 pub mod report;
+pub mod rng;
 pub mod wrap;
 
 pub use error::{Error, Result};

@@ -6,10 +6,7 @@ use nalgebra::{Point3, Vector3};
 #[test]
 fn pressure_load_integrates_p_n_exactly() {
     let m = generate::spherical_shell(Point3::new(1.0, -2.0, 0.5), 3.0, 5.0, 2, 2);
-    let faces: Vec<[usize; 3]> = topology::boundary_faces(&m)
-        .into_iter()
-        .map(|x| x.0)
-        .collect();
+    let faces: Vec<[usize; 3]> = topology::boundary_triangles(&m);
     let n = m.vertices.len();
     // Linear p(x) = 2 + 0.3 x − 0.1 z; Σ_a f_a·v(x_a) = ∫ p v·n for P1 v.
     let p: Vec<f64> = m
@@ -54,9 +51,8 @@ fn pressure_load_integrates_p_n_exactly() {
 fn traction_and_body_force_totals() {
     let m = generate::box_tets(Point3::origin(), Point3::new(2.0, 3.0, 4.0), [2, 3, 4]);
     let n = m.vertices.len();
-    let top: Vec<[usize; 3]> = topology::boundary_faces(&m)
+    let top: Vec<[usize; 3]> = topology::boundary_triangles(&m)
         .into_iter()
-        .map(|x| x.0)
         .filter(|f| f.iter().all(|&v| m.vertices[v].z > 4.0 - 1e-12))
         .collect();
     let mut f = vec![0.0; 3 * n];
@@ -102,9 +98,8 @@ fn alpha_term_makes_pure_neumann_well_posed() {
 fn refactorisation_reuses_symbolic_analysis_and_matches_fresh_solves() {
     let mut m = generate::spherical_shell(Point3::origin(), 1.0, 2.0, 2, 3);
     let n = m.vertices.len();
-    let faces: Vec<[usize; 3]> = topology::boundary_faces(&m)
+    let faces: Vec<[usize; 3]> = topology::boundary_triangles(&m)
         .into_iter()
-        .map(|x| x.0)
         .filter(|f| m.vertices[f[0]].coords.norm() < 1.5)
         .collect();
     let lame = vec![Material::new(1.0, 0.3).unwrap().lame(); m.tets.len()];

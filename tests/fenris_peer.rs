@@ -14,7 +14,7 @@ use nalgebra::{DVector, Point3};
 #[test]
 fn stiffness_matches_fenris_entry_by_entry() {
     let mut m = generate::box_tets(Point3::origin(), Point3::new(1.0, 2.0, 1.5), [3, 4, 3]);
-    let mut rng = masque::fem::verify::SplitMix(3);
+    let mut rng = masque::rng::SplitMix(3);
     for p in &mut m.vertices {
         if p.x > 1e-9
             && p.x < 1.0 - 1e-9

@@ -1,5 +1,5 @@
 //! Geometry queries against brute force and analytic answers.
-use masque::fem::verify::SplitMix;
+use masque::rng::SplitMix;
 use masque::geometry::triangle::{closest_point_on_triangle, segment_triangle};
 use masque::geometry::{
     surface_distances, Domain, Grid, SignMethod, SignedDistance, TriangleIndex,

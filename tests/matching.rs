@@ -84,10 +84,7 @@ fn excluded_patches_carry_no_load() {
     let level = 3;
     let ball = ellipsoid(Vector3::repeat(10.0), level);
     let mut template = generate::star_volume(&ball.vertices, level, Point3::origin());
-    let faces: Vec<[usize; 3]> = masque::mesh::topology::boundary_faces(&template)
-        .into_iter()
-        .map(|f| f.0)
-        .collect();
+    let faces: Vec<[usize; 3]> = masque::mesh::topology::boundary_triangles(&template);
     template.face_patches = faces
         .iter()
         .map(|f| {

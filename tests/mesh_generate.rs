@@ -67,7 +67,7 @@ fn folded_prism_columns_show_up_as_inverted_tets() {
 fn quality_smoothing_raises_the_minimum_and_keeps_fixed_nodes() {
     let mut m = generate::box_tets(Point3::origin(), Point3::new(1.0, 1.0, 1.0), [6, 6, 6]);
     let free = smooth::interior_nodes(&m);
-    let mut rng = masque::fem::verify::SplitMix(3);
+    let mut rng = masque::rng::SplitMix(3);
     for (p, &f) in m.vertices.iter_mut().zip(&free) {
         if f {
             *p += Vector3::new(

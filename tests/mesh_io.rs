@@ -91,8 +91,7 @@ fn labelled_box() -> TetMesh {
     m.regions = (0..m.tets.len() as i32)
         .map(|t| if t % 2 == 0 { 1 } else { 2 })
         .collect();
-    let b = topology::boundary_faces(&m);
-    m.faces = b.iter().map(|x| x.0).collect();
+    m.faces = topology::boundary_triangles(&m);
     m.face_patches = m
         .faces
         .iter()

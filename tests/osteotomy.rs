@@ -158,7 +158,7 @@ fn sliding_agrees_with_a_penalty_solve() {
     ));
     let mut model = Model::new(&mesh, &p).unwrap();
     let sliding: Vec<usize> = (0..mesh.vertices.len())
-        .filter(|&i| model.frames[i].is_some())
+        .filter(|&i| model.frames.get(i).is_some())
         .collect();
     assert!(sliding.len() >= 8, "{} sliding nodes", sliding.len());
     let u = model.solve(&p.segment).unwrap().displacement;
@@ -180,7 +180,7 @@ fn sliding_agrees_with_a_penalty_solve() {
         if !model.bone[i] {
             continue;
         }
-        if model.frames[i].is_some() {
+        if model.frames.get(i).is_some() {
             let nn: Matrix3<f64> = nz * nz.transpose();
             for r in 0..3 {
                 for c in r..3 {
@@ -438,7 +438,7 @@ fn a_partial_fissure_keeps_its_front_joined() {
     // Still one sphere: a slit from the outside is a notch.
     assert_eq!(topo.euler_characteristic, 2);
     // An outer face is refused as a cut.
-    let outer = topology::boundary_faces(&mesh)[0].0;
+    let outer = topology::boundary_faces(&mesh)[0].nodes;
     let e = masque::mesh::crack::open(&mesh, &[outer], 5)
         .unwrap_err()
         .to_string();
@@ -467,17 +467,17 @@ fn a_blended_cut_fades_the_motion_smoothly() {
         let t = ((x.z - 10.0) / 4.0 + 0.5).clamp(0.0, 1.0);
         let w = if model.bone[i] { s(t) } else { 0.0 };
         assert!(
-            (model.weight[i] - w).abs() < 1e-14,
+            (model.segments.weight[i] - w).abs() < 1e-14,
             "z = {}: {} vs {w}",
             x.z,
-            model.weight[i]
+            model.segments.weight[i]
         );
     }
     let at = |z: f64| {
         let i = (0..mesh.vertices.len())
             .find(|&i| model.bone[i] && (mesh.vertices[i].z - z).abs() < 1e-9)
             .unwrap();
-        model.weight[i]
+        model.segments.weight[i]
     };
     assert_eq!(at(7.0), 0.0);
     assert!((at(10.0) - 0.5).abs() < 1e-15);

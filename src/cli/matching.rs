@@ -2,8 +2,7 @@
 //! target given by its surfaces (seed 001 §3).
 
 use super::geometry::{domain, Sign};
-use masque::geometry::Grid;
-use masque::matching::{match_shape, MatchOptions};
+use masque::matching::{match_shape, target_grid, GridSpacing, MatchOptions};
 use std::path::PathBuf;
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -16,7 +15,7 @@ pub enum Metric {
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The template: a tet mesh (.vtu, .vtk, .msh, .mesh), e.g. a mask or a skull volume.
+    /// The template: a tet mesh (.vtu or .vtk), e.g. a mask or a skull volume.
     #[arg(long)]
     pub template: PathBuf,
     /// The target's boundary: the surface whose inside is the target (e.g. a skull, or the face of a mask).
@@ -56,18 +55,14 @@ pub struct Args {
 }
 
 fn patch_label(s: &str) -> anyhow::Result<i32> {
-    use masque::phantom::{PATCH_EARS, PATCH_FACE, PATCH_RIM, PATCH_SKULL};
-    Ok(match s {
-        "skull" => PATCH_SKULL,
-        "face" => PATCH_FACE,
-        "ears" => PATCH_EARS,
-        "rim" => PATCH_RIM,
-        _ => s.parse().map_err(|_| {
-            masque::Error::input(format!(
-                "--exclude-patch {s}: not a patch number nor one of skull, face, ears, rim"
-            ))
-        })?,
-    })
+    use masque::mesh::labels;
+    Ok(labels::patch_number(s).ok_or_else(|| {
+        let names: Vec<&str> = labels::PATCHES.iter().map(|p| p.0).collect();
+        masque::Error::input(format!(
+            "--exclude-patch {s}: not a patch number nor one of {}",
+            names.join(", ")
+        ))
+    })?)
 }
 
 #[derive(serde::Serialize)]
@@ -123,24 +118,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         None
     };
-    let (lo, hi) = dom.bounds();
-    let (tlo, thi) = template
-        .bounds()
-        .ok_or_else(|| masque::Error::input("the template has no vertices").in_file(&a.template))?;
-    let diag = (hi - lo).norm();
-    // Template and target must overlap: matching is local (no alignment here).
-    let gap = (nalgebra::center(&tlo, &thi) - nalgebra::center(&lo, &hi)).norm();
-    if gap > 0.25 * diag {
-        return Err(masque::Error::input(format!(
-            "the template's centre is {gap:.3} from the target's ({:.0} % of its diagonal): they are not aligned; \
-             add --align (similarity ICP) — matching deforms locally",
-            100.0 * gap / diag
-        ))
-        .into());
-    }
-    let spacing = a.spacing.unwrap_or(diag / 250.0);
-    let (glo, ghi) = (lo.inf(&tlo), hi.sup(&thi));
-    let grid = Grid::sample(|p| dom.distance(p), &glo, &ghi, spacing, 0.1 * diag)?;
+    let spacing = a.spacing.map_or(GridSpacing::default(), GridSpacing::Absolute);
+    let grid = target_grid(&dom, &template, spacing).map_err(|e| e.in_file(&a.template))?;
+    let spacing = grid.spacing;
     let opts = MatchOptions {
         max_iterations: a.max_iter,
         refactor_every: match a.metric {
@@ -200,7 +180,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         convergence_plot: plot.display().to_string(),
     };
     let json = serde_json::to_string_pretty(&report)?;
-    super::write_json(&report_path, &json)?;
+    masque::io::write_text(&report_path, &json)?;
     if a.json {
         println!("{json}");
         return Ok(());

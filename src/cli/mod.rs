@@ -82,7 +82,6 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
     }
 }
 
-/// Print a serialisable value as pretty JSON on stdout.
 /// Create the folder of `out` and give the report's path: `report`, or
 /// `<out>.report.json` beside the output.
 pub(crate) fn prepare_output(
@@ -97,12 +96,7 @@ pub(crate) fn prepare_output(
         .unwrap_or_else(|| std::path::PathBuf::from(format!("{}.report.json", out.display()))))
 }
 
-/// Write `json` to `path` atomically.
-pub(crate) fn write_json(path: &std::path::Path, json: &str) -> anyhow::Result<()> {
-    masque::io::atomic_write(path, |f| f.write_all(json.as_bytes()))?;
-    Ok(())
-}
-
+/// Print a serialisable value as pretty JSON on stdout.
 pub fn print_json<T: serde::Serialize>(v: &T) -> anyhow::Result<()> {
     println!("{}", serde_json::to_string_pretty(v)?);
     Ok(())

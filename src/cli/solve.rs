@@ -1,4 +1,6 @@
-use masque::fem::{post, problem};
+//! `masque solve`: a linear-elasticity problem (TOML) on a tet mesh.
+
+use masque::fem::problem;
 use masque::mesh::DataArray;
 use serde::Serialize;
 use std::path::PathBuf;
@@ -44,34 +46,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut mesh = masque::io::read_tet_mesh(&a.mesh)?;
     let prob = problem::Problem::read(&a.problem)?;
     let read_s = t0.elapsed().as_secs_f64();
-    let s = problem::setup(&prob, &mesh)
-        .map_err(|e| masque::Error::input(format!("{}: {e}", a.problem.display())))?;
-    let constrained = s.dirichlet.n_constrained();
-    let mut el = masque::fem::Elasticity::new(mesh.vertices.len(), &mesh.tets)?;
-    let u = el.solve(&mesh.vertices, &s.lame, s.alpha, s.rhs, &s.dirichlet)?;
-    let f = post::element_fields(&mesh.vertices, &mesh.tets, &s.lame, &u);
-    let max_u = u.iter().map(|v| v.norm()).fold(0.0, f64::max);
-    let max_vm = f.von_mises.iter().copied().fold(0.0, f64::max);
-    mesh.data.set_point(DataArray::vectors("displacement", &u));
-    mesh.data.set_cell(DataArray::with_components(
-        "strain",
-        6,
-        post::voigt(&f.strain),
-    ));
-    mesh.data.set_cell(DataArray::with_components(
-        "stress",
-        6,
-        post::voigt(&f.stress),
-    ));
-    mesh.data
-        .set_cell(DataArray::scalars("von_mises", f.von_mises.clone()));
+    let s = problem::solve_problem(&prob, &mesh).map_err(|e| e.in_file(&a.problem))?;
+    let u = &s.displacement;
+    mesh.data.set_point(DataArray::vectors("displacement", u));
+    s.fields.attach(&mut mesh.data);
     masque::io::write_tet_mesh(&a.out, &mesh)?;
+    let el = &s.elasticity;
     let t = el.timings;
     let r = Report {
         nodes: mesh.vertices.len(),
         tets: mesh.tets.len(),
         dofs: el.n_dofs(),
-        constrained_dofs: constrained,
+        constrained_dofs: s.constrained_dofs,
         factor_nnz: el.factor_nnz(),
         read_s,
         pattern_s: t.pattern_s,
@@ -80,8 +66,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         factor_s: t.factor_s,
         solve_s: t.solve_s,
         total_s: t0.elapsed().as_secs_f64(),
-        max_displacement: max_u,
-        max_von_mises: max_vm,
+        max_displacement: u.iter().map(|v| v.norm()).fold(0.0, f64::max),
+        max_von_mises: s.fields.von_mises.iter().copied().fold(0.0, f64::max),
         output: a.out.display().to_string(),
     };
     if a.json {

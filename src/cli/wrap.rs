@@ -77,7 +77,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let report_path = super::prepare_output(&a.out, a.report.as_deref())?;
     masque::io::write_surface(&a.out, &w.surface)?;
     let json = serde_json::to_string_pretty(&w.report)?;
-    super::write_json(&report_path, &json)?;
+    masque::io::write_text(&report_path, &json)?;
     if let Some(dir) = &a.series {
         let s = w.labelled_surface();
         masque::io::write_surface(&dir.join("wrapped.vtp"), &s)?;

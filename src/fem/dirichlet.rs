@@ -6,7 +6,7 @@
 
 use super::assembly::DofPattern;
 use crate::error::{Error, Result};
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 /// Prescribed values per dof (None = free).
 #[derive(Clone, Debug)]
@@ -115,5 +115,136 @@ impl Dirichlet {
             }
         }
         Ok(())
+    }
+}
+
+/// Nodes whose three dofs are expressed in a local orthonormal frame, so
+/// that one component can be prescribed and the others left free: the
+/// exact normal-only (sliding) constraint, u·n = ḡ·n with the tangential
+/// components free, without a penalty. With T = Q on a framed node's dofs
+/// (the rows of Q its axes, the first the normal) and the identity
+/// elsewhere, the system K u = f becomes (T K Tᵀ)(T u) = T f; the framed
+/// node's first local dof is the normal component, prescribed like any
+/// other dof by [`Dirichlet`], and u = Tᵀ(T u) recovers the global field.
+#[derive(Clone, Debug)]
+pub struct LocalFrames {
+    frames: Vec<Option<Matrix3<f64>>>,
+}
+
+impl LocalFrames {
+    pub fn new(n_nodes: usize) -> Self {
+        LocalFrames {
+            frames: vec![None; n_nodes],
+        }
+    }
+
+    /// Give node `i` the frame whose first axis is the unit `normal`.
+    pub fn set_normal(&mut self, i: usize, normal: &Vector3<f64>) {
+        self.frames[i] = Some(frame(normal));
+    }
+
+    /// The frame of node `i` (rows: normal, two tangents), if it has one.
+    pub fn get(&self, i: usize) -> Option<&Matrix3<f64>> {
+        self.frames[i].as_ref()
+    }
+
+    /// Number of framed nodes.
+    pub fn count(&self) -> usize {
+        self.frames.iter().filter(|f| f.is_some()).count()
+    }
+
+    /// K ← T K Tᵀ on the upper-triangular `values` of a matrix with this
+    /// pattern (`tets`: its connectivity): node after node, the blocks of a
+    /// framed node's row become Q·K_ij and its diagonal block Q·K_ii·Qᵀ (the
+    /// transforms act on different dofs, so their order does not matter).
+    pub fn rotate_matrix(&self, pattern: &DofPattern, tets: &[[usize; 4]], values: &mut [f64]) {
+        let neighbours = self.framed_neighbours(tets);
+        for (i, q) in self.frames.iter().enumerate() {
+            if let Some(q) = q {
+                rotate_row(pattern, values, i, q, &neighbours[i]);
+            }
+        }
+    }
+
+    /// Local components to global ones: u_i ← Qᵀ u_i on the framed nodes.
+    pub fn to_global(&self, u: &mut [Vector3<f64>]) {
+        for (ui, q) in u.iter_mut().zip(&self.frames) {
+            if let Some(q) = q {
+                *ui = q.transpose() * *ui;
+            }
+        }
+    }
+
+    /// For each framed node: every other node it shares a tet with.
+    fn framed_neighbours(&self, tets: &[[usize; 4]]) -> Vec<Vec<usize>> {
+        let mut out = vec![Vec::new(); self.frames.len()];
+        for t in tets {
+            for &a in t {
+                if self.frames[a].is_some() {
+                    out[a].extend(t.iter().copied().filter(|&b| b != a));
+                }
+            }
+        }
+        for l in &mut out {
+            l.sort_unstable();
+            l.dedup();
+        }
+        out
+    }
+}
+
+/// An orthonormal frame whose first row is the unit normal `n`.
+fn frame(n: &Vector3<f64>) -> Matrix3<f64> {
+    let n = n.normalize();
+    let helper = if n.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let t1 = n.cross(&helper).normalize();
+    let t2 = n.cross(&t1);
+    Matrix3::from_rows(&[n.transpose(), t1.transpose(), t2.transpose()])
+}
+
+/// The 3×3 block K_ij (rows of node i, columns of node j) of the upper
+/// triangle, and where each of its entries is stored.
+fn block_positions(pattern: &DofPattern, i: usize, j: usize) -> [[usize; 3]; 3] {
+    let mut at = [[0; 3]; 3];
+    for (r, row) in at.iter_mut().enumerate() {
+        for (c, p) in row.iter_mut().enumerate() {
+            *p = if i < j {
+                pattern.position(i, r, j, c)
+            } else {
+                pattern.position(j, c, i, r)
+            };
+        }
+    }
+    at
+}
+
+/// K ← T K Tᵀ for T = Q on node i's dofs only.
+fn rotate_row(pattern: &DofPattern, values: &mut [f64], i: usize, q: &Matrix3<f64>, nbrs: &[usize]) {
+    for &j in nbrs {
+        let at = block_positions(pattern, i, j);
+        let b = q * Matrix3::from_fn(|r, c| values[at[r][c]]);
+        for r in 0..3 {
+            for c in 0..3 {
+                values[at[r][c]] = b[(r, c)];
+            }
+        }
+    }
+    let mut d = Matrix3::zeros();
+    for r in 0..3 {
+        for c in r..3 {
+            let v = values[pattern.position(i, r, i, c)];
+            d[(r, c)] = v;
+            d[(c, r)] = v;
+        }
+    }
+    let d = q * d * q.transpose();
+    for r in 0..3 {
+        for c in r..3 {
+            values[pattern.position(i, r, i, c)] = d[(r, c)];
+        }
     }
 }

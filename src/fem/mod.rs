@@ -22,7 +22,7 @@ pub mod solver;
 pub mod verify;
 
 pub use assembly::DofPattern;
-pub use dirichlet::Dirichlet;
+pub use dirichlet::{Dirichlet, LocalFrames};
 pub use material::{Material, MaterialMap};
 pub use solver::{Cholesky, Ordering};
 

@@ -1,6 +1,7 @@
 //! Post-processing per element: strain, stress (Hooke's law of eq. 2.1) and von Mises.
 
 use super::element::p1_gradients;
+use crate::mesh::{Attributes, DataArray};
 use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
 
@@ -44,6 +45,17 @@ pub fn element_fields(
         strain: per.iter().map(|x| x.0).collect(),
         stress: per.iter().map(|x| x.1).collect(),
         von_mises: per.iter().map(|x| x.2).collect(),
+    }
+}
+
+impl ElementFields {
+    /// Write the fields as cell data `strain` and `stress` (6 Voigt
+    /// components each, see [`voigt`]) and `von_mises`, the names ParaView
+    /// shows.
+    pub fn attach(&self, data: &mut Attributes) {
+        data.set_cell(DataArray::with_components("strain", 6, voigt(&self.strain)));
+        data.set_cell(DataArray::with_components("stress", 6, voigt(&self.stress)));
+        data.set_cell(DataArray::scalars("von_mises", self.von_mises.clone()));
     }
 }
 

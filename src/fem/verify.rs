@@ -1,9 +1,10 @@
 //! Verification problems with known answers, shared by the tests and by
-//! `masque validate fem`: the patch test, a manufactured solution on the unit
+//! `masque demo` (stage "fem"): the patch test, a manufactured solution on the unit
 //! cube, and the Lamé thick-walled sphere under internal pressure.
 
 use super::{element::p1_gradients, loads, Dirichlet, Elasticity, Material};
 use crate::error::Result;
+use crate::rng::SplitMix;
 use crate::mesh::{generate, topology, DataArray, TetMesh};
 use nalgebra::{Matrix3, Point3, Vector3};
 use std::f64::consts::PI;
@@ -242,14 +243,12 @@ pub fn lame_sphere_solution(level: usize, layers: usize) -> Result<(TetMesh, Lam
         .collect();
     let mut mesh: TetMesh = generate::spherical_shell_with_radii(Point3::origin(), level, &radii);
     let n = mesh.vertices.len();
-    let boundary = topology::boundary_faces(&mesh);
-    let inner_faces: Vec<[usize; 3]> = boundary
-        .iter()
-        .filter(|(f, _, _)| {
+    let inner_faces: Vec<[usize; 3]> = topology::boundary_triangles(&mesh)
+        .into_iter()
+        .filter(|f| {
             f.iter()
                 .all(|&v| mesh.vertices[v].coords.norm() < 0.5 * (a + b))
         })
-        .map(|x| x.0)
         .collect();
     let mut rhs = vec![0.0; 3 * n];
     loads::add_pressure(&mesh.vertices, &inner_faces, &vec![-pr; n], &mut rhs);
@@ -296,20 +295,4 @@ pub fn lame_sphere_solution(level: usize, layers: usize) -> Result<(TetMesh, Lam
         max_rel_error: all,
     };
     Ok((mesh, result))
-}
-
-/// A small deterministic generator (SplitMix64) so results do not depend on a crate version.
-pub struct SplitMix(pub u64);
-
-impl SplitMix {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    pub fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
 }

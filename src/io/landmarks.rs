@@ -1,5 +1,6 @@
 //! Landmarks as plain CSV: `name,x,y,z`, or `name,surface,x,y,z` (the
-//! phantom's `landmarks.csv`, surface `skull` or `face`), with a header line.
+//! phantom's `landmarks.csv`, surface `skull` or `face`), with a header
+//! line: the one reader ([`read_csv`]) and writer ([`write_csv`]) of the crate.
 
 use crate::error::{Error, Result};
 use nalgebra::Point3;
@@ -11,6 +12,32 @@ pub struct Landmark {
     /// The surface it lies on, when the file says (`skull`, `face`, …).
     pub surface: Option<String>,
     pub point: Point3<f64>,
+}
+
+/// Write landmarks as CSV (6 decimals: a micrometre), with the `surface`
+/// column when any landmark has a surface.
+pub fn to_csv(landmarks: &[Landmark]) -> String {
+    use std::fmt::Write as _;
+    let with_surface = landmarks.iter().any(|l| l.surface.is_some());
+    let mut out = String::from(if with_surface {
+        "name,surface,x,y,z\n"
+    } else {
+        "name,x,y,z\n"
+    });
+    for l in landmarks {
+        let surface = match (with_surface, &l.surface) {
+            (false, _) => String::new(),
+            (true, s) => format!("{},", s.as_deref().unwrap_or("")),
+        };
+        let p = l.point;
+        let _ = writeln!(out, "{},{surface}{:.6},{:.6},{:.6}", l.name, p.x, p.y, p.z);
+    }
+    out
+}
+
+/// Write a landmark CSV atomically.
+pub fn write_csv(path: &Path, landmarks: &[Landmark]) -> Result<()> {
+    super::write_text(path, &to_csv(landmarks))
 }
 
 /// Read a landmark CSV. Errors name the file and line.

@@ -183,6 +183,11 @@ pub fn atomic_write(
     Ok(())
 }
 
+/// Write a text (JSON, CSV, TOML, Markdown) to `path` atomically.
+pub fn write_text(path: &Path, text: &str) -> Result<()> {
+    atomic_write(path, |w| w.write_all(text.as_bytes()))
+}
+
 /// Parse helper for text formats: the next whitespace token as a number.
 pub(crate) fn parse_num<T: std::str::FromStr>(
     tok: Option<&str>,

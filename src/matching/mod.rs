@@ -17,6 +17,10 @@
 //! every step; `updated` refactorises on Ω_k every `refactor_every` accepted
 //! steps (symbolic analysis reused). Loads are always assembled on Ω_k.
 
+mod target;
+
+pub use target::{target_grid, GridSpacing};
+
 use crate::error::{Error, Result};
 use crate::fem::{loads, Dirichlet, Elasticity, Material};
 use crate::geometry::Grid;
@@ -174,29 +178,12 @@ pub fn match_shape(
         .ok_or_else(|| Error::input("the template has no vertices"))?;
     let diag = (hi - lo).norm();
     // Boundary faces, outward; the load leaves out the excluded patches.
-    let all_faces: Vec<[usize; 3]> = topology::boundary_faces(template)
-        .into_iter()
-        .map(|f| f.0)
-        .collect();
-    let label = {
-        let mut m = std::collections::HashMap::new();
-        for (f, &p) in template.faces.iter().zip(&template.face_patches) {
-            let mut k = *f;
-            k.sort_unstable();
-            m.insert(k, p);
-        }
-        m
-    };
+    let all_faces = topology::boundary_triangles(template);
     let loaded: Vec<[usize; 3]> = all_faces
         .iter()
-        .filter(|f| {
-            let mut k = **f;
-            k.sort_unstable();
-            !label
-                .get(&k)
-                .is_some_and(|p| opts.exclude_patches.contains(p))
-        })
-        .copied()
+        .zip(topology::face_labels(template, &all_faces))
+        .filter(|(_, p)| !p.is_some_and(|p| opts.exclude_patches.contains(&p)))
+        .map(|(f, _)| *f)
         .collect();
     if loaded.is_empty() {
         return Err(Error::input(

@@ -6,7 +6,7 @@
 //! tissue) keep one, since their tets stay joined around the front. Both
 //! sides of every cut face become labelled boundary faces.
 
-use super::{DataArray, TetMesh, TET_FACES};
+use super::{face_key, DataArray, TetMesh, TET_FACES};
 use crate::error::{Error, Result};
 use std::collections::{HashMap, HashSet};
 
@@ -21,11 +21,6 @@ pub struct Opened {
     pub faces: usize,
 }
 
-fn key(mut f: [usize; 3]) -> [usize; 3] {
-    f.sort_unstable();
-    f
-}
-
 /// Interior faces between two tets of `side` Some(true) and Some(false)
 /// (tets with `None` are not cut from anything): the faces that separate
 /// the tets on one side of a surface from those on the other.
@@ -35,7 +30,7 @@ pub fn faces_between(mesh: &TetMesh, side: impl Fn(usize) -> Option<bool>) -> Ve
     let mut out = Vec::new();
     for (t, tet) in mesh.tets.iter().enumerate() {
         for lf in TET_FACES {
-            let k = key(lf.map(|i| tet[i]));
+            let k = face_key(lf.map(|i| tet[i]));
             match owner.remove(&k) {
                 Some(o) => {
                     if let (Some(a), Some(b)) = (sides[o], sides[t]) {
@@ -65,12 +60,12 @@ pub fn open(mesh: &TetMesh, cut: &[[usize; 3]], patch: i32) -> Result<Opened> {
     for (t, tet) in mesh.tets.iter().enumerate() {
         for (f, lf) in TET_FACES.iter().enumerate() {
             face_tets
-                .entry(key(lf.map(|i| tet[i])))
+                .entry(face_key(lf.map(|i| tet[i])))
                 .or_default()
                 .push((t, f));
         }
     }
-    let cut: HashSet<[usize; 3]> = cut.iter().map(|&f| key(f)).collect();
+    let cut: HashSet<[usize; 3]> = cut.iter().map(|&f| face_key(f)).collect();
     for f in &cut {
         match face_tets.get(f).map(Vec::len) {
             Some(2) => {}
@@ -124,7 +119,7 @@ pub fn open(mesh: &TetMesh, cut: &[[usize; 3]], patch: i32) -> Result<Opened> {
                 if !f.contains(&v) {
                     continue;
                 }
-                let k = key(f);
+                let k = face_key(f);
                 if cut.contains(&k) {
                     continue;
                 }
@@ -175,7 +170,7 @@ pub fn open(mesh: &TetMesh, cut: &[[usize; 3]], patch: i32) -> Result<Opened> {
     let mut face_patches = Vec::with_capacity(faces.capacity());
     for (f, &p) in mesh.faces.iter().zip(&mesh.face_patches) {
         let owner = face_tets
-            .get(&key(*f))
+            .get(&face_key(*f))
             .and_then(|o| (o.len() == 1).then(|| o[0].0));
         faces.push(match owner {
             Some(t) => renumber(t, *f),
@@ -193,7 +188,7 @@ pub fn open(mesh: &TetMesh, cut: &[[usize; 3]], patch: i32) -> Result<Opened> {
             .collect();
         // A cut face whose three nodes all stayed single (each on the
         // slit's front) is not opened: its two tets still share it.
-        if key(sides[0]) == key(sides[1]) {
+        if face_key(sides[0]) == face_key(sides[1]) {
             continue;
         }
         opened += 1;

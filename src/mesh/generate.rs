@@ -192,22 +192,13 @@ pub fn star_volume(surface: &[Point3<f64>], level: usize, center: Point3<f64>) -
     for k in 1..=level {
         let (bottom, top) = (&node[k - 1], &node[k]);
         let children = &levels[k];
-        for (i, &[a, b, c]) in levels[k - 1].iter().enumerate() {
-            let (ab, ca, bc) = (
-                children[4 * i][1],
-                children[4 * i][2],
-                children[4 * i + 1][1],
-            );
-            let (ba, bb, bcn) = (bottom[a], bottom[b], bottom[c]);
-            let (ta, tb, tc) = (top[a], top[b], top[c]);
-            let (mab, mbc, mca) = (top[ab], top[bc], top[ca]);
-            tets.push([ba, ta, mab, mca]);
-            tets.push([bb, tb, mbc, mab]);
-            tets.push([bcn, tc, mca, mbc]);
-            tets.push([ba, mbc, bb, mab]);
-            tets.push([ba, mbc, mab, mca]);
-            tets.push([ba, mbc, mca, bcn]);
-            tets.push([ba, mbc, bcn, bb]);
+        for (i, tri) in levels[k - 1].iter().enumerate() {
+            let mids = child_midpoints(children, i);
+            tets.extend_from_slice(&transition_tets(
+                tri.map(|v| bottom[v]),
+                tri.map(|v| top[v]),
+                mids.map(|v| top[v]),
+            ));
         }
     }
     let centre = vertices.len();
@@ -305,11 +296,7 @@ pub fn prisms_on_layers(
             }
             // A cyclic shift keeps the orientation, a swap reverses it.
             let even = s == *tri || s == [tri[1], tri[2], tri[0]] || s == [tri[2], tri[0], tri[1]];
-            let [a, b, c] = s;
-            let (v0, v1, v2) = (lo + a, lo + b, lo + c);
-            let (w0, w1, w2) = (hi + a, hi + b, hi + c);
-            // Positive for a right prism over a counter-clockwise base.
-            let mut cell = [[v0, v1, v2, w2], [v0, w1, v1, w2], [v0, w0, w1, w2]];
+            let mut cell = prism_tets(s.map(|v| lo + v), s.map(|v| hi + v));
             if !even {
                 for t in &mut cell {
                     t.swap(0, 1);
@@ -325,6 +312,40 @@ pub fn prisms_on_layers(
         }
     }
     mesh
+}
+
+/// The three tets of the prism between the bottom triangle `[v0, v1, v2]`
+/// and the top `[w0, w1, w2]` above it, every diagonal of its quad sides
+/// from the bottom of the vertex that comes first: positive for a right
+/// prism over a counter-clockwise base.
+fn prism_tets([v0, v1, v2]: [usize; 3], [w0, w1, w2]: [usize; 3]) -> [[usize; 4]; 3] {
+    [[v0, v1, v2, w2], [v0, w1, v1, w2], [v0, w0, w1, w2]]
+}
+
+/// The midpoints `[ab, bc, ca]` of icosphere triangle `i` of one level,
+/// read off its children on the next (`children`: that level's triangles;
+/// see [`icosphere_levels`]).
+fn child_midpoints(children: &[[usize; 3]], i: usize) -> [usize; 3] {
+    [children[4 * i][1], children[4 * i + 1][1], children[4 * i][2]]
+}
+
+/// The seven tets of the cell between a coarse triangle `[a, b, c]` and its
+/// four children on a finer shell (corners `fine`, edge midpoints `mid` =
+/// `[ab, bc, ca]`): a corner tet at each corner and the octahedron in the
+/// middle cut along the diagonal from coarse `a` to fine `bc`. The quad side
+/// faces, with a vertex at the middle of their fine edge, are cut the same
+/// way from both sides, so neighbouring cells conform.
+fn transition_tets(coarse: [usize; 3], fine: [usize; 3], mid: [usize; 3]) -> [[usize; 4]; 7] {
+    let ([ba, bb, bc], [ta, tb, tc], [mab, mbc, mca]) = (coarse, fine, mid);
+    [
+        [ba, ta, mab, mca],
+        [bb, tb, mbc, mab],
+        [bc, tc, mca, mbc],
+        [ba, mbc, bb, mab],
+        [ba, mbc, mab, mca],
+        [ba, mbc, mca, bc],
+        [ba, mbc, bc, bb],
+    ]
 }
 
 /// A spherical shell r ≤ |x − c| ≤ R: an icosphere of the given level,
@@ -356,15 +377,7 @@ pub fn spherical_shell_with_radii(center: Point3<f64>, level: usize, radii: &[f6
     layered_prisms(&inner, &outer, &s.triangles, &spacing)
 }
 
-/// A spherical shell graded outwards: fine (icosphere `level`) on its inner
-/// sphere, coarser outwards. From the inner sphere: one prism layer at
-/// `level`, half an edge thick; then `coarsenings` times a transition layer
-/// halving the resolution (7 tets per coarse triangle and its 4 children,
-/// as in [`star_volume`]) followed, except after the last, by a prism layer
-/// at the coarser level, each layer about as thick as its triangles are wide;
-/// the thicknesses are scaled so that the outer radius is `big_r`. Elements
-/// stay near isotropic, and the node count is about twice the inner
-/// sphere's (the outer layers are coarse).
+/// A [`graded_shell`]: its tets and where each node sits.
 pub struct GradedShell {
     pub mesh: TetMesh,
     /// For node v: the shell it lies on (0 = the inner sphere) …
@@ -387,6 +400,15 @@ pub fn graded_shell_thickness(level: usize, coarsenings: usize) -> f64 {
     (2.0f64.powi(coarsenings as i32 + 1) - 2.5) * 1.05 / (1u64 << level) as f64
 }
 
+/// A spherical shell graded outwards: fine (icosphere `level`) on its inner
+/// sphere, coarser outwards. From the inner sphere: one prism layer at
+/// `level`, half an edge thick; then `coarsenings` times a transition layer
+/// halving the resolution (7 tets per coarse triangle and its 4 children,
+/// as in [`star_volume`]) followed, except after the last, by a prism layer
+/// at the coarser level, each layer about as thick as its triangles are wide;
+/// the thicknesses are scaled so that the outer radius is `big_r`. Elements
+/// stay near isotropic, and the node count is about twice the inner
+/// sphere's (the outer layers are coarse).
 pub fn graded_shell(
     center: Point3<f64>,
     r: f64,
@@ -431,36 +453,19 @@ pub fn graded_shell(
         let (k_lo, k_hi) = (shells[j - 1].0, shells[j].0);
         if k_lo == k_hi {
             for tri in &tri_levels[k_lo] {
-                let [a, b, c] = {
-                    let mut s = *tri;
-                    s.sort_unstable();
-                    s
-                };
-                let (v0, v1, v2) = (lo + a, lo + b, lo + c);
-                let (w0, w1, w2) = (hi + a, hi + b, hi + c);
-                tets.extend_from_slice(&[[v0, v1, v2, w2], [v0, w1, v1, w2], [v0, w0, w1, w2]]);
+                let s = super::face_key(*tri);
+                tets.extend_from_slice(&prism_tets(s.map(|v| lo + v), s.map(|v| hi + v)));
             }
         } else {
             // Fine shell `lo` (level k_lo), coarse shell `hi` (k_lo − 1).
             let children = &tri_levels[k_lo];
-            for (i, &[a, b, c]) in tri_levels[k_hi].iter().enumerate() {
-                let (ab, ca, bc) = (
-                    children[4 * i][1],
-                    children[4 * i][2],
-                    children[4 * i + 1][1],
-                );
-                let (ba, bb, bcn) = (hi + a, hi + b, hi + c);
-                let (ta, tb, tc) = (lo + a, lo + b, lo + c);
-                let (mab, mbc, mca) = (lo + ab, lo + bc, lo + ca);
-                tets.extend_from_slice(&[
-                    [ba, ta, mab, mca],
-                    [bb, tb, mbc, mab],
-                    [bcn, tc, mca, mbc],
-                    [ba, mbc, bb, mab],
-                    [ba, mbc, mab, mca],
-                    [ba, mbc, mca, bcn],
-                    [ba, mbc, bcn, bb],
-                ]);
+            for (i, tri) in tri_levels[k_hi].iter().enumerate() {
+                let mids = child_midpoints(children, i);
+                tets.extend_from_slice(&transition_tets(
+                    tri.map(|v| hi + v),
+                    tri.map(|v| lo + v),
+                    mids.map(|v| lo + v),
+                ));
             }
         }
     }

@@ -8,8 +8,10 @@
 pub mod crack;
 mod data;
 pub mod generate;
+pub mod labels;
 pub mod quality;
 pub mod refine;
+pub mod select;
 pub mod smooth;
 pub mod topology;
 
@@ -52,6 +54,13 @@ pub fn smoothed_vertex_normals(
         normal = next;
     }
     normal.into_iter().map(|v| v.normalize()).collect()
+}
+
+/// A face's vertices in increasing order: the key under which the faces of
+/// neighbouring tets (which list them in opposite orders) meet.
+pub fn face_key(mut f: [usize; 3]) -> [usize; 3] {
+    f.sort_unstable();
+    f
 }
 
 /// Local vertex indices of the four faces of a tet, each oriented outward

@@ -148,7 +148,7 @@ pub fn improve_quality_with(
 /// whose boundary must not move).
 pub fn interior_nodes(mesh: &TetMesh) -> Vec<bool> {
     let mut free = vec![true; mesh.vertices.len()];
-    for (f, _, _) in super::topology::boundary_faces(mesh) {
+    for f in super::topology::boundary_triangles(mesh) {
         for v in f {
             free[v] = false;
         }

@@ -1,7 +1,7 @@
 //! Topology: boundary extraction, connected components, duplicate-vertex
 //! merging and the watertight / manifold / orientation checks of surfaces.
 
-use super::{TetMesh, TriMesh, TET_FACES};
+use super::{face_key, TetMesh, TriMesh, TET_FACES};
 use nalgebra::Point3;
 use std::collections::HashMap;
 
@@ -27,10 +27,55 @@ impl Boundary {
     }
 }
 
+impl Boundary {
+    /// The part of the boundary made of the faces `keep` accepts (by
+    /// boundary face index), with its own compact numbering (vertices in
+    /// order of first use) and the volume node of each vertex; the patch
+    /// labels come along.
+    pub fn sub_surface(&self, keep: impl Fn(usize) -> bool) -> SubSurface {
+        let s = &self.surface;
+        let kept: Vec<usize> = (0..s.triangles.len()).filter(|&t| keep(t)).collect();
+        let mut local = vec![usize::MAX; s.vertices.len()];
+        let mut to_volume = Vec::new();
+        let triangles = kept
+            .iter()
+            .map(|&t| {
+                s.triangles[t].map(|v| {
+                    if local[v] == usize::MAX {
+                        local[v] = to_volume.len();
+                        to_volume.push(v);
+                    }
+                    local[v]
+                })
+            })
+            .collect();
+        let mut surface = TriMesh::new(to_volume.iter().map(|&v| s.vertices[v]).collect(), triangles);
+        if s.patches.len() == s.triangles.len() {
+            surface.patches = kept.iter().map(|&t| s.patches[t]).collect();
+        }
+        let to_volume = to_volume.iter().map(|&v| self.to_volume[v]).collect();
+        SubSurface { surface, to_volume }
+    }
+
+    /// The boundary faces labelled `patch`, as a [`SubSurface`].
+    pub fn patch(&self, patch: i32) -> SubSurface {
+        self.sub_surface(|t| self.surface.patches.get(t) == Some(&patch))
+    }
+}
+
+/// A part of a tet mesh's boundary as a surface of its own.
+#[derive(Clone, Debug)]
+pub struct SubSurface {
+    /// Outward, compact numbering, patch labels of the faces kept.
+    pub surface: TriMesh,
+    /// Volume node of each surface vertex.
+    pub to_volume: Vec<usize>,
+}
+
 /// Label every boundary face (outward, as [`boundary_faces`] gives them)
 /// with `label(corners)`, replacing the mesh's labelled faces.
 pub fn label_boundary(mesh: &mut TetMesh, label: impl Fn(&[Point3<f64>; 3]) -> i32) {
-    let faces: Vec<[usize; 3]> = boundary_faces(mesh).into_iter().map(|f| f.0).collect();
+    let faces = boundary_triangles(mesh);
     mesh.face_patches = faces
         .iter()
         .map(|f| label(&f.map(|v| mesh.vertices[v])))
@@ -38,15 +83,25 @@ pub fn label_boundary(mesh: &mut TetMesh, label: impl Fn(&[Point3<f64>; 3]) -> i
     mesh.faces = faces;
 }
 
-/// Faces that belong to exactly one tet, oriented outward (for positively
-/// oriented tets), in volume numbering, with the owning tet and local face.
-pub fn boundary_faces(mesh: &TetMesh) -> Vec<([usize; 3], usize, usize)> {
+/// A face that belongs to exactly one tet.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BoundaryFace {
+    /// Its nodes in volume numbering, oriented outward (for a positively
+    /// oriented tet).
+    pub nodes: [usize; 3],
+    /// The tet it belongs to …
+    pub tet: usize,
+    /// … and its local face index there (0..4, see [`TET_FACES`]).
+    pub local: usize,
+}
+
+/// The faces that belong to exactly one tet, ordered by their tet and
+/// local face (so the order does not depend on the sort of keys).
+pub fn boundary_faces(mesh: &TetMesh) -> Vec<BoundaryFace> {
     let mut keys: Vec<([usize; 3], u32, u8)> = Vec::with_capacity(mesh.tets.len() * 4);
     for (t, tet) in mesh.tets.iter().enumerate() {
         for (f, lf) in TET_FACES.iter().enumerate() {
-            let mut k = [tet[lf[0]], tet[lf[1]], tet[lf[2]]];
-            k.sort_unstable();
-            keys.push((k, t as u32, f as u8));
+            keys.push((face_key(lf.map(|i| tet[i])), t as u32, f as u8));
         }
     }
     keys.sort_unstable();
@@ -59,16 +114,41 @@ pub fn boundary_faces(mesh: &TetMesh) -> Vec<([usize; 3], usize, usize)> {
         }
         if j - i == 1 {
             let (_, t, f) = keys[i];
-            let (t, f) = (t as usize, f as usize);
-            let tet = mesh.tets[t];
-            let lf = TET_FACES[f];
-            out.push(([tet[lf[0]], tet[lf[1]], tet[lf[2]]], t, f));
+            let (tet, local) = (t as usize, f as usize);
+            out.push(BoundaryFace {
+                nodes: TET_FACES[local].map(|k| mesh.tets[tet][k]),
+                tet,
+                local,
+            });
         }
         i = j;
     }
-    // Sort by owning tet so the order does not depend on the sort of keys.
-    out.sort_unstable_by_key(|x| (x.1, x.2));
+    out.sort_unstable_by_key(|b| (b.tet, b.local));
     out
+}
+
+/// The nodes of every boundary face (outward, volume numbering), in the
+/// order of [`boundary_faces`].
+pub fn boundary_triangles(mesh: &TetMesh) -> Vec<[usize; 3]> {
+    boundary_faces(mesh).into_iter().map(|f| f.nodes).collect()
+}
+
+/// The patch label of each of `faces` (any vertex order) among the mesh's
+/// labelled faces; None where a face is not labelled.
+pub fn face_labels(mesh: &TetMesh, faces: &[[usize; 3]]) -> Vec<Option<i32>> {
+    if mesh.faces.is_empty() {
+        return vec![None; faces.len()];
+    }
+    let label: HashMap<[usize; 3], i32> = mesh
+        .faces
+        .iter()
+        .zip(&mesh.face_patches)
+        .map(|(f, &p)| (face_key(*f), p))
+        .collect();
+    faces
+        .iter()
+        .map(|f| label.get(&face_key(*f)).copied())
+        .collect()
 }
 
 /// Extract the boundary surface of a tet mesh. Labelled faces of the mesh
@@ -79,46 +159,28 @@ pub fn extract_boundary(mesh: &TetMesh) -> Boundary {
     let mut local = vec![usize::MAX; mesh.vertices.len()];
     let mut to_volume = Vec::new();
     let mut triangles = Vec::with_capacity(faces.len());
-    let mut face_tet = Vec::with_capacity(faces.len());
-    for (tri, t, f) in &faces {
-        let mut lt = [0; 3];
-        for k in 0..3 {
-            let v = tri[k];
+    for f in &faces {
+        triangles.push(f.nodes.map(|v| {
             if local[v] == usize::MAX {
                 local[v] = to_volume.len();
                 to_volume.push(v);
             }
-            lt[k] = local[v];
-        }
-        triangles.push(lt);
-        face_tet.push((*t, *f));
+            local[v]
+        }));
     }
     let vertices = to_volume.iter().map(|&v| mesh.vertices[v]).collect();
     let mut surface = TriMesh::new(vertices, triangles);
     if !mesh.faces.is_empty() {
-        let label: HashMap<[usize; 3], i32> = mesh
-            .faces
-            .iter()
-            .zip(&mesh.face_patches)
-            .map(|(f, &p)| {
-                let mut k = *f;
-                k.sort_unstable();
-                (k, p)
-            })
-            .collect();
-        surface.patches = faces
-            .iter()
-            .map(|(tri, _, _)| {
-                let mut k = *tri;
-                k.sort_unstable();
-                label.get(&k).copied().unwrap_or(-1)
-            })
+        let nodes: Vec<[usize; 3]> = faces.iter().map(|f| f.nodes).collect();
+        surface.patches = face_labels(mesh, &nodes)
+            .into_iter()
+            .map(|p| p.unwrap_or(-1))
             .collect();
     }
     Boundary {
         surface,
         to_volume,
-        face_tet,
+        face_tet: faces.iter().map(|f| (f.tet, f.local)).collect(),
     }
 }
 

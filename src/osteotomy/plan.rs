@@ -29,70 +29,24 @@
 //! file = "landmarks.csv"
 //! ```
 //!
-//! Bone selections pick nodes of the skull boundary (faces labelled
-//! `skull_patch`): `{ planes = [...] }` (on the positive side of every
-//! plane, (x − point)·normal ≥ 0: a Le Fort I cut and the midline),
-//! `{ box = { min, max } }`, `{ patch = k }` (nodes of faces labelled k),
-//! `{ label = { name, value } }` (point data), `{ nodes = "file.txt" }`
-//! (0-based node indices, one per line or whitespace-separated, relative to
-//! the plan file), `{ weight = "name" }` (a scalar point-data array in
-//! [0, 1]: each node follows that fraction of the segment's motion, e.g. a
-//! cut's transition band carried from a coarser mesh by `masque generate
-//! refine`). All bone not in a segment stays fixed.
+//! Bone selections are those of [`crate::mesh::select`], taken on the
+//! skull boundary (nodes of faces labelled `skull_patch`): `{ planes = [...] }`
+//! (on the positive side of every plane, (x − point)·normal ≥ 0: a Le Fort I
+//! cut and the midline), `{ box = { min, max } }`, `{ patch = k }` (nodes of
+//! faces labelled k), `{ label = { name, value } }` (point data),
+//! `{ nodes = "file.txt" }` (0-based node indices, one per line or
+//! whitespace-separated, relative to the plan file), `{ weight = "name" }`
+//! (a scalar point-data array in [0, 1]: each node follows that fraction of
+//! the segment's motion, e.g. a cut's transition band carried from a coarser
+//! mesh by `masque generate refine`). All bone not in a segment stays fixed.
 
 use crate::error::{Error, Result};
 use crate::fem::problem::Materials;
+use crate::mesh::labels;
+pub use crate::mesh::select::{Plane, Select};
 use nalgebra::{Point3, Rotation3, Unit, Vector3};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
-
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Plane {
-    pub point: [f64; 3],
-    pub normal: [f64; 3],
-    /// Width (mm) of a transition band centred on the plane across which a
-    /// segment's motion fades smoothly to the fixed bone's (0: a sharp cut).
-    /// The tissue over a cut bridges the osteotomy gap; a jump in the bone's
-    /// displacement is not an H¹ boundary datum, so near a sharp cut the
-    /// solution does not converge under mesh refinement.
-    #[serde(default)]
-    pub blend: f64,
-}
-
-impl Plane {
-    /// The fraction of the motion at `x`: 1 on the normal's side, 0 on the
-    /// other, C² quintic smoothstep across the band (t = d/blend + 1/2,
-    /// s = 6t⁵ − 15t⁴ + 10t³).
-    pub fn weight(&self, x: &Point3<f64>) -> f64 {
-        let n = Vector3::from(self.normal).normalize();
-        let d = (x - Point3::from(self.point)).dot(&n);
-        if self.blend <= 0.0 {
-            return if d >= 0.0 { 1.0 } else { 0.0 };
-        }
-        let t = (d / self.blend + 0.5).clamp(0.0, 1.0);
-        t * t * t * (t * (6.0 * t - 15.0) + 10.0)
-    }
-}
-
-#[derive(Clone, Debug, Deserialize)]
-#[serde(rename_all = "snake_case", deny_unknown_fields)]
-pub enum BoneSelect {
-    Planes(Vec<Plane>),
-    Box {
-        min: [f64; 3],
-        max: [f64; 3],
-    },
-    Patch(i32),
-    Label {
-        name: String,
-        value: i32,
-    },
-    Nodes(PathBuf),
-    /// A scalar point-data array in [0, 1]: nodes with weight w > 0 follow
-    /// w × the segment's motion (a transition band at the cut).
-    Weight(String),
-}
 
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -108,7 +62,7 @@ pub struct Rotate {
 #[serde(deny_unknown_fields)]
 pub struct Segment {
     pub name: String,
-    pub select: BoneSelect,
+    pub select: Select,
     #[serde(default)]
     pub translate: [f64; 3],
     pub rotate: Option<Rotate>,
@@ -117,7 +71,7 @@ pub struct Segment {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Sliding {
-    pub select: BoneSelect,
+    pub select: Select,
 }
 
 /// A slit to open in the mask before solving (the oral fissure between
@@ -144,7 +98,7 @@ pub struct Region {
 }
 
 fn default_fissure_patch() -> i32 {
-    5
+    labels::FISSURE
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -154,7 +108,7 @@ pub struct LandmarkFile {
 }
 
 fn default_skull_patch() -> i32 {
-    1
+    labels::SKULL
 }
 
 #[derive(Debug, Deserialize)]
@@ -179,12 +133,19 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// Parse and check a plan; node files are read here, relative to `base`
+    /// (the plan file's folder), so that a bad one is refused before any work.
     pub fn from_toml(text: &str, source: &str, base: &Path) -> Result<Self> {
         let mut p: Plan = toml::from_str(text)
             .map_err(|e| Error::input(format!("{source}: {}", e.to_string().trim_end())))?;
         p.base = base.to_path_buf();
         p.source = source.to_string();
         p.check()?;
+        let selections = (p.segment.iter_mut().map(|s| &mut s.select))
+            .chain(p.sliding.iter_mut().map(|s| &mut s.select));
+        for s in selections {
+            s.resolve_files(base)?;
+        }
         Ok(p)
     }
 
@@ -227,21 +188,19 @@ impl Plan {
                     )));
                 }
             }
-            check_select(&s.select, &what)?;
+            s.select.check(&what)?;
         }
         for (k, s) in self.sliding.iter().enumerate() {
-            check_select(&s.select, &format!("{src}: sliding[{k}]"))?;
+            s.select.check(&format!("{src}: sliding[{k}]"))?;
         }
         for (k, f) in self.fissure.iter().enumerate() {
             let what = format!("{src}: fissure[{k}] '{}'", f.name);
-            check_select(&BoneSelect::Planes(vec![f.plane.clone()]), &what)?;
-            check_select(
-                &BoneSelect::Box {
-                    min: f.region.min,
-                    max: f.region.max,
-                },
-                &what,
-            )?;
+            Select::Planes(vec![f.plane.clone()]).check(&what)?;
+            Select::Box {
+                min: f.region.min,
+                max: f.region.max,
+            }
+            .check(&what)?;
             if f.plane.blend != 0.0 {
                 return Err(Error::input(format!(
                     "{what}: a fissure's plane has no blend (it is where the tissue is cut)"
@@ -256,42 +215,6 @@ impl Plan {
         }
         Ok(())
     }
-}
-
-fn check_select(sel: &BoneSelect, what: &str) -> Result<()> {
-    match sel {
-        BoneSelect::Planes(planes) => {
-            if planes.is_empty() {
-                return Err(Error::input(format!(
-                    "{what}: planes = [] selects everything; give at least one plane"
-                )));
-            }
-            for p in planes {
-                let n = Vector3::from(p.normal);
-                if !(p.blend >= 0.0 && p.blend.is_finite()) {
-                    return Err(Error::input(format!(
-                        "{what}: a plane's blend must be a width ≥ 0 mm (got {})",
-                        p.blend
-                    )));
-                }
-                if !(n.norm() > 0.0) || !p.point.iter().all(|x| x.is_finite()) {
-                    return Err(Error::input(format!(
-                        "{what}: a plane needs a finite point and a non-zero normal (got {:?}, {:?})",
-                        p.point, p.normal
-                    )));
-                }
-            }
-        }
-        BoneSelect::Box { min, max } => {
-            if (0..3).any(|k| !(min[k] <= max[k])) {
-                return Err(Error::input(format!(
-                    "{what}: box min {min:?} must be ≤ max {max:?}"
-                )));
-            }
-        }
-        _ => {}
-    }
-    Ok(())
 }
 
 impl Segment {

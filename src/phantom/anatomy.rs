@@ -25,7 +25,7 @@ pub struct SubjectParams {
 }
 
 impl SubjectParams {
-    pub fn random(id: &str, rng: &mut crate::fem::verify::SplitMix) -> Self {
+    pub fn random(id: &str, rng: &mut crate::rng::SplitMix) -> Self {
         let mut normal = || {
             // Box–Muller.
             let (u1, u2) = (rng.next_f64().max(1e-12), rng.next_f64());

@@ -4,13 +4,12 @@
 //! neurocranium alone), `landmarks.csv`.
 
 use super::model::{
-    generate_subject, GenOptions, Subject, SubjectParams, PATCH_EARS, PATCH_FACE, PATCH_RIM,
-    PATCH_SKULL,
+    generate_subject, GenOptions, SubjectParams,
 };
+use crate::mesh::labels;
 use crate::error::{Error, Result};
-use crate::fem::verify::SplitMix;
+use crate::rng::SplitMix;
 use crate::io;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// One subject's entry in `db.toml` (paths relative to the database folder).
@@ -65,20 +64,6 @@ impl Database {
     }
 }
 
-fn landmarks_csv(s: &Subject) -> String {
-    let mut out = String::from("name,surface,x,y,z\n");
-    for l in &s.landmarks {
-        let _ = writeln!(
-            out,
-            "{},{},{:.6},{:.6},{:.6}",
-            l.name, l.surface, l.point.x, l.point.y, l.point.z
-        );
-    }
-    out
-}
-
-/// Generate `n` subjects from `seed` into `dir` (created). Reproducible: the
-/// same seed and options give byte-identical files.
 /// The parameters of the subjects S00, S01, … of a database with this seed.
 pub fn subject_params(n: usize, seed: u64) -> Vec<SubjectParams> {
     let mut rng = SplitMix(seed);
@@ -87,6 +72,8 @@ pub fn subject_params(n: usize, seed: u64) -> Vec<SubjectParams> {
         .collect()
 }
 
+/// Generate `n` subjects from `seed` into `dir` (created). Reproducible: the
+/// same seed and options give byte-identical files.
 pub fn write_database(
     dir: &Path,
     n: usize,
@@ -143,8 +130,7 @@ pub fn write_database_layers(
         io::write_tet_mesh(&sub.join("mask.vtu"), &s.mask)?;
         io::write_tet_mesh(&sub.join("skull_volume.vtu"), &s.skull_volume)?;
         io::write_tet_mesh(&sub.join("cranium_volume.vtu"), &s.cranium_volume)?;
-        let csv = landmarks_csv(&s);
-        io::atomic_write(&sub.join("landmarks.csv"), |w| w.write_all(csv.as_bytes()))?;
+        io::landmarks::write_csv(&sub.join("landmarks.csv"), &s.landmarks)?;
         entries.push(SubjectEntry {
             id: id.clone(),
             sex: if params.sex > 0.5 {
@@ -174,15 +160,15 @@ pub fn write_database_layers(
             env!("CARGO_PKG_VERSION")
         ),
         patches: Patches {
-            skull: PATCH_SKULL,
-            face: PATCH_FACE,
-            ears: PATCH_EARS,
-            rim: PATCH_RIM,
+            skull: labels::SKULL,
+            face: labels::FACE,
+            ears: labels::EARS,
+            rim: labels::RIM,
         },
         subject: entries,
         root: dir.to_path_buf(),
     };
     let text = toml::to_string(&db).map_err(|e| Error::Numerical(e.to_string()))?;
-    io::atomic_write(&dir.join("db.toml"), |w| w.write_all(text.as_bytes()))?;
+    io::write_text(&dir.join("db.toml"), &text)?;
     Ok(db)
 }

@@ -31,5 +31,5 @@ pub use anatomy::SubjectParams;
 pub use database::{subject_params, write_database, write_database_layers, Database, SubjectEntry};
 pub use evaluate::{evaluate_wrap, WrapEvaluation};
 pub use model::{
-    generate_subject, GenOptions, Landmark, Subject, PATCH_EARS, PATCH_FACE, PATCH_RIM, PATCH_SKULL,
+    generate_subject, GenOptions, Subject,
 };

@@ -2,25 +2,13 @@
 
 use super::anatomy::Anatomy;
 pub use super::anatomy::SubjectParams;
-use crate::fem::verify::SplitMix;
+use crate::rng::SplitMix;
+use crate::io::landmarks::Landmark;
+use crate::mesh::labels::{EARS, FACE, RIM, SKULL};
 use crate::mesh::{generate, DataArray, TetMesh, TriMesh};
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 
-/// Boundary patch labels of a mask (also written in `db.toml`).
-pub const PATCH_SKULL: i32 = 1;
-pub const PATCH_FACE: i32 = 2;
-pub const PATCH_EARS: i32 = 3;
-pub const PATCH_RIM: i32 = 4;
-
-/// A named landmark on the skull or the face.
-#[derive(Clone, Debug)]
-pub struct Landmark {
-    pub name: String,
-    /// "skull" or "face".
-    pub surface: &'static str,
-    pub point: Point3<f64>,
-}
 
 /// Everything generated for one subject.
 pub struct Subject {
@@ -33,6 +21,7 @@ pub struct Subject {
     /// The neurocranium alone (vault and base, no face or mandible), closed
     /// under the skull base: the counterpart of a BEM outer-skull surface.
     pub cranium_volume: TetMesh,
+    /// Each landmark on the skull (surface `skull`) and on the face (`face`).
     pub landmarks: Vec<Landmark>,
 }
 
@@ -315,9 +304,9 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
         .iter()
         .map(|t| {
             if t.iter().all(|&v| ear[v]) {
-                PATCH_EARS
+                EARS
             } else {
-                PATCH_FACE
+                FACE
             }
         })
         .collect();
@@ -337,12 +326,12 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
         };
         landmarks.push(Landmark {
             name: name.into(),
-            surface: "skull",
+            surface: Some("skull".into()),
             point: at(&skull_pts),
         });
         landmarks.push(Landmark {
             name: name.into(),
-            surface: "face",
+            surface: Some("face".into()),
             point: at(&face_pts),
         });
     }
@@ -395,21 +384,21 @@ fn ray_triangle(
 
 /// Label the mask's boundary faces: skull (layer 0), face / ears (top layer), rim (sides).
 fn label_mask(mask: &mut TetMesh, ear: &[bool], n: usize, layers: usize) {
-    let b = crate::mesh::topology::boundary_faces(mask);
+    let b = crate::mesh::topology::boundary_triangles(mask);
     let top = layers * n;
     let mut faces = Vec::with_capacity(b.len());
     let mut patches = Vec::with_capacity(b.len());
-    for (f, _, _) in b {
+    for f in b {
         let label = if f.iter().all(|&v| v < n) {
-            PATCH_SKULL
+            SKULL
         } else if f.iter().all(|&v| v >= top) {
             if f.iter().all(|&v| ear[v - top]) {
-                PATCH_EARS
+                EARS
             } else {
-                PATCH_FACE
+                FACE
             }
         } else {
-            PATCH_RIM
+            RIM
         };
         faces.push(f);
         patches.push(label);

@@ -2,9 +2,10 @@
 //! the next subject's skull, and the reference mask onto the next mask
 //! (ears and neck rim left out of the load, seed remark 3.1).
 
-use masque::geometry::{Domain, Grid, SignMethod, SignedDistance};
-use masque::matching::{match_shape, MatchOptions};
-use masque::phantom::{Database, PATCH_EARS, PATCH_RIM};
+use masque::geometry::{Domain, SignMethod, SignedDistance};
+use masque::matching::{match_shape, target_grid, GridSpacing, MatchOptions};
+use masque::mesh::labels;
+use masque::phantom::Database;
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
@@ -55,7 +56,7 @@ pub(crate) fn match_stage(
             format!("mask {} → mask {} (ears, rim excluded)", a.id, b.id),
             &a.mask,
             Domain::between(surface(&b.face)?, surface(&b.skull)?)?,
-            vec![PATCH_EARS, PATCH_RIM],
+            vec![labels::EARS, labels::RIM],
             "mask",
         ),
     ];
@@ -64,17 +65,9 @@ pub(crate) fn match_stage(
         say(format!("  {what}"));
         let template = masque::io::read_tet_mesh(&db.path(template))?;
         let tg = Instant::now();
-        let (lo, hi) = dom.bounds();
-        let (tlo, thi) = template.bounds().expect("a phantom mesh has vertices");
-        let diag = (hi - lo).norm();
-        let grid = Grid::sample(
-            |p| dom.distance(p),
-            &lo.inf(&tlo),
-            &hi.sup(&thi),
-            // The grid is the larger cost: coarser for --quick.
-            diag / if quick { 150.0 } else { 250.0 },
-            0.1 * diag,
-        )?;
+        // The grid is the larger cost: coarser for --quick.
+        let divisions = if quick { 150.0 } else { 250.0 };
+        let grid = target_grid(&dom, &template, GridSpacing::Divisions(divisions))?;
         let grid_seconds = tg.elapsed().as_secs_f64();
         let opts = MatchOptions {
             exclude_patches: exclude,

@@ -6,6 +6,7 @@
 
 use masque::io::landmarks;
 use masque::mesh::DataArray;
+use masque::osteotomy::landmarks::soft_hard_ratio;
 use masque::osteotomy::{landmark_motions, Model, Plan, Sweep};
 use masque::phantom::Database;
 use serde::Serialize;
@@ -93,7 +94,7 @@ pub(crate) fn osteotomy_stage(
         let mut model = Model::new(&mask, &plan)?;
         let pred = model.solve(&plan.segment)?;
         let g = model.bone_displacement(&plan.segment);
-        let motions = landmark_motions(&model, plan.skull_patch, &lms, &pred.displacement, &g)?;
+        let motions = landmark_motions(&model, &lms, &pred.displacement, &g)?;
         let t = nalgebra::Vector3::from(plan.segment[0].translate);
         let ratios = PROFILE
             .iter()
@@ -102,15 +103,16 @@ pub(crate) fn osteotomy_stage(
                     landmark: name.to_string(),
                     meaning: meaning.to_string(),
                     skin_displacement: m.magnitude,
-                    soft_hard_ratio: nalgebra::Vector3::from(m.displacement).dot(&t)
-                        / t.norm_squared(),
+                    soft_hard_ratio: soft_hard_ratio(&nalgebra::Vector3::from(m.displacement), &t)
+                        .unwrap_or(f64::NAN),
                 })
             })
             .collect();
-        let (skin, nodes) = model.skin(plan.skull_patch);
+        let skin = model.skin();
+        let (skin, nodes) = (skin.surface, skin.to_volume);
         cases.push(OsteotomyCase {
             what: what.to_string(),
-            sliding_nodes: model.frames.iter().filter(|f| f.is_some()).count(),
+            sliding_nodes: model.frames.count(),
             max_skin_displacement: nodes
                 .iter()
                 .map(|&i| pred.displacement[i].norm())
@@ -127,19 +129,19 @@ pub(crate) fn osteotomy_stage(
     // Sweep the advancement on the stuck model's factorisation.
     let sweep = Sweep::parse("maxilla.translate.y=0:10:1")?;
     let ts = Instant::now();
-    let mut table = Vec::new();
-    for &x in &sweep.values {
-        let segs = sweep.apply(&plan.segment, x)?;
-        let p = model.solve(&segs)?;
-        let g = model.bone_displacement(&segs);
-        let m = landmark_motions(&model, plan.skull_patch, &lms, &p.displacement, &g)?;
-        let ls = m
-            .iter()
-            .find(|l| l.name == "labrale_superius")
-            .map_or(f64::NAN, |l| l.displacement[1]);
-        table.push((x, ls));
-    }
+    let rows = model.sweep(&plan, &sweep, &lms, &|_, _, _| {})?;
     let sweep_seconds = ts.elapsed().as_secs_f64();
+    let table = rows
+        .iter()
+        .map(|r| {
+            let ls = r
+                .landmarks
+                .iter()
+                .find(|l| l.name == "labrale_superius")
+                .map_or(f64::NAN, |l| l.displacement[1]);
+            (r.value, ls)
+        })
+        .collect();
     let mut tissue = model.mesh.clone(); // the mask with the oral fissure open
     tissue
         .data
@@ -164,7 +166,7 @@ pub(crate) fn osteotomy_stage(
     Ok(OsteotomyStage {
         subject: s.id.clone(),
         tets: model.mesh.tets.len(),
-        bone_nodes_moved: model.segment_nodes.iter().map(Vec::len).sum(),
+        bone_nodes_moved: model.segments.nodes.iter().map(Vec::len).sum(),
         cases,
         sweep: table,
         sweep_seconds,

@@ -1,0 +1,65 @@
+//! The label vocabulary: the numbers of boundary-face patches and their
+//! names, stated once for the crate (the phantom writes them, `match
+//! --exclude-patch` and the osteotomy plans read them) and for `meshing/`,
+//! which writes the same numbers (`meshing/labels.py` mirrors this table).
+//!
+//! | patch | name      | what                                                   |
+//! |-------|-----------|--------------------------------------------------------|
+//! | 1     | `skull`   | the bone under the soft tissue (Dirichlet data)         |
+//! | 2     | `face`    | the skin                                               |
+//! | 3     | `ears`    | the ears (left out of a matching's load, remark 3.1)   |
+//! | 4     | `rim`     | where a scan or a cut plane ends the tissue (the neck) |
+//! | 5     | `fissure` | the walls of a slit opened in the tissue (free)        |
+
+use super::TetMesh;
+
+pub const SKULL: i32 = 1;
+pub const FACE: i32 = 2;
+pub const EARS: i32 = 3;
+pub const RIM: i32 = 4;
+pub const FISSURE: i32 = 5;
+
+/// Every named patch, in number order.
+pub const PATCHES: [(&str, i32); 5] = [
+    ("skull", SKULL),
+    ("face", FACE),
+    ("ears", EARS),
+    ("rim", RIM),
+    ("fissure", FISSURE),
+];
+
+/// The patch a name or a number stands for (`"rim"` or `"4"`); None for
+/// anything else.
+pub fn patch_number(name: &str) -> Option<i32> {
+    PATCHES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|&(_, k)| k)
+        .or_else(|| name.parse().ok())
+}
+
+/// The name of a patch number, when it has one.
+pub fn patch_name(patch: i32) -> Option<&'static str> {
+    PATCHES.iter().find(|&&(_, k)| k == patch).map(|&(n, _)| n)
+}
+
+/// The distinct labels of a list, in increasing order.
+pub fn present(labels: impl IntoIterator<Item = i32>) -> Vec<i32> {
+    let mut v: Vec<i32> = labels.into_iter().collect();
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+impl TetMesh {
+    /// The patch labels of the mesh's labelled faces, in increasing order.
+    pub fn patches_present(&self) -> Vec<i32> {
+        present(self.face_patches.iter().copied())
+    }
+
+    /// The region labels of the mesh's tets (0 where it has none), in
+    /// increasing order.
+    pub fn regions_present(&self) -> Vec<i32> {
+        present((0..self.tets.len()).map(|t| self.region(t)))
+    }
+}
