@@ -15,8 +15,10 @@
 //! - [`matching`]: elastic shape matching by signed-distance gradient descent (seed 001 §3);
 //! - [`osteotomy`]: surgical plans (bone segments, rigid motions, sliding regions) and the soft-tissue prediction;
 //! - [`phantom`]: synthetic craniofacial subjects, the embedded default data; [`report`]: PNG renders and plots;
+//! - [`demo`]: `masque demo`'s stages, each returning its figures;
 //! - [`rng`]: the deterministic generator the phantom and the tests draw from (no dependency).
 
+pub mod demo;
 pub mod error;
 pub mod fem;
 pub mod geometry;

@@ -195,6 +195,35 @@ pub fn manufactured_errors(cells: usize) -> Result<(f64, f64, f64)> {
     Ok((1.0 / cells as f64, l2.sqrt(), h1.sqrt()))
 }
 
+/// The manufactured problem's errors at one mesh size, with the observed
+/// convergence rates from the next coarser size (P1 expects 2 in L2, 1 in H1).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Rate {
+    pub h: f64,
+    pub l2_error: f64,
+    pub h1_error: f64,
+    pub l2_rate: Option<f64>,
+    pub h1_rate: Option<f64>,
+}
+
+/// [`manufactured_errors`] on each of `cells` (increasing), with the rates
+/// log2(e_coarse / e_fine) between successive sizes (halvings of h).
+pub fn convergence(cells: &[usize]) -> Result<Vec<Rate>> {
+    let mut rates: Vec<Rate> = Vec::new();
+    for &n in cells {
+        let (h, l2, h1) = manufactured_errors(n)?;
+        let prev = rates.last();
+        rates.push(Rate {
+            h,
+            l2_error: l2,
+            h1_error: h1,
+            l2_rate: prev.map(|p| (p.l2_error / l2).log2()),
+            h1_rate: prev.map(|p| (p.h1_error / h1).log2()),
+        });
+    }
+    Ok(rates)
+}
+
 fn barycentric(p: &[Point3<f64>; 4], x: &Point3<f64>) -> [f64; 4] {
     let m = Matrix3::from_columns(&[p[1] - p[0], p[2] - p[0], p[3] - p[0]]);
     let l = m.try_inverse().expect("valid tet") * (x - p[0]);

@@ -4,17 +4,18 @@
 //! skin's response at the profile landmarks as soft/hard ratios, and a sweep
 //! of the advancement from 0 to 10 mm on one factorisation.
 
-use masque::io::landmarks;
-use masque::mesh::DataArray;
-use masque::osteotomy::landmarks::soft_hard_ratio;
-use masque::osteotomy::{landmark_motions, Model, Plan, Sweep};
-use masque::phantom::Database;
+use crate::error::Result;
+use crate::io::landmarks;
+use crate::mesh::DataArray;
+use crate::osteotomy::landmarks::soft_hard_ratio;
+use crate::osteotomy::{landmark_motions, Model, Plan, Sweep};
+use crate::phantom::Database;
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
 
 /// The Le Fort I plan, the same file users read.
-pub(crate) const LEFORT1: &str = include_str!("../../../plans/lefort1_advance5.toml");
+pub const LEFORT1: &str = include_str!("../../plans/lefort1_advance5.toml");
 /// The lips slide on the moved alveolar bone and the cheeks on the fixed
 /// zygomatic bone (seed 000's discussion: lips and cheeks are not bound to
 /// the bone).
@@ -37,48 +38,48 @@ const PROFILE: [(&str, &str); 5] = [
 ];
 
 #[derive(Serialize)]
-pub(crate) struct Ratio {
-    pub(crate) landmark: String,
-    pub(crate) meaning: String,
-    pub(crate) skin_displacement: f64,
+pub struct Ratio {
+    pub landmark: String,
+    pub meaning: String,
+    pub skin_displacement: f64,
     /// The skin landmark's displacement along the advancement over the
     /// advancement (the soft/hard ratio quoted for Le Fort I: horizontal
     /// soft-tissue change over the maxilla's horizontal movement).
-    pub(crate) soft_hard_ratio: f64,
+    pub soft_hard_ratio: f64,
 }
 
 #[derive(Serialize)]
-pub(crate) struct OsteotomyCase {
-    pub(crate) what: String,
-    pub(crate) sliding_nodes: usize,
-    pub(crate) max_skin_displacement: f64,
-    pub(crate) ratios: Vec<Ratio>,
-    pub(crate) setup_seconds: f64,
-    pub(crate) solve_seconds: f64,
+pub struct OsteotomyCase {
+    pub what: String,
+    pub sliding_nodes: usize,
+    pub max_skin_displacement: f64,
+    pub ratios: Vec<Ratio>,
+    pub setup_seconds: f64,
+    pub solve_seconds: f64,
 }
 
 #[derive(Serialize)]
-pub(crate) struct OsteotomyStage {
-    pub(crate) subject: String,
-    pub(crate) tets: usize,
-    pub(crate) bone_nodes_moved: usize,
-    pub(crate) cases: Vec<OsteotomyCase>,
+pub struct OsteotomyStage {
+    pub subject: String,
+    pub tets: usize,
+    pub bone_nodes_moved: usize,
+    pub cases: Vec<OsteotomyCase>,
     /// Advancement (mm) → labrale superius skin displacement along y (mm).
-    pub(crate) sweep: Vec<(f64, f64)>,
-    pub(crate) sweep_seconds: f64,
-    pub(crate) mesh: String,
-    pub(crate) picture: String,
-    pub(crate) seconds: f64,
+    pub sweep: Vec<(f64, f64)>,
+    pub sweep_seconds: f64,
+    pub mesh: String,
+    pub picture: String,
+    pub seconds: f64,
 }
 
-pub(crate) fn osteotomy_stage(
+pub fn osteotomy_stage(
     out: &Path,
     db: &Database,
     say: &dyn Fn(String),
-) -> anyhow::Result<OsteotomyStage> {
+) -> Result<OsteotomyStage> {
     let t0 = Instant::now();
     let s = &db.subject[0];
-    let mask = masque::io::read_tet_mesh(&db.path(&s.mask))?;
+    let mask = crate::io::read_tet_mesh(&db.path(&s.mask))?;
     let lms = landmarks::read_csv(&db.path(&s.landmarks))?;
     let mut cases = Vec::new();
     let mut kept = None;
@@ -147,17 +148,17 @@ pub(crate) fn osteotomy_stage(
         .data
         .set_point(DataArray::vectors("displacement", &u));
     let mesh_path = out.join(format!("osteotomy_lefort1_{}.vtu", s.id));
-    masque::io::write_tet_mesh(&mesh_path, &tissue)?;
+    crate::io::write_tet_mesh(&mesh_path, &tissue)?;
     let mut after = skin.clone();
     let mags: Vec<f64> = nodes.iter().map(|&i| u[i].norm()).collect();
     for (p, &i) in after.vertices.iter_mut().zip(&nodes) {
         *p += u[i];
     }
     let picture = out.join(format!("osteotomy_lefort1_{}.png", s.id));
-    masque::report::render_both(
+    crate::report::render_both(
         &after,
         Some(&mags),
-        &masque::report::RenderOptions {
+        &crate::report::RenderOptions {
             size: 400,
             ..Default::default()
         },

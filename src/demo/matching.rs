@@ -2,46 +2,47 @@
 //! the next subject's skull, and the reference mask onto the next mask
 //! (ears and neck rim left out of the load, seed remark 3.1).
 
-use masque::geometry::{Domain, SignMethod, SignedDistance};
-use masque::matching::{match_shape, target_grid, GridSpacing, MatchOptions};
-use masque::mesh::labels;
-use masque::phantom::Database;
+use crate::error::Result;
+use crate::geometry::{Domain, SignMethod, SignedDistance};
+use crate::matching::{match_shape, target_grid, GridSpacing, MatchOptions};
+use crate::mesh::labels;
+use crate::phantom::Database;
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
 
 #[derive(Serialize)]
-pub(crate) struct MatchCase {
-    pub(crate) what: String,
-    pub(crate) tets: usize,
-    pub(crate) iterations: usize,
-    pub(crate) initial_error: f64,
-    pub(crate) final_error: f64,
-    pub(crate) final_max_abs: f64,
-    pub(crate) min_scaled_jacobian: f64,
-    pub(crate) inverted: usize,
-    pub(crate) seconds: f64,
-    pub(crate) grid_seconds: f64,
-    pub(crate) mesh: String,
+pub struct MatchCase {
+    pub what: String,
+    pub tets: usize,
+    pub iterations: usize,
+    pub initial_error: f64,
+    pub final_error: f64,
+    pub final_max_abs: f64,
+    pub min_scaled_jacobian: f64,
+    pub inverted: usize,
+    pub seconds: f64,
+    pub grid_seconds: f64,
+    pub mesh: String,
 }
 
 #[derive(Serialize)]
-pub(crate) struct MatchStage {
-    pub(crate) cases: Vec<MatchCase>,
-    pub(crate) seconds: f64,
+pub struct MatchStage {
+    pub cases: Vec<MatchCase>,
+    pub seconds: f64,
 }
 
-pub(crate) fn match_stage(
+pub fn match_stage(
     out: &Path,
     db: &Database,
     quick: bool,
     say: &dyn Fn(String),
-) -> anyhow::Result<MatchStage> {
+) -> Result<MatchStage> {
     let t0 = Instant::now();
     let (a, b) = (&db.subject[0], &db.subject[1]);
-    let surface = |rel: &str| -> anyhow::Result<SignedDistance> {
-        let mut m = masque::io::read_surface(&db.path(rel))?;
-        masque::mesh::topology::merge_duplicate_vertices(&mut m, 0.0);
+    let surface = |rel: &str| -> Result<SignedDistance> {
+        let mut m = crate::io::read_surface(&db.path(rel))?;
+        crate::mesh::topology::merge_duplicate_vertices(&mut m, 0.0);
         Ok(SignedDistance::new(&m, SignMethod::Pseudonormal)?)
     };
     let jobs = [
@@ -63,7 +64,7 @@ pub(crate) fn match_stage(
     let mut cases = Vec::new();
     for (what, template, dom, exclude, tag) in jobs {
         say(format!("  {what}"));
-        let template = masque::io::read_tet_mesh(&db.path(template))?;
+        let template = crate::io::read_tet_mesh(&db.path(template))?;
         let tg = Instant::now();
         // The grid is the larger cost: coarser for --quick.
         let divisions = if quick { 150.0 } else { 250.0 };
@@ -76,7 +77,7 @@ pub(crate) fn match_stage(
         let m = match_shape(&template, &grid, &opts, &|_| {})?;
         let mesh = m.labelled_mesh();
         let path = out.join(format!("match_{tag}_{}_to_{}.vtu", a.id, b.id));
-        masque::io::write_tet_mesh(&path, &mesh)?;
+        crate::io::write_tet_mesh(&path, &mesh)?;
         let r = &m.report;
         cases.push(MatchCase {
             what,

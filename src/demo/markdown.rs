@@ -26,6 +26,7 @@ fn counts(v: &[usize]) -> String {
         .join(", ")
 }
 
+/// The whole page: a section per stage.
 pub fn report(r: &Report, out: &Path) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# masque demo report\n");
@@ -35,6 +36,16 @@ pub fn report(r: &Report, out: &Path) -> String {
          `report.json` holds the same numbers.\n",
         env!("CARGO_PKG_VERSION")
     );
+    phantom(&mut s, r, out);
+    wrap(&mut s, r, out);
+    matching(&mut s, r, out);
+    osteotomy(&mut s, r, out);
+    fem(&mut s, r, out);
+    geometry(&mut s, r, out);
+    s
+}
+
+fn phantom(s: &mut String, r: &Report, out: &Path) {
     let p = &r.phantom;
     let _ = writeln!(s, "## Phantom database\n");
     let _ = writeln!(
@@ -109,6 +120,9 @@ pub fn report(r: &Report, out: &Path) -> String {
         let f = rel(pic, out);
         let _ = writeln!(s, "![{f}]({f})");
     }
+}
+
+fn wrap(s: &mut String, r: &Report, out: &Path) {
     let w = &r.wrap;
     let _ = writeln!(
         s,
@@ -150,6 +164,9 @@ pub fn report(r: &Report, out: &Path) -> String {
         let f = rel(&c.picture, out);
         let _ = writeln!(s, "![{f}]({f})");
     }
+}
+
+fn matching(s: &mut String, r: &Report, _out: &Path) {
     let mt = &r.matching;
     let _ = writeln!(s, "\n## Elastic shape matching ({:.1} s)\n", mt.seconds);
     let _ = writeln!(
@@ -180,6 +197,9 @@ pub fn report(r: &Report, out: &Path) -> String {
         s,
         "\nTargets (issue 6): skull ≤ 0.1 mm, mask ≤ 0.2 mm, no inverted tets."
     );
+}
+
+fn osteotomy(s: &mut String, r: &Report, out: &Path) {
     let o = &r.osteotomy;
     let _ = writeln!(s, "\n## Osteotomy ({:.1} s)\n", o.seconds);
     let _ = writeln!(
@@ -218,6 +238,9 @@ pub fn report(r: &Report, out: &Path) -> String {
     );
     let pic = rel(&o.picture, out);
     let _ = writeln!(s, "![{pic}]({pic})");
+}
+
+fn fem(s: &mut String, r: &Report, _out: &Path) {
     let f = &r.fem;
     let _ = writeln!(s, "\n## FEM core ({:.1} s)\n", f.seconds);
     let _ = writeln!(
@@ -253,6 +276,9 @@ pub fn report(r: &Report, out: &Path) -> String {
         );
     }
     let _ = writeln!(s, "\n![fem_lame_inner_error.png](fem_lame_inner_error.png)");
+}
+
+fn geometry(s: &mut String, r: &Report, _out: &Path) {
     let g = &r.geometry;
     let _ = writeln!(s, "\n## Geometry ({:.1} s)\n", g.seconds);
     let _ = writeln!(
@@ -266,5 +292,4 @@ pub fn report(r: &Report, out: &Path) -> String {
         g.icp_rotation_error,
         g.icp_rms_final
     );
-    s
 }

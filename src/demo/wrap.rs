@@ -1,38 +1,39 @@
 //! Demo stage "wrap" (seed 001 §2): wrap the scanned phantom skulls and
 //! compare each wrap with the subject's clean skull.
 
-use masque::phantom::{Database, SubjectParams, WrapEvaluation};
-use masque::wrap::{self, WrapOptions};
+use crate::error::Result;
+use crate::phantom::{Database, SubjectParams, WrapEvaluation};
+use crate::wrap::{self, WrapOptions};
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
 
 #[derive(Serialize)]
-pub(crate) struct WrapCase {
-    pub(crate) subject: String,
-    pub(crate) resolution: usize,
-    pub(crate) gamma_vertices: usize,
-    pub(crate) shell_tets: usize,
-    pub(crate) iterations: usize,
-    pub(crate) stop_reason: String,
-    pub(crate) clamped_fraction: f64,
-    pub(crate) stopped_fraction: f64,
+pub struct WrapCase {
+    pub subject: String,
+    pub resolution: usize,
+    pub gamma_vertices: usize,
+    pub shell_tets: usize,
+    pub iterations: usize,
+    pub stop_reason: String,
+    pub clamped_fraction: f64,
+    pub stopped_fraction: f64,
     /// d_H(Γ_k, T_S) (vertex-based, symmetric) never rose from one iteration to the next …
-    pub(crate) hausdorff_non_increasing: bool,
+    pub hausdorff_non_increasing: bool,
     /// … the largest rise if it did (input units, mm).
-    pub(crate) hausdorff_largest_rise: f64,
-    pub(crate) hausdorff_first: f64,
-    pub(crate) hausdorff_last: f64,
+    pub hausdorff_largest_rise: f64,
+    pub hausdorff_first: f64,
+    pub hausdorff_last: f64,
     /// Against the clean skull (mm).
-    pub(crate) clean: WrapEvaluation,
-    pub(crate) seconds: f64,
-    pub(crate) surface: String,
-    pub(crate) picture: String,
+    pub clean: WrapEvaluation,
+    pub seconds: f64,
+    pub surface: String,
+    pub picture: String,
 }
 
 impl WrapCase {
     /// "yes", or "no (largest rise …)".
-    pub(crate) fn monotone_text(&self) -> String {
+    pub fn monotone_text(&self) -> String {
         if self.hausdorff_non_increasing {
             "yes".to_string()
         } else {
@@ -41,7 +42,7 @@ impl WrapCase {
     }
 
     /// Each pocket with its own Hausdorff distance (mm).
-    pub(crate) fn regions_text(&self) -> String {
+    pub fn regions_text(&self) -> String {
         self.clean
             .regions
             .iter()
@@ -52,25 +53,25 @@ impl WrapCase {
 }
 
 #[derive(Serialize)]
-pub(crate) struct WrapStage {
-    pub(crate) cases: Vec<WrapCase>,
-    pub(crate) seconds: f64,
+pub struct WrapStage {
+    pub cases: Vec<WrapCase>,
+    pub seconds: f64,
 }
 
-pub(crate) fn wrap_stage(
+pub fn wrap_stage(
     out: &Path,
     db: &Database,
     quick: bool,
     say: &dyn Fn(String),
-) -> anyhow::Result<WrapStage> {
-    use masque::report::{render_both, RenderOptions};
+) -> Result<WrapStage> {
+    use crate::report::{render_both, RenderOptions};
     let t0 = Instant::now();
     let (count, resolution) = if quick { (1, 4) } else { (3, 5) };
-    let params: Vec<SubjectParams> = masque::phantom::subject_params(db.subject.len(), db.seed);
+    let params: Vec<SubjectParams> = crate::phantom::subject_params(db.subject.len(), db.seed);
     let mut cases = Vec::new();
     for (s, p) in db.subject.iter().zip(&params).take(count) {
-        let ts = masque::io::read_surface(&db.path(&s.skull_scan))?;
-        let clean = masque::io::read_surface(&db.path(&s.skull))?;
+        let ts = crate::io::read_surface(&db.path(&s.skull_scan))?;
+        let clean = crate::io::read_surface(&db.path(&s.skull))?;
         let opts = WrapOptions {
             resolution,
             ..Default::default()
@@ -86,7 +87,7 @@ pub(crate) fn wrap_stage(
             }
         })?;
         let r = &w.report;
-        let eval = masque::phantom::evaluate_wrap(p, &w.surface, &w.clamped, &clean, 1.0)?;
+        let eval = crate::phantom::evaluate_wrap(p, &w.surface, &w.clamped, &clean, 1.0)?;
         let rises = r
             .history
             .windows(2)
@@ -95,18 +96,18 @@ pub(crate) fn wrap_stage(
         let surface = out.join(format!("wrap_{}.vtp", s.id));
         let mut labelled = w.labelled_surface();
         // Distance to the clean skull at each vertex of the wrap, for the picture.
-        let index = masque::geometry::TriangleIndex::new(&clean)?;
+        let index = crate::geometry::TriangleIndex::new(&clean)?;
         let err: Vec<f64> = w
             .surface
             .vertices
             .iter()
             .map(|v| index.closest_point(v).distance)
             .collect();
-        labelled.data.set_point(masque::mesh::DataArray::scalars(
+        labelled.data.set_point(crate::mesh::DataArray::scalars(
             "distance_to_clean_mm",
             err.clone(),
         ));
-        masque::io::write_surface(&surface, &labelled)?;
+        crate::io::write_surface(&surface, &labelled)?;
         let picture = out.join(format!("wrap_{}.png", s.id));
         render_both(
             &w.surface,
