@@ -248,35 +248,66 @@ fn bad_surfaces_are_refused_and_degenerate_triangles_ignored() {
     assert!(e.to_string().contains("GiB"), "{e}");
 }
 
-fn realdata(name: &str) -> Option<TriMesh> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/realdata")
-        .join(name);
-    if !p.exists() {
-        eprintln!(
-            "skipping: {} not found (../shared/realdata is absent)",
-            p.display()
-        );
-        return None;
+/// `../shared/realdata` (relative to the project root): real surfaces kept
+/// beside the project, absent on a user's fresh machine.
+fn realdata_dir() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/realdata")
+}
+
+/// Says which real-data files a test could not check, on the terminal (a
+/// direct write to stderr is not captured by the test harness, unlike
+/// `eprintln!`), and fails when `CI` is set while `../shared` is there: a
+/// missing file there is a broken setup, not a fresh machine.
+fn report_missing_realdata(test: &str, missing: &[&str]) {
+    use std::io::Write;
+    if missing.is_empty() {
+        return;
     }
-    Some(masque::io::read_surface(&p).unwrap())
+    let dir = realdata_dir();
+    let shared = dir.parent().is_some_and(|p| p.is_dir());
+    let why = if shared {
+        format!("not in {}", dir.display())
+    } else {
+        format!("{} is absent", dir.parent().unwrap().display())
+    };
+    let _ = writeln!(
+        std::io::stderr(),
+        "{test}: skipped {} of the real-data files ({why}): {}",
+        missing.len(),
+        missing.join(", ")
+    );
+    assert!(
+        !(shared && std::env::var_os("CI").is_some()),
+        "{test}: CI is set and ../shared exists, but {} is missing",
+        missing.join(", ")
+    );
 }
 
 #[test]
 fn closest_point_and_signed_distance_equal_brute_force_on_real_surfaces() {
     use rayon::prelude::*;
+    let mut missing = Vec::new();
     for (name, method) in [
         ("mne_sample_outer_skin.stl", SignMethod::Pseudonormal),
         ("mne_sample_outer_skull.stl", SignMethod::Pseudonormal),
         ("skull_scan_defective.stl", SignMethod::WindingNumber),
     ] {
-        let Some(mut m) = realdata(name) else { return };
+        let path = realdata_dir().join(name);
+        if !path.exists() {
+            missing.push(name);
+            continue;
+        }
+        let t0 = std::time::Instant::now();
+        let mut m = masque::io::read_surface(&path).unwrap();
         masque::mesh::topology::merge_duplicate_vertices(&mut m, 0.0);
         let idx = TriangleIndex::new(&m).unwrap();
         let sd = SignedDistance::new(&m, method).unwrap();
         let (lo, hi) = m.bounds().unwrap();
         let ext = hi - lo;
-        let pts = random_points(10_000, lo - ext * 0.2, hi + ext * 0.2, 5);
+        // The brute force costs points × triangles: about 5·10⁷ closest-point
+        // tests per file (10⁴ points on the MNE surfaces, 10³ on the scan).
+        let n_points = (50_000_000 / m.triangles.len()).clamp(1000, 10_000);
+        let pts = random_points(n_points, lo - ext * 0.2, hi + ext * 0.2, 5);
         let bad: Vec<String> = pts
             .par_iter()
             .filter_map(|p| {
@@ -298,11 +329,20 @@ fn closest_point_and_signed_distance_equal_brute_force_on_real_surfaces() {
             .collect();
         assert!(
             bad.is_empty(),
-            "{name}: {} of 10000 differ, e.g. {}",
+            "{name}: {} of {n_points} differ, e.g. {}",
             bad.len(),
             bad[0]
         );
+        println!(
+            "{name}: {n_points} points, {} triangles, {:.2} s",
+            m.triangles.len(),
+            t0.elapsed().as_secs_f64()
+        );
     }
+    report_missing_realdata(
+        "closest_point_and_signed_distance_equal_brute_force_on_real_surfaces",
+        &missing,
+    );
 }
 
 /// An asymmetric closed blob (no symmetry for the alignment to confuse).
