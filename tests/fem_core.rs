@@ -1,6 +1,6 @@
 //! Loads, the α term, Dirichlet elimination, factorisation reuse, determinism.
 use masque::fem::{assembly, loads, Dirichlet, DofPattern, Elasticity, Material, Ordering};
-use masque::mesh::{generate, topology};
+use masque::mesh::{generate, topology, TetMesh};
 use nalgebra::{Point3, Vector3};
 
 #[test]
@@ -157,8 +157,97 @@ fn assembly_does_not_depend_on_thread_count() {
     assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
 }
 
+/// The bar [0, L] × [0, 1]² of the uniaxial tests.
+const BAR_LENGTH: f64 = 3.0;
+
+/// The bar's end conditions: u_x = 0 on x = 0 and u_x = δ on x = L, single
+/// dofs (the ends slide in y and z), and the rigid motions the ends leave
+/// stopped by three dofs on which the uniaxial field is zero too: u_y, u_z
+/// at the origin, u_z at (0, 1, 0), u_y at (0, 0, 1).
+fn bar_ends(m: &TetMesh, delta: f64) -> Dirichlet {
+    let mut bc = Dirichlet::new(m.vertices.len());
+    let at = |p: &Point3<f64>, x: f64, y: f64, z: f64| (p - Point3::new(x, y, z)).norm() < 1e-12;
+    for (i, p) in m.vertices.iter().enumerate() {
+        if p.x < 1e-12 {
+            bc.set_dof(i, 0, 0.0);
+        } else if p.x > BAR_LENGTH - 1e-12 {
+            bc.set_dof(i, 0, delta);
+        }
+        if at(p, 0.0, 0.0, 0.0) {
+            bc.set_dof(i, 1, 0.0);
+            bc.set_dof(i, 2, 0.0);
+        } else if at(p, 0.0, 1.0, 0.0) {
+            bc.set_dof(i, 2, 0.0);
+        } else if at(p, 0.0, 0.0, 1.0) {
+            bc.set_dof(i, 1, 0.0);
+        }
+    }
+    bc
+}
+
+/// The exact solution: uniaxial stress σ_xx = E δ/L, so
+/// u = (δ/L) (x, −ν y, −ν z); linear, hence the P1 solution at every node.
+fn uniaxial(p: &Point3<f64>, delta: f64, poisson: f64) -> Vector3<f64> {
+    let e = delta / BAR_LENGTH;
+    Vector3::new(e * p.x, -poisson * e * p.y, -poisson * e * p.z)
+}
+
+fn max_error_to_uniaxial(m: &TetMesh, u: &[Vector3<f64>], delta: f64, poisson: f64) -> f64 {
+    m.vertices
+        .iter()
+        .zip(u)
+        .map(|(p, ui)| (ui - uniaxial(p, delta, poisson)).norm())
+        .fold(0.0, f64::max)
+}
+
+/// Only the ends are prescribed, so every inner and lateral node is free:
+/// its value is right only if the coupling K_fc ū_c to the prescribed dofs
+/// is moved to the right-hand side (with its sign), and the lateral
+/// contraction −ν ε only if the partly constrained end nodes keep their
+/// free components.
 #[test]
-fn dirichlet_elimination_keeps_prescribed_values_and_symmetry() {
+fn a_bar_with_prescribed_end_displacements_is_exactly_uniaxial() {
+    let m = generate::box_tets(
+        Point3::origin(),
+        Point3::new(BAR_LENGTH, 1.0, 1.0),
+        [6, 2, 2],
+    );
+    let n = m.vertices.len();
+    let poisson = 0.3;
+    let lame = vec![Material::new(2.0, poisson).unwrap().lame(); m.tets.len()];
+    let mut el = Elasticity::new(n, &m.tets).unwrap();
+    let delta = 0.3;
+    let bc = bar_ends(&m, delta);
+    assert!(bc.n_constrained() < n); // most dofs are free
+    let u = el
+        .solve(&m.vertices, &lame, 0.0, vec![0.0; 3 * n], &bc)
+        .unwrap();
+    let err = max_error_to_uniaxial(&m, &u, delta, poisson);
+    assert!(err < 1e-12, "max |u − uniaxial| = {err:e}");
+    // The same factor, another stretch: `eliminate_rhs` on the matrix
+    // before elimination (the osteotomy's repeated solves) and a
+    // back-substitution give that stretch's field.
+    let values = el.assemble(&m.vertices, &lame, 0.0).unwrap();
+    let delta = -0.7;
+    let bc = bar_ends(&m, delta);
+    let mut rhs = vec![0.0; 3 * n];
+    bc.eliminate_rhs(&el.pattern, &values, &mut rhs).unwrap();
+    el.back_substitute(&mut rhs);
+    let u = masque::fem::to_vectors(&rhs);
+    let err = max_error_to_uniaxial(&m, &u, delta, poisson);
+    assert!(
+        err < 1e-12,
+        "back-substituted: max |u − uniaxial| = {err:e}"
+    );
+}
+
+/// A load and prescribed values together, solved through the steps that
+/// `Elasticity::solve` takes (whose last step overwrites the prescribed
+/// dofs): the eliminated system itself returns the prescribed values on
+/// its constrained rows, and the free equations of the system before
+/// elimination, K u = f, hold.
+#[test]
+fn dirichlet_elimination_solves_the_free_equations_and_keeps_the_constrained_rows() {
     let m = generate::box_tets(Point3::origin(), Point3::new(1.0, 1.0, 1.0), [2, 2, 2]);
     let n = m.vertices.len();
     let lame = vec![(1.0, 1.0); m.tets.len()];
@@ -167,23 +256,48 @@ fn dirichlet_elimination_keeps_prescribed_values_and_symmetry() {
     bc.set_dof(5, 2, -0.4);
     for (i, p) in m.vertices.iter().enumerate() {
         if p.z > 1.0 - 1e-12 {
-            bc.set_node(i, Vector3::zeros());
+            bc.set_node(i, Vector3::new(0.05, 0.0, -0.1));
         }
     }
+    let mut f = vec![0.0; 3 * n];
+    loads::add_body_force(
+        &m.vertices,
+        &m.tets,
+        |_| true,
+        Vector3::new(0.3, -0.2, 1.0),
+        &mut f,
+    );
     let mut el = Elasticity::new(n, &m.tets).unwrap();
-    let u = el
-        .solve(&m.vertices, &lame, 0.0, vec![0.0; 3 * n], &bc)
-        .unwrap();
-    assert_eq!(u[0], Vector3::new(0.1, 0.2, 0.3));
-    assert_eq!(u[5].z, -0.4);
-    // Residual of the free equations of the original system is zero.
-    let pattern = DofPattern::new(n, &m.tets);
-    let k = assembly::assemble(&pattern, &m.vertices, &m.tets, &lame, 0.0).unwrap();
-    let x: Vec<f64> = u.iter().flat_map(|v| [v.x, v.y, v.z]).collect();
-    let r = pattern.sym_matvec(&k, &x);
+    let k = el.assemble(&m.vertices, &lame, 0.0).unwrap();
+    let mut values = k.clone();
+    let mut x = f.clone();
+    bc.apply(&el.pattern, &mut values, &mut x).unwrap();
+    el.factorize(&values).unwrap();
+    el.back_substitute(&mut x);
     for d in 0..3 * n {
-        if !bc.is_constrained(d) {
-            assert!(r[d].abs() < 1e-12, "residual {d}: {}", r[d]);
+        if let Some(v) = bc.value(d) {
+            assert!(
+                (x[d] - v).abs() < 1e-14,
+                "constrained dof {d}: {} vs {v}",
+                x[d]
+            );
         }
     }
+    let r = el.pattern.sym_matvec(&k, &x);
+    let fmax = f.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    for d in (0..3 * n).filter(|&d| !bc.is_constrained(d)) {
+        assert!(
+            (r[d] - f[d]).abs() < 1e-12 * fmax,
+            "residual {d}: {} vs {}",
+            r[d],
+            f[d]
+        );
+    }
+    // `solve` gives the same field.
+    let u = el.solve(&m.vertices, &lame, 0.0, f, &bc).unwrap();
+    let diff = masque::fem::to_dofs(&u)
+        .iter()
+        .zip(&x)
+        .fold(0.0f64, |a, (p, q)| a.max((p - q).abs()));
+    assert!(diff < 1e-14, "{diff:e}");
 }
