@@ -1,5 +1,6 @@
 //! The software rasterizer: coverage, depth order, colours and the PNG it writes.
 use masque::mesh::{generate, TriMesh};
+use masque::report::plot::{log_plot, Series};
 use masque::report::render::{viridis, RenderOptions, View};
 use masque::report::{render, render_both};
 use nalgebra::Point3;
@@ -23,7 +24,7 @@ fn a_square_covers_the_expected_pixels_and_nearer_surfaces_win() {
     let off = v.len();
     v.extend(v2);
     t.extend(t2.iter().map(|x| x.map(|i| i + off)));
-    let mut m = TriMesh::new(v, t);
+    let m = TriMesh::new(v, t);
     // Field: 0 on the far square, 1 on the near one.
     let field: Vec<f64> = (0..m.vertices.len())
         .map(|i| if i < 4 { 0.0 } else { 1.0 })
@@ -61,6 +62,22 @@ fn a_square_covers_the_expected_pixels_and_nearer_surfaces_win() {
     assert!((178..=182).contains(&coloured), "{coloured}");
 }
 
+/// The image written as PNG and decoded again: same size, same pixels.
+fn assert_png_round_trip(img: &masque::report::Image) {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("a.png");
+    img.write_png(&p).unwrap();
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&p).unwrap()));
+    let mut r = dec.read_info().unwrap();
+    let mut buf = vec![0; r.output_buffer_size().unwrap()];
+    let info = r.next_frame(&mut buf).unwrap();
+    assert_eq!(
+        (info.width as usize, info.height as usize),
+        (img.width, img.height)
+    );
+    assert_eq!(&buf[..info.buffer_size()], &img.rgb[..]);
+}
+
 #[test]
 fn both_views_and_png_round_trip() {
     let s = generate::icosphere(3);
@@ -75,15 +92,7 @@ fn both_views_and_png_round_trip() {
     )
     .unwrap();
     assert_eq!((img.width, img.height), (240, 120));
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("a.png");
-    img.write_png(&p).unwrap();
-    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&p).unwrap()));
-    let mut r = dec.read_info().unwrap();
-    let mut buf = vec![0; r.output_buffer_size().unwrap()];
-    let info = r.next_frame(&mut buf).unwrap();
-    assert_eq!((info.width, info.height), (240, 120));
-    assert_eq!(&buf[..info.buffer_size()], &img.rgb[..]);
+    assert_png_round_trip(&img);
     // A sphere fills about π/4 of its square: check the disc area of the front view.
     let covered = (0..120)
         .flat_map(|y| (0..120).map(move |x| (x, y)))
@@ -107,4 +116,151 @@ fn viridis_ends_and_bad_input() {
         .unwrap_err()
         .to_string()
         .contains("field"));
+}
+
+// Convergence plots (report::plot). Their frame, for 640 × 400: the plot
+// area starts at (70, 20) and is 550 × 340 px; iteration i of n is at
+// x = 70 + i·549/(n − 1), value v at y = 20 + 339·(hi − log₁₀ v)/(hi − lo)
+// over whole decades [lo, hi] covering the positive values.
+const PLOT_W: usize = 640;
+const PLOT_H: usize = 400;
+const WHITE: [u8; 3] = [255, 255, 255];
+const GREY: [u8; 3] = [200, 200, 200];
+const BLACK: [u8; 3] = [0, 0, 0];
+const BLUE: [u8; 3] = [31, 119, 180];
+const RED: [u8; 3] = [214, 39, 40];
+
+fn plot(series: &[(&[f64], [u8; 3])]) -> masque::report::Image {
+    let s: Vec<Series> = series
+        .iter()
+        .map(|&(values, colour)| Series { values, colour })
+        .collect();
+    log_plot(&s, PLOT_W, PLOT_H)
+}
+
+fn pixels_of(img: &masque::report::Image, colour: [u8; 3]) -> Vec<(usize, usize)> {
+    (0..img.height)
+        .flat_map(|y| (0..img.width).map(move |x| (x, y)))
+        .filter(|&(x, y)| img.pixel(x, y) == colour)
+        .collect()
+}
+
+/// Every pixel of `colour` lies within 2 px (rounding and the 2 px pen)
+/// of the segment a–b, and every column from a to b has one.
+fn assert_drawn_along(img: &masque::report::Image, colour: [u8; 3], a: (f64, f64), b: (f64, f64)) {
+    let px = pixels_of(img, colour);
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let off: Vec<_> = px
+        .iter()
+        .filter(|&&(x, y)| {
+            let (x, y) = (x as f64, y as f64);
+            let across = ((x - a.0) * dy - (y - a.1) * dx).abs() / dx.hypot(dy);
+            across > 2.0 || x < a.0 || x > b.0 + 1.0
+        })
+        .collect();
+    assert!(
+        off.is_empty(),
+        "{} of {} pixels off the line {a:?}–{b:?}, e.g. {:?}",
+        off.len(),
+        px.len(),
+        &off[..off.len().min(5)]
+    );
+    let missing: Vec<usize> = (a.0 as usize..=b.0 as usize)
+        .filter(|&x| !px.iter().any(|p| p.0 == x))
+        .collect();
+    assert!(missing.is_empty(), "columns without the curve: {missing:?}");
+}
+
+/// Rows of the plot area that are grey at column x (the decade lines).
+fn grey_rows(img: &masque::report::Image, x: usize) -> Vec<usize> {
+    (0..img.height)
+        .filter(|&y| img.pixel(x, y) == GREY)
+        .collect()
+}
+
+/// A geometric series 1 → 10⁻³ over 12 iterations is a straight line from
+/// the top left corner of the plot area to its bottom right one, falling
+/// left to right; the decades 1e0 … 1e-3 are grey lines (1e-3 under the
+/// black x axis) with black labels on their left; the PNG holds the image.
+#[test]
+fn a_geometric_series_is_a_falling_straight_line_over_decade_lines() {
+    let v: Vec<f64> = (0..12)
+        .map(|i| 10f64.powf(-3.0 * i as f64 / 11.0))
+        .collect();
+    let img = plot(&[(&v, BLUE)]);
+    assert_eq!((img.width, img.height), (PLOT_W, PLOT_H));
+    assert_drawn_along(&img, BLUE, (70.0, 20.0), (619.0, 359.0));
+    // Falling: the curve's mean row grows column after column.
+    let px = pixels_of(&img, BLUE);
+    let mean_row = |x: usize| {
+        let ys: Vec<f64> = px.iter().filter(|p| p.0 == x).map(|p| p.1 as f64).collect();
+        ys.iter().sum::<f64>() / ys.len() as f64
+    };
+    for x in (70..600).step_by(20) {
+        assert!(
+            mean_row(x + 20) > mean_row(x) + 10.0,
+            "column {x}: {} then {}",
+            mean_row(x),
+            mean_row(x + 20)
+        );
+    }
+    // Decade lines at 339/3 px intervals; at x = 610 the curve is near 353.
+    assert_eq!(grey_rows(&img, 610), [20, 133, 246]);
+    assert_eq!(img.pixel(610, 359), BLACK);
+    for y in [20, 133, 246, 359] {
+        assert!(
+            (y - 7..y + 7).any(|r| (0..70).any(|x| img.pixel(x, r) == BLACK)),
+            "no label at row {y}"
+        );
+    }
+    assert_png_round_trip(&img);
+}
+
+/// Two series share one axis (the decades of both) and keep their
+/// colours; each spans its own iterations: a constant 10^-2.5 over the first
+/// 6 of 11 is a horizontal line at its height over the left half.
+#[test]
+fn two_series_keep_their_colours_on_a_shared_axis() {
+    let falling: Vec<f64> = (0..11).map(|i| 10f64.powf(-0.2 * i as f64)).collect();
+    let flat = [10f64.powf(-2.5); 6];
+    let img = plot(&[(&falling, BLUE), (&flat, RED)]);
+    // Decades [-3, 0] (the blue alone would span [-2, 0]); 11 iterations:
+    // iteration i at x = 70 + 54.9 i; the blue ends at 10^-2, y = 246.
+    assert_drawn_along(&img, BLUE, (70.0, 20.0), (619.0, 246.0));
+    assert_eq!(grey_rows(&img, 610), [20, 133, 246]);
+    // The flat one: rows 303–304 (20 + 282.5 rounded, and the pen),
+    // iterations 1–6: x from 70 to 344 (and the pen).
+    let red = pixels_of(&img, RED);
+    assert!(
+        red.iter()
+            .all(|&(x, y)| (303..=304).contains(&y) && (70..=345).contains(&x)),
+        "{:?}",
+        &red[..5]
+    );
+    assert!((70..=344).all(|x| red.contains(&(x, 303))));
+}
+
+/// Values that have no logarithm (0, negative, NaN, ±∞) are left out: they
+/// neither widen the axis nor break the curve, which joins the positive
+/// values on either side of them. No positive value at all (or no series)
+/// gives a blank image, not a panic.
+#[test]
+fn values_without_a_logarithm_are_left_out_and_empty_plots_are_blank() {
+    let v = [1.0, f64::NAN, 0.0, -1.0, f64::INFINITY, 1e-2];
+    let img = plot(&[(&v, BLUE)]);
+    // Decades [-2, 0] (∞ does not stretch them), 6 iterations: the segment
+    // from iteration 1 (1, top) to 6 (1e-2, bottom).
+    assert_drawn_along(&img, BLUE, (70.0, 20.0), (619.0, 359.0));
+    assert_eq!(grey_rows(&img, 610), [20, 190]);
+    for blank in [
+        plot(&[]),
+        plot(&[(&[], BLUE)]),
+        plot(&[(&[0.0, -2.0, f64::NAN, f64::NEG_INFINITY], BLUE)]),
+    ] {
+        assert_eq!((blank.width, blank.height), (PLOT_W, PLOT_H));
+        assert!(blank.rgb.chunks(3).all(|c| c == WHITE), "not blank");
+    }
+    // One value: an axis of one decade and nothing to join.
+    let one = plot(&[(&[5.0], BLUE)]);
+    assert_eq!(grey_rows(&one, 610), [20]);
 }
