@@ -1,7 +1,7 @@
 //! Elastic shape matching (seed 001 §3) on shapes whose answer is known.
-use masque::geometry::{Domain, Grid, SignMethod, SignedDistance};
+use masque::geometry::{Domain, Grid, SignMethod, SignedDistance, TriangleIndex};
 use masque::matching::{match_shape, MatchOptions};
-use masque::mesh::{generate, quality, TriMesh};
+use masque::mesh::{generate, quality, topology, TetMesh, TriMesh};
 use nalgebra::{Point3, Vector3};
 
 fn ellipsoid(a: Vector3<f64>, level: usize) -> TriMesh {
@@ -10,6 +10,38 @@ fn ellipsoid(a: Vector3<f64>, level: usize) -> TriMesh {
         *p = Point3::from(p.coords.component_mul(&a));
     }
     s
+}
+
+/// A star-shaped surface: the unit icosphere's direction u at radius r(u).
+fn radial(level: usize, r: impl Fn(&Vector3<f64>) -> f64) -> TriMesh {
+    let mut s = generate::icosphere(level);
+    for p in &mut s.vertices {
+        let u = p.coords.normalize();
+        *p = Point3::from(u * r(&u));
+    }
+    s
+}
+
+/// Boundary nodes of `mesh` (as numbered in the template) and the exact
+/// distance of each to `surface` (closest point on its triangles).
+fn boundary_distances(mesh: &TetMesh, nodes: &[usize], surface: &TriMesh) -> Vec<f64> {
+    let idx = TriangleIndex::new(surface).unwrap();
+    nodes
+        .iter()
+        .map(|&i| idx.closest_point(&mesh.vertices[i]).distance)
+        .collect()
+}
+
+/// The nodes of these faces, sorted, each once.
+fn nodes_of(faces: impl Iterator<Item = [usize; 3]>) -> Vec<usize> {
+    let mut v: Vec<usize> = faces.flatten().collect();
+    v.sort_unstable();
+    v.dedup();
+    v
+}
+
+fn max(v: impl IntoIterator<Item = f64>) -> f64 {
+    v.into_iter().fold(0.0, f64::max)
 }
 
 fn target_grid(surface: &TriMesh, h: f64) -> Grid {
@@ -45,7 +77,7 @@ fn a_ball_matches_an_ellipsoid() {
         // (edges ~1.5). The exact distance to the target surface is bounded
         // by the trilinear interpolation of d_T (spacing 0.4).
         assert!(r.final_error < 0.01, "{r:?}");
-        let b = masque::mesh::topology::extract_boundary(&m.mesh).surface;
+        let b = topology::extract_boundary(&m.mesh).surface;
         let target_surface = ellipsoid(Vector3::new(12.0, 9.0, 10.0), 6);
         let dist = masque::geometry::surface_distances(&b, &target_surface, 0.2).unwrap();
         println!(
@@ -62,59 +94,128 @@ fn a_ball_matches_an_ellipsoid() {
         }
         // J at the end is below its start.
         assert!(r.history[r.history.len() - 1].j < r.history[0].j);
-        // The displacement is Ω0 → Ω_k.
-        for ((a, b), u) in m
-            .mesh
-            .vertices
-            .iter()
-            .zip(&template.vertices)
-            .zip(&m.displacement)
-        {
-            assert!((a - (b + u)).norm() < 1e-12);
+        // Every matched boundary node lies on the target surface (exact
+        // closest-point distance), not only on average.
+        let nodes = nodes_of(topology::boundary_faces(&m.mesh).iter().map(|f| f.0));
+        let far = max(boundary_distances(&m.mesh, &nodes, &target_surface));
+        assert!(far < 0.05, "a boundary node lies {far} from the target");
+        // The output's point data: `displacement` carries the template onto
+        // the matched mesh, `signed_distance` is the target's d_T there.
+        let out = m.labelled_mesh();
+        let disp = out.data.point("displacement").unwrap();
+        let sd = out.data.point("signed_distance").unwrap();
+        assert_eq!(
+            (disp.components, disp.tuples(), sd.tuples()),
+            (3, template.vertices.len(), template.vertices.len())
+        );
+        for (i, (p0, p)) in template.vertices.iter().zip(&out.vertices).enumerate() {
+            let u = Vector3::from_fn(|r, _| disp.values.get_f64(3 * i + r));
+            assert!((p0 + u - p).norm() < 1e-12, "node {i}: {p0} + {u} vs {p}");
+            let d = target.interpolate(p).0;
+            assert!((sd.values.get_f64(i) - d).abs() < 1e-12, "node {i}");
         }
+        let dmax = max(nodes.iter().map(|&i| sd.values.get_f64(i).abs()));
+        assert!((dmax - r.final_max_abs).abs() < 1e-12, "{dmax} vs {r:?}");
         assert!(quality::tet_quality(&m.mesh).inverted == 0);
     }
 }
 
-/// Excluded patches carry no load: with every boundary face excluded there
-/// is nothing to drive the match (an error); with half excluded the match
-/// still runs and the loaded half reaches the target.
-#[test]
-fn excluded_patches_carry_no_load() {
+/// The ball of radius 10 with its cap z > 5 labelled 7 and the rest 3.
+fn ball_with_cap() -> TetMesh {
     let level = 3;
     let ball = ellipsoid(Vector3::repeat(10.0), level);
     let mut template = generate::star_volume(&ball.vertices, level, Point3::origin());
-    let faces: Vec<[usize; 3]> = masque::mesh::topology::boundary_faces(&template)
+    template.faces = topology::boundary_faces(&template)
         .into_iter()
         .map(|f| f.0)
         .collect();
-    template.face_patches = faces
+    template.face_patches = template
+        .faces
         .iter()
         .map(|f| {
-            if f.iter().all(|&v| template.vertices[v].z > 0.0) {
+            if f.iter().all(|&v| template.vertices[v].z > 5.0) {
                 7
             } else {
                 3
             }
         })
         .collect();
-    template.faces = faces;
-    let target = target_grid(&ellipsoid(Vector3::repeat(11.0), 5), 0.4);
+    template
+}
+
+/// Nodes of the faces with (`true`) or without (`false`) patch label 7.
+fn patch_nodes(m: &TetMesh, cap: bool) -> Vec<usize> {
+    nodes_of(
+        m.faces
+            .iter()
+            .zip(&m.face_patches)
+            .filter(|(_, &p)| (p == 7) == cap)
+            .map(|(f, _)| *f),
+    )
+}
+
+/// With every boundary face excluded nothing drives the match: an error.
+#[test]
+fn excluding_every_patch_is_an_error() {
+    let template = ball_with_cap();
+    let target = target_grid(&ellipsoid(Vector3::repeat(11.0), 4), 0.4);
     let all = MatchOptions {
         exclude_patches: vec![3, 7],
         ..Default::default()
     };
-    assert!(match_shape(&template, &target, &all, &|_| {}).is_err());
-    let upper = MatchOptions {
-        exclude_patches: vec![3],
-        ..Default::default()
-    };
-    let m = match_shape(&template, &target, &upper, &|_| {}).unwrap();
-    // The error counts the loaded (upper) patch: it ends on the target.
-    assert!(
-        m.report.initial_error > 0.9 && m.report.final_error < 0.05,
-        "{:?}",
-        m.report
-    );
-    assert_eq!(m.report.inverted, 0);
+    let e = match_shape(&template, &target, &all, &|_| {})
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("excluded"), "{e}");
+}
+
+/// The target bulges (by up to 4 at the pole) exactly where the excluded
+/// cap is, over the template ball itself or the ball grown to radius 11:
+/// the loaded part reaches the target, while the cap, which carries no
+/// load, stays (nearly) where it was (its inner nodes, off the loaded
+/// faces), so its pole stays ~4 from the target. Were the cap loaded, it would follow
+/// the bulge (moving by 4, ending on the target).
+#[test]
+fn an_excluded_cap_is_not_pulled_to_the_target() {
+    let template = ball_with_cap();
+    let loaded = patch_nodes(&template, false);
+    let inner_cap: Vec<usize> = patch_nodes(&template, true)
+        .into_iter()
+        .filter(|i| loaded.binary_search(i).is_err())
+        .collect();
+    assert!(inner_cap.len() > 50, "{}", inner_cap.len());
+    for radius in [10.0, 11.0] {
+        let surface = radial(4, |u| radius + 4.0 * ((u.z - 0.5).max(0.0) / 0.5).powi(2));
+        let target = target_grid(&surface, 0.4);
+        let opts = MatchOptions {
+            exclude_patches: vec![7],
+            ..Default::default()
+        };
+        let m = match_shape(&template, &target, &opts, &|_| {}).unwrap();
+        let r = &m.report;
+        let on_loaded = max(boundary_distances(&m.mesh, &loaded, &surface));
+        let cap_moved = max(inner_cap.iter().map(|&i| m.displacement[i].norm()));
+        let cap_gap = max(boundary_distances(&m.mesh, &inner_cap, &surface));
+        println!(
+            "radius {radius}: error {:.4} → {:.4}, loaded nodes within {on_loaded:.4} of the target, \
+             inner cap moved ≤ {cap_moved:.4}, ≤ {cap_gap:.3} from the target",
+            r.initial_error, r.final_error
+        );
+        assert_eq!(r.inverted, 0);
+        assert!(r.final_error < 0.01, "{r:?}");
+        assert!(
+            on_loaded < 0.05,
+            "a loaded node lies {on_loaded} from the target"
+        );
+        if radius > 10.0 {
+            assert!(r.initial_error > 0.9, "{r:?}"); // the loaded part had to move
+        }
+        // Next to its rim the cap is dragged by the loaded part (which
+        // moves by 1 over the grown ball): 0.39 there; loaded, it would move by 4.
+        assert!(cap_moved < 0.5, "the excluded cap moved by {cap_moved}");
+        assert!(
+            cap_gap > 3.5,
+            "the excluded cap came within {cap_gap} of the target"
+        );
+    }
 }
