@@ -52,13 +52,6 @@ fn arr(p: nalgebra::Point3<f64>) -> [f64; 3] {
     [p.x, p.y, p.z]
 }
 
-fn distinct(v: &[i32]) -> Vec<i32> {
-    let mut v = v.to_vec();
-    v.sort_unstable();
-    v.dedup();
-    v
-}
-
 fn names(a: &[masque::mesh::DataArray]) -> Vec<String> {
     a.iter().map(|a| a.name.clone()).collect()
 }
@@ -80,7 +73,7 @@ fn surface_info(m: TriMesh) -> SurfaceInfo {
         area: m.area(),
         enclosed_volume: topo.watertight.then(|| merged.signed_volume()),
         topology: topo,
-        patches: distinct(&m.patches),
+        patches: masque::mesh::labels::present(m.patches.iter().copied()),
         point_data: names(&m.data.point),
         cell_data: names(&m.data.cell),
     }
@@ -89,7 +82,6 @@ fn surface_info(m: TriMesh) -> SurfaceInfo {
 fn volume_info(m: TetMesh) -> VolumeInfo {
     let (lo, hi) = m.bounds().unwrap_or_default();
     let b = topology::extract_boundary(&m);
-    let regions: Vec<i32> = (0..m.tets.len()).map(|t| m.region(t)).collect();
     VolumeInfo {
         kind: "tetrahedral mesh",
         vertices: m.vertices.len(),
@@ -99,8 +91,8 @@ fn volume_info(m: TetMesh) -> VolumeInfo {
         bounds_max: arr(hi),
         components: topology::tet_components(&m).1,
         volume: m.volume(),
-        regions: distinct(&regions),
-        patches: distinct(&m.face_patches),
+        regions: m.regions_present(),
+        patches: m.patches_present(),
         boundary_faces: b.surface.triangles.len(),
         boundary: topology::surface_topology(&b.surface),
         quality: quality::tet_quality(&m),

@@ -2,7 +2,7 @@
 //! target given by its surfaces (seed 001 §3).
 
 use super::geometry::{domain, Sign};
-use masque::matching::{match_shape, target_grid, GridSpacing, MatchOptions};
+use masque::matching::{concatenate, match_onto, GridSpacing, MatchOptions, OntoOptions};
 use std::path::PathBuf;
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -74,26 +74,22 @@ struct Report<'a> {
     /// Exact distances between the matched boundary and the target surface(s).
     boundary_to_target: masque::geometry::SurfaceDistances,
     grid_spacing: f64,
+    /// Seconds to sample d_T on the grid (the descent's are `seconds`).
+    grid_seconds: f64,
     convergence_plot: String,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let mut template = masque::io::read_tet_mesh(&a.template)?;
+    let template = masque::io::read_tet_mesh(&a.template)?;
     let exclude = a
         .exclude_patch
         .iter()
         .map(|s| patch_label(s))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let dom = domain(&a.target_surface, a.outside_of.as_deref(), a.sign)?;
-    let mut target = super::geometry::read(&a.target_surface)?;
-    if let Some(p) = &a.outside_of {
-        let inner = super::geometry::read(p)?;
-        let off = target.vertices.len();
-        target.vertices.extend(inner.vertices);
-        target
-            .triangles
-            .extend(inner.triangles.iter().map(|t| t.map(|v| v + off)));
-    }
+    let outer = super::geometry::read(&a.target_surface)?;
+    let inner = a.outside_of.as_deref().map(super::geometry::read).transpose()?;
+    let target = concatenate(&[Some(&outer), inner.as_ref()].into_iter().flatten().collect::<Vec<_>>());
     if !masque::mesh::topology::surface_topology(&target).watertight && !a.json {
         eprintln!(
             "warning: {} is not closed: inside and outside come from the winding number, which \
@@ -101,37 +97,21 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             a.target_surface.display()
         );
     }
-    let alignment = if a.align {
-        let b = masque::mesh::topology::extract_boundary(&template).surface;
-        let r = masque::geometry::icp::align(
-            &b,
-            &target,
-            masque::geometry::icp::IcpOptions {
-                scale: true,
-                ..Default::default()
+    let opts = OntoOptions {
+        matching: MatchOptions {
+            max_iterations: a.max_iter,
+            refactor_every: match a.metric {
+                Metric::Fixed => 0,
+                Metric::Updated => a.refactor_every.max(1),
             },
-        )?;
-        for p in &mut template.vertices {
-            *p = r.transform.apply(p);
-        }
-        Some(r)
-    } else {
-        None
-    };
-    let spacing = a.spacing.map_or(GridSpacing::default(), GridSpacing::Absolute);
-    let grid = target_grid(&dom, &template, spacing).map_err(|e| e.in_file(&a.template))?;
-    let spacing = grid.spacing;
-    let opts = MatchOptions {
-        max_iterations: a.max_iter,
-        refactor_every: match a.metric {
-            Metric::Fixed => 0,
-            Metric::Updated => a.refactor_every.max(1),
+            exclude_patches: exclude,
+            ..Default::default()
         },
-        exclude_patches: exclude,
-        ..Default::default()
+        spacing: a.spacing.map_or(GridSpacing::default(), GridSpacing::Absolute),
+        align: a.align,
     };
     let quiet = a.json;
-    let m = match_shape(&template, &grid, &opts, &|it| {
+    let sm = match_onto(&template, &dom, &target, &opts, &|it| {
         if !quiet && (it.iteration % 10 == 0 || it.iteration < 5) {
             eprintln!(
                 "  iteration {:>4}: J {:>14.6e}  error {:.4}  max |d| {:.4}  step {:.2e}{}",
@@ -149,9 +129,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     })
     .map_err(|e| e.in_file(&a.template))?;
+    let (m, spacing, dist) = (&sm.matched, sm.grid_spacing, &sm.boundary_to_target);
     // Everything is computed before anything is written.
-    let boundary = masque::mesh::topology::extract_boundary(&m.mesh).surface;
-    let dist = masque::geometry::surface_distances(&boundary, &target, spacing / 2.0)?;
     let report_path = super::prepare_output(&a.out, a.report.as_deref())?;
     masque::io::write_tet_mesh(&a.out, &m.labelled_mesh())?;
     let plot = a.out.with_extension("convergence.png");
@@ -174,9 +153,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     .write_png(&plot)?;
     let report = Report {
         matching: &m.report,
-        alignment,
-        boundary_to_target: dist,
+        alignment: sm.alignment.clone(),
+        boundary_to_target: dist.clone(),
         grid_spacing: spacing,
+        grid_seconds: sm.grid_seconds,
         convergence_plot: plot.display().to_string(),
     };
     let json = serde_json::to_string_pretty(&report)?;
@@ -187,14 +167,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let r = &m.report;
     println!(
-        "matched {} in {} iterations ({}), {:.1} s; grid {}×{}×{} at spacing {:.4}",
+        "matched {} in {} iterations ({}), {:.1} s (+ {:.1} s for the grid {}×{}×{} at spacing {:.4})",
         a.template.display(),
         r.iterations,
         r.stop_reason,
         r.seconds,
-        grid.dims[0],
-        grid.dims[1],
-        grid.dims[2],
+        sm.grid_seconds,
+        sm.grid_dims[0],
+        sm.grid_dims[1],
+        sm.grid_dims[2],
         spacing
     );
     println!(

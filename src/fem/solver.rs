@@ -91,6 +91,15 @@ pub fn metis_node_nd(pattern: &DofPattern) -> Result<Vec<usize>> {
     Ok(perm.into_iter().map(|p| p as usize).collect())
 }
 
+/// The parallel split of faer's factorisation and solves: fixed, not the
+/// machine's thread count, because the split decides the order of the
+/// floating-point sums in the dense kernels — with `Par::rayon(threads)`
+/// the factor (and every result downstream: osteotomy, wrap, matching)
+/// differed in the last bits between 1 and 2 threads. With a fixed split
+/// rayon runs the same tasks on however many threads there are, and the
+/// result is the same byte for byte (`tests/determinism.rs`).
+pub const FACTOR_TASKS: usize = 4;
+
 /// Symbolic + numeric Cholesky factorisation of an SPD matrix with the
 /// pattern of a [`DofPattern`].
 pub struct Cholesky {
@@ -132,7 +141,7 @@ impl Cholesky {
             symbolic,
             l_values,
             factored: false,
-            par: Par::rayon(rayon::current_num_threads()),
+            par: Par::rayon(FACTOR_TASKS),
         })
     }
 

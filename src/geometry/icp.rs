@@ -117,10 +117,12 @@ fn centroid_and_axes(m: &TriMesh) -> (Point3<f64>, Matrix3<f64>, f64) {
 }
 
 fn rms(points: &[Point3<f64>], fixed: &TriangleIndex) -> f64 {
-    let s: f64 = points
+    // Squares in parallel, summed in order: the same RMS for any thread count.
+    let sq: Vec<f64> = points
         .par_iter()
         .map(|p| fixed.closest_point(p).distance.powi(2))
-        .sum();
+        .collect();
+    let s: f64 = sq.iter().sum();
     (s / points.len() as f64).sqrt()
 }
 

@@ -17,8 +17,10 @@
 //! every step; `updated` refactorises on Ω_k every `refactor_every` accepted
 //! steps (symbolic analysis reused). Loads are always assembled on Ω_k.
 
+mod onto;
 mod target;
 
+pub use onto::{concatenate, match_onto, OntoOptions, SurfaceMatch};
 pub use target::{target_grid, GridSpacing};
 
 use crate::error::{Error, Result};
@@ -135,13 +137,15 @@ fn measures(
     faces: &[[usize; 3]],
     d: &[f64],
 ) -> (f64, f64, f64) {
-    let j: f64 = tets
+    // Terms in parallel, summed in order: the same J for any thread count.
+    let terms: Vec<f64> = tets
         .par_iter()
         .map(|t| {
             let v = quality::tet_signed_volume(&x[t[0]], &x[t[1]], &x[t[2]], &x[t[3]]);
             v * (d[t[0]] + d[t[1]] + d[t[2]] + d[t[3]]) / 4.0
         })
-        .sum();
+        .collect();
+    let j: f64 = terms.iter().sum();
     let (mut s2, mut area, mut mx) = (0.0, 0.0, 0.0f64);
     for f in faces {
         let a = 0.5 * (x[f[1]] - x[f[0]]).cross(&(x[f[2]] - x[f[0]])).norm();

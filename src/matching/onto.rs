@@ -1,0 +1,88 @@
+//! Matching onto a target given by its surfaces — what `masque match` does,
+//! and what a reconstruction's template and skull matchings will do: an
+//! optional similarity pre-alignment, the grid of d_T, the descent, and the
+//! exact distances between the matched boundary and the target surfaces
+//! (DESIGN.md: the nodal error hides the chord error between nodes).
+
+use super::{match_shape, target_grid, GridSpacing, MatchIteration, MatchOptions, Matched};
+use crate::error::Result;
+use crate::geometry::icp::{align, IcpOptions, IcpReport};
+use crate::geometry::{surface_distances, Domain, SurfaceDistances};
+use crate::mesh::{topology, TetMesh, TriMesh};
+use std::time::Instant;
+
+/// How to match onto surfaces.
+#[derive(Clone, Debug, Default)]
+pub struct OntoOptions {
+    pub matching: MatchOptions,
+    pub spacing: GridSpacing,
+    /// Similarity ICP (with scale) of the template's boundary onto the
+    /// target's surfaces before matching.
+    pub align: bool,
+}
+
+/// A match onto surfaces, with what it took.
+pub struct SurfaceMatch {
+    pub matched: Matched,
+    /// The pre-alignment (with `align`), applied before matching.
+    pub alignment: Option<IcpReport>,
+    /// Exact distances between the matched boundary and the target surfaces.
+    pub boundary_to_target: SurfaceDistances,
+    pub grid_spacing: f64,
+    pub grid_dims: [usize; 3],
+    /// Time to sample d_T on the grid (the descent's is in the report).
+    pub grid_seconds: f64,
+}
+
+/// Match `template` onto the domain `target` whose boundary is `surfaces`
+/// (one surface: the face and the skull of a mask together). `progress`
+/// gets each iteration.
+pub fn match_onto(
+    template: &TetMesh,
+    target: &Domain,
+    surfaces: &TriMesh,
+    opts: &OntoOptions,
+    progress: &dyn Fn(&MatchIteration),
+) -> Result<SurfaceMatch> {
+    let mut template = template.clone();
+    let alignment = if opts.align {
+        let b = topology::extract_boundary(&template).surface;
+        let icp = IcpOptions {
+            scale: true,
+            ..Default::default()
+        };
+        let r = align(&b, surfaces, icp)?;
+        for p in &mut template.vertices {
+            *p = r.transform.apply(p);
+        }
+        Some(r)
+    } else {
+        None
+    };
+    let t = Instant::now();
+    let grid = target_grid(target, &template, opts.spacing)?;
+    let grid_seconds = t.elapsed().as_secs_f64();
+    let matched = match_shape(&template, &grid, &opts.matching, progress)?;
+    let boundary = topology::extract_boundary(&matched.mesh).surface;
+    let boundary_to_target = surface_distances(&boundary, surfaces, grid.spacing / 2.0)?;
+    Ok(SurfaceMatch {
+        matched,
+        alignment,
+        boundary_to_target,
+        grid_spacing: grid.spacing,
+        grid_dims: grid.dims,
+        grid_seconds,
+    })
+}
+
+/// One surface made of several (their vertices and triangles side by side).
+pub fn concatenate(surfaces: &[&TriMesh]) -> TriMesh {
+    let mut out = TriMesh::default();
+    for s in surfaces {
+        let off = out.vertices.len();
+        out.vertices.extend_from_slice(&s.vertices);
+        out.triangles
+            .extend(s.triangles.iter().map(|t| t.map(|v| v + off)));
+    }
+    out
+}

@@ -1,0 +1,75 @@
+//! The same inputs give the same outputs, byte for byte, for any thread
+//! count: an elasticity solve and a matching in rayon pools of 1, 2 and 3
+//! threads.
+
+use masque::fem::{Dirichlet, Elasticity};
+use masque::geometry::{Domain, Grid, SignMethod, SignedDistance};
+use masque::matching::{match_shape, MatchOptions};
+use masque::mesh::generate;
+use nalgebra::{Point3, Vector3};
+
+fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
+fn solve() -> Vec<Vector3<f64>> {
+    let m = generate::box_tets(Point3::origin(), Point3::new(1.0, 1.0, 1.0), [12, 12, 12]);
+    let n = m.vertices.len();
+    let lame = vec![(1.0, 1.0); m.tets.len()];
+    let mut el = Elasticity::new(n, &m.tets).unwrap();
+    let mut bc = Dirichlet::new(n);
+    for (i, p) in m.vertices.iter().enumerate() {
+        if p.z < 1e-12 {
+            bc.set_node(i, Vector3::zeros());
+        }
+    }
+    let rhs: Vec<f64> = (0..3 * n).map(|i| (i % 7) as f64 * 0.01).collect();
+    el.solve(&m.vertices, &lame, 0.0, rhs, &bc).unwrap()
+}
+
+#[test]
+fn an_elasticity_solve_is_the_same_for_any_thread_count() {
+    let one = in_pool(1, solve);
+    for t in [2, 3] {
+        let other = in_pool(t, solve);
+        let d = one
+            .iter()
+            .zip(&other)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        assert!(one == other, "{t} threads: max |Δu| = {d:e}");
+    }
+}
+
+fn matching() -> (Vec<Point3<f64>>, Vec<f64>) {
+    let ball = generate::star_volume(&generate::icosphere(2).vertices, 2, Point3::origin());
+    let mut target = generate::icosphere(3);
+    for p in &mut target.vertices {
+        *p = Point3::new(1.3 * p.x, 0.9 * p.y, 1.1 * p.z);
+    }
+    let dom = Domain::inside(SignedDistance::new(&target, SignMethod::Pseudonormal).unwrap());
+    let (lo, hi) = dom.bounds();
+    let grid = Grid::sample(|p| dom.distance(p), &lo, &hi, 0.05, 0.3).unwrap();
+    let opts = MatchOptions {
+        max_iterations: 15,
+        ..Default::default()
+    };
+    let m = match_shape(&ball, &grid, &opts, &|_| {}).unwrap();
+    let j = m.report.history.iter().map(|h| h.j).collect();
+    (m.mesh.vertices, j)
+}
+
+#[test]
+fn a_matching_is_the_same_for_any_thread_count() {
+    let one = in_pool(1, matching);
+    assert!(one.1.len() > 5, "the descent ran {} iterations", one.1.len());
+    for t in [2, 3] {
+        let other = in_pool(t, matching);
+        assert!(one.1 == other.1, "{t} threads: J per iteration differs");
+        assert!(one.0 == other.0, "{t} threads: matched positions differ");
+    }
+}
