@@ -36,6 +36,11 @@
 //!
 //! The result Γ_k is a closed, 2-manifold, consistently oriented surface by
 //! construction (the connectivity of the icosphere it started as).
+//!
+//! The code follows these steps: `WrapState::new` builds Ω0, and each
+//! iteration is `solve_deflation` (eq. 2.1 on Ω_k), `advance` (per trial
+//! step: `trial_move`, `contacts`, `hole_rules`, `make_valid`; halvings,
+//! then `fold_back`), `commit` (Ω_{k+1}), `record` and `stopping_rule`.
 
 use crate::error::{Error, Result};
 use crate::fem::{loads, Dirichlet, Elasticity, Material};
@@ -200,283 +205,456 @@ pub fn wrap(
     if opts.step <= 0.0 || !opts.step.is_finite() || opts.resolution > 7 {
         return Err(Error::input("wrap needs step > 0 and resolution ≤ 7"));
     }
-    let index = TriangleIndex::new(ts)?;
-    let facing = outward_normals(ts);
-    let (lo, hi) = ts.bounds().expect("checked");
-    let centre = nalgebra::center(&lo, &hi);
-    let diag = (hi - lo).norm();
-    // Γ0 encloses the bounding box (radius: half its diagonal, plus 5 %);
-    // the clamped outer sphere 1.5 times as far.
-    // Γ0 encloses T_S: 5 % beyond its farthest vertex from the box centre.
-    let r = 1.05
-        * ts.vertices
-            .iter()
-            .map(|p| (p - centre).norm())
-            .fold(0.0, f64::max);
-    let coarsenings = opts.coarsenings.min(opts.resolution);
-    let big_r = r * (1.0 + generate::graded_shell_thickness(opts.resolution, coarsenings));
-    let graded = generate::graded_shell(centre, r, big_r, opts.resolution, coarsenings);
-    let mut shell = graded.mesh.clone();
-    let sphere = generate::icosphere(opts.resolution);
-    let n_gamma = sphere.vertices.len();
-    let n = shell.vertices.len();
-    let outer_shell = graded.radii.len() - 1;
-    let layout = Layout {
-        shell: graded.shell.clone(),
-        column: graded.column.clone(),
-        sigma: graded
-            .radii
-            .iter()
-            .map(|&x| (x - graded.radii[1]) / (big_r - graded.radii[1]))
-            .collect(),
-        outer: sphere
-            .vertices
-            .iter()
-            .map(|d| centre + d.coords * big_r)
-            .collect(),
-        outer_shell,
-    };
-    // Γ's faces as boundary faces of Ω (normals towards the centre).
-    let gamma_faces: Vec<[usize; 3]> = sphere
-        .triangles
-        .iter()
-        .map(|t| [t[0], t[2], t[1]])
-        .collect();
-    let mut dirichlet = Dirichlet::new(n);
-    for v in graded.offsets[outer_shell]..n {
-        dirichlet.set_node(v, Vector3::zeros());
-    }
-    let lame = Material::new(1.0, opts.poisson)?.lame();
-    let lame = vec![lame; shell.tets.len()];
-    let mut fem = Elasticity::new(n, &shell.tets)?;
-    let nbrs = crate::mesh::topology::vertex_neighbours(n_gamma, &sphere.triangles);
-    let mut clamped = vec![false; n_gamma];
-    let mut stopped = vec![false; n_gamma];
-    let pressure = vec![1.0; n];
-    let mut distance: Vec<f64> = shell.vertices[..n_gamma]
-        .par_iter()
-        .map(|p| index.closest_point(p).distance)
-        .collect();
-    let mut history = Vec::new();
-    let mut last_step = opts.step;
-    let mut stale = 0;
+    let mut w = WrapState::new(ts, opts)?;
     let mut stop_reason = String::from("max iterations");
-    let mut min_sj = quality::tet_quality(&shell).min_scaled_jacobian;
-    // A tet folds when it is inverted or so flat that the assembly would
-    // reject it.
-    let folds =
-        |x: &[Point3<f64>], t: &[usize; 4]| quality::tet_scaled_jacobian(&t.map(|v| x[v])) <= 1e-3;
     for k in 1..=opts.max_iterations {
         let ti = Instant::now();
-        let mut rhs = vec![0.0; 3 * n];
-        loads::add_pressure(&shell.vertices, &gamma_faces, &pressure, &mut rhs);
-        let u = fem.solve(&shell.vertices, &lame, 0.0, rhs, &dirichlet)?;
-        let umax = (0..n_gamma)
-            .filter(|&i| !clamped[i] && !stopped[i])
-            .map(|i| u[i].norm())
-            .fold(0.0, f64::max);
+        let u = w.solve_deflation()?;
+        let umax = w.largest_free_move(&u);
         if umax <= 0.0 || !umax.is_finite() {
             stop_reason = "no free node moves".into();
             break;
         }
-        // The step that worked last time, doubled (up to the largest):
-        // halving from the largest every iteration costs trials.
-        let mut step = (2.0 * last_step).min(opts.step);
-        let (moved, hits, stop) = loop {
-            let s = step * diag / umax;
-            let mut x: Vec<Point3<f64>> = shell
-                .vertices
-                .par_iter()
-                .zip(&u)
-                .map(|(p, d)| p + d * s)
-                .collect();
-            // Free nodes also slide in Γ's tangent planes; the whole move,
-            // from the old position to the new, is what is checked for contact.
-            smooth_free_gamma(&mut x, &nbrs, &sphere.triangles, |i| {
-                clamped[i] || stopped[i]
-            });
-            let hits: Vec<(usize, crate::geometry::bvh::Hit)> = (0..n_gamma)
-                .into_par_iter()
-                .filter(|&i| !clamped[i] && !stopped[i])
-                .filter_map(|i| index.first_hit(&shell.vertices[i], &x[i]).map(|h| (i, h)))
-                .collect();
-            // A node that meets T_S from behind (from inside the bone) has come
-            // in through a hole or the open bottom of the scan: it stops where
-            // it was instead of clamping on the inner side.
-            let (hits, behind): (Vec<_>, Vec<_>) = hits
-                .into_iter()
-                .partition(|(i, h)| (x[*i] - shell.vertices[*i]).dot(&facing[h.triangle]) <= 0.0);
-            let hits: Vec<(usize, Point3<f64>)> =
-                hits.into_iter().map(|(i, h)| (i, h.point)).collect();
-            for &(i, p) in &hits {
-                x[i] = p;
-            }
-            for &(i, _) in &behind {
-                x[i] = shell.vertices[i];
-            }
-            // A free node that moves away from T_S has gone through a hole
-            // (seed: "the potential presence of holes in T_S"): it stops
-            // where it was, so that Γ spans the hole instead of entering it.
-            // Away: farther than its closest approach so far by a quarter of
-            // the largest step (tangential sliding alone does not trigger it).
-            let mut stop: Vec<usize> = behind.iter().map(|&(i, _)| i).collect();
-            let mut hit = vec![false; n_gamma];
-            for &i in hits.iter().map(|(i, _)| i).chain(&stop) {
-                hit[i] = true;
-            }
-            let away: Vec<usize> = (0..n_gamma)
-                .into_par_iter()
-                .filter(|&i| !clamped[i] && !stopped[i] && !hit[i])
-                .filter(|&i| {
-                    index.closest_point(&x[i]).distance > distance[i] + 0.25 * opts.step * diag
-                })
-                .collect();
-            for &i in &away {
-                x[i] = shell.vertices[i];
-            }
-            stop.extend(away);
-            let valid = |x: &[Point3<f64>]| !shell.tets.par_iter().any(|t| folds(x, t));
-            // Remesh behind Γ where that keeps the shell valid; else keep the
-            // inner nodes where the solution took them.
-            let mut respaced = x.clone();
-            respace_columns(&mut respaced, &nbrs, &sphere.triangles, &layout, true);
-            if valid(&respaced) {
-                break (respaced, hits, stop);
-            }
-            let mut respaced = x.clone();
-            respace_columns(&mut respaced, &nbrs, &sphere.triangles, &layout, false);
-            if valid(&respaced) {
-                break (respaced, hits, stop);
-            }
-            if valid(&x) {
-                break (x, hits, stop);
-            }
-            // The fold may lie behind Γ (an inner node carried into a clamped
-            // node's column): move the shell's inner nodes to untangle it.
-            let mut untangled = TetMesh::new(x.clone(), shell.tets.clone());
-            let inner: Vec<bool> = (0..n)
-                .map(|v| layout.shell[v] > 0 && layout.shell[v] < outer_shell)
-                .collect();
-            crate::mesh::smooth::improve_quality(&mut untangled, &inner, 0.05, 20);
-            if valid(&untangled.vertices) {
-                break (untangled.vertices, hits, stop);
-            }
-            if step > opts.step / 8.0 {
-                step *= 0.5;
-                continue;
-            }
-            // At the smallest step, the nodes of the tets that still fold (a
-            // tent pulled too deep between clamped neighbours, a contact that
-            // would flip a triangle of Γ) go back to where they were, until
-            // the shell is valid; the nodes of Γ among them stop there for
-            // good, frozen like a contact but not on T_S. The old shell was
-            // valid, so this ends.
-            let mut x = untangled.vertices;
-            let mut hits = hits;
-            let mut back = vec![false; n_gamma];
-            loop {
-                let bad: Vec<usize> = (0..shell.tets.len())
-                    .into_par_iter()
-                    .filter(|&t| folds(&x, &shell.tets[t]))
-                    .collect();
-                if bad.is_empty() {
-                    break;
-                }
-                for t in bad {
-                    for v in shell.tets[t] {
-                        x[v] = shell.vertices[v];
-                        if layout.shell[v] == 0 && !clamped[v] {
-                            back[v] = true;
-                        }
-                    }
-                }
-            }
-            hits.retain(|&(i, _)| !back[i]);
-            stop.extend((0..n_gamma).filter(|&i| back[i] && !stopped[i]));
-            break (x, hits, stop);
-        };
-        if moved == shell.vertices {
+        let step = w.advance(&u, umax);
+        if step.x == w.shell.vertices {
             stop_reason = "the shell cannot move further without folding".into();
             break;
         }
-        shell.vertices = moved;
-        last_step = step;
-        for &(i, _) in &hits {
-            clamped[i] = true;
-            distance[i] = 0.0;
-        }
-        for &i in &stop {
-            stopped[i] = true;
-        }
-        distance
-            .par_iter_mut()
-            .enumerate()
-            .filter(|(i, _)| !clamped[*i] && !stopped[*i])
-            .for_each(|(i, d)| *d = d.min(index.closest_point(&shell.vertices[i]).distance));
-        for i in 0..n_gamma {
-            if clamped[i] || stopped[i] {
-                dirichlet.set_node(i, Vector3::zeros());
-            }
-        }
-        let n_clamped = clamped.iter().filter(|&&c| c).count();
-        let n_stopped = stopped.iter().filter(|&&c| c).count();
-        min_sj = quality::tet_quality(&shell).min_scaled_jacobian;
-        let gamma = gamma_surface(&shell, &sphere);
-        let rec = Iteration {
-            iteration: k,
-            clamped_fraction: n_clamped as f64 / n_gamma as f64,
-            new_contacts: hits.len(),
-            hausdorff: vertex_hausdorff(&gamma, &index, ts)?,
-            min_scaled_jacobian: min_sj,
-            step,
-            stopped_fraction: n_stopped as f64 / n_gamma as f64,
-            seconds: ti.elapsed().as_secs_f64(),
-        };
+        let new_contacts = w.commit(step);
+        let (rec, gamma) = w.record(k, new_contacts, ti)?;
         progress(&rec, &gamma);
-        history.push(rec);
-        // Patience counts from the first contact: the shell starts away from T_S.
-        // A "new contact" is one of at least 0.1 % of Γ's nodes: with 10^4
-        // nodes a trickle of single contacts in the folds would go on for
-        // long after the wrap has converged (seed: N iterations "without
-        // registering a new intersection").
-        if n_clamped > 0 {
-            let significant = hits.len() >= (n_gamma / 1000).max(1);
-            stale = if significant { 0 } else { stale + 1 };
-        }
-        if n_clamped + n_stopped == n_gamma {
-            stop_reason = "every node of Γ is clamped or stopped".into();
-            break;
-        }
-        if stale >= opts.patience {
-            stop_reason = format!("{} iterations without a new contact", opts.patience);
+        w.history.push(rec);
+        if let Some(reason) = w.stopping_rule(new_contacts) {
+            stop_reason = reason;
             break;
         }
     }
-    let surface = gamma_surface(&shell, &sphere);
-    let d = surface_distances(&surface, ts, diag / 400.0)?;
-    let report = WrapReport {
-        iterations: history.len(),
-        stop_reason,
-        gamma_vertices: n_gamma,
-        shell_tets: shell.tets.len(),
-        clamped_fraction: clamped.iter().filter(|&&c| c).count() as f64 / n_gamma as f64,
-        stopped_fraction: stopped.iter().filter(|&&c| c).count() as f64 / n_gamma as f64,
-        bbox_diagonal: diag,
-        hausdorff_wrapped_to_input: d.a_to_b.hausdorff,
-        hausdorff_input_to_wrapped: d.b_to_a.hausdorff,
-        mean_wrapped_to_input: d.a_to_b.mean,
-        mean_input_to_wrapped: d.b_to_a.mean,
-        min_scaled_jacobian: min_sj,
-        seconds: t0.elapsed().as_secs_f64(),
-        history,
-    };
-    Ok(Wrapped {
-        surface,
-        shell,
-        clamped,
-        stopped,
-        report,
-    })
+    w.finish(stop_reason, t0)
+}
+
+/// The wrap between two iterations: Ω_k (the shell; its first nodes are
+/// Γ_k, in the icosphere's numbering), what is fixed on Γ_k, and the
+/// elastic problem on Ω_k.
+struct WrapState<'a> {
+    ts: &'a TriMesh,
+    opts: &'a WrapOptions,
+    /// T_S, for contacts and distances, and its outward normals.
+    index: TriangleIndex,
+    facing: Vec<Vector3<f64>>,
+    diag: f64,
+    /// Γ's connectivity (outward triangles) and vertex neighbours.
+    sphere: TriMesh,
+    nbrs: Vec<Vec<usize>>,
+    /// Γ's faces as boundary faces of Ω (normals towards the centre).
+    gamma_faces: Vec<[usize; 3]>,
+    layout: Layout,
+    shell: TetMesh,
+    fem: Elasticity,
+    lame: Vec<(f64, f64)>,
+    pressure: Vec<f64>,
+    /// The outer sphere Γ̄0, and every clamped or stopped node of Γ.
+    dirichlet: Dirichlet,
+    clamped: Vec<bool>,
+    stopped: Vec<bool>,
+    /// Each free node's closest approach to T_S so far.
+    distance: Vec<f64>,
+    /// The step taken by the last iteration (fraction of the diagonal).
+    last_step: f64,
+    /// Iterations since the last new contact (from the first contact on).
+    stale: usize,
+    min_sj: f64,
+    history: Vec<Iteration>,
+}
+
+/// The free nodes of Γ whose segment hits T_S in a trial move: from the
+/// front (put on the hit) and from behind.
+struct Contacts {
+    front: Vec<usize>,
+    behind: Vec<usize>,
+}
+
+/// A valid move of the shell, Ω_k → Ω_{k+1}: the new positions, the nodes
+/// of Γ that clamp on T_S and those that stop off it, and the step taken.
+struct Step {
+    x: Vec<Point3<f64>>,
+    clamp: Vec<usize>,
+    stop: Vec<usize>,
+    step: f64,
+}
+
+/// A tet folds when it is inverted or so flat that the assembly would
+/// reject it.
+fn folds(x: &[Point3<f64>], t: &[usize; 4]) -> bool {
+    quality::tet_scaled_jacobian(&t.map(|v| x[v])) <= 1e-3
+}
+
+fn count(flags: &[bool]) -> usize {
+    flags.iter().filter(|&&c| c).count()
+}
+
+impl<'a> WrapState<'a> {
+    /// Ω0: the graded shell between Γ0, which encloses T_S (5 % beyond its
+    /// farthest vertex from the box centre), and the clamped outer sphere
+    /// Γ̄0 (seed 001 §2).
+    fn new(ts: &'a TriMesh, opts: &'a WrapOptions) -> Result<Self> {
+        let index = TriangleIndex::new(ts)?;
+        let (lo, hi) = ts.bounds().expect("checked");
+        let centre = nalgebra::center(&lo, &hi);
+        let r = 1.05
+            * ts.vertices
+                .iter()
+                .map(|p| (p - centre).norm())
+                .fold(0.0, f64::max);
+        let coarsenings = opts.coarsenings.min(opts.resolution);
+        let big_r = r * (1.0 + generate::graded_shell_thickness(opts.resolution, coarsenings));
+        let graded = generate::graded_shell(centre, r, big_r, opts.resolution, coarsenings);
+        let shell = graded.mesh.clone();
+        let sphere = generate::icosphere(opts.resolution);
+        let (n_gamma, n) = (sphere.vertices.len(), shell.vertices.len());
+        let layout = Layout::new(&graded, &sphere, centre, big_r);
+        let mut dirichlet = Dirichlet::new(n);
+        for v in graded.offsets[layout.outer_shell]..n {
+            dirichlet.set_node(v, Vector3::zeros());
+        }
+        let lame = Material::new(1.0, opts.poisson)?.lame();
+        let distance = shell.vertices[..n_gamma]
+            .par_iter()
+            .map(|p| index.closest_point(p).distance)
+            .collect();
+        Ok(WrapState {
+            ts,
+            opts,
+            facing: outward_normals(ts),
+            diag: (hi - lo).norm(),
+            nbrs: crate::mesh::topology::vertex_neighbours(n_gamma, &sphere.triangles),
+            gamma_faces: sphere
+                .triangles
+                .iter()
+                .map(|t| [t[0], t[2], t[1]])
+                .collect(),
+            sphere,
+            layout,
+            fem: Elasticity::new(n, &shell.tets)?,
+            lame: vec![lame; shell.tets.len()],
+            pressure: vec![1.0; n],
+            dirichlet,
+            clamped: vec![false; n_gamma],
+            stopped: vec![false; n_gamma],
+            distance,
+            last_step: opts.step,
+            stale: 0,
+            min_sj: quality::tet_quality(&shell).min_scaled_jacobian,
+            history: Vec::new(),
+            shell,
+            index,
+        })
+    }
+
+    fn n_gamma(&self) -> usize {
+        self.sphere.vertices.len()
+    }
+
+    fn is_free(&self, i: usize) -> bool {
+        !self.clamped[i] && !self.stopped[i]
+    }
+
+    /// Eq. (2.1) on Ω_k: unit pressure on Γ_k, Γ̄0 and the clamped and
+    /// stopped nodes fixed.
+    fn solve_deflation(&mut self) -> Result<Vec<Vector3<f64>>> {
+        let x = &self.shell.vertices;
+        let mut rhs = vec![0.0; 3 * x.len()];
+        loads::add_pressure(x, &self.gamma_faces, &self.pressure, &mut rhs);
+        self.fem.solve(x, &self.lame, 0.0, rhs, &self.dirichlet)
+    }
+
+    /// The largest displacement of a free node of Γ_k.
+    fn largest_free_move(&self, u: &[Vector3<f64>]) -> f64 {
+        (0..self.n_gamma())
+            .filter(|&i| self.is_free(i))
+            .map(|i| u[i].norm())
+            .fold(0.0, f64::max)
+    }
+
+    /// The next shell: trial moves scaled so that no free node of Γ_k goes
+    /// further than the step, halved while the shell would fold (down to
+    /// 1/8 of the largest step); at the smallest step the folds go back
+    /// ([`fold_back`](Self::fold_back)).
+    fn advance(&self, u: &[Vector3<f64>], umax: f64) -> Step {
+        // The step that worked last time, doubled (up to the largest):
+        // halving from the largest every iteration costs trials.
+        let mut step = (2.0 * self.last_step).min(self.opts.step);
+        loop {
+            let mut x = self.trial_move(u, step * self.diag / umax);
+            let contacts = self.contacts(&mut x);
+            let stop = self.hole_rules(&mut x, &contacts);
+            let clamp = contacts.front;
+            match self.make_valid(x) {
+                Ok(x) => {
+                    return Step {
+                        x,
+                        clamp,
+                        stop,
+                        step,
+                    }
+                }
+                Err(_) if step > self.opts.step / 8.0 => step *= 0.5,
+                Err(x) => return self.fold_back(x, clamp, stop, step),
+            }
+        }
+    }
+
+    /// Every node advected by s·u (seed 001 §2); the free nodes of Γ also
+    /// slide in its tangent planes. The whole move, from the old position to
+    /// the new, is what is checked for contact.
+    fn trial_move(&self, u: &[Vector3<f64>], s: f64) -> Vec<Point3<f64>> {
+        let mut x: Vec<Point3<f64>> = self
+            .shell
+            .vertices
+            .par_iter()
+            .zip(u)
+            .map(|(p, d)| p + d * s)
+            .collect();
+        smooth_free_gamma(&mut x, &self.nbrs, &self.sphere.triangles, |i| {
+            !self.is_free(i)
+        });
+        x
+    }
+
+    /// The first intersection with T_S of each free node's segment (seed 001
+    /// §2: the closest one). A front hit puts the node on it; a hit from
+    /// behind (from inside the bone) is left to the hole rules.
+    fn contacts(&self, x: &mut [Point3<f64>]) -> Contacts {
+        let old = &self.shell.vertices;
+        let hits: Vec<(usize, crate::geometry::bvh::Hit)> = (0..self.n_gamma())
+            .into_par_iter()
+            .filter(|&i| self.is_free(i))
+            .filter_map(|i| self.index.first_hit(&old[i], &x[i]).map(|h| (i, h)))
+            .collect();
+        let (front, behind): (Vec<_>, Vec<_>) = hits
+            .into_iter()
+            .partition(|(i, h)| (x[*i] - old[*i]).dot(&self.facing[h.triangle]) <= 0.0);
+        for (i, h) in &front {
+            x[*i] = h.point;
+        }
+        Contacts {
+            front: front.into_iter().map(|(i, _)| i).collect(),
+            behind: behind.into_iter().map(|(i, _)| i).collect(),
+        }
+    }
+
+    /// The nodes that stop where they were, so that Γ spans a hole of T_S
+    /// instead of entering it (seed: "the potential presence of holes in
+    /// T_S"): those that meet T_S from behind, having come in through a hole
+    /// or the open bottom of the scan, and the free ones that move away from
+    /// T_S, farther than their closest approach so far by a quarter of the
+    /// largest step (tangential sliding alone does not trigger it).
+    fn hole_rules(&self, x: &mut [Point3<f64>], contacts: &Contacts) -> Vec<usize> {
+        let old = &self.shell.vertices;
+        for &i in &contacts.behind {
+            x[i] = old[i];
+        }
+        let mut hit = vec![false; self.n_gamma()];
+        for &i in contacts.front.iter().chain(&contacts.behind) {
+            hit[i] = true;
+        }
+        let slack = 0.25 * self.opts.step * self.diag;
+        let away: Vec<usize> = (0..self.n_gamma())
+            .into_par_iter()
+            .filter(|&i| self.is_free(i) && !hit[i])
+            .filter(|&i| self.index.closest_point(&x[i]).distance > self.distance[i] + slack)
+            .collect();
+        for &i in &away {
+            x[i] = old[i];
+        }
+        contacts.behind.iter().copied().chain(away).collect()
+    }
+
+    /// The shell behind Γ for the moved Γ: put back on its columns where
+    /// that keeps the shell valid; else the first layer alone; else left
+    /// where the solution took it; else untangled by moving its inner nodes
+    /// (the fold may lie behind Γ: an inner node carried into a clamped
+    /// node's column). Err: the untangled shell, still folding.
+    fn make_valid(
+        &self,
+        x: Vec<Point3<f64>>,
+    ) -> std::result::Result<Vec<Point3<f64>>, Vec<Point3<f64>>> {
+        let tets = &self.shell.tets;
+        let valid = |x: &[Point3<f64>]| !tets.par_iter().any(|t| folds(x, t));
+        for all in [true, false] {
+            let mut respaced = x.clone();
+            respace_columns(
+                &mut respaced,
+                &self.nbrs,
+                &self.sphere.triangles,
+                &self.layout,
+                all,
+            );
+            if valid(&respaced) {
+                return Ok(respaced);
+            }
+        }
+        if valid(&x) {
+            return Ok(x);
+        }
+        let mut untangled = TetMesh::new(x, tets.clone());
+        let l = &self.layout;
+        let inner: Vec<bool> = (0..l.shell.len())
+            .map(|v| l.shell[v] > 0 && l.shell[v] < l.outer_shell)
+            .collect();
+        crate::mesh::smooth::improve_quality(&mut untangled, &inner, 0.05, 20);
+        if valid(&untangled.vertices) {
+            Ok(untangled.vertices)
+        } else {
+            Err(untangled.vertices)
+        }
+    }
+
+    /// At the smallest step, the nodes of the tets that still fold (a tent
+    /// pulled too deep between clamped neighbours, a contact that would flip
+    /// a triangle of Γ) go back to where they were, until the shell is
+    /// valid; the nodes of Γ among them stop there for good, frozen like a
+    /// contact but not on T_S. The old shell was valid, so this ends.
+    fn fold_back(
+        &self,
+        mut x: Vec<Point3<f64>>,
+        mut clamp: Vec<usize>,
+        mut stop: Vec<usize>,
+        step: f64,
+    ) -> Step {
+        let (old, tets) = (&self.shell.vertices, &self.shell.tets);
+        let mut back = vec![false; self.n_gamma()];
+        loop {
+            let bad: Vec<usize> = (0..tets.len())
+                .into_par_iter()
+                .filter(|&t| folds(&x, &tets[t]))
+                .collect();
+            if bad.is_empty() {
+                break;
+            }
+            for t in bad {
+                for v in tets[t] {
+                    x[v] = old[v];
+                    if self.layout.shell[v] == 0 && !self.clamped[v] {
+                        back[v] = true;
+                    }
+                }
+            }
+        }
+        clamp.retain(|&i| !back[i]);
+        stop.extend((0..self.n_gamma()).filter(|&i| back[i] && !self.stopped[i]));
+        Step {
+            x,
+            clamp,
+            stop,
+            step,
+        }
+    }
+
+    /// Ω_{k+1}: the move taken, its contacts clamped (u = 0 from then on)
+    /// and its stopped nodes frozen, the closest approaches updated.
+    /// Returns the number of new contacts.
+    fn commit(&mut self, step: Step) -> usize {
+        self.shell.vertices = step.x;
+        self.last_step = step.step;
+        for &i in &step.clamp {
+            self.clamped[i] = true;
+            self.distance[i] = 0.0;
+        }
+        for &i in &step.stop {
+            self.stopped[i] = true;
+        }
+        let (index, x) = (&self.index, &self.shell.vertices);
+        let (clamped, stopped) = (&self.clamped, &self.stopped);
+        self.distance
+            .par_iter_mut()
+            .enumerate()
+            .filter(|(i, _)| !clamped[*i] && !stopped[*i])
+            .for_each(|(i, d)| *d = d.min(index.closest_point(&x[i]).distance));
+        for i in 0..self.n_gamma() {
+            if !self.is_free(i) {
+                self.dirichlet.set_node(i, Vector3::zeros());
+            }
+        }
+        step.clamp.len()
+    }
+
+    /// Iteration k's figures, and Γ_k.
+    fn record(
+        &mut self,
+        k: usize,
+        new_contacts: usize,
+        ti: Instant,
+    ) -> Result<(Iteration, TriMesh)> {
+        let n_gamma = self.n_gamma() as f64;
+        self.min_sj = quality::tet_quality(&self.shell).min_scaled_jacobian;
+        let gamma = gamma_surface(&self.shell, &self.sphere);
+        let rec = Iteration {
+            iteration: k,
+            clamped_fraction: count(&self.clamped) as f64 / n_gamma,
+            new_contacts,
+            hausdorff: vertex_hausdorff(&gamma, &self.index, self.ts)?,
+            min_scaled_jacobian: self.min_sj,
+            step: self.last_step,
+            stopped_fraction: count(&self.stopped) as f64 / n_gamma,
+            seconds: ti.elapsed().as_secs_f64(),
+        };
+        Ok((rec, gamma))
+    }
+
+    /// Seed 001 §2: stop when every node of Γ_k has reached T_S (here: is
+    /// clamped or stopped), or after N iterations "without registering a new
+    /// intersection". Patience counts from the first contact (the shell
+    /// starts away from T_S), and a new contact is one of at least 0.1 % of
+    /// Γ's nodes: with 10^4 nodes a trickle of single contacts in the folds
+    /// would go on long after the wrap has converged.
+    fn stopping_rule(&mut self, new_contacts: usize) -> Option<String> {
+        let n_gamma = self.n_gamma();
+        let n_clamped = count(&self.clamped);
+        if n_clamped > 0 {
+            let significant = new_contacts >= (n_gamma / 1000).max(1);
+            self.stale = if significant { 0 } else { self.stale + 1 };
+        }
+        if n_clamped + count(&self.stopped) == n_gamma {
+            return Some("every node of Γ is clamped or stopped".into());
+        }
+        if self.stale >= self.opts.patience {
+            return Some(format!(
+                "{} iterations without a new contact",
+                self.opts.patience
+            ));
+        }
+        None
+    }
+
+    /// Γ_k as the wrapped surface, with the report.
+    fn finish(self, stop_reason: String, t0: Instant) -> Result<Wrapped> {
+        let surface = gamma_surface(&self.shell, &self.sphere);
+        let d = surface_distances(&surface, self.ts, self.diag / 400.0)?;
+        let n_gamma = self.n_gamma();
+        let report = WrapReport {
+            iterations: self.history.len(),
+            stop_reason,
+            gamma_vertices: n_gamma,
+            shell_tets: self.shell.tets.len(),
+            clamped_fraction: count(&self.clamped) as f64 / n_gamma as f64,
+            stopped_fraction: count(&self.stopped) as f64 / n_gamma as f64,
+            bbox_diagonal: self.diag,
+            hausdorff_wrapped_to_input: d.a_to_b.hausdorff,
+            hausdorff_input_to_wrapped: d.b_to_a.hausdorff,
+            mean_wrapped_to_input: d.a_to_b.mean,
+            mean_input_to_wrapped: d.b_to_a.mean,
+            min_scaled_jacobian: self.min_sj,
+            seconds: t0.elapsed().as_secs_f64(),
+            history: self.history,
+        };
+        Ok(Wrapped {
+            surface,
+            shell: self.shell,
+            clamped: self.clamped,
+            stopped: self.stopped,
+            report,
+        })
+    }
 }
 
 /// Per triangle of `ts`, its normal turned outwards: each connected piece
@@ -565,6 +743,32 @@ struct Layout {
     sigma: Vec<f64>,
     outer: Vec<Point3<f64>>,
     outer_shell: usize,
+}
+
+impl Layout {
+    fn new(
+        graded: &generate::GradedShell,
+        sphere: &TriMesh,
+        centre: Point3<f64>,
+        big_r: f64,
+    ) -> Self {
+        let first = graded.radii[1];
+        Layout {
+            shell: graded.shell.clone(),
+            column: graded.column.clone(),
+            sigma: graded
+                .radii
+                .iter()
+                .map(|&x| (x - first) / (big_r - first))
+                .collect(),
+            outer: sphere
+                .vertices
+                .iter()
+                .map(|d| centre + d.coords * big_r)
+                .collect(),
+            outer_shell: graded.radii.len() - 1,
+        }
+    }
 }
 
 /// Remesh the shell behind Γ_k. The first layer stands on Γ_k along its
