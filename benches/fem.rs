@@ -3,7 +3,10 @@
 //! and 500k tets; plus fenris' generic (serial) assembler on the same mesh
 //! for the choice of kernel.
 //!
-//! `cargo bench --bench fem -- [--tets 10000,100000,500000] [--export DIR] [--json] [--no-fenris]`
+//! `cargo bench --bench fem -- [--tets 10000,100000,500000] [--repeat N] [--export DIR] [--json] [--no-fenris]`
+//!
+//! `--repeat N` re-solves N times (as wrapping does, up to 200 times on one
+//! solver) and reports the median of each re-solve figure.
 //!
 //! `--export DIR` writes, per size, the mesh (`box_N.vtu`) and the assembled
 //! matrix (upper CSC: `K_N.colptr/.rowidx` as u64, `K_N.values` as f64) so
@@ -30,7 +33,13 @@ struct Row {
     factor_s: f64,
     solve_s: f64,
     first_total_s: f64,
+    /// Re-solve after a coordinate update: in all, and its phases
+    /// (medians over `repeats`).
     resolve_total_s: f64,
+    resolve_assembly_s: f64,
+    resolve_factor_s: f64,
+    resolve_solve_s: f64,
+    repeats: usize,
     resolve_speedup: f64,
     /// A new right-hand side with the factor kept (fixed metric): back-substitution only.
     resolve_fixed_s: f64,
@@ -129,6 +138,10 @@ fn main() {
                 .expect("--tets takes a comma-separated list of integers")
         })
         .collect();
+    let repeat: usize = get("--repeat")
+        .map(|s| s.parse().expect("--repeat takes an integer"))
+        .unwrap_or(1)
+        .max(1);
     let export = get("--export").map(PathBuf::from);
     let json = args.iter().any(|a| a == "--json");
     let with_fenris = !args.iter().any(|a| a == "--no-fenris");
@@ -155,9 +168,24 @@ fn main() {
             .zip(&u)
             .map(|(p, d)| p + d * 0.1)
             .collect();
-        let t1 = Instant::now();
-        let _ = el.solve(&moved, &lam, 0.0, rhs.clone(), &bc).unwrap();
-        let resolve = t1.elapsed().as_secs_f64();
+        let mut resolves = Vec::new();
+        for _ in 0..repeat {
+            let t1 = Instant::now();
+            let _ = el.solve(&moved, &lam, 0.0, rhs.clone(), &bc).unwrap();
+            let t = el.timings;
+            resolves.push([
+                t1.elapsed().as_secs_f64(),
+                t.assembly_s,
+                t.factor_s,
+                t.solve_s,
+            ]);
+        }
+        let median = |k: usize| {
+            let mut v: Vec<f64> = resolves.iter().map(|r| r[k]).collect();
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let resolve = median(0);
         let mut b2: Vec<f64> = rhs.iter().map(|x| -0.5 * x).collect();
         let t2 = Instant::now();
         el.back_substitute(&mut b2);
@@ -189,6 +217,10 @@ fn main() {
             solve_s: timings.solve_s,
             first_total_s: first,
             resolve_total_s: resolve,
+            resolve_assembly_s: median(1),
+            resolve_factor_s: median(2),
+            resolve_solve_s: median(3),
+            repeats: repeat,
             resolve_speedup: first / resolve,
             resolve_fixed_s: resolve_fixed,
             fenris_assembly_s: fen,
@@ -196,7 +228,7 @@ fn main() {
         };
         if !json {
             eprintln!(
-                "{:>7} tets {:>7} dofs: pattern {:.3}s symbolic {:.3}s assembly {:.3}s (fenris {}) factor {:.3}s solve {:.3}s | first {:.3}s re-solve {:.3}s ({:.2}x), factor kept {:.4}s",
+                "{:>7} tets {:>7} dofs: pattern {:.3}s symbolic {:.3}s assembly {:.3}s (fenris {}) factor {:.3}s solve {:.3}s | first {:.3}s re-solve {:.3}s ({:.2}x; assembly {:.4}s factor {:.4}s solve {:.4}s, median of {}), factor kept {:.4}s",
                 row.tets,
                 row.dofs,
                 row.pattern_s,
@@ -208,6 +240,10 @@ fn main() {
                 row.first_total_s,
                 row.resolve_total_s,
                 row.resolve_speedup,
+                row.resolve_assembly_s,
+                row.resolve_factor_s,
+                row.resolve_solve_s,
+                row.repeats,
                 row.resolve_fixed_s
             );
         }
