@@ -170,21 +170,37 @@ pub fn element_data(
     tets: &[[usize; 4]],
     lame: &[(f64, f64)],
 ) -> Result<Vec<P1Element>> {
-    let out: Vec<Option<P1Element>> = tets
-        .par_iter()
-        .zip(lame.par_iter())
-        .map(|(t, &(lambda, mu))| {
-            let p = t.map(|v| vertices[v]);
-            let (grad, vol) = p1_gradients(&p)?;
-            (vol > 0.0).then_some(P1Element {
+    let mut out = Vec::new();
+    element_data_into(vertices, tets, lame, &mut out)?;
+    Ok(out)
+}
+
+/// [`element_data`] into `out` (its memory reused). A degenerate or
+/// inverted tet is written with volume 0 and reported.
+pub fn element_data_into(
+    vertices: &[Point3<f64>],
+    tets: &[[usize; 4]],
+    lame: &[(f64, f64)],
+    out: &mut Vec<P1Element>,
+) -> Result<()> {
+    out.clear();
+    out.par_extend(tets.par_iter().zip(lame.par_iter()).map(
+        |(t, &(lambda, mu))| match p1_gradients(&t.map(|v| vertices[v])) {
+            Some((grad, volume)) if volume > 0.0 => P1Element {
                 grad,
-                volume: vol,
+                volume,
                 lambda,
                 mu,
-            })
-        })
-        .collect();
-    if let Some(t) = out.iter().position(|e| e.is_none()) {
+            },
+            _ => P1Element {
+                grad: [nalgebra::Vector3::zeros(); 4],
+                volume: 0.0,
+                lambda,
+                mu,
+            },
+        },
+    ));
+    if let Some(t) = out.iter().position(|e| e.volume <= 0.0) {
         return Err(Error::mesh(
             "assembly",
             format!(
@@ -193,7 +209,7 @@ pub fn element_data(
             ),
         ));
     }
-    Ok(out.into_iter().map(Option::unwrap).collect())
+    Ok(())
 }
 
 /// Assemble the stiffness K (plus α·M, the P1 mass matrix times the identity,

@@ -42,12 +42,16 @@ pub struct Timings {
 
 /// A linear-elasticity solver bound to one connectivity: the pattern and the
 /// symbolic factorisation are computed once; [`solve`](Self::solve) may be
-/// called again and again as coordinates, materials, loads or Dirichlet sets change.
+/// called again and again as coordinates, materials, loads or Dirichlet sets
+/// change, and reuses the memory of the element data, the matrix values and
+/// the factorisation.
 pub struct Elasticity {
     pub pattern: DofPattern,
     chol: Cholesky,
     tets: Vec<[usize; 4]>,
     pub timings: Timings,
+    elements: Vec<element::P1Element>,
+    values: Vec<f64>,
 }
 
 impl Elasticity {
@@ -70,6 +74,8 @@ impl Elasticity {
             chol,
             tets: tets.to_vec(),
             timings,
+            elements: Vec::new(),
+            values: Vec::new(),
         })
     }
 
@@ -88,13 +94,32 @@ impl Elasticity {
         lame: &[(f64, f64)],
         alpha: f64,
     ) -> Result<Vec<f64>> {
+        self.assemble_values(vertices, lame, alpha)?;
+        Ok(std::mem::take(&mut self.values))
+    }
+
+    /// [`assemble`](Self::assemble) into `self.values`.
+    fn assemble_values(
+        &mut self,
+        vertices: &[Point3<f64>],
+        lame: &[(f64, f64)],
+        alpha: f64,
+    ) -> Result<()> {
         if vertices.len() != self.pattern.n_nodes || lame.len() != self.tets.len() {
             return Err(Error::input("mesh size differs from the solver's pattern"));
         }
         let t = Instant::now();
-        let v = assembly::assemble(&self.pattern, vertices, &self.tets, lame, alpha)?;
+        assembly::element_data_into(vertices, &self.tets, lame, &mut self.elements)?;
+        self.values.resize(self.pattern.nnz(), 0.0);
+        assembly::assemble_into(
+            &self.pattern,
+            &self.tets,
+            &self.elements,
+            alpha,
+            &mut self.values,
+        );
         self.timings.assembly_s = t.elapsed().as_secs_f64();
-        Ok(v)
+        Ok(())
     }
 
     /// Numeric factorisation (symbolic analysis reused).
@@ -129,9 +154,12 @@ impl Elasticity {
                  add a Dirichlet set or alpha > 0",
             ));
         }
-        let mut values = self.assemble(vertices, lame, alpha)?;
-        dirichlet.apply(&self.pattern, &mut values, &mut rhs)?;
-        self.factorize(&values)?;
+        self.assemble_values(vertices, lame, alpha)?;
+        dirichlet.apply(&self.pattern, &mut self.values, &mut rhs)?;
+        let values = std::mem::take(&mut self.values);
+        let factored = self.factorize(&values);
+        self.values = values;
+        factored?;
         self.back_substitute(&mut rhs);
         // Prescribed values exactly (the solve returns them up to round-off).
         for (j, x) in rhs.iter_mut().enumerate() {

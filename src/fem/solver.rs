@@ -6,11 +6,12 @@
 //!
 //! The symbolic analysis depends only on the [`DofPattern`]; numeric
 //! refactorisation reuses it whenever coordinates, materials or Dirichlet
-//! sets change.
+//! sets change, and reuses the factor's values and one scratch buffer (for
+//! factorisations and solves alike) too.
 
 use super::assembly::DofPattern;
 use crate::error::{Error, Result};
-use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::perm::PermRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
@@ -98,6 +99,33 @@ pub struct Cholesky {
     l_values: Vec<f64>,
     factored: bool,
     par: Par,
+    scratch: Scratch,
+}
+
+/// faer's scratch memory, kept between calls and grown to the largest
+/// requirement seen (wrapping refactorises up to 200 times on one pattern).
+struct Scratch {
+    req: StackReq,
+    buffer: MemBuffer,
+}
+
+impl Scratch {
+    fn new() -> Self {
+        Scratch {
+            req: StackReq::EMPTY,
+            buffer: MemBuffer::new(StackReq::EMPTY),
+        }
+    }
+
+    /// Room for `req`; None when it cannot be allocated.
+    fn stack(&mut self, req: StackReq) -> Option<&mut MemStack> {
+        let need = self.req.or(req);
+        if need != self.req {
+            self.buffer = MemBuffer::try_new(need).ok()?;
+            self.req = need;
+        }
+        Some(MemStack::new(&mut self.buffer))
+    }
 }
 
 impl Cholesky {
@@ -133,6 +161,7 @@ impl Cholesky {
             l_values,
             factored: false,
             par: Par::rayon(rayon::current_num_threads()),
+            scratch: Scratch::new(),
         })
     }
 
@@ -147,11 +176,15 @@ impl Cholesky {
         let sym =
             SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
         let a = SparseColMatRef::new(sym, values);
+        // Room for a one-column solve too, so that it allocates nothing.
         let req = self
             .symbolic
-            .factorize_numeric_llt_scratch::<f64>(self.par, Default::default());
-        let mut mem = MemBuffer::try_new(req)
-            .map_err(|_| Error::Numerical("out of memory for the Cholesky factor".into()))?;
+            .factorize_numeric_llt_scratch::<f64>(self.par, Default::default())
+            .or(self.symbolic.solve_in_place_scratch::<f64>(1, self.par));
+        let stack = self
+            .scratch
+            .stack(req)
+            .ok_or_else(|| Error::Numerical("out of memory for the Cholesky factor".into()))?;
         self.factored = false;
         self.symbolic
             .factorize_numeric_llt::<f64>(
@@ -160,7 +193,7 @@ impl Cholesky {
                 Side::Upper,
                 Default::default(),
                 self.par,
-                MemStack::new(&mut mem),
+                stack,
                 Default::default(),
             )
             .map_err(|_| {
@@ -175,14 +208,17 @@ impl Cholesky {
     }
 
     /// Solve A x = b in place for one or more right-hand sides (columns of length n).
-    pub fn solve_in_place(&self, rhs: &mut [f64]) {
+    pub fn solve_in_place(&mut self, rhs: &mut [f64]) {
         assert!(self.factored, "solve before factorize");
         let n = self.symbolic.nrows();
         assert_eq!(rhs.len() % n, 0);
         let k = rhs.len() / n;
         let llt = LltRef::new(&self.symbolic, &self.l_values);
-        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(k, self.par));
+        let stack = self
+            .scratch
+            .stack(self.symbolic.solve_in_place_scratch::<f64>(k, self.par))
+            .expect("out of memory for the Cholesky solve");
         let mat = MatMut::from_column_major_slice_mut(rhs, n, k);
-        llt.solve_in_place_with_conj(Conj::No, mat, self.par, MemStack::new(&mut mem));
+        llt.solve_in_place_with_conj(Conj::No, mat, self.par, stack);
     }
 }
