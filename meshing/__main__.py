@@ -15,7 +15,7 @@ def main(argv=None):
     m.add_argument("--skull", type=Path, required=True)
     m.add_argument("--skin", type=Path, required=True)
     m.add_argument("--cut-plane", type=float, nargs=6, metavar=("PX", "PY", "PZ", "NX", "NY", "NZ"),
-                   help="keep the side opposite the normal and close the cut with a planar rim (patch 3); "
+                   help="keep the side opposite the normal and close the cut with a planar rim (patch 4, 'rim'); "
                         "the skin may be an open scan whose opening lies beyond the plane (TetGen)")
     v = sub.add_parser("volume", help="tets of a closed surface's inside (e.g. a skull volume for skull matching)")
     v.add_argument("--surface", type=Path, required=True)

@@ -93,7 +93,7 @@ def mask_cut(skull, skin, point, normal, max_volume=None):
     """The tissue between `skull` and `skin` on the side of the plane
     opposite its normal: both clipped by the plane (the skin may be an open
     scan whose opening lies beyond it), the section between them closed by
-    a planar facet (patch 3, rim) with the skull's section as its hole.
+    a planar facet (patch RIM = 4) with the skull's section as its hole.
     TetGen only. Returns (points, tets, faces, labels, seconds, expected
     volume)."""
     t0 = time.perf_counter()

@@ -222,3 +222,18 @@ def test_a_cut_plane_closes_an_open_skin_with_a_rim(tmp_path, capsys, skull_r):
     assert main(["mask", "--skull", str(kp), "--skin", str(sp), "--cut-plane", "0", "0", "-20", "0", "0", "-1",
                  "--engine", "tetwild", "--out", str(tmp_path / "bad.vtu")]) == 2
     assert "needs --engine tetgen" in capsys.readouterr().err
+
+
+def test_labels_are_masques():
+    """One label vocabulary: meshing writes the patch numbers masque reads
+    (src/mesh/labels.rs), so `masque match --exclude-patch rim` means the
+    same faces on a meshing mask as on a phantom one."""
+    import re
+    from pathlib import Path
+    import meshing
+
+    rust = (Path(__file__).resolve().parents[2] / "src" / "mesh" / "labels.rs").read_text()
+    table = {k: int(v) for k, v in re.findall(r"pub const (\w+): i32 = (\d+);", rust)}
+    assert table, "no label constants found in src/mesh/labels.rs"
+    for name in ("SKULL", "FACE", "EARS", "RIM", "FISSURE"):
+        assert getattr(meshing, name) == table[name], name

@@ -1,0 +1,91 @@
+//! `masque demo --quick` end to end: it runs, its report is what the
+//! library computes on the same data, and its figures are the known
+//! answers where there are some.
+
+use masque::osteotomy::{predict, Plan};
+use serde_json::Value;
+use std::path::Path;
+use std::process::Command;
+
+fn num(v: &Value, path: &[&str]) -> f64 {
+    let mut x = v;
+    for k in path {
+        x = match k.parse::<usize>() {
+            Ok(i) => &x[i],
+            Err(_) => &x[*k],
+        };
+    }
+    x.as_f64()
+        .unwrap_or_else(|| panic!("{path:?} is not a number: {x}"))
+}
+
+#[test]
+fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let run = Command::new(env!("CARGO_BIN_EXE_masque"))
+        .args(["demo", "--quick", "--json", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let r: Value = serde_json::from_slice(&run.stdout).unwrap();
+    let written: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(r, written, "stdout and report.json differ");
+    for f in ["report.md", "wrap_S00.png", "osteotomy_lefort1_S00.png", "fem_lame_inner_error.png"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+
+    // Known answers: the patch test is exact, P1 converges at rates 2 (L2)
+    // and 1 (H1), concentric spheres of radii 60 and 50 are 10 apart.
+    assert!(num(&r, &["fem", "patch_test_max_rel_error"]) < 1e-10);
+    let last = &r["fem"]["manufactured"][4];
+    assert!((num(last, &["l2_rate"]) - 2.0).abs() < 0.1, "{last}");
+    assert!((num(last, &["h1_rate"]) - 1.0).abs() < 0.05, "{last}");
+    assert!((num(&r, &["geometry", "hausdorff"]) - 10.0).abs() < 1e-9);
+    assert!((num(&r, &["geometry", "discrepancy_outer_to_inner"]) - 10.0).abs() < 0.02);
+    assert_eq!(num(&r, &["geometry", "sdf_mid_tissue"]), -2.0);
+    for c in r["matching"]["cases"].as_array().unwrap() {
+        assert_eq!(num(c, &["inverted"]), 0.0, "{c}");
+        assert!(num(c, &["final_error"]) < 0.01, "{c}");
+    }
+    assert!(num(&r, &["wrap", "cases", "0", "clamped_fraction"]) > 0.8);
+
+    // The same figures from the library on the demo's own database: the
+    // Le Fort I plan on S00 gives the report's skin displacement and ratios.
+    let db = masque::phantom::Database::read(&out.join("phantom_db")).unwrap();
+    let s0 = &db.subject[0];
+    let mask = masque::io::read_tet_mesh(&db.path(&s0.mask)).unwrap();
+    let lms = masque::io::landmarks::read_csv(&db.path(&s0.landmarks)).unwrap();
+    let plan = Plan::read(&Path::new(env!("CARGO_MANIFEST_DIR")).join("plans/lefort1_advance5.toml"))
+        .unwrap();
+    let o = predict(&mask, "S00", &plan, &lms, None, &|_| {}).unwrap();
+    let stuck = &r["osteotomy"]["cases"][0];
+    assert_eq!(
+        o.report.max_skin_displacement,
+        num(stuck, &["max_skin_displacement"])
+    );
+    let ls = o
+        .report
+        .landmarks
+        .iter()
+        .find(|l| l.name == "labrale_superius")
+        .unwrap();
+    let reported = stuck["ratios"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["landmark"] == "labrale_superius")
+        .unwrap();
+    assert_eq!(ls.magnitude, num(reported, &["skin_displacement"]));
+    // The library's geometry stage reproduces the report's, number for number.
+    let g = masque::demo::geometry::geometry_stage(dir.path()).unwrap();
+    assert_eq!(g.discrepancy_inner_to_outer, num(&r, &["geometry", "discrepancy_inner_to_outer"]));
+    assert_eq!(g.icp_rms_final, num(&r, &["geometry", "icp_rms_final"]));
+    assert_eq!(g.sdf_centre, num(&r, &["geometry", "sdf_centre"]));
+}
