@@ -138,25 +138,91 @@ fn smooth_along(
     }
 }
 
-/// Generate one subject deterministically from its parameters.
+/// Generate one subject deterministically from its parameters: the skull
+/// surface, the face over it, the mask between them, the volumes, the scan
+/// and the landmarks.
 pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64) -> Subject {
     let anatomy = Anatomy::new(params);
-    let (dirs, levels) = generate::icosphere_levels(opts.level);
-    // Sample the face more densely than the back of the head: the lower face
-    // lies ~1.5× farther from the origin than the mean and meets the rays at
-    // a slant, so a uniform sphere would give it triangles twice as large.
-    let towards = Vector3::new(0.0, 0.75, -0.66).normalize();
-    let dirs: Vec<Point3<f64>> = dirs
+    let sphere = Sphere::new(opts.level);
+    let mut skull_pts = skull_surface(&anatomy, &sphere);
+    // Offset directions smoothed over about 15 mm whatever the level.
+    let iterations = (16.0 * 4f64.powi(opts.level as i32 - 5)).round().max(3.0) as usize;
+    let normals = crate::mesh::smoothed_vertex_normals(&skull_pts, &sphere.triangles, iterations);
+    let mut face_pts = face_surface(&anatomy, &sphere, &skull_pts, &normals, iterations);
+    let ear: Vec<bool> = skull_pts.iter().map(|s| anatomy.in_ear(s)).collect();
+    let mask = mask_between(
+        &anatomy,
+        &sphere,
+        (&mut skull_pts, &mut face_pts),
+        &normals,
+        iterations,
+        &ear,
+        opts.layers,
+    );
+    let triangles = &sphere.triangles;
+    let skull = TriMesh::new(skull_pts.clone(), triangles.clone());
+    let mut face = TriMesh::new(face_pts.clone(), triangles.clone());
+    face.patches = triangles
         .iter()
-        .map(|u| Point3::from((u.coords + towards * FACE_DENSITY).normalize()))
+        .map(|t| if t.iter().all(|&v| ear[v]) { EARS } else { FACE })
         .collect();
-    let triangles = levels[opts.level].clone();
+    let mut skull_volume = generate::star_volume(&skull_pts, opts.level, Point3::origin());
+    // Its boundary is the skull (the mask's skull boundary): only inner nodes move.
+    let inner = crate::mesh::smooth::interior_nodes(&skull_volume);
+    crate::mesh::smooth::improve_quality(&mut skull_volume, &inner, 0.3, 20);
+    let cranium_volume = cranium_volume(&anatomy, opts.level);
+    let skull_scan = scan(&skull, &anatomy, scan_seed);
+    let landmarks = landmarks(&anatomy, triangles, &skull_pts, &face_pts);
+    Subject {
+        params: params.clone(),
+        skull,
+        skull_scan,
+        face,
+        mask,
+        skull_volume,
+        cranium_volume,
+        landmarks,
+    }
+}
+
+/// The subject's sphere of directions: the icosphere drawn towards the face,
+/// its triangles and the neighbours of each vertex.
+struct Sphere {
+    dirs: Vec<Point3<f64>>,
+    triangles: Vec<[usize; 3]>,
+    nbrs: Vec<Vec<usize>>,
+}
+
+impl Sphere {
+    /// Sample the face more densely than the back of the head: the lower face
+    /// lies ~1.5× farther from the origin than the mean and meets the rays at
+    /// a slant, so a uniform sphere would give it triangles twice as large.
+    fn new(level: usize) -> Self {
+        let (dirs, levels) = generate::icosphere_levels(level);
+        let towards = Vector3::new(0.0, 0.75, -0.66).normalize();
+        let dirs: Vec<Point3<f64>> = dirs
+            .iter()
+            .map(|u| Point3::from((u.coords + towards * FACE_DENSITY).normalize()))
+            .collect();
+        let triangles = levels[level].clone();
+        let nbrs = crate::mesh::topology::vertex_neighbours(dirs.len(), &triangles);
+        Sphere {
+            dirs,
+            triangles,
+            nbrs,
+        }
+    }
+}
+
+/// The skull: the bone's outermost crossing along each direction, under a
+/// membrane (slope limit), lightly smoothed, relaxed tangentially.
+fn skull_surface(anatomy: &Anatomy, sphere: &Sphere) -> Vec<Point3<f64>> {
+    let (dirs, nbrs) = (&sphere.dirs, &sphere.nbrs);
     let mut radius: Vec<f64> = dirs
         .par_iter()
         .map(|u| anatomy.skull_radius(&u.coords))
         .collect();
-    let nbrs = crate::mesh::topology::vertex_neighbours(dirs.len(), &triangles);
-    membrane(&mut radius, &nbrs, &dirs);
+    membrane(&mut radius, nbrs, dirs);
     // The slope limit leaves a saw-tooth along the steepest ramps: smooth the radius a little.
     for _ in 0..4 {
         let next: Vec<f64> = (0..radius.len())
@@ -172,24 +238,30 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
         .zip(&radius)
         .map(|(u, r)| Point3::from(u.coords * *r))
         .collect();
-    let mut skull_pts = relax_tangentially(skull_pts, &triangles, &nbrs, 8);
-    let skull = TriMesh::new(skull_pts.clone(), triangles.clone());
-    // Offset directions smoothed over about 15 mm whatever the level.
-    let iterations = (16.0 * 4f64.powi(opts.level as i32 - 5)).round().max(3.0) as usize;
-    let normals = crate::mesh::smoothed_vertex_normals(&skull_pts, &triangles, iterations);
-    // The soft tissue smooths the bone's relief: offset a smoothed skull
-    // (Laplacian, ~15 mm, which partly fills the orbits and the nasal
-    // aperture) by the tissue that follows the bone, keep at least the
-    // minimum thickness over the true skull, then add the features the bone
-    // only partly determines (nose, lips, eyes, ears) along the normals of
-    // that surface.
-    let mut smooth = skull_pts.clone();
-    smooth_along(&mut smooth, &nbrs, &normals, 3 * iterations);
-    let smooth_normals = crate::mesh::smoothed_vertex_normals(&smooth, &triangles, iterations);
+    relax_tangentially(skull_pts, &sphere.triangles, nbrs, 8)
+}
+
+/// The face over the skull. The soft tissue smooths the bone's relief:
+/// offset a smoothed skull (Laplacian, ~15 mm, which partly fills the orbits
+/// and the nasal aperture) by the tissue that follows the bone, keep at least
+/// the minimum thickness over the true skull, then add the features the bone
+/// only partly determines (nose, lips, eyes, ears) along the normals of that
+/// surface.
+fn face_surface(
+    anatomy: &Anatomy,
+    sphere: &Sphere,
+    skull_pts: &[Point3<f64>],
+    normals: &[Vector3<f64>],
+    iterations: usize,
+) -> Vec<Point3<f64>> {
+    let (triangles, nbrs) = (&sphere.triangles, &sphere.nbrs);
+    let mut smooth = skull_pts.to_vec();
+    smooth_along(&mut smooth, nbrs, normals, 3 * iterations);
+    let smooth_normals = crate::mesh::smoothed_vertex_normals(&smooth, triangles, iterations);
     let mut face_pts: Vec<Point3<f64>> = smooth
         .iter()
         .zip(&smooth_normals)
-        .zip(&skull_pts)
+        .zip(skull_pts)
         .map(|((m, n), s)| m + n * anatomy.thickness(s))
         .collect();
     // Alternate the minimum-thickness constraint with light smoothing, so the
@@ -203,12 +275,12 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
         .collect();
     for round in 0..=8 {
         if round > 0 {
-            smooth_along(&mut face_pts, &nbrs, &normals, iterations / 2 + 1);
+            smooth_along(&mut face_pts, nbrs, normals, iterations / 2 + 1);
         }
         for (((f, s), n), &min) in face_pts
             .iter_mut()
-            .zip(&skull_pts)
-            .zip(&normals)
+            .zip(skull_pts)
+            .zip(normals)
             .zip(&floor)
         {
             let t = (*f - s).dot(n);
@@ -217,12 +289,29 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
             }
         }
     }
-    let face_normals = crate::mesh::smoothed_vertex_normals(&face_pts, &triangles, 2 * iterations);
-    for ((f, s), n) in face_pts.iter_mut().zip(&skull_pts).zip(&face_normals) {
+    let face_normals = crate::mesh::smoothed_vertex_normals(&face_pts, triangles, 2 * iterations);
+    for ((f, s), n) in face_pts.iter_mut().zip(skull_pts).zip(&face_normals) {
         *f += n * anatomy.features(s);
     }
-    let ear: Vec<bool> = skull_pts.iter().map(|s| anatomy.in_ear(s)).collect();
-    // Mask: prisms over the triangles above the neck cut.
+    face_pts
+}
+
+/// The mask: prisms over the triangles above the neck cut, its columns
+/// leaving the bone along its (smoothed) `normals` and reaching the skin
+/// along the skin's — cubic Hermite curves, so that the prisms stay nearly
+/// right where the skin is steep over the bone (nose, ears, chin) — with its
+/// quality raised and its boundary labelled. The skull and face points take
+/// the smoother's moves along their surfaces.
+fn mask_between(
+    anatomy: &Anatomy,
+    sphere: &Sphere,
+    (skull_pts, face_pts): (&mut [Point3<f64>], &mut [Point3<f64>]),
+    normals: &[Vector3<f64>],
+    iterations: usize,
+    ear: &[bool],
+    layers: usize,
+) -> TetMesh {
+    let triangles = &sphere.triangles;
     let keep: Vec<[usize; 3]> = triangles
         .iter()
         .filter(|t| {
@@ -232,15 +321,11 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
         })
         .copied()
         .collect();
-    // Prism columns leave the bone along its (smoothed) normal and reach the
-    // skin along the skin's: cubic Hermite curves, so that the prisms stay
-    // nearly right where the skin is steep over the bone (nose, ears, chin).
-    let face_mesh = TriMesh::new(face_pts.clone(), triangles.clone());
-    let skin_normals = crate::mesh::smoothed_vertex_normals(&face_pts, &triangles, iterations / 2);
+    let skin_normals = crate::mesh::smoothed_vertex_normals(face_pts, triangles, iterations / 2);
     let n = skull_pts.len();
-    let mut nodes = Vec::with_capacity(n * (opts.layers + 1));
-    for l in 0..=opts.layers {
-        let s = l as f64 / opts.layers as f64;
+    let mut nodes = Vec::with_capacity(n * (layers + 1));
+    for l in 0..=layers {
+        let s = l as f64 / layers as f64;
         let (h00, h10, h01, h11) = (
             2.0 * s * s * s - 3.0 * s * s + 1.0,
             s * s * s - 2.0 * s * s + s,
@@ -256,95 +341,90 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
         }
     }
     let mut mask = generate::prisms_on_layers(nodes, n, &keep, None);
-    // Raise the worst scaled Jacobians: inner nodes move freely, skull and
-    // face nodes only along their surfaces (each candidate position is put
-    // back on the surface it started on), so both surfaces keep their shape
-    // and the mask's boundary stays on them exactly.
-    if let (Ok(on_skull), Ok(on_face)) = (
-        crate::geometry::TriangleIndex::new(&skull),
-        crate::geometry::TriangleIndex::new(&face_mesh),
-    ) {
-        let top = opts.layers * n;
-        // A surface vertex at the neck cut also carries triangles outside the
-        // mask, which the smoother does not see: those vertices stay put.
-        let mut star = vec![0i32; n];
-        for t in &triangles {
-            for &v in t {
-                star[v] += 1;
-            }
-        }
-        for t in &keep {
-            for &v in t {
-                star[v] -= 1;
-            }
-        }
-        crate::mesh::smooth::improve_quality_with(
-            &mut mask,
-            &|v| (v >= n && v < top) || star[v % n] == 0,
-            &|v, x| {
-                if v < n {
-                    on_skull.closest_point(x).point
-                } else if v >= top {
-                    on_face.closest_point(x).point
-                } else {
-                    *x
-                }
-            },
-            0.3,
-            20,
-        );
-        skull_pts.copy_from_slice(&mask.vertices[..n]);
-        face_pts.copy_from_slice(&mask.vertices[top..]);
-    }
-    label_mask(&mut mask, &ear, n, opts.layers);
+    improve_mask(&mut mask, triangles, &keep, (skull_pts, face_pts), layers);
+    label_mask(&mut mask, ear, n, layers);
     crate::mesh::topology::remove_unreferenced_tet_vertices(&mut mask);
-    let skull = TriMesh::new(skull_pts.clone(), triangles.clone());
-    let mut face = TriMesh::new(face_pts.clone(), triangles.clone());
-    face.patches = triangles
-        .iter()
-        .map(|t| {
-            if t.iter().all(|&v| ear[v]) {
-                EARS
+    mask
+}
+
+/// Raise the worst scaled Jacobians: inner nodes move freely, skull and
+/// face nodes only along their surfaces (each candidate position is put
+/// back on the surface it started on), so both surfaces keep their shape
+/// and the mask's boundary stays on them exactly.
+fn improve_mask(
+    mask: &mut TetMesh,
+    triangles: &[[usize; 3]],
+    keep: &[[usize; 3]],
+    (skull_pts, face_pts): (&mut [Point3<f64>], &mut [Point3<f64>]),
+    layers: usize,
+) {
+    let skull = TriMesh::new(skull_pts.to_vec(), triangles.to_vec());
+    let face = TriMesh::new(face_pts.to_vec(), triangles.to_vec());
+    let (Ok(on_skull), Ok(on_face)) = (
+        crate::geometry::TriangleIndex::new(&skull),
+        crate::geometry::TriangleIndex::new(&face),
+    ) else {
+        return;
+    };
+    let n = skull_pts.len();
+    let top = layers * n;
+    // A surface vertex at the neck cut also carries triangles outside the
+    // mask, which the smoother does not see: those vertices stay put.
+    let mut star = vec![0i32; n];
+    for t in triangles {
+        for &v in t {
+            star[v] += 1;
+        }
+    }
+    for t in keep {
+        for &v in t {
+            star[v] -= 1;
+        }
+    }
+    crate::mesh::smooth::improve_quality_with(
+        mask,
+        &|v| (v >= n && v < top) || star[v % n] == 0,
+        &|v, x| {
+            if v < n {
+                on_skull.closest_point(x).point
+            } else if v >= top {
+                on_face.closest_point(x).point
             } else {
-                FACE
+                *x
             }
-        })
-        .collect();
-    let mut skull_volume = generate::star_volume(&skull_pts, opts.level, Point3::origin());
-    // Its boundary is the skull (the mask's skull boundary): only inner nodes move.
-    let inner = crate::mesh::smooth::interior_nodes(&skull_volume);
-    crate::mesh::smooth::improve_quality(&mut skull_volume, &inner, 0.3, 20);
-    let cranium_volume = cranium_volume(&anatomy, opts.level);
-    let skull_scan = scan(&skull, &anatomy, scan_seed);
-    let mut landmarks = Vec::new();
+        },
+        0.3,
+        20,
+    );
+    skull_pts.copy_from_slice(&mask.vertices[..n]);
+    face_pts.copy_from_slice(&mask.vertices[top..]);
+}
+
+/// Each landmark on the skull and, at the same barycentric coordinates of
+/// the same triangle, on the face.
+fn landmarks(
+    anatomy: &Anatomy,
+    triangles: &[[usize; 3]],
+    skull_pts: &[Point3<f64>],
+    face_pts: &[Point3<f64>],
+) -> Vec<Landmark> {
+    let mut out = Vec::new();
     for (name, d) in anatomy.landmark_directions() {
-        let (tri, b) = ray_triangle(&skull_pts, &triangles, &d);
+        let (tri, b) = ray_triangle(skull_pts, triangles, &d);
         let at = |p: &[Point3<f64>]| {
             Point3::from(
                 p[tri[0]].coords * b[0] + p[tri[1]].coords * b[1] + p[tri[2]].coords * b[2],
             )
         };
-        landmarks.push(Landmark {
-            name: name.into(),
-            surface: Some("skull".into()),
-            point: at(&skull_pts),
-        });
-        landmarks.push(Landmark {
-            name: name.into(),
-            surface: Some("face".into()),
-            point: at(&face_pts),
-        });
+        for (surface, pts) in [("skull", skull_pts), ("face", face_pts)] {
+            out.push(Landmark {
+                name: name.into(),
+                surface: Some(surface.into()),
+                point: at(pts),
+            });
+        }
     }
-    Subject {
-        params: params.clone(),
-        skull,
-        skull_scan,
-        face,
-        mask,
-        skull_volume,
-        cranium_volume,
-        landmarks,
-    }
+    out
 }
 
 /// The triangle of a star-shaped surface crossed by the ray from the origin
