@@ -134,256 +134,59 @@ impl Anatomy {
     /// 7 mandible width, 8 orbit size, 9 brow ridge, 10 nose projection,
     /// 11 nose width, 12 lips, 13 cheeks, 14 occiput.
     pub fn new(p: &SubjectParams) -> Self {
-        let m = |k| p.mode(k);
-        let sex = p.sex.clamp(0.0, 1.0);
-        let fat = (p.bmi / 24.0).clamp(0.6, 1.7);
-        let age = (p.age - 40.0).clamp(-25.0, 40.0);
-        let dz = 4.0 * m(3) + 3.0 * sex; // face height
-        let dy = 2.5 * m(4); // prognathism
-        let zw = 49.0 + 2.5 * m(5) + 1.5 * sex; // zygomatic body, x
-        let gx = 46.0 + 3.0 * m(7) + 2.5 * sex; // gonion, x
-        let chin_y = 80.0 + dy + 3.0 * m(6) + 1.5 * sex;
-        let chin_r = 10.5 + 2.0 * sex;
-        let orbit_r = 17.0 + 1.0 * m(8);
-        let brow_r = 4.5 + 2.0 * sex + 0.8 * m(9);
-        let (cl, cw, ch) = (92.0 + 4.0 * m(0), 70.0 + 3.0 * m(1), 82.0 + 4.0 * m(2));
-        let sym = |x: f64, y: f64, z: f64| [v(x, y, z), v(-x, y, z)];
-        let mut bone: Vec<(Shape, f64)> = vec![
-            // Neurocranium and its base.
-            (
-                Shape::Ellipsoid {
-                    c: v(0.0, -8.0, 30.0),
-                    a: v(cw, cl, ch),
-                },
-                0.0,
-            ),
-            (
-                Shape::Ellipsoid {
-                    c: v(0.0, -12.0 - 2.0 * m(14), -10.0),
-                    a: v(52.0, 64.0 + 3.0 * m(14), 42.0),
-                },
-                22.0,
-            ),
-            // Upper face plate (around the orbits) and maxilla.
-            (
-                Shape::Ellipsoid {
-                    c: v(0.0, 50.0 + dy * 0.5, 8.0),
-                    a: v(57.0, 39.0, 28.0),
-                },
-                14.0,
-            ),
-            (
-                Shape::Ellipsoid {
-                    c: v(0.0, 48.0 + dy, -24.0 - dz * 0.4),
-                    a: v(38.0, 42.0, 30.0 + dz * 0.4),
-                },
-                14.0,
-            ),
-            // Dental arches.
-            (
-                Shape::Ellipsoid {
-                    c: v(0.0, 60.0 + dy, -55.0 - dz),
-                    a: v(33.0, 28.0, 13.0),
-                },
-                10.0,
-            ),
-            // Nasal bones.
-            (
-                Shape::Capsule {
-                    a: v(0.0, 84.0 + dy * 0.5, 20.0),
-                    b: v(0.0, 93.0 + dy, 0.0),
-                    r: 4.5,
-                },
-                5.0,
-            ),
-            // Brow ridge.
-            (
-                Shape::Capsule {
-                    a: v(-36.0, 80.0, 30.0),
-                    b: v(36.0, 80.0, 30.0),
-                    r: brow_r,
-                },
-                16.0,
-            ),
-            // Chin and the floor of the mouth between the mandible's sides.
-            (
-                Shape::Ball {
-                    c: v(0.0, chin_y, -78.0 - dz),
-                    r: chin_r,
-                },
-                10.0,
-            ),
-            (
-                Shape::Ellipsoid {
-                    c: v(0.0, 32.0, -58.0 - dz),
-                    a: v(38.0, 44.0, 24.0),
-                },
-                16.0,
-            ),
-        ];
-        for s in [-1.0, 1.0] {
-            bone.push((
-                Shape::Ellipsoid {
-                    c: v(s * zw, 64.0 + dy, -8.0),
-                    a: v(10.0, 12.0, 13.0),
-                },
-                14.0,
-            ));
-            bone.push((
-                Shape::Capsule {
-                    a: v(s * zw, 60.0 + dy, -10.0),
-                    b: v(s * (zw + 9.0), 12.0, -12.0),
-                    r: 6.0,
-                },
-                6.0,
-            ));
-            // Mandible: body from the chin to the gonial angle, ramus up to the condyle.
-            let gonion = v(s * gx, 14.0, -74.0 - dz);
-            bone.push((
-                Shape::Capsule {
-                    a: v(s * 12.0, chin_y - 6.0, -76.0 - dz),
-                    b: gonion,
-                    r: 9.0 + sex,
-                },
-                8.0,
-            ));
-            bone.push((
-                Shape::Capsule {
-                    a: gonion,
-                    b: v(s * (gx + 3.0), 2.0, -22.0),
-                    r: 8.0,
-                },
-                8.0,
-            ));
-            // Mastoid process.
-            bone.push((
-                Shape::Ball {
-                    c: v(s * 52.0, -14.0, -26.0),
-                    r: 11.0,
-                },
-                10.0,
-            ));
-        }
-        let mut cuts = vec![(
-            Shape::Ellipsoid {
-                c: v(0.0, 99.0 + dy, -14.0 - dz * 0.2),
-                a: v(10.5, 10.0, 15.0),
-            },
-            4.0,
-        )];
-        for c in sym(32.0, 88.0 + dy * 0.5, 12.0) {
-            cuts.push((Shape::Ball { c, r: orbit_r }, 5.0));
-        }
-        // Soft tissue (published ranges, e.g. De Greef et al. 2006): forehead
-        // and nasion 5–7 mm, cheeks 15–25 mm, lips 11–14 mm, chin 10–12 mm.
-        let nose = (18.0 + 3.5 * m(10) + 3.0 * sex).max(8.0);
-        let nose_w = (8.5 + 0.8 * m(11)).max(5.0);
-        let lips = (1.0 + 0.15 * m(12) - 0.004 * age).clamp(0.5, 1.6);
-        let cheeks = fat * (1.0 + 0.12 * m(13));
-        let sag = 0.12 * age;
-        let mut features = vec![
-            (v(0.0, 100.0 + dy, -14.0), 1.2 * nose_w, 0.4 * nose),
-            (v(0.0, 92.0 + dy, -40.0 - dz * 0.6), 6.0, 5.0 * lips),
-            (v(0.0, 93.0 + dy, -54.0 - dz * 0.9), 5.0, 6.0 * lips),
-        ];
-        let mut tissue = vec![
-            // The nasal aperture is filled by the cartilage of the nose.
-            (v(0.0, 96.0 + dy, -14.0 - dz * 0.2), 8.0, 4.0),
-            (v(0.0, 92.0 + dy, -47.0 - dz * 0.7), 12.0, 6.0),
-            (v(0.0, chin_y + 8.0, -80.0 - dz), 10.0, 6.0 * fat),
-            (v(0.0, chin_y - 6.0, -96.0 - dz), 12.0, 3.0 + 1.5 * fat),
-            (v(0.0, 25.0, -85.0 - dz), 20.0, 6.0 * fat),
-            (v(0.0, -60.0, -55.0), 25.0, 8.0 * fat),
-        ];
-        for s in [-1.0, 1.0] {
-            features.push((v(s * 32.0, 80.0 + dy * 0.5, 12.0), 6.0, -3.0));
-            tissue.push((v(s * 46.0, 60.0 + dy, -40.0 - sag), 15.0, 15.0 * cheeks));
-            features.push((v(s * 15.0, 95.0 + dy, -17.0), 5.0, 6.0 * nose / 18.0));
-            tissue.push((v(s * 64.0, 30.0, 12.0), 15.0, 4.0));
-            // Masseter over the gonial angle.
-            tissue.push((v(s * (gx + 4.0), 20.0, -66.0 - dz), 12.0, 8.0 * fat.sqrt()));
-        }
-        let ears = [v(73.0, -8.0, -4.0), v(-73.0, -8.0, -4.0)];
-        let landmarks = vec![
-            ("vertex", v(0.0, -5.0, 115.0)),
-            ("glabella", v(0.0, 88.0, 34.0)),
-            ("nasion", v(0.0, 88.0, 20.0)),
-            ("rhinion", v(0.0, 98.0, 2.0)),
-            ("subspinale", v(0.0, 90.0, -34.0)),
-            ("prosthion", v(0.0, 90.0, -46.0)),
-            ("pogonion", v(0.0, 92.0, -80.0)),
-            ("menton", v(0.0, 74.0, -94.0)),
-            ("gonion_l", v(50.0, 12.0, -80.0)),
-            ("gonion_r", v(-50.0, 12.0, -80.0)),
-            ("zygion_l", v(64.0, 42.0, -10.0)),
-            ("zygion_r", v(-64.0, 42.0, -10.0)),
-            ("orbitale_l", v(32.0, 88.0, -7.0)),
-            ("orbitale_r", v(-32.0, 88.0, -7.0)),
-            ("frontotemporale_l", v(45.0, 68.0, 50.0)),
-            ("frontotemporale_r", v(-45.0, 68.0, 50.0)),
-            ("opisthocranion", v(0.0, -100.0, 30.0)),
-            ("euryon_l", v(70.0, -10.0, 40.0)),
-            ("euryon_r", v(-70.0, -10.0, 40.0)),
-            ("mid_philtrum", v(0.0, 92.0, -40.0)),
-            // Soft-tissue profile points of orthognathic planning (their
-            // bone counterparts along the same rays: ANS region, upper and
-            // lower incisors), at the nose's base and the lips' bumps.
-            ("subnasale", v(0.0, 94.0, -25.0 - 0.2 * dz)),
-            ("labrale_superius", v(0.0, 92.0, -40.0 - 0.6 * dz)),
-            ("labrale_inferius", v(0.0, 93.0, -54.0 - 0.9 * dz)),
-        ];
-        // A plane from under the menton to the back of the skull base.
-        let (front, back) = (v(0.0, 74.0, -100.0 - dz), v(0.0, -80.0, -45.0));
-        let t = back - front;
-        let n = v(0.0, -t.z, t.y).normalize();
-        let n = if n.z < 0.0 { -n } else { n };
-        let orbits = sym(32.0, 88.0 + dy * 0.5, 12.0)
+        let d = Dims::new(p);
+        let (tissue, features) = soft_tissue(&d);
+        let orbits = sym(32.0, 88.0 + d.dy * 0.5, 12.0)
             .into_iter()
-            .map(|c| (c, orbit_r))
+            .map(|c| (c, d.orbit_r))
             .collect();
         let mut a = Anatomy {
-            neck: (n, n.dot(&front)),
+            neck: neck(&d),
             orbits,
-            bone,
-            cuts,
+            bone: bone(&d),
+            cuts: cuts(&d),
             tissue,
             features,
             nose: (
-                v(0.0, 90.0 + dy * 0.5, 16.0),
-                v(0.0, 100.0 + dy, -13.0),
-                [4.0, nose_w],
-                [2.0, 0.4 * nose],
+                v(0.0, 90.0 + d.dy * 0.5, 16.0),
+                v(0.0, 100.0 + d.dy, -13.0),
+                [4.0, d.nose_w],
+                [2.0, 0.4 * d.nose],
             ),
-            ear_centres: ears,
+            ear_centres: [v(73.0, -8.0, -4.0), v(-73.0, -8.0, -4.0)],
             ear_radius: 18.0,
-            cranial_stretch: v(cw / 70.0, cl / 92.0, ch / 82.0),
-            landmarks,
+            cranial_stretch: v(d.cw / 70.0, d.cl / 92.0, d.ch / 82.0),
+            landmarks: landmarks(&d),
             scale: 1.0,
         };
-        // The tissue bumps and the ears sit on the bone: put each centre on
-        // the skull along its ray from the origin.
-        let on_bone = |a: &Anatomy, c: V| c.normalize() * a.skull_radius(&c.normalize());
-        let tissue: Vec<(V, f64, f64)> = a
-            .tissue
-            .iter()
-            .map(|&(c, s, amp)| (on_bone(&a, c), s, amp))
-            .collect();
-        let ears = a.ear_centres.map(|c| on_bone(&a, c));
-        a.features = a
-            .features
-            .iter()
-            .map(|&(c, s, amp)| (on_bone(&a, c), s, amp))
-            .collect();
-        a.nose = (
-            on_bone(&a, a.nose.0),
-            on_bone(&a, a.nose.1),
-            a.nose.2,
-            a.nose.3,
-        );
-        a.tissue = tissue;
-        a.ear_centres = ears;
+        a.place_on_bone();
         a.scale = p.scale;
         a
+    }
+
+    /// The tissue bumps and the ears sit on the bone: put each centre on
+    /// the skull along its ray from the origin.
+    fn place_on_bone(&mut self) {
+        let on_bone = |a: &Anatomy, c: V| c.normalize() * a.skull_radius(&c.normalize());
+        let tissue: Vec<(V, f64, f64)> = self
+            .tissue
+            .iter()
+            .map(|&(c, s, amp)| (on_bone(self, c), s, amp))
+            .collect();
+        let ears = self.ear_centres.map(|c| on_bone(self, c));
+        self.features = self
+            .features
+            .iter()
+            .map(|&(c, s, amp)| (on_bone(self, c), s, amp))
+            .collect();
+        self.nose = (
+            on_bone(self, self.nose.0),
+            on_bone(self, self.nose.1),
+            self.nose.2,
+            self.nose.3,
+        );
+        self.tissue = tissue;
+        self.ear_centres = ears;
     }
 
     /// The bone's implicit function at a unit-scale point (< 0 inside).
@@ -557,4 +360,287 @@ impl Anatomy {
     pub fn landmark_directions(&self) -> impl Iterator<Item = (&'static str, V)> + '_ {
         self.landmarks.iter().map(|(n, p)| (*n, p.normalize()))
     }
+}
+
+/// A subject's dimensions at unit scale (mm), from its parameters.
+struct Dims {
+    sex: f64,
+    fat: f64,
+    /// Face height and prognathism offsets.
+    dz: f64,
+    dy: f64,
+    /// Zygomatic body and gonion, x.
+    zw: f64,
+    gx: f64,
+    chin_y: f64,
+    chin_r: f64,
+    orbit_r: f64,
+    brow_r: f64,
+    /// Cranial length, width, height.
+    cl: f64,
+    cw: f64,
+    ch: f64,
+    occiput: f64,
+    nose: f64,
+    nose_w: f64,
+    lips: f64,
+    cheeks: f64,
+    sag: f64,
+}
+
+impl Dims {
+    /// Modes: 0 cranial length, 1 cranial width, 2 vault height, 3 face
+    /// height, 4 prognathism, 5 zygomatic width, 6 chin projection,
+    /// 7 mandible width, 8 orbit size, 9 brow ridge, 10 nose projection,
+    /// 11 nose width, 12 lips, 13 cheeks, 14 occiput.
+    fn new(p: &SubjectParams) -> Self {
+        let m = |k| p.mode(k);
+        let sex = p.sex.clamp(0.0, 1.0);
+        let fat = (p.bmi / 24.0).clamp(0.6, 1.7);
+        let age = (p.age - 40.0).clamp(-25.0, 40.0);
+        let dy = 2.5 * m(4);
+        // Soft tissue (published ranges, e.g. De Greef et al. 2006): forehead
+        // and nasion 5–7 mm, cheeks 15–25 mm, lips 11–14 mm, chin 10–12 mm.
+        Dims {
+            sex,
+            fat,
+            dz: 4.0 * m(3) + 3.0 * sex,
+            dy,
+            zw: 49.0 + 2.5 * m(5) + 1.5 * sex,
+            gx: 46.0 + 3.0 * m(7) + 2.5 * sex,
+            chin_y: 80.0 + dy + 3.0 * m(6) + 1.5 * sex,
+            chin_r: 10.5 + 2.0 * sex,
+            orbit_r: 17.0 + 1.0 * m(8),
+            brow_r: 4.5 + 2.0 * sex + 0.8 * m(9),
+            cl: 92.0 + 4.0 * m(0),
+            cw: 70.0 + 3.0 * m(1),
+            ch: 82.0 + 4.0 * m(2),
+            occiput: m(14),
+            nose: (18.0 + 3.5 * m(10) + 3.0 * sex).max(8.0),
+            nose_w: (8.5 + 0.8 * m(11)).max(5.0),
+            lips: (1.0 + 0.15 * m(12) - 0.004 * age).clamp(0.5, 1.6),
+            cheeks: fat * (1.0 + 0.12 * m(13)),
+            sag: 0.12 * age,
+        }
+    }
+}
+
+/// A point and its mirror image across the midsagittal plane.
+fn sym(x: f64, y: f64, z: f64) -> [V; 2] {
+    [v(x, y, z), v(-x, y, z)]
+}
+
+/// The bone's primitives (shape, blend radius of the smooth union).
+fn bone(d: &Dims) -> Vec<(Shape, f64)> {
+    let mut bone: Vec<(Shape, f64)> = vec![
+        // Neurocranium and its base.
+        (
+            Shape::Ellipsoid {
+                c: v(0.0, -8.0, 30.0),
+                a: v(d.cw, d.cl, d.ch),
+            },
+            0.0,
+        ),
+        (
+            Shape::Ellipsoid {
+                c: v(0.0, -12.0 - 2.0 * d.occiput, -10.0),
+                a: v(52.0, 64.0 + 3.0 * d.occiput, 42.0),
+            },
+            22.0,
+        ),
+        // Upper face plate (around the orbits) and maxilla.
+        (
+            Shape::Ellipsoid {
+                c: v(0.0, 50.0 + d.dy * 0.5, 8.0),
+                a: v(57.0, 39.0, 28.0),
+            },
+            14.0,
+        ),
+        (
+            Shape::Ellipsoid {
+                c: v(0.0, 48.0 + d.dy, -24.0 - d.dz * 0.4),
+                a: v(38.0, 42.0, 30.0 + d.dz * 0.4),
+            },
+            14.0,
+        ),
+        // Dental arches.
+        (
+            Shape::Ellipsoid {
+                c: v(0.0, 60.0 + d.dy, -55.0 - d.dz),
+                a: v(33.0, 28.0, 13.0),
+            },
+            10.0,
+        ),
+        // Nasal bones.
+        (
+            Shape::Capsule {
+                a: v(0.0, 84.0 + d.dy * 0.5, 20.0),
+                b: v(0.0, 93.0 + d.dy, 0.0),
+                r: 4.5,
+            },
+            5.0,
+        ),
+        // Brow ridge.
+        (
+            Shape::Capsule {
+                a: v(-36.0, 80.0, 30.0),
+                b: v(36.0, 80.0, 30.0),
+                r: d.brow_r,
+            },
+            16.0,
+        ),
+        // Chin and the floor of the mouth between the mandible's sides.
+        (
+            Shape::Ball {
+                c: v(0.0, d.chin_y, -78.0 - d.dz),
+                r: d.chin_r,
+            },
+            10.0,
+        ),
+        (
+            Shape::Ellipsoid {
+                c: v(0.0, 32.0, -58.0 - d.dz),
+                a: v(38.0, 44.0, 24.0),
+            },
+            16.0,
+        ),
+    ];
+    for s in [-1.0, 1.0] {
+        bone.extend(bilateral_bone(d, s));
+    }
+    bone
+}
+
+/// The bone of one side (`s` = 1 left, −1 right): zygomatic body and arch,
+/// mandible body and ramus, mastoid.
+fn bilateral_bone(d: &Dims, s: f64) -> Vec<(Shape, f64)> {
+    let mut bone = Vec::with_capacity(5);
+bone.push((
+        Shape::Ellipsoid {
+            c: v(s * d.zw, 64.0 + d.dy, -8.0),
+            a: v(10.0, 12.0, 13.0),
+        },
+        14.0,
+    ));
+bone.push((
+        Shape::Capsule {
+            a: v(s * d.zw, 60.0 + d.dy, -10.0),
+            b: v(s * (d.zw + 9.0), 12.0, -12.0),
+            r: 6.0,
+        },
+        6.0,
+    ));
+    // Mandible: body from the chin to the gonial angle, ramus up to the condyle.
+    let gonion = v(s * d.gx, 14.0, -74.0 - d.dz);
+bone.push((
+        Shape::Capsule {
+            a: v(s * 12.0, d.chin_y - 6.0, -76.0 - d.dz),
+            b: gonion,
+            r: 9.0 + d.sex,
+        },
+        8.0,
+    ));
+bone.push((
+        Shape::Capsule {
+            a: gonion,
+            b: v(s * (d.gx + 3.0), 2.0, -22.0),
+            r: 8.0,
+        },
+        8.0,
+    ));
+    // Mastoid process.
+bone.push((
+        Shape::Ball {
+            c: v(s * 52.0, -14.0, -26.0),
+            r: 11.0,
+        },
+        10.0,
+    ));
+    bone
+}
+
+/// What the bone loses: the nasal aperture and the orbits.
+fn cuts(d: &Dims) -> Vec<(Shape, f64)> {
+    let mut cuts = vec![(
+        Shape::Ellipsoid {
+            c: v(0.0, 99.0 + d.dy, -14.0 - d.dz * 0.2),
+            a: v(10.5, 10.0, 15.0),
+        },
+        4.0,
+    )];
+    for c in sym(32.0, 88.0 + d.dy * 0.5, 12.0) {
+        cuts.push((Shape::Ball { c, r: d.orbit_r }, 5.0));
+    }
+    cuts
+}
+
+/// The soft tissue's Gaussian bumps over the base thickness, and the
+/// features added on top of the smoothed tissue (centre, σ, amplitude).
+#[allow(clippy::type_complexity)]
+fn soft_tissue(d: &Dims) -> (Vec<(V, f64, f64)>, Vec<(V, f64, f64)>) {
+    let mut features = vec![
+        (v(0.0, 100.0 + d.dy, -14.0), 1.2 * d.nose_w, 0.4 * d.nose),
+        (v(0.0, 92.0 + d.dy, -40.0 - d.dz * 0.6), 6.0, 5.0 * d.lips),
+        (v(0.0, 93.0 + d.dy, -54.0 - d.dz * 0.9), 5.0, 6.0 * d.lips),
+    ];
+    let mut tissue = vec![
+        // The nasal aperture is filled by the cartilage of the d.nose.
+        (v(0.0, 96.0 + d.dy, -14.0 - d.dz * 0.2), 8.0, 4.0),
+        (v(0.0, 92.0 + d.dy, -47.0 - d.dz * 0.7), 12.0, 6.0),
+        (v(0.0, d.chin_y + 8.0, -80.0 - d.dz), 10.0, 6.0 * d.fat),
+        (v(0.0, d.chin_y - 6.0, -96.0 - d.dz), 12.0, 3.0 + 1.5 * d.fat),
+        (v(0.0, 25.0, -85.0 - d.dz), 20.0, 6.0 * d.fat),
+        (v(0.0, -60.0, -55.0), 25.0, 8.0 * d.fat),
+    ];
+    for s in [-1.0, 1.0] {
+        features.push((v(s * 32.0, 80.0 + d.dy * 0.5, 12.0), 6.0, -3.0));
+        tissue.push((v(s * 46.0, 60.0 + d.dy, -40.0 - d.sag), 15.0, 15.0 * d.cheeks));
+        features.push((v(s * 15.0, 95.0 + d.dy, -17.0), 5.0, 6.0 * d.nose / 18.0));
+        tissue.push((v(s * 64.0, 30.0, 12.0), 15.0, 4.0));
+        // Masseter over the gonial angle.
+        tissue.push((v(s * (d.gx + 4.0), 20.0, -66.0 - d.dz), 12.0, 8.0 * d.fat.sqrt()));
+    }
+    (tissue, features)
+}
+
+/// The landmarks' directions (points along their rays from the origin).
+fn landmarks(d: &Dims) -> Vec<(&'static str, V)> {
+    vec![
+        ("vertex", v(0.0, -5.0, 115.0)),
+        ("glabella", v(0.0, 88.0, 34.0)),
+        ("nasion", v(0.0, 88.0, 20.0)),
+        ("rhinion", v(0.0, 98.0, 2.0)),
+        ("subspinale", v(0.0, 90.0, -34.0)),
+        ("prosthion", v(0.0, 90.0, -46.0)),
+        ("pogonion", v(0.0, 92.0, -80.0)),
+        ("menton", v(0.0, 74.0, -94.0)),
+        ("gonion_l", v(50.0, 12.0, -80.0)),
+        ("gonion_r", v(-50.0, 12.0, -80.0)),
+        ("zygion_l", v(64.0, 42.0, -10.0)),
+        ("zygion_r", v(-64.0, 42.0, -10.0)),
+        ("orbitale_l", v(32.0, 88.0, -7.0)),
+        ("orbitale_r", v(-32.0, 88.0, -7.0)),
+        ("frontotemporale_l", v(45.0, 68.0, 50.0)),
+        ("frontotemporale_r", v(-45.0, 68.0, 50.0)),
+        ("opisthocranion", v(0.0, -100.0, 30.0)),
+        ("euryon_l", v(70.0, -10.0, 40.0)),
+        ("euryon_r", v(-70.0, -10.0, 40.0)),
+        ("mid_philtrum", v(0.0, 92.0, -40.0)),
+        // Soft-tissue profile points of orthognathic planning (their
+        // bone counterparts along the same rays: ANS region, upper and
+        // lower incisors), at the d.nose's base and the d.lips' bumps.
+        ("subnasale", v(0.0, 94.0, -25.0 - 0.2 * d.dz)),
+        ("labrale_superius", v(0.0, 92.0, -40.0 - 0.6 * d.dz)),
+        ("labrale_inferius", v(0.0, 93.0, -54.0 - 0.9 * d.dz)),
+    ]
+}
+
+/// The neck cut (unit normal n, offset): a plane from under the menton to
+/// the back of the skull base.
+fn neck(d: &Dims) -> (V, f64) {
+    let (front, back) = (v(0.0, 74.0, -100.0 - d.dz), v(0.0, -80.0, -45.0));
+    let t = back - front;
+    let n = v(0.0, -t.z, t.y).normalize();
+    let n = if n.z < 0.0 { -n } else { n };
+    (n, n.dot(&front))
 }
