@@ -47,27 +47,51 @@ impl Ty {
     }
     /// Decode consecutive values (little endian unless `big_endian`).
     pub fn decode(self, b: &[u8], big_endian: bool) -> Vec<f64> {
-        let n = self.size();
-        b.chunks_exact(n)
-            .map(|c| {
-                let mut a = [0u8; 8];
-                a[..n].copy_from_slice(c);
-                if big_endian {
-                    a[..n].reverse();
-                }
-                match self {
-                    Ty::I8 => a[0] as i8 as f64,
-                    Ty::U8 => a[0] as f64,
-                    Ty::I16 => i16::from_le_bytes([a[0], a[1]]) as f64,
-                    Ty::U16 => u16::from_le_bytes([a[0], a[1]]) as f64,
-                    Ty::I32 => i32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
-                    Ty::U32 => u32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
-                    Ty::I64 => i64::from_le_bytes(a) as f64,
-                    Ty::U64 => u64::from_le_bytes(a) as f64,
-                    Ty::F32 => f32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
-                    Ty::F64 => f64::from_le_bytes(a),
-                }
+        self.words(b, big_endian)
+            .map(|a| match self {
+                Ty::I8 => a[0] as i8 as f64,
+                Ty::U8 => a[0] as f64,
+                Ty::I16 => i16::from_le_bytes([a[0], a[1]]) as f64,
+                Ty::U16 => u16::from_le_bytes([a[0], a[1]]) as f64,
+                Ty::I32 => i32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
+                Ty::U32 => u32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
+                Ty::I64 => i64::from_le_bytes(a) as f64,
+                Ty::U64 => u64::from_le_bytes(a) as f64,
+                Ty::F32 => f32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
+                Ty::F64 => f64::from_le_bytes(a),
             })
             .collect()
+    }
+    /// Decode consecutive integers exactly, without the detour through f64
+    /// (which rounds past 2^53). A UInt64 above `i64::MAX` saturates there,
+    /// which every index or count check refuses. Floating types are
+    /// truncated toward zero: callers that need integers ask for an integer type.
+    pub fn decode_int(self, b: &[u8], big_endian: bool) -> Vec<i64> {
+        self.words(b, big_endian)
+            .map(|a| match self {
+                Ty::I8 => a[0] as i8 as i64,
+                Ty::U8 => a[0] as i64,
+                Ty::I16 => i16::from_le_bytes([a[0], a[1]]) as i64,
+                Ty::U16 => u16::from_le_bytes([a[0], a[1]]) as i64,
+                Ty::I32 => i32::from_le_bytes([a[0], a[1], a[2], a[3]]) as i64,
+                Ty::U32 => u32::from_le_bytes([a[0], a[1], a[2], a[3]]) as i64,
+                Ty::I64 => i64::from_le_bytes(a),
+                Ty::U64 => i64::try_from(u64::from_le_bytes(a)).unwrap_or(i64::MAX),
+                Ty::F32 => f32::from_le_bytes([a[0], a[1], a[2], a[3]]) as i64,
+                Ty::F64 => f64::from_le_bytes(a) as i64,
+            })
+            .collect()
+    }
+    /// Each value's bytes, little endian, zero-padded to 8.
+    fn words(self, b: &[u8], big_endian: bool) -> impl Iterator<Item = [u8; 8]> + '_ {
+        let n = self.size();
+        b.chunks_exact(n).map(move |c| {
+            let mut a = [0u8; 8];
+            a[..n].copy_from_slice(c);
+            if big_endian {
+                a[..n].reverse();
+            }
+            a
+        })
     }
 }
