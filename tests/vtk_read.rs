@@ -264,6 +264,39 @@ fn refuses_truncated_base64_and_zlib() {
         msg.contains("DataArray 'types'") && msg.contains("zlib block 0 truncated"),
         "{msg}"
     );
+    // The connectivity's header (UInt32 words [#blocks, block size, last
+    // block size, …] at its offset after the '_' marker) made to say that its
+    // last block is 8 bytes shorter than it inflates to.
+    let text = String::from_utf8_lossy(&bytes);
+    let tag = text.find(r#"Name="connectivity""#).unwrap();
+    let off: usize = text[tag..]
+        .split("offset=\"")
+        .nth(1)
+        .unwrap()
+        .split('"')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    let start = text.find("<AppendedData").unwrap();
+    let header = start + text[start..].find('_').unwrap() + 1 + off;
+    let word = |i: usize| {
+        u32::from_le_bytes(
+            bytes[header + 4 * i..header + 4 * i + 4]
+                .try_into()
+                .unwrap(),
+        )
+    };
+    assert!(word(0) > 8, "connectivity spans {} blocks", word(0));
+    let mut lying = bytes.clone();
+    lying[header + 8..header + 12].copy_from_slice(&(word(2) - 8).to_le_bytes());
+    let p = write(d, "inflate.vtu", lying);
+    let msg = refusal(&p);
+    let last = word(0) - 1;
+    assert!(
+        msg.contains(&format!("zlib block {last} inflates to")),
+        "{msg}"
+    );
 }
 
 #[test]
