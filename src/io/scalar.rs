@@ -47,20 +47,7 @@ impl Ty {
     }
     /// Decode consecutive values (little endian unless `big_endian`).
     pub fn decode(self, b: &[u8], big_endian: bool) -> Vec<f64> {
-        self.words(b, big_endian)
-            .map(|a| match self {
-                Ty::I8 => a[0] as i8 as f64,
-                Ty::U8 => a[0] as f64,
-                Ty::I16 => i16::from_le_bytes([a[0], a[1]]) as f64,
-                Ty::U16 => u16::from_le_bytes([a[0], a[1]]) as f64,
-                Ty::I32 => i32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
-                Ty::U32 => u32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
-                Ty::I64 => i64::from_le_bytes(a) as f64,
-                Ty::U64 => u64::from_le_bytes(a) as f64,
-                Ty::F32 => f32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
-                Ty::F64 => f64::from_le_bytes(a),
-            })
-            .collect()
+        self.words(b, big_endian).map(|a| self.float(a)).collect()
     }
     /// Decode consecutive integers exactly, without the detour through f64
     /// (which rounds past 2^53). A UInt64 above `i64::MAX` saturates there,
@@ -68,19 +55,33 @@ impl Ty {
     /// truncated toward zero: callers that need integers ask for an integer type.
     pub fn decode_int(self, b: &[u8], big_endian: bool) -> Vec<i64> {
         self.words(b, big_endian)
-            .map(|a| match self {
-                Ty::I8 => a[0] as i8 as i64,
-                Ty::U8 => a[0] as i64,
-                Ty::I16 => i16::from_le_bytes([a[0], a[1]]) as i64,
-                Ty::U16 => u16::from_le_bytes([a[0], a[1]]) as i64,
-                Ty::I32 => i32::from_le_bytes([a[0], a[1], a[2], a[3]]) as i64,
-                Ty::U32 => u32::from_le_bytes([a[0], a[1], a[2], a[3]]) as i64,
-                Ty::I64 => i64::from_le_bytes(a),
-                Ty::U64 => i64::try_from(u64::from_le_bytes(a)).unwrap_or(i64::MAX),
-                Ty::F32 => f32::from_le_bytes([a[0], a[1], a[2], a[3]]) as i64,
-                Ty::F64 => f64::from_le_bytes(a) as i64,
+            .map(|a| match self.int(a) {
+                Some(i) => i.clamp(i64::MIN as i128, i64::MAX as i128) as i64,
+                None => self.float(a) as i64,
             })
             .collect()
+    }
+    /// One value of an integer type, exact (None for the floating types).
+    fn int(self, a: [u8; 8]) -> Option<i128> {
+        Some(match self {
+            Ty::I8 => a[0] as i8 as i128,
+            Ty::U8 => a[0] as i128,
+            Ty::I16 => i16::from_le_bytes([a[0], a[1]]) as i128,
+            Ty::U16 => u16::from_le_bytes([a[0], a[1]]) as i128,
+            Ty::I32 => i32::from_le_bytes([a[0], a[1], a[2], a[3]]) as i128,
+            Ty::U32 => u32::from_le_bytes([a[0], a[1], a[2], a[3]]) as i128,
+            Ty::I64 => i64::from_le_bytes(a) as i128,
+            Ty::U64 => u64::from_le_bytes(a) as i128,
+            Ty::F32 | Ty::F64 => return None,
+        })
+    }
+    /// One value as f64 (integers rounded to the nearest f64 past 2^53).
+    fn float(self, a: [u8; 8]) -> f64 {
+        match self {
+            Ty::F32 => f32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
+            Ty::F64 => f64::from_le_bytes(a),
+            _ => self.int(a).map_or(f64::NAN, |i| i as f64),
+        }
     }
     /// Each value's bytes, little endian, zero-padded to 8.
     fn words(self, b: &[u8], big_endian: bool) -> impl Iterator<Item = [u8; 8]> + '_ {

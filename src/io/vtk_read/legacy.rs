@@ -4,7 +4,7 @@
 //! the 5.1 one (OFFSETS then CONNECTIVITY arrays) are both read.
 
 use super::{
-    cell_types, finish_cells, parse_ascii, split_counted, split_offsets, RawGrid, Values,
+    cell_types, finish_cells, line_of, parse_ascii, split_counted, split_offsets, RawGrid, Values,
     VTK_POLYGON, VTK_POLY_LINE, VTK_POLY_VERTEX, VTK_TRIANGLE_STRIP,
 };
 use crate::error::{Error, Result};
@@ -40,13 +40,7 @@ impl<'a> LegacyReader<'a> {
     /// An error at the current keyword (with its line in an ascii file: a
     /// binary file's newlines do not count lines).
     fn err(&self, msg: impl Into<String>) -> Error {
-        let line = (!self.binary).then(|| {
-            self.b[..self.key_pos.min(self.b.len())]
-                .iter()
-                .filter(|&&c| c == b'\n')
-                .count()
-                + 1
-        });
+        let line = (!self.binary).then(|| line_of(self.b, self.key_pos));
         Error::parse(self.path, line, msg)
     }
 
@@ -272,21 +266,11 @@ impl<'a> LegacyReader<'a> {
         let (n, size) = (self.num(tok, 1)?, self.num(tok, 2)?);
         let key = tok[0].to_ascii_uppercase();
         let cells = if let Some(l) = self.optional_line("OFFSETS") {
-            let ty = l
-                .split_whitespace()
-                .nth(1)
-                .and_then(Ty::from_name)
-                .unwrap_or(Ty::I64);
-            let offs = self.ints(n, ty, "OFFSETS")?;
+            let offs = self.ints(n, line_type(&l), "OFFSETS")?;
             let cl = self
                 .optional_line("CONNECTIVITY")
                 .ok_or_else(|| self.err("OFFSETS not followed by CONNECTIVITY"))?;
-            let ty = cl
-                .split_whitespace()
-                .nth(1)
-                .and_then(Ty::from_name)
-                .unwrap_or(Ty::I64);
-            let conn = self.ints(size, ty, "CONNECTIVITY")?;
+            let conn = self.ints(size, line_type(&cl), "CONNECTIVITY")?;
             let (start, ends) = offs.split_first().map_or((0, &[][..]), |(s, e)| (*s, e));
             split_offsets(&conn, start, ends)
         } else {
@@ -431,6 +415,14 @@ impl<'a> LegacyReader<'a> {
             .map_err(|m| Error::parse(self.path, None, m))?;
         Ok(self.grid)
     }
+}
+
+/// The type named on an OFFSETS or CONNECTIVITY line (vtktypeint64 when absent).
+fn line_type(l: &str) -> Ty {
+    l.split_whitespace()
+        .nth(1)
+        .and_then(Ty::from_name)
+        .unwrap_or(Ty::I64)
 }
 
 /// Read a legacy VTK unstructured grid or poly data.

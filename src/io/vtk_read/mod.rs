@@ -92,6 +92,12 @@ impl Values {
     }
 }
 
+/// 1-based line of byte position `pos`, for error messages.
+fn line_of(doc: &[u8], pos: usize) -> usize {
+    let before = &doc[..pos.min(doc.len())];
+    before.iter().filter(|&&c| c == b'\n').count() + 1
+}
+
 /// The numbers of an ascii array. An integer array takes integers only
 /// (`1e3` is accepted, being one; `2.5` is not).
 fn parse_ascii<'t>(tokens: impl Iterator<Item = &'t str>, int: bool) -> Result<Values, String> {
@@ -116,9 +122,13 @@ fn parse_int(s: &str) -> Option<i64> {
     })
 }
 
-/// One point index of a cell: refused when negative.
-fn point_index(v: i64, cell: usize) -> Result<usize, String> {
-    usize::try_from(v).map_err(|_| format!("cell {cell} has a negative point index {v}"))
+/// The point indices of cell `c`: a negative one is refused.
+fn cell_points(v: &[i64], c: usize) -> Result<Vec<usize>, String> {
+    v.iter()
+        .map(|&i| {
+            usize::try_from(i).map_err(|_| format!("cell {c} has a negative point index {i}"))
+        })
+        .collect()
 }
 
 /// Cells in VTK's offsets layout: cell c is `conn[ends[c-1]..ends[c]]`, the
@@ -136,11 +146,7 @@ fn split_offsets(conn: &[i64], start: i64, ends: &[i64]) -> Result<Vec<Vec<usize
             .ok_or_else(|| {
                 format!("cell {c} has an invalid offset {end} (previous {a}, connectivity has {n})")
             })?;
-        let cell = conn[a..b]
-            .iter()
-            .map(|&v| point_index(v, c))
-            .collect::<Result<_, _>>()?;
-        out.push(cell);
+        out.push(cell_points(&conn[a..b], c)?);
         a = b;
     }
     Ok(out)
@@ -160,11 +166,7 @@ fn split_counted(flat: &[i64], n: usize) -> Result<Vec<Vec<usize>>, String> {
             .and_then(|k| (i + 1).checked_add(k))
             .filter(|&e| e <= flat.len())
             .ok_or_else(|| format!("cell {c} has {k} points: past the declared size"))?;
-        let cell = flat[i + 1..end]
-            .iter()
-            .map(|&v| point_index(v, c))
-            .collect::<Result<_, _>>()?;
-        out.push(cell);
+        out.push(cell_points(&flat[i + 1..end], c)?);
         i = end;
     }
     Ok(out)

@@ -5,7 +5,7 @@
 
 use super::binary::{decode_base64, Layout};
 use super::{
-    cell_types, finish_cells, parse_ascii, split_offsets, RawGrid, Values, VTK_POLYGON,
+    cell_types, finish_cells, line_of, parse_ascii, split_offsets, RawGrid, Values, VTK_POLYGON,
     VTK_POLY_LINE, VTK_POLY_VERTEX, VTK_TRIANGLE_STRIP,
 };
 use crate::error::{Error, Result};
@@ -145,19 +145,10 @@ fn count(s: &str) -> Option<usize> {
 struct Markup {
     file: Option<Attrs>,
     piece: Attrs,
-    pieces: usize,
+    has_piece: bool,
     arrays: Vec<DataArrayTag>,
     /// The attributes of `<AppendedData>` and the byte position after its start tag.
     appended: Option<(Attrs, usize)>,
-}
-
-/// 1-based line of byte position `pos`.
-fn line_of(doc: &[u8], pos: usize) -> usize {
-    doc[..pos.min(doc.len())]
-        .iter()
-        .filter(|&&c| c == b'\n')
-        .count()
-        + 1
 }
 
 /// The text that a general reference stands for: a character reference or one
@@ -221,11 +212,11 @@ impl Markup {
             let here = *sections.last().unwrap_or(&Section::Other);
             match e.name().as_ref() {
                 b"VTKFile" => m.file = Some(attrs),
-                b"Piece" if m.pieces > 0 => {
+                b"Piece" if m.has_piece => {
                     return Err(at(pos, "multi-piece VTK files are not supported".into()))
                 }
                 b"Piece" => {
-                    m.pieces = 1;
+                    m.has_piece = true;
                     m.piece = attrs;
                 }
                 b"AppendedData" => {
