@@ -327,6 +327,19 @@ fn bad_files_give_clear_input_errors() {
     let p = d.join("trunc.off");
     write(&p, b"OFF\n3 1 0\n0 0 0\n1 0 0\n");
     assert!(err_text(io::read_surface(&p)).0.contains("truncated"));
+    // PLY indices and list lengths are whole numbers ≥ 0 (−1 was read as 0),
+    // and a list longer than the file is refused before allocating for it.
+    let head = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n";
+    for (name, face, want) in [
+        ("neg.ply", "3 0 1 -1\n", "vertex index -1"),
+        ("frac.ply", "3 0 1 1.5\n", "vertex index 1.5"),
+        ("long.ply", "4000000000 0 1 2\n", "more than the"),
+    ] {
+        let p = d.join(name);
+        write(&p, format!("{head}{face}").as_bytes());
+        let (msg, input) = err_text(io::read_surface(&p));
+        assert!(input && msg.contains(want), "{name}: {msg}");
+    }
     // A tet mesh with an inverted tet.
     let mut m = labelled_box();
     m.tets[5].swap(0, 1);

@@ -84,9 +84,46 @@ impl Body<'_> {
     }
 }
 
+/// The header: the body's format, its elements, where the body starts and
+/// the line it starts on.
+struct Header {
+    format: PlyFormat,
+    elements: Vec<Element>,
+    body_start: usize,
+    body_line: usize,
+}
+
 pub fn read(path: &Path) -> Result<TriMesh> {
     let bytes = read_bytes(path)?;
-    let end = find(&bytes, b"end_header").ok_or_else(|| {
+    let header = read_header(&bytes, path)?;
+    let mut body = Body {
+        bytes: &bytes[header.body_start.min(bytes.len())..],
+        pos: 0,
+        format: header.format,
+        line: header.body_line,
+    };
+    if !header.elements.iter().any(|e| e.name == "vertex") {
+        return Err(Error::parse(path, None, "PLY file has no vertex element"));
+    }
+    let mut vertices = Vec::new();
+    let mut triangles = Vec::new();
+    for el in &header.elements {
+        read_element(el, &mut body, path, &mut vertices, &mut triangles)?;
+    }
+    let nv = vertices.len();
+    if let Some(t) = triangles.iter().position(|t| t.iter().any(|&v| v >= nv)) {
+        return Err(Error::parse(
+            path,
+            None,
+            format!("face {t} has a vertex index out of range ({nv} vertices)"),
+        ));
+    }
+    Ok(TriMesh::new(vertices, triangles))
+}
+
+/// Parse the header up to `end_header`.
+fn read_header(bytes: &[u8], path: &Path) -> Result<Header> {
+    let end = find(bytes, b"end_header").ok_or_else(|| {
         Error::parse(
             path,
             None,
@@ -112,20 +149,7 @@ pub fn read(path: &Path) -> Result<TriMesh> {
         let ln = ln + 1;
         let tok: Vec<&str> = line.split_whitespace().collect();
         match tok.first().copied() {
-            Some("format") => {
-                format = Some(match tok.get(1).copied() {
-                    Some("ascii") => PlyFormat::Ascii,
-                    Some("binary_little_endian") => PlyFormat::BinaryLittleEndian,
-                    Some("binary_big_endian") => PlyFormat::BinaryBigEndian,
-                    other => {
-                        return Err(Error::parse(
-                            path,
-                            Some(ln),
-                            format!("unknown PLY format {other:?}"),
-                        ))
-                    }
-                })
-            }
+            Some("format") => format = Some(parse_format(tok.get(1).copied(), path, ln)?),
             Some("element") => {
                 let (Some(name), Some(count)) =
                     (tok.get(1), tok.get(2).and_then(|c| c.parse().ok()))
@@ -142,100 +166,143 @@ pub fn read(path: &Path) -> Result<TriMesh> {
                 let el = elements.last_mut().ok_or_else(|| {
                     Error::parse(path, Some(ln), "'property' before any 'element'")
                 })?;
-                let bad =
-                    || Error::parse(path, Some(ln), format!("malformed property line '{line}'"));
-                if tok.get(1) == Some(&"list") {
-                    let c = tok.get(2).and_then(|s| Ty::from_name(s)).ok_or_else(bad)?;
-                    let v = tok.get(3).and_then(|s| Ty::from_name(s)).ok_or_else(bad)?;
-                    el.props.push(Property::List(
-                        tok.get(4).ok_or_else(bad)?.to_string(),
-                        c,
-                        v,
-                    ));
-                } else {
-                    let t = tok.get(1).and_then(|s| Ty::from_name(s)).ok_or_else(bad)?;
-                    el.props
-                        .push(Property::One(tok.get(2).ok_or_else(bad)?.to_string(), t));
-                }
+                el.props.push(parse_property(&tok, line, path, ln)?);
             }
             _ => {}
         }
     }
     let format =
         format.ok_or_else(|| Error::parse(path, None, "PLY header has no 'format' line"))?;
-    let mut body = Body {
-        bytes: &bytes[body_start.min(bytes.len())..],
-        pos: 0,
+    Ok(Header {
         format,
-        line: header.lines().count() + 1,
-    };
-    let mut vertices = Vec::new();
-    let mut triangles = Vec::new();
-    let mut saw_vertex = false;
-    for el in &elements {
-        let is_vertex = el.name == "vertex";
-        let is_face = el.name == "face";
-        saw_vertex |= is_vertex;
-        let xyz: Vec<Option<usize>> = el
-            .props
-            .iter()
-            .map(|p| match p {
-                Property::One(n, _) if is_vertex => ["x", "y", "z"].iter().position(|c| c == n),
-                _ => None,
-            })
-            .collect();
-        if is_vertex && (0..3).any(|c| !xyz.contains(&Some(c))) {
-            return Err(Error::parse(path, None, "vertex element lacks x, y or z"));
+        elements,
+        body_start,
+        body_line: header.lines().count() + 1,
+    })
+}
+
+fn parse_format(name: Option<&str>, path: &Path, ln: usize) -> Result<PlyFormat> {
+    Ok(match name {
+        Some("ascii") => PlyFormat::Ascii,
+        Some("binary_little_endian") => PlyFormat::BinaryLittleEndian,
+        Some("binary_big_endian") => PlyFormat::BinaryBigEndian,
+        other => {
+            return Err(Error::parse(
+                path,
+                Some(ln),
+                format!("unknown PLY format {other:?}"),
+            ))
         }
-        for _ in 0..el.count {
-            let mut p = [0.0; 3];
-            for (k, prop) in el.props.iter().enumerate() {
-                match prop {
-                    Property::One(_, t) => {
-                        let v = body.value(*t, path)?;
-                        if let Some(c) = xyz[k] {
-                            p[c] = v;
-                        }
+    })
+}
+
+/// `property TYPE NAME` or `property list COUNT_TYPE VALUE_TYPE NAME`.
+fn parse_property(tok: &[&str], line: &str, path: &Path, ln: usize) -> Result<Property> {
+    let bad = || Error::parse(path, Some(ln), format!("malformed property line '{line}'"));
+    let ty = |k: usize| tok.get(k).and_then(|s| Ty::from_name(s)).ok_or_else(bad);
+    let name = |k: usize| tok.get(k).map(|s| s.to_string()).ok_or_else(bad);
+    Ok(if tok.get(1) == Some(&"list") {
+        Property::List(name(4)?, ty(2)?, ty(3)?)
+    } else {
+        Property::One(name(2)?, ty(1)?)
+    })
+}
+
+/// Read every item of one element: the vertices' x, y, z and the faces'
+/// index lists (fanned into triangles); other properties are skipped by
+/// their types.
+fn read_element(
+    el: &Element,
+    body: &mut Body,
+    path: &Path,
+    vertices: &mut Vec<Point3<f64>>,
+    triangles: &mut Vec<[usize; 3]>,
+) -> Result<()> {
+    let is_vertex = el.name == "vertex";
+    let is_face = el.name == "face";
+    let xyz: Vec<Option<usize>> = el
+        .props
+        .iter()
+        .map(|p| match p {
+            Property::One(n, _) if is_vertex => ["x", "y", "z"].iter().position(|c| c == n),
+            _ => None,
+        })
+        .collect();
+    if is_vertex && (0..3).any(|c| !xyz.contains(&Some(c))) {
+        return Err(Error::parse(path, None, "vertex element lacks x, y or z"));
+    }
+    for _ in 0..el.count {
+        let mut p = [0.0; 3];
+        for (k, prop) in el.props.iter().enumerate() {
+            match prop {
+                Property::One(_, t) => {
+                    let v = body.value(*t, path)?;
+                    if let Some(c) = xyz[k] {
+                        p[c] = v;
                     }
-                    Property::List(name, ct, vt) => {
-                        let n = body.value(*ct, path)? as usize;
-                        let mut idx = Vec::with_capacity(n);
-                        for _ in 0..n {
-                            idx.push(body.value(*vt, path)?);
-                        }
-                        if is_face && (name == "vertex_indices" || name == "vertex_index") {
-                            if n < 3 {
-                                return Err(Error::parse(
-                                    path,
-                                    None,
-                                    format!("face {} has {n} vertices", triangles.len()),
-                                ));
-                            }
-                            let idx: Vec<usize> = idx.iter().map(|&x| x as usize).collect();
-                            for j in 1..n - 1 {
-                                triangles.push([idx[0], idx[j], idx[j + 1]]);
-                            }
-                        }
+                }
+                Property::List(name, ct, vt) => {
+                    let idx = read_list(body, *ct, *vt, path)?;
+                    if is_face && (name == "vertex_indices" || name == "vertex_index") {
+                        fan(&idx, triangles, path)?;
                     }
                 }
             }
-            if is_vertex {
-                vertices.push(Point3::new(p[0], p[1], p[2]));
-            }
+        }
+        if is_vertex {
+            vertices.push(Point3::new(p[0], p[1], p[2]));
         }
     }
-    if !saw_vertex {
-        return Err(Error::parse(path, None, "PLY file has no vertex element"));
+    Ok(())
+}
+
+/// A list property's values, its length checked against what is left of
+/// the body before anything is allocated for it.
+fn read_list(body: &mut Body, ct: Ty, vt: Ty, path: &Path) -> Result<Vec<f64>> {
+    let n = index(body.value(ct, path)?, "list length", path, body.line)?;
+    let left = body.bytes.len() - body.pos.min(body.bytes.len());
+    let least = if body.format == PlyFormat::Ascii { 2 } else { vt.size() };
+    if n > left / least.max(1) + 1 {
+        return Err(Error::parse(
+            path,
+            Some(body.line),
+            format!("a list announces {n} values, more than the {left} bytes left can hold (truncated or damaged)"),
+        ));
     }
-    let nv = vertices.len();
-    if let Some(t) = triangles.iter().position(|t| t.iter().any(|&v| v >= nv)) {
+    (0..n).map(|_| body.value(vt, path)).collect()
+}
+
+/// A face's vertex indices as a fan of triangles (checked integers).
+fn fan(idx: &[f64], triangles: &mut Vec<[usize; 3]>, path: &Path) -> Result<()> {
+    let n = idx.len();
+    if n < 3 {
         return Err(Error::parse(
             path,
             None,
-            format!("face {t} has a vertex index out of range ({nv} vertices)"),
+            format!("face {} has {n} vertices", triangles.len()),
         ));
     }
-    Ok(TriMesh::new(vertices, triangles))
+    let idx: Vec<usize> = idx
+        .iter()
+        .map(|&x| index(x, "vertex index", path, 0))
+        .collect::<Result<_>>()?;
+    for j in 1..n - 1 {
+        triangles.push([idx[0], idx[j], idx[j + 1]]);
+    }
+    Ok(())
+}
+
+/// A non-negative whole number read as a value (a PLY index or count):
+/// −1 or 2.5 are refused, not truncated.
+fn index(v: f64, what: &str, path: &Path, line: usize) -> Result<usize> {
+    if v >= 0.0 && v.fract() == 0.0 && v < usize::MAX as f64 {
+        return Ok(v as usize);
+    }
+    Err(Error::parse(
+        path,
+        (line > 0).then_some(line),
+        format!("{what} {v} is not a non-negative whole number"),
+    ))
 }
 
 fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
