@@ -199,12 +199,19 @@ fn export(path: &Path, vtk: Vtk) -> Result<()> {
     })
 }
 
-fn header(title: &str) -> (Version, String, ByteOrder) {
-    (
-        Version::new((1, 0)),
-        title.to_string(),
-        ByteOrder::LittleEndian,
-    )
+/// Version, title and byte order: legacy `.vtk` files are written as
+/// version 4.2, big endian (the legacy format's only byte order); XML as
+/// version 1.0, little endian.
+fn header(title: &str, legacy: bool) -> (Version, String, ByteOrder) {
+    if legacy {
+        (Version::new((4, 2)), title.to_string(), ByteOrder::BigEndian)
+    } else {
+        (
+            Version::new((1, 0)),
+            title.to_string(),
+            ByteOrder::LittleEndian,
+        )
+    }
 }
 
 pub fn write_surface(path: &Path, mesh: &TriMesh) -> Result<()> {
@@ -226,17 +233,7 @@ pub fn write_surface(path: &Path, mesh: &TriMesh) -> Result<()> {
         .flat_map(|t| t.map(|v| v as u64))
         .collect();
     let offsets: Vec<u64> = (1..=mesh.triangles.len() as u64).map(|i| 3 * i).collect();
-    let (version, title, byte_order) = header("masque surface");
-    let version = if legacy {
-        Version::new((4, 2))
-    } else {
-        version
-    };
-    let byte_order = if legacy {
-        ByteOrder::BigEndian
-    } else {
-        byte_order
-    };
+    let (version, title, byte_order) = header("masque surface", legacy);
     let polys = if legacy {
         VertexNumbers::Legacy {
             num_cells: mesh.triangles.len() as u32,
@@ -336,17 +333,7 @@ pub fn write_volume(path: &Path, mesh: &TetMesh) -> Result<()> {
             offsets,
         }
     };
-    let (version, title, byte_order) = header("masque tetrahedral mesh");
-    let version = if legacy {
-        Version::new((4, 2))
-    } else {
-        version
-    };
-    let byte_order = if legacy {
-        ByteOrder::BigEndian
-    } else {
-        byte_order
-    };
+    let (version, title, byte_order) = header("masque tetrahedral mesh", legacy);
     let vtk = Vtk {
         version,
         title,
