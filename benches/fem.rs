@@ -60,9 +60,8 @@ pub fn bench_mesh(target: usize) -> TetMesh {
 
 fn problem(m: &TetMesh) -> (Vec<f64>, Dirichlet) {
     let n = m.vertices.len();
-    let top: Vec<[usize; 3]> = topology::boundary_faces(m)
+    let top: Vec<[usize; 3]> = topology::boundary_triangles(m)
         .into_iter()
-        .map(|x| x.0)
         .filter(|f| f.iter().all(|&v| m.vertices[v].z > 40.0 - 1e-9))
         .collect();
     let mut rhs = vec![0.0; 3 * n];
