@@ -143,159 +143,208 @@ pub fn bisect_region(
     let mut m = mesh.clone();
     let mut ends: Vec<(usize, usize)> = Vec::new(); // per new vertex, its edge
     let n0 = m.vertices.len();
-    let len2 = |m: &TetMesh, a: usize, b: usize| (m.vertices[a] - m.vertices[b]).norm_squared();
     let limit = max_edge * max_edge;
-    let longest_edge = |m: &TetMesh, tet: &[usize; 4]| {
-        let mut best = (0.0, 0, 0);
-        for i in 0..4 {
-            for j in i + 1..4 {
-                let (a, b) = (tet[i].min(tet[j]), tet[i].max(tet[j]));
-                let l = len2(m, a, b);
-                if l > best.0 || (l == best.0 && (a, b) < (best.1, best.2)) {
-                    best = (l, a, b);
-                }
-            }
-        }
-        best
-    };
     loop {
         let longest: Vec<(f64, usize, usize)> =
             m.tets.iter().map(|t| longest_edge(&m, t)).collect();
-        // Targets: the longest edge of each tet inside that is too long.
-        let mut work: Vec<(usize, usize)> = Vec::new();
-        for (t, tet) in m.tets.iter().enumerate() {
-            let c = Point3::from(
-                tet.iter()
-                    .map(|&v| m.vertices[v].coords)
-                    .sum::<nalgebra::Vector3<f64>>()
-                    / 4.0,
-            );
-            if inside(&c) && longest[t].0 > limit {
-                work.push((longest[t].1, longest[t].2));
-            }
-        }
+        let work = too_long(&m, &longest, &inside, limit);
         if work.is_empty() {
             break;
         }
-        let mut node_tets = vec![Vec::new(); m.vertices.len()];
-        for (t, tet) in m.tets.iter().enumerate() {
-            for &v in tet {
-                node_tets[v].push(t);
-            }
-        }
-        let tets_around = |a: usize, b: usize| -> Vec<usize> {
-            node_tets[a]
-                .iter()
-                .copied()
-                .filter(|t| node_tets[b].contains(t))
-                .collect()
-        };
-        // Longest-edge propagation (Rivara's LEPP): an edge is split only when
-        // it is the longest edge of every tet around it; otherwise the
-        // longer edges of those tets are split first.
-        let mut seen: std::collections::HashSet<(usize, usize)> = std::collections::HashSet::new();
-        let mut cand: Vec<(f64, usize, usize)> = Vec::new();
-        let mut around: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
-        while let Some(e) = work.pop() {
-            if !seen.insert(e) {
-                continue;
-            }
-            let ts = tets_around(e.0, e.1);
-            let mut terminal = true;
-            for &t in &ts {
-                let l = (longest[t].1, longest[t].2);
-                if l != e {
-                    terminal = false;
-                    work.push(l);
-                }
-            }
-            if terminal {
-                cand.push((len2(&m, e.0, e.1), e.0, e.1));
-                around.insert(e, ts);
-            }
-        }
-        cand.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
-        // Split edges whose tets no other split of this round touched.
-        let mut touched = vec![false; m.tets.len()];
-        let mut split: HashMap<(usize, usize), usize> = HashMap::new();
-        let mut new_tets = Vec::new();
-        for &(_, a, b) in &cand {
-            let ts = &around[&(a, b)];
-            if ts.iter().any(|&t| touched[t]) {
-                continue;
-            }
-            let mid = Point3::from((m.vertices[a].coords + m.vertices[b].coords) * 0.5);
-            m.vertices.push(mid);
-            let v = m.vertices.len() - 1;
-            ends.push((a, b));
-            split.insert((a, b), v);
-            for &t in ts {
-                touched[t] = true;
-                let tet = m.tets[t];
-                let mut one = tet;
-                let mut two = tet;
-                for k in 0..4 {
-                    if tet[k] == b {
-                        one[k] = v;
-                    }
-                    if tet[k] == a {
-                        two[k] = v;
-                    }
-                }
-                m.tets[t] = one;
-                new_tets.push((t, two));
-            }
-        }
-        for (t, tet) in new_tets {
-            m.tets.push(tet);
-            if !m.regions.is_empty() {
-                let r = m.regions[t];
-                m.regions.push(r);
-            }
-        }
-        // Labelled faces on a split edge: in two.
-        let mut faces = Vec::with_capacity(m.faces.len());
-        let mut patches = Vec::with_capacity(m.faces.len());
-        for (f, &p) in m.faces.iter().zip(&m.face_patches) {
-            let mut done = false;
-            for i in 0..3 {
-                let (a, b) = (f[i], f[(i + 1) % 3]);
-                if let Some(&v) = split.get(&(a.min(b), a.max(b))) {
-                    let c = f[(i + 2) % 3];
-                    faces.push([a, v, c]);
-                    faces.push([v, b, c]);
-                    patches.push(p);
-                    patches.push(p);
-                    done = true;
-                    break;
-                }
-            }
-            if !done {
-                faces.push(*f);
-                patches.push(p);
-            }
-        }
-        m.faces = faces;
-        m.face_patches = patches;
+        let (cand, around) = lepp_terminal_edges(&m, &longest, work);
+        let split = split_edges(&mut m, &cand, &around, &mut ends);
+        split_labelled_faces(&mut m, &split);
     }
-    // Point data: each new vertex the mean of its edge's ends (in creation
-    // order, so an end may itself be new).
-    let mut out = m;
-    let data = std::mem::take(&mut out.data.point);
+    interpolate_point_data(&mut m, &ends);
+    debug_assert_eq!(m.vertices.len(), n0 + ends.len());
+    m
+}
+
+/// Squared length of edge ab.
+fn len2(m: &TetMesh, a: usize, b: usize) -> f64 {
+    (m.vertices[a] - m.vertices[b]).norm_squared()
+}
+
+/// A tet's longest edge (squared length, ends in increasing order); ties
+/// go to the smaller pair of ends, so the choice is the same on every run.
+fn longest_edge(m: &TetMesh, tet: &[usize; 4]) -> (f64, usize, usize) {
+    let mut best = (0.0, 0, 0);
+    for i in 0..4 {
+        for j in i + 1..4 {
+            let (a, b) = (tet[i].min(tet[j]), tet[i].max(tet[j]));
+            let l = len2(m, a, b);
+            if l > best.0 || (l == best.0 && (a, b) < (best.1, best.2)) {
+                best = (l, a, b);
+            }
+        }
+    }
+    best
+}
+
+/// The longest edge of each tet inside whose longest edge is too long.
+fn too_long(
+    m: &TetMesh,
+    longest: &[(f64, usize, usize)],
+    inside: &impl Fn(&Point3<f64>) -> bool,
+    limit: f64,
+) -> Vec<(usize, usize)> {
+    let mut work = Vec::new();
+    for (t, tet) in m.tets.iter().enumerate() {
+        let c = Point3::from(
+            tet.iter()
+                .map(|&v| m.vertices[v].coords)
+                .sum::<nalgebra::Vector3<f64>>()
+                / 4.0,
+        );
+        if inside(&c) && longest[t].0 > limit {
+            work.push((longest[t].1, longest[t].2));
+        }
+    }
+    work
+}
+
+/// Longest-edge propagation (Rivara's LEPP): an edge is split only when it
+/// is the longest edge of every tet around it; otherwise the longer edges
+/// of those tets are split first. The terminal edges, longest first, and
+/// the tets around each.
+#[allow(clippy::type_complexity)]
+fn lepp_terminal_edges(
+    m: &TetMesh,
+    longest: &[(f64, usize, usize)],
+    mut work: Vec<(usize, usize)>,
+) -> (Vec<(f64, usize, usize)>, HashMap<(usize, usize), Vec<usize>>) {
+    let mut node_tets = vec![Vec::new(); m.vertices.len()];
+    for (t, tet) in m.tets.iter().enumerate() {
+        for &v in tet {
+            node_tets[v].push(t);
+        }
+    }
+    let tets_around = |a: usize, b: usize| -> Vec<usize> {
+        node_tets[a]
+            .iter()
+            .copied()
+            .filter(|t| node_tets[b].contains(t))
+            .collect()
+    };
+    let mut seen: std::collections::HashSet<(usize, usize)> = std::collections::HashSet::new();
+    let mut cand: Vec<(f64, usize, usize)> = Vec::new();
+    let mut around: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
+    while let Some(e) = work.pop() {
+        if !seen.insert(e) {
+            continue;
+        }
+        let ts = tets_around(e.0, e.1);
+        let mut terminal = true;
+        for &t in &ts {
+            let l = (longest[t].1, longest[t].2);
+            if l != e {
+                terminal = false;
+                work.push(l);
+            }
+        }
+        if terminal {
+            cand.push((len2(m, e.0, e.1), e.0, e.1));
+            around.insert(e, ts);
+        }
+    }
+    cand.sort_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+    (cand, around)
+}
+
+/// Split the candidate edges whose tets no other split of this round
+/// touched: each gets its midpoint (its ends recorded in `ends`), each tet
+/// around it becomes two (regions kept). The edges split, with their
+/// midpoints.
+fn split_edges(
+    m: &mut TetMesh,
+    cand: &[(f64, usize, usize)],
+    around: &HashMap<(usize, usize), Vec<usize>>,
+    ends: &mut Vec<(usize, usize)>,
+) -> HashMap<(usize, usize), usize> {
+    let mut touched = vec![false; m.tets.len()];
+    let mut split: HashMap<(usize, usize), usize> = HashMap::new();
+    let mut new_tets = Vec::new();
+    for &(_, a, b) in cand {
+        let ts = &around[&(a, b)];
+        if ts.iter().any(|&t| touched[t]) {
+            continue;
+        }
+        let mid = Point3::from((m.vertices[a].coords + m.vertices[b].coords) * 0.5);
+        m.vertices.push(mid);
+        let v = m.vertices.len() - 1;
+        ends.push((a, b));
+        split.insert((a, b), v);
+        for &t in ts {
+            touched[t] = true;
+            let tet = m.tets[t];
+            let mut one = tet;
+            let mut two = tet;
+            for k in 0..4 {
+                if tet[k] == b {
+                    one[k] = v;
+                }
+                if tet[k] == a {
+                    two[k] = v;
+                }
+            }
+            m.tets[t] = one;
+            new_tets.push((t, two));
+        }
+    }
+    for (t, tet) in new_tets {
+        m.tets.push(tet);
+        if !m.regions.is_empty() {
+            let r = m.regions[t];
+            m.regions.push(r);
+        }
+    }
+    split
+}
+
+/// Labelled faces on a split edge: in two, both with the face's label.
+fn split_labelled_faces(m: &mut TetMesh, split: &HashMap<(usize, usize), usize>) {
+    let mut faces = Vec::with_capacity(m.faces.len());
+    let mut patches = Vec::with_capacity(m.faces.len());
+    for (f, &p) in m.faces.iter().zip(&m.face_patches) {
+        let mut done = false;
+        for i in 0..3 {
+            let (a, b) = (f[i], f[(i + 1) % 3]);
+            if let Some(&v) = split.get(&(a.min(b), a.max(b))) {
+                let c = f[(i + 2) % 3];
+                faces.push([a, v, c]);
+                faces.push([v, b, c]);
+                patches.push(p);
+                patches.push(p);
+                done = true;
+                break;
+            }
+        }
+        if !done {
+            faces.push(*f);
+            patches.push(p);
+        }
+    }
+    m.faces = faces;
+    m.face_patches = patches;
+}
+
+/// Floating-point point data: each new vertex the mean of its edge's ends
+/// (in creation order, so an end may itself be new); other point data are
+/// dropped.
+fn interpolate_point_data(m: &mut TetMesh, ends: &[(usize, usize)]) {
+    let data = std::mem::take(&mut m.data.point);
     for a in data {
         if let super::DataValues::F64(v) = &a.values {
             let c = a.components;
             let mut w = v.clone();
-            for &(p, q) in &ends {
+            for &(p, q) in ends {
                 for k in 0..c {
                     let x = 0.5 * (w[c * p + k] + w[c * q + k]);
                     w.push(x);
                 }
             }
-            out.data
+            m.data
                 .set_point(super::DataArray::with_components(&a.name, c, w));
         }
     }
-    debug_assert_eq!(out.vertices.len(), n0 + ends.len());
-    out
 }
