@@ -147,8 +147,38 @@ fn camera(view: View) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
     (dir, dir.cross(&up), up)
 }
 
-/// Render a surface, coloured by `field` (one value per vertex) when given.
+/// Render a surface, coloured by `field` (one value per vertex) when given:
+/// an orthographic view fitted to the surface, a z-buffer, Phong-shaded
+/// triangles, and a colour bar for the field.
 pub fn render(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Result<Image> {
+    check_input(mesh, field)?;
+    let (dir, right, up) = camera(opts.view);
+    let n = opts.size.max(16);
+    let bar = if field.is_some() { n / 4 } else { 0 };
+    let mut img = Image::new(n + bar, n, [255, 255, 255]);
+    let view = Projection::fit(mesh, (dir, right, up), n);
+    let (lo, hi) = field_range(opts.range, field);
+    let shading = Shading {
+        // Vertex normals (area-weighted) interpolated over each triangle (Phong
+        // shading), so that a smooth surface looks smooth at any resolution.
+        vnormal: crate::mesh::vertex_normals(&mesh.vertices, &mesh.triangles),
+        // A key light above and to the left of the camera, and a weaker headlight.
+        key: (-dir + up * 0.6 + right * -0.4).normalize(),
+        dir,
+        field,
+        range: (lo, hi),
+    };
+    let mut depth = vec![f64::INFINITY; n * n];
+    for t in &mesh.triangles {
+        draw_triangle(&mut img, &mut depth, mesh, t, &view, &shading);
+    }
+    if field.is_some() {
+        draw_colour_bar(&mut img, n, bar, lo, hi, &opts.units);
+    }
+    Ok(img)
+}
+
+fn check_input(mesh: &TriMesh, field: Option<&[f64]>) -> Result<()> {
     if mesh.triangles.is_empty() {
         return Err(Error::input(
             "nothing to render: the surface has no triangles",
@@ -164,38 +194,61 @@ pub fn render(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Re
             )));
         }
     }
-    let (dir, right, up) = camera(opts.view);
-    let n = opts.size.max(16);
-    let bar = if field.is_some() { n / 4 } else { 0 };
-    let mut img = Image::new(n + bar, n, [255, 255, 255]);
-    // Fit the projected bounding box with a 5 % border.
-    let proj: Vec<(f64, f64, f64)> = mesh
-        .vertices
-        .iter()
-        .map(|p| (p.coords.dot(&right), p.coords.dot(&up), p.coords.dot(&dir)))
-        .collect();
-    let (mut u0, mut u1, mut v0, mut v1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for &(u, v, _) in &proj {
-        u0 = u0.min(u);
-        u1 = u1.max(u);
-        v0 = v0.min(v);
-        v1 = v1.max(v);
+    Ok(())
+}
+
+/// The vertices in view coordinates (right, up, depth along the view) and
+/// the map to pixels that fits the projected bounding box with a 5 % border.
+struct Projection {
+    proj: Vec<(f64, f64, f64)>,
+    n: usize,
+    scale: f64,
+    centre: (f64, f64),
+}
+
+impl Projection {
+    fn fit(mesh: &TriMesh, (dir, right, up): (Vector3<f64>, Vector3<f64>, Vector3<f64>), n: usize) -> Self {
+        let proj: Vec<(f64, f64, f64)> = mesh
+            .vertices
+            .iter()
+            .map(|p| (p.coords.dot(&right), p.coords.dot(&up), p.coords.dot(&dir)))
+            .collect();
+        let (mut u0, mut u1, mut v0, mut v1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for &(u, v, _) in &proj {
+            u0 = u0.min(u);
+            u1 = u1.max(u);
+            v0 = v0.min(v);
+            v1 = v1.max(v);
+        }
+        let span = (u1 - u0).max(v1 - v0).max(1e-300);
+        Projection {
+            proj,
+            n,
+            scale: 0.9 * n as f64 / span,
+            centre: (0.5 * (u0 + u1), 0.5 * (v0 + v1)),
+        }
     }
-    let span = (u1 - u0).max(v1 - v0).max(1e-300);
-    let scale = 0.9 * n as f64 / span;
-    let (cu, cv) = (0.5 * (u0 + u1), 0.5 * (v0 + v1));
-    let to_px = |u: f64, v: f64| {
+
+    /// Vertex `i` in pixels, with its depth.
+    fn pixel(&self, i: usize) -> (f64, f64, f64) {
+        let (u, v, z) = self.proj[i];
+        let (cu, cv) = self.centre;
         (
-            n as f64 / 2.0 + (u - cu) * scale,
-            n as f64 / 2.0 - (v - cv) * scale,
+            self.n as f64 / 2.0 + (u - cu) * self.scale,
+            self.n as f64 / 2.0 - (v - cv) * self.scale,
+            z,
         )
-    };
-    let (lo, hi) = match (opts.range, field) {
+    }
+}
+
+/// The colour range: the given one, else the field's finite extremes.
+fn field_range(range: Option<(f64, f64)>, field: Option<&[f64]>) -> (f64, f64) {
+    match (range, field) {
         (Some(r), _) => r,
         (None, Some(f)) => {
             let fin = f.iter().copied().filter(|x| x.is_finite());
@@ -208,95 +261,106 @@ pub fn render(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Re
             }
         }
         _ => (0.0, 1.0),
-    };
-    // Vertex normals (area-weighted) interpolated over each triangle (Phong
-    // shading), so that a smooth surface looks smooth at any resolution.
-    let vnormal = crate::mesh::vertex_normals(&mesh.vertices, &mesh.triangles);
-    // A key light above and to the left of the camera, and a weaker headlight.
-    let key = (-dir + up * 0.6 + right * -0.4).normalize();
-    let mut depth = vec![f64::INFINITY; n * n];
-    for t in &mesh.triangles {
-        let p: [Point3<f64>; 3] = t.map(|i| mesh.vertices[i]);
-        let normal = (p[1] - p[0]).cross(&(p[2] - p[0]));
-        let len = normal.norm();
-        if len == 0.0 {
-            continue;
+    }
+}
+
+/// How pixels are lit and coloured.
+struct Shading<'a> {
+    vnormal: Vec<Vector3<f64>>,
+    key: Vector3<f64>,
+    dir: Vector3<f64>,
+    field: Option<&'a [f64]>,
+    range: (f64, f64),
+}
+
+impl Shading<'_> {
+    /// The colour at barycentric `w` of triangle `t`, with the interpolated
+    /// unit normal `nn`: two-sided (the side facing the camera is lit), a
+    /// key light and a headlight over an ambient term.
+    fn colour(&self, t: &[usize; 3], w: [f64; 3], mut nn: Vector3<f64>) -> [u8; 3] {
+        if nn.dot(&self.dir) > 0.0 {
+            nn = -nn;
         }
-        let vn: [Vector3<f64>; 3] = t.map(|i| {
-            let m = vnormal[i].norm();
+        let shade = 0.18 + 0.62 * nn.dot(&self.key).max(0.0) + 0.25 * (-nn.dot(&self.dir)).max(0.0);
+        let (lo, hi) = self.range;
+        let base = match self.field {
+            Some(f) => {
+                let v = w[0] * f[t[0]] + w[1] * f[t[1]] + w[2] * f[t[2]];
+                viridis(if hi > lo { (v - lo) / (hi - lo) } else { 0.5 })
+            }
+            None => [227, 218, 201], // bone / skin neutral
+        };
+        base.map(|c| (c as f64 * shade).round().min(255.0) as u8)
+    }
+}
+
+/// Rasterise one triangle into `img` through the z-buffer `depth`.
+fn draw_triangle(
+    img: &mut Image,
+    depth: &mut [f64],
+    mesh: &TriMesh,
+    t: &[usize; 3],
+    view: &Projection,
+    shading: &Shading,
+) {
+    let n = view.n;
+    let p: [Point3<f64>; 3] = t.map(|i| mesh.vertices[i]);
+    let normal = (p[1] - p[0]).cross(&(p[2] - p[0]));
+    let len = normal.norm();
+    if len == 0.0 {
+        return;
+    }
+    let vn: [Vector3<f64>; 3] = t.map(|i| {
+        let m = shading.vnormal[i].norm();
+        if m > 0.0 {
+            shading.vnormal[i] / m
+        } else {
+            normal / len
+        }
+    });
+    let s: [(f64, f64, f64); 3] = t.map(|i| view.pixel(i));
+    let (minx, maxx) = (
+        s.iter().map(|q| q.0).fold(f64::INFINITY, f64::min),
+        s.iter().map(|q| q.0).fold(f64::NEG_INFINITY, f64::max),
+    );
+    let (miny, maxy) = (
+        s.iter().map(|q| q.1).fold(f64::INFINITY, f64::min),
+        s.iter().map(|q| q.1).fold(f64::NEG_INFINITY, f64::max),
+    );
+    let area = (s[1].0 - s[0].0) * (s[2].1 - s[0].1) - (s[2].0 - s[0].0) * (s[1].1 - s[0].1);
+    if area.abs() < 1e-12 {
+        return;
+    }
+    let x0 = minx.floor().max(0.0) as usize;
+    let x1 = (maxx.ceil() as isize).min(n as isize - 1);
+    let y0 = miny.floor().max(0.0) as usize;
+    let y1 = (maxy.ceil() as isize).min(n as isize - 1);
+    if x1 < 0 || y1 < 0 {
+        return;
+    }
+    for y in y0..=y1 as usize {
+        for x in x0..=x1 as usize {
+            let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
+            let w0 = ((s[1].0 - px) * (s[2].1 - py) - (s[2].0 - px) * (s[1].1 - py)) / area;
+            let w1 = ((s[2].0 - px) * (s[0].1 - py) - (s[0].0 - px) * (s[2].1 - py)) / area;
+            let w2 = 1.0 - w0 - w1;
+            if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
+                continue;
+            }
+            let z = w0 * s[0].2 + w1 * s[1].2 + w2 * s[2].2;
+            // The camera looks along dir: smaller dir·x is nearer.
+            if z >= depth[y * n + x] {
+                continue;
+            }
+            depth[y * n + x] = z;
+            let mut nn = vn[0] * w0 + vn[1] * w1 + vn[2] * w2;
+            let m = nn.norm();
             if m > 0.0 {
-                vnormal[i] / m
-            } else {
-                normal / len
+                nn /= m;
             }
-        });
-        let s: [(f64, f64, f64); 3] = t.map(|i| {
-            let (x, y) = to_px(proj[i].0, proj[i].1);
-            (x, y, proj[i].2)
-        });
-        let (minx, maxx) = (
-            s.iter().map(|q| q.0).fold(f64::INFINITY, f64::min),
-            s.iter().map(|q| q.0).fold(f64::NEG_INFINITY, f64::max),
-        );
-        let (miny, maxy) = (
-            s.iter().map(|q| q.1).fold(f64::INFINITY, f64::min),
-            s.iter().map(|q| q.1).fold(f64::NEG_INFINITY, f64::max),
-        );
-        let area = (s[1].0 - s[0].0) * (s[2].1 - s[0].1) - (s[2].0 - s[0].0) * (s[1].1 - s[0].1);
-        if area.abs() < 1e-12 {
-            continue;
-        }
-        let x0 = minx.floor().max(0.0) as usize;
-        let x1 = (maxx.ceil() as isize).min(n as isize - 1);
-        let y0 = miny.floor().max(0.0) as usize;
-        let y1 = (maxy.ceil() as isize).min(n as isize - 1);
-        if x1 < 0 || y1 < 0 {
-            continue;
-        }
-        for y in y0..=y1 as usize {
-            for x in x0..=x1 as usize {
-                let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
-                let w0 = ((s[1].0 - px) * (s[2].1 - py) - (s[2].0 - px) * (s[1].1 - py)) / area;
-                let w1 = ((s[2].0 - px) * (s[0].1 - py) - (s[0].0 - px) * (s[2].1 - py)) / area;
-                let w2 = 1.0 - w0 - w1;
-                if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
-                    continue;
-                }
-                let z = w0 * s[0].2 + w1 * s[1].2 + w2 * s[2].2;
-                // The camera looks along dir: smaller dir·x is nearer.
-                if z >= depth[y * n + x] {
-                    continue;
-                }
-                depth[y * n + x] = z;
-                let mut nn = vn[0] * w0 + vn[1] * w1 + vn[2] * w2;
-                let m = nn.norm();
-                if m > 0.0 {
-                    nn /= m;
-                }
-                // Two-sided: the side facing the camera is lit.
-                if nn.dot(&dir) > 0.0 {
-                    nn = -nn;
-                }
-                let shade = 0.18 + 0.62 * nn.dot(&key).max(0.0) + 0.25 * (-nn.dot(&dir)).max(0.0);
-                let base = match field {
-                    Some(f) => {
-                        let v = w0 * f[t[0]] + w1 * f[t[1]] + w2 * f[t[2]];
-                        viridis(if hi > lo { (v - lo) / (hi - lo) } else { 0.5 })
-                    }
-                    None => [227, 218, 201], // bone / skin neutral
-                };
-                img.put(
-                    x,
-                    y,
-                    base.map(|c| (c as f64 * shade).round().min(255.0) as u8),
-                );
-            }
+            img.put(x, y, shading.colour(t, [w0, w1, w2], nn));
         }
     }
-    if field.is_some() {
-        draw_colour_bar(&mut img, n, bar, lo, hi, &opts.units);
-    }
-    Ok(img)
 }
 
 fn label(v: f64) -> String {
