@@ -134,23 +134,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let report_path = super::prepare_output(&a.out, a.report.as_deref())?;
     masque::io::write_tet_mesh(&a.out, &m.labelled_mesh())?;
     let plot = a.out.with_extension("convergence.png");
-    let errors: Vec<f64> = m.report.history.iter().map(|h| h.error).collect();
-    let maxima: Vec<f64> = m.report.history.iter().map(|h| h.max_abs).collect();
-    masque::report::plot::log_plot(
-        &[
-            masque::report::plot::Series {
-                values: &errors,
-                colour: [31, 119, 180],
-            },
-            masque::report::plot::Series {
-                values: &maxima,
-                colour: [214, 39, 40],
-            },
-        ],
-        640,
-        400,
-    )
-    .write_png(&plot)?;
+    m.report.convergence_plot().write_png(&plot)?;
     let report = Report {
         matching: &m.report,
         alignment: sm.alignment.clone(),

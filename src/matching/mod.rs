@@ -104,6 +104,30 @@ pub struct MatchReport {
     pub history: Vec<MatchIteration>,
 }
 
+impl MatchReport {
+    /// The boundary error (blue) and max |d_T| (red) per iteration, on a
+    /// log scale (640 × 400).
+    pub fn convergence_plot(&self) -> crate::report::Image {
+        use crate::report::plot::{log_plot, Series};
+        let errors: Vec<f64> = self.history.iter().map(|h| h.error).collect();
+        let maxima: Vec<f64> = self.history.iter().map(|h| h.max_abs).collect();
+        log_plot(
+            &[
+                Series {
+                    values: &errors,
+                    colour: [31, 119, 180],
+                },
+                Series {
+                    values: &maxima,
+                    colour: [214, 39, 40],
+                },
+            ],
+            640,
+            400,
+        )
+    }
+}
+
 pub struct Matched {
     /// The template's connectivity at the matched positions.
     pub mesh: TetMesh,
