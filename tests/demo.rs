@@ -37,7 +37,12 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
     let written: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(r, written, "stdout and report.json differ");
-    for f in ["report.md", "wrap_S00.png", "osteotomy_lefort1_S00.png", "fem_lame_inner_error.png"] {
+    for f in [
+        "report.md",
+        "wrap_S00.png",
+        "osteotomy_lefort1_S00.png",
+        "fem_lame_inner_error.png",
+    ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
 
@@ -62,8 +67,9 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
     let s0 = &db.subject[0];
     let mask = masque::io::read_tet_mesh(&db.path(&s0.mask)).unwrap();
     let lms = masque::io::landmarks::read_csv(&db.path(&s0.landmarks)).unwrap();
-    let plan = Plan::read(&Path::new(env!("CARGO_MANIFEST_DIR")).join("plans/lefort1_advance5.toml"))
-        .unwrap();
+    let plan =
+        Plan::read(&Path::new(env!("CARGO_MANIFEST_DIR")).join("plans/lefort1_advance5.toml"))
+            .unwrap();
     let o = predict(&mask, "S00", &plan, &lms, None, &|_| {}).unwrap();
     let stuck = &r["osteotomy"]["cases"][0];
     assert_eq!(
@@ -85,7 +91,10 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
     assert_eq!(ls.magnitude, num(reported, &["skin_displacement"]));
     // The library's geometry stage reproduces the report's, number for number.
     let g = masque::demo::geometry::geometry_stage(dir.path()).unwrap();
-    assert_eq!(g.discrepancy_inner_to_outer, num(&r, &["geometry", "discrepancy_inner_to_outer"]));
+    assert_eq!(
+        g.discrepancy_inner_to_outer,
+        num(&r, &["geometry", "discrepancy_inner_to_outer"])
+    );
     assert_eq!(g.icp_rms_final, num(&r, &["geometry", "icp_rms_final"]));
     assert_eq!(g.sdf_centre, num(&r, &["geometry", "sdf_centre"]));
 }

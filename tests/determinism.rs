@@ -66,7 +66,11 @@ fn matching() -> (Vec<Point3<f64>>, Vec<f64>) {
 #[test]
 fn a_matching_is_the_same_for_any_thread_count() {
     let one = in_pool(1, matching);
-    assert!(one.1.len() > 5, "the descent ran {} iterations", one.1.len());
+    assert!(
+        one.1.len() > 5,
+        "the descent ran {} iterations",
+        one.1.len()
+    );
     for t in [2, 3] {
         let other = in_pool(t, matching);
         assert!(one.1 == other.1, "{t} threads: J per iteration differs");

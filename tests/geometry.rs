@@ -1,10 +1,10 @@
 //! Geometry queries against brute force and analytic answers.
-use masque::rng::SplitMix;
 use masque::geometry::triangle::{closest_point_on_triangle, segment_triangle};
 use masque::geometry::{
     surface_distances, Domain, Grid, SignMethod, SignedDistance, TriangleIndex,
 };
 use masque::mesh::{generate, TriMesh};
+use masque::rng::SplitMix;
 use nalgebra::{Point3, Vector3};
 use std::path::Path;
 

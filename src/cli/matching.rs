@@ -88,8 +88,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .collect::<anyhow::Result<Vec<_>>>()?;
     let dom = domain(&a.target_surface, a.outside_of.as_deref(), a.sign)?;
     let outer = super::geometry::read(&a.target_surface)?;
-    let inner = a.outside_of.as_deref().map(super::geometry::read).transpose()?;
-    let target = concatenate(&[Some(&outer), inner.as_ref()].into_iter().flatten().collect::<Vec<_>>());
+    let inner = a
+        .outside_of
+        .as_deref()
+        .map(super::geometry::read)
+        .transpose()?;
+    let target = concatenate(
+        &[Some(&outer), inner.as_ref()]
+            .into_iter()
+            .flatten()
+            .collect::<Vec<_>>(),
+    );
     if !masque::mesh::topology::surface_topology(&target).watertight && !a.json {
         eprintln!(
             "warning: {} is not closed: inside and outside come from the winding number, which \
@@ -107,7 +116,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             exclude_patches: exclude,
             ..Default::default()
         },
-        spacing: a.spacing.map_or(GridSpacing::default(), GridSpacing::Absolute),
+        spacing: a
+            .spacing
+            .map_or(GridSpacing::default(), GridSpacing::Absolute),
         align: a.align,
     };
     let quiet = a.json;

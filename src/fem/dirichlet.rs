@@ -223,7 +223,13 @@ fn block_positions(pattern: &DofPattern, i: usize, j: usize) -> [[usize; 3]; 3] 
 }
 
 /// K ← T K Tᵀ for T = Q on node i's dofs only.
-fn rotate_row(pattern: &DofPattern, values: &mut [f64], i: usize, q: &Matrix3<f64>, nbrs: &[usize]) {
+fn rotate_row(
+    pattern: &DofPattern,
+    values: &mut [f64],
+    i: usize,
+    q: &Matrix3<f64>,
+    nbrs: &[usize],
+) {
     for &j in nbrs {
         let at = block_positions(pattern, i, j);
         let b = q * Matrix3::from_fn(|r, c| values[at[r][c]]);

@@ -4,8 +4,8 @@
 
 use super::{element::p1_gradients, loads, Dirichlet, Elasticity, Material};
 use crate::error::Result;
-use crate::rng::SplitMix;
 use crate::mesh::{generate, topology, DataArray, TetMesh};
+use crate::rng::SplitMix;
 use nalgebra::{Matrix3, Point3, Vector3};
 use std::f64::consts::PI;
 

@@ -261,7 +261,11 @@ fn read_element(
 fn read_list(body: &mut Body, ct: Ty, vt: Ty, path: &Path) -> Result<Vec<f64>> {
     let n = index(body.value(ct, path)?, "list length", path, body.line)?;
     let left = body.bytes.len() - body.pos.min(body.bytes.len());
-    let least = if body.format == PlyFormat::Ascii { 2 } else { vt.size() };
+    let least = if body.format == PlyFormat::Ascii {
+        2
+    } else {
+        vt.size()
+    };
     if n > left / least.max(1) + 1 {
         return Err(Error::parse(
             path,

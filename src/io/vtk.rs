@@ -48,98 +48,140 @@ pub fn read_vtk(path: &Path) -> Result<VtkMesh> {
         .chunks_exact(3)
         .map(|c| Point3::new(c[0], c[1], c[2]))
         .collect();
-    for a in g.point_data.iter() {
-        if a.tuples() != points.len() {
-            return Err(parse(&format!(
-                "point data '{}' has {} tuples for {} points",
+    check_data_lengths(&g, points.len(), path)?;
+    let cells = MeshCells::split(&g.cells, path)?;
+    Ok(if cells.tets.is_empty() {
+        cells.surface(points, g.point_data, &g.cell_data)
+    } else {
+        cells.volume(points, g.point_data, &g.cell_data)
+    })
+}
+
+/// Every point-data array has a tuple per point, every cell-data array one
+/// per cell.
+fn check_data_lengths(g: &vtk_read::RawGrid, points: usize, path: &Path) -> Result<()> {
+    let bad = |what: &str, a: &DataArray, n: usize, of: &str| {
+        Err(Error::parse(
+            path,
+            None,
+            format!(
+                "{what} data '{}' has {} tuples for {n} {of}",
                 a.name,
-                a.tuples(),
-                points.len()
-            )));
-        }
+                a.tuples()
+            ),
+        ))
+    };
+    if let Some(a) = g.point_data.iter().find(|a| a.tuples() != points) {
+        return bad("point", a, points, "points");
     }
-    for a in g.cell_data.iter() {
-        if a.tuples() != g.cells.len() {
-            return Err(parse(&format!(
-                "cell data '{}' has {} tuples for {} cells",
-                a.name,
-                a.tuples(),
-                g.cells.len()
-            )));
-        }
+    if let Some(a) = g.cell_data.iter().find(|a| a.tuples() != g.cells.len()) {
+        return bad("cell", a, g.cells.len(), "cells");
     }
-    let mut tets = Vec::new();
-    let mut tris = Vec::new();
-    // Source cell of each tet / triangle, to carry the cell data.
-    let mut tet_rows = Vec::new();
-    let mut tri_rows = Vec::new();
-    for (c, (t, v)) in g.cells.iter().enumerate() {
-        match (*t, v.len()) {
-            (vtk_read::VTK_TETRA, 4) => {
-                tets.push([v[0], v[1], v[2], v[3]]);
-                tet_rows.push(c);
-            }
-            (vtk_read::VTK_TRIANGLE | vtk_read::VTK_POLYGON | vtk_read::VTK_QUAD, n) if n >= 3 => {
-                for k in 1..n - 1 {
-                    tris.push([v[0], v[k], v[k + 1]]);
-                    tri_rows.push(c);
+    Ok(())
+}
+
+/// A VTK data set's cells as masque's: tets, and triangles (polygons,
+/// quads and strips fanned), each with the cell it came from (to carry the
+/// cell data); vertices and lines are skipped.
+struct MeshCells {
+    tets: Vec<[usize; 4]>,
+    tris: Vec<[usize; 3]>,
+    tet_rows: Vec<usize>,
+    tri_rows: Vec<usize>,
+}
+
+impl MeshCells {
+    fn split(cells: &[(u8, Vec<usize>)], path: &Path) -> Result<Self> {
+        use vtk_read::*;
+        let mut out = MeshCells {
+            tets: Vec::new(),
+            tris: Vec::new(),
+            tet_rows: Vec::new(),
+            tri_rows: Vec::new(),
+        };
+        for (c, (t, v)) in cells.iter().enumerate() {
+            match (*t, v.len()) {
+                (VTK_TETRA, 4) => {
+                    out.tets.push([v[0], v[1], v[2], v[3]]);
+                    out.tet_rows.push(c);
+                }
+                (VTK_TRIANGLE | VTK_POLYGON | VTK_QUAD, n) if n >= 3 => {
+                    for k in 1..n - 1 {
+                        out.tris.push([v[0], v[k], v[k + 1]]);
+                        out.tri_rows.push(c);
+                    }
+                }
+                (VTK_TRIANGLE_STRIP, n) if n >= 3 => {
+                    for k in 0..n - 2 {
+                        out.tris.push(if k % 2 == 0 { [v[k], v[k + 1], v[k + 2]] } else { [v[k + 1], v[k], v[k + 2]] });
+                        out.tri_rows.push(c);
+                    }
+                }
+                (VTK_VERTEX | VTK_POLY_VERTEX | VTK_LINE | VTK_POLY_LINE, _) => {}
+                (other, n) => {
+                    return Err(Error::parse(
+                        path,
+                        None,
+                        format!("cell {c} has VTK type {other} with {n} points: masque reads tetrahedra (10) and triangles/polygons only"),
+                    ))
                 }
             }
-            (vtk_read::VTK_TRIANGLE_STRIP, n) if n >= 3 => {
-                for k in 0..n - 2 {
-                    tris.push(if k % 2 == 0 { [v[k], v[k + 1], v[k + 2]] } else { [v[k + 1], v[k], v[k + 2]] });
-                    tri_rows.push(c);
-                }
-            }
-            (vtk_read::VTK_VERTEX | vtk_read::VTK_POLY_VERTEX | vtk_read::VTK_LINE | vtk_read::VTK_POLY_LINE, _) => {}
-            (other, n) => {
-                return Err(parse(&format!(
-                    "cell {c} has VTK type {other} with {n} points: masque reads tetrahedra (10) and triangles/polygons only"
-                )))
-            }
         }
+        Ok(out)
     }
-    let point_data = g.point_data;
-    if !tets.is_empty() {
-        let mut tet_data: Vec<DataArray> =
-            g.cell_data.iter().map(|a| a.gather(&tet_rows)).collect();
-        let mut face_data: Vec<DataArray> =
-            g.cell_data.iter().map(|a| a.gather(&tri_rows)).collect();
+
+    /// A tet mesh: the triangles are its labelled faces (patch from `patch`,
+    /// `region`, or Gmsh's and Dolfin's names), regions from the tets' labels.
+    fn volume(
+        self,
+        points: Vec<Point3<f64>>,
+        point: Vec<DataArray>,
+        cell: &[DataArray],
+    ) -> VtkMesh {
+        let mut tet_data: Vec<DataArray> = cell.iter().map(|a| a.gather(&self.tet_rows)).collect();
+        let mut face_data: Vec<DataArray> = cell.iter().map(|a| a.gather(&self.tri_rows)).collect();
         let regions = take_labels(&mut tet_data, &REGION_ALIASES);
         let patches = take_labels(
             &mut face_data,
             &[PATCH, REGION, "gmsh:physical", "CellEntityIds"],
         );
         tet_data.retain(|a| a.name != PATCH);
-        let face_patches = if tris.is_empty() {
+        let face_patches = if self.tris.is_empty() {
             vec![]
         } else {
-            patches.unwrap_or_else(|| vec![-1; tris.len()])
+            patches.unwrap_or_else(|| vec![-1; self.tris.len()])
         };
-        Ok(VtkMesh::Volume(TetMesh {
+        VtkMesh::Volume(TetMesh {
             vertices: points,
-            tets,
+            tets: self.tets,
             regions: regions.unwrap_or_default(),
-            faces: tris,
+            faces: self.tris,
             face_patches,
             data: Attributes {
-                point: point_data,
+                point,
                 cell: tet_data,
             },
-        }))
-    } else {
-        let mut tri_data: Vec<DataArray> =
-            g.cell_data.iter().map(|a| a.gather(&tri_rows)).collect();
+        })
+    }
+
+    /// A surface, patches from `patch` or `region`.
+    fn surface(
+        self,
+        points: Vec<Point3<f64>>,
+        point: Vec<DataArray>,
+        cell: &[DataArray],
+    ) -> VtkMesh {
+        let mut tri_data: Vec<DataArray> = cell.iter().map(|a| a.gather(&self.tri_rows)).collect();
         let patches = take_labels(&mut tri_data, &[PATCH, REGION]);
-        Ok(VtkMesh::Surface(TriMesh {
+        VtkMesh::Surface(TriMesh {
             vertices: points,
-            triangles: tris,
+            triangles: self.tris,
             patches: patches.unwrap_or_default(),
             data: Attributes {
-                point: point_data,
+                point,
                 cell: tri_data,
             },
-        }))
+        })
     }
 }
 
@@ -204,7 +246,11 @@ fn export(path: &Path, vtk: Vtk) -> Result<()> {
 /// version 1.0, little endian.
 fn header(title: &str, legacy: bool) -> (Version, String, ByteOrder) {
     if legacy {
-        (Version::new((4, 2)), title.to_string(), ByteOrder::BigEndian)
+        (
+            Version::new((4, 2)),
+            title.to_string(),
+            ByteOrder::BigEndian,
+        )
     } else {
         (
             Version::new((1, 0)),

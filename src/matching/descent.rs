@@ -58,7 +58,11 @@ impl<'a> Descent<'a> {
     /// Check the template, find its loaded faces, set up the α-regularised
     /// elasticity (α = E/(smoothing·diag)²: well posed without Dirichlet
     /// conditions) and evaluate J and the boundary error on Ω0.
-    pub(super) fn new(template: &'a TetMesh, target: &'a Grid, opts: &'a MatchOptions) -> Result<Self> {
+    pub(super) fn new(
+        template: &'a TetMesh,
+        target: &'a Grid,
+        opts: &'a MatchOptions,
+    ) -> Result<Self> {
         let q0 = quality::tet_quality(template);
         if q0.inverted > 0 {
             return Err(Error::mesh(
@@ -285,7 +289,12 @@ impl<'a> Descent<'a> {
     }
 
     /// The matched mesh, the map Ω0 → Ω_k, d_T at its nodes and the report.
-    pub(super) fn finish(self, history: Vec<MatchIteration>, stop_reason: String, t0: Instant) -> Matched {
+    pub(super) fn finish(
+        self,
+        history: Vec<MatchIteration>,
+        stop_reason: String,
+        t0: Instant,
+    ) -> Matched {
         let (final_error, final_max_abs, distance) = self.boundary_error(&self.x);
         let mut mesh = self.template.clone();
         mesh.vertices = self.x;

@@ -326,7 +326,11 @@ fn prism_tets([v0, v1, v2]: [usize; 3], [w0, w1, w2]: [usize; 3]) -> [[usize; 4]
 /// read off its children on the next (`children`: that level's triangles;
 /// see [`icosphere_levels`]).
 fn child_midpoints(children: &[[usize; 3]], i: usize) -> [usize; 3] {
-    [children[4 * i][1], children[4 * i + 1][1], children[4 * i][2]]
+    [
+        children[4 * i][1],
+        children[4 * i + 1][1],
+        children[4 * i][2],
+    ]
 }
 
 /// The seven tets of the cell between a coarse triangle `[a, b, c]` and its

@@ -212,7 +212,10 @@ fn lepp_terminal_edges(
     m: &TetMesh,
     longest: &[(f64, usize, usize)],
     mut work: Vec<(usize, usize)>,
-) -> (Vec<(f64, usize, usize)>, HashMap<(usize, usize), Vec<usize>>) {
+) -> (
+    Vec<(f64, usize, usize)>,
+    HashMap<(usize, usize), Vec<usize>>,
+) {
     let mut node_tets = vec![Vec::new(); m.vertices.len()];
     for (t, tet) in m.tets.iter().enumerate() {
         for &v in tet {

@@ -285,9 +285,8 @@ impl Select {
         let faces: Vec<[usize; 3]> = match self {
             Select::Patch(k) => {
                 check_patch(ctx.mesh, *k, what)?;
-                let wanted: HashSet<[usize; 3]> = labelled_faces(ctx.mesh, *k)
-                    .map(|f| face_key(*f))
-                    .collect();
+                let wanted: HashSet<[usize; 3]> =
+                    labelled_faces(ctx.mesh, *k).map(|f| face_key(*f)).collect();
                 boundary
                     .iter()
                     .filter(|f| wanted.contains(&face_key(**f)))

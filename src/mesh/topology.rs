@@ -49,7 +49,10 @@ impl Boundary {
                 })
             })
             .collect();
-        let mut surface = TriMesh::new(to_volume.iter().map(|&v| s.vertices[v]).collect(), triangles);
+        let mut surface = TriMesh::new(
+            to_volume.iter().map(|&v| s.vertices[v]).collect(),
+            triangles,
+        );
         if s.patches.len() == s.triangles.len() {
             surface.patches = kept.iter().map(|&t| s.patches[t]).collect();
         }

@@ -118,7 +118,9 @@ impl Model {
         let motions: Vec<RigidMotion> = segments.iter().map(Segment::motion).collect();
         (0..self.mesh.vertices.len())
             .map(|i| match self.segments.segment_of[i] {
-                Some(k) => motions[k].displacement(&self.mesh.vertices[i]) * self.segments.weight[i],
+                Some(k) => {
+                    motions[k].displacement(&self.mesh.vertices[i]) * self.segments.weight[i]
+                }
                 None => Vector3::zeros(),
             })
             .collect()

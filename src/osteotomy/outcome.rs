@@ -157,7 +157,11 @@ impl Model {
                 .collect(),
         ));
         let normals: Vec<Vector3<f64>> = (0..n)
-            .map(|i| self.frames.get(i).map_or(Vector3::zeros(), |q| q.row(0).transpose()))
+            .map(|i| {
+                self.frames
+                    .get(i)
+                    .map_or(Vector3::zeros(), |q| q.row(0).transpose())
+            })
             .collect();
         d.set_point(DataArray::vectors("bone_normal", &normals));
         d.set_point(DataArray::vectors(
@@ -200,8 +204,14 @@ pub fn predict(
     let mut model = Model::new(mask, plan)?;
     for (f, &c) in plan.fissure.iter().zip(&model.fissure_faces) {
         say(match c {
-            0 => format!("  fissure '{}': open already (faces labelled {})", f.name, f.patch),
-            c => format!("  fissure '{}': opened along {c} faces (walls labelled {})", f.name, f.patch),
+            0 => format!(
+                "  fissure '{}': open already (faces labelled {})",
+                f.name, f.patch
+            ),
+            c => format!(
+                "  fissure '{}': opened along {c} faces (walls labelled {})",
+                f.name, f.patch
+            ),
         });
     }
     let pred = model.solve(&plan.segment)?;
@@ -219,7 +229,10 @@ pub fn predict(
             let rows = model.sweep(plan, s, landmarks, &|k, count, x| {
                 say(format!("  sweep {k}/{count}: {label} = {x}"))
             })?;
-            (Some((s.text.clone(), rows)), Some(t.elapsed().as_secs_f64()))
+            (
+                Some((s.text.clone(), rows)),
+                Some(t.elapsed().as_secs_f64()),
+            )
         }
         None => (None, None),
     };
@@ -233,7 +246,9 @@ pub fn predict(
     for (p, d) in after.vertices.iter_mut().zip(&skin_u) {
         *p += d;
     }
-    after.data.set_point(DataArray::vectors("displacement", &skin_u));
+    after
+        .data
+        .set_point(DataArray::vectors("displacement", &skin_u));
     after
         .data
         .set_point(DataArray::scalars("displacement_mm", mags.clone()));

@@ -13,7 +13,12 @@ use crate::mesh::topology::Boundary;
 use nalgebra::Vector3;
 
 /// The local frames of the nodes of the plan's `[[sliding]]` regions.
-pub fn frames(ctx: &Context, boundary: &Boundary, bone: &[bool], plan: &Plan) -> Result<LocalFrames> {
+pub fn frames(
+    ctx: &Context,
+    boundary: &Boundary,
+    bone: &[bool],
+    plan: &Plan,
+) -> Result<LocalFrames> {
     let n = bone.len();
     let mut frames = LocalFrames::new(n);
     if plan.sliding.is_empty() {

@@ -515,14 +515,14 @@ fn bone(d: &Dims) -> Vec<(Shape, f64)> {
 /// mandible body and ramus, mastoid.
 fn bilateral_bone(d: &Dims, s: f64) -> Vec<(Shape, f64)> {
     let mut bone = Vec::with_capacity(5);
-bone.push((
+    bone.push((
         Shape::Ellipsoid {
             c: v(s * d.zw, 64.0 + d.dy, -8.0),
             a: v(10.0, 12.0, 13.0),
         },
         14.0,
     ));
-bone.push((
+    bone.push((
         Shape::Capsule {
             a: v(s * d.zw, 60.0 + d.dy, -10.0),
             b: v(s * (d.zw + 9.0), 12.0, -12.0),
@@ -532,7 +532,7 @@ bone.push((
     ));
     // Mandible: body from the chin to the gonial angle, ramus up to the condyle.
     let gonion = v(s * d.gx, 14.0, -74.0 - d.dz);
-bone.push((
+    bone.push((
         Shape::Capsule {
             a: v(s * 12.0, d.chin_y - 6.0, -76.0 - d.dz),
             b: gonion,
@@ -540,7 +540,7 @@ bone.push((
         },
         8.0,
     ));
-bone.push((
+    bone.push((
         Shape::Capsule {
             a: gonion,
             b: v(s * (d.gx + 3.0), 2.0, -22.0),
@@ -549,7 +549,7 @@ bone.push((
         8.0,
     ));
     // Mastoid process.
-bone.push((
+    bone.push((
         Shape::Ball {
             c: v(s * 52.0, -14.0, -26.0),
             r: 11.0,
@@ -588,17 +588,29 @@ fn soft_tissue(d: &Dims) -> (Vec<(V, f64, f64)>, Vec<(V, f64, f64)>) {
         (v(0.0, 96.0 + d.dy, -14.0 - d.dz * 0.2), 8.0, 4.0),
         (v(0.0, 92.0 + d.dy, -47.0 - d.dz * 0.7), 12.0, 6.0),
         (v(0.0, d.chin_y + 8.0, -80.0 - d.dz), 10.0, 6.0 * d.fat),
-        (v(0.0, d.chin_y - 6.0, -96.0 - d.dz), 12.0, 3.0 + 1.5 * d.fat),
+        (
+            v(0.0, d.chin_y - 6.0, -96.0 - d.dz),
+            12.0,
+            3.0 + 1.5 * d.fat,
+        ),
         (v(0.0, 25.0, -85.0 - d.dz), 20.0, 6.0 * d.fat),
         (v(0.0, -60.0, -55.0), 25.0, 8.0 * d.fat),
     ];
     for s in [-1.0, 1.0] {
         features.push((v(s * 32.0, 80.0 + d.dy * 0.5, 12.0), 6.0, -3.0));
-        tissue.push((v(s * 46.0, 60.0 + d.dy, -40.0 - d.sag), 15.0, 15.0 * d.cheeks));
+        tissue.push((
+            v(s * 46.0, 60.0 + d.dy, -40.0 - d.sag),
+            15.0,
+            15.0 * d.cheeks,
+        ));
         features.push((v(s * 15.0, 95.0 + d.dy, -17.0), 5.0, 6.0 * d.nose / 18.0));
         tissue.push((v(s * 64.0, 30.0, 12.0), 15.0, 4.0));
         // Masseter over the gonial angle.
-        tissue.push((v(s * (d.gx + 4.0), 20.0, -66.0 - d.dz), 12.0, 8.0 * d.fat.sqrt()));
+        tissue.push((
+            v(s * (d.gx + 4.0), 20.0, -66.0 - d.dz),
+            12.0,
+            8.0 * d.fat.sqrt(),
+        ));
     }
     (tissue, features)
 }

@@ -3,13 +3,11 @@
 //! with the `patch` labels), `mask.vtu`, `skull_volume.vtu`, `cranium_volume.vtu` (the
 //! neurocranium alone), `landmarks.csv`.
 
-use super::model::{
-    generate_subject, GenOptions, SubjectParams,
-};
-use crate::mesh::labels;
+use super::model::{generate_subject, GenOptions, SubjectParams};
 use crate::error::{Error, Result};
-use crate::rng::SplitMix;
 use crate::io;
+use crate::mesh::labels;
+use crate::rng::SplitMix;
 use std::path::{Path, PathBuf};
 
 /// One subject's entry in `db.toml` (paths relative to the database folder).

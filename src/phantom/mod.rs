@@ -30,6 +30,4 @@ mod model;
 pub use anatomy::SubjectParams;
 pub use database::{subject_params, write_database, write_database_layers, Database, SubjectEntry};
 pub use evaluate::{evaluate_wrap, WrapEvaluation};
-pub use model::{
-    generate_subject, GenOptions, Subject,
-};
+pub use model::{generate_subject, GenOptions, Subject};

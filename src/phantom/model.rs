@@ -2,13 +2,12 @@
 
 use super::anatomy::Anatomy;
 pub use super::anatomy::SubjectParams;
-use crate::rng::SplitMix;
 use crate::io::landmarks::Landmark;
 use crate::mesh::labels::{EARS, FACE, RIM, SKULL};
 use crate::mesh::{generate, DataArray, TetMesh, TriMesh};
+use crate::rng::SplitMix;
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
-
 
 /// Everything generated for one subject.
 pub struct Subject {
@@ -164,7 +163,13 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
     let mut face = TriMesh::new(face_pts.clone(), triangles.clone());
     face.patches = triangles
         .iter()
-        .map(|t| if t.iter().all(|&v| ear[v]) { EARS } else { FACE })
+        .map(|t| {
+            if t.iter().all(|&v| ear[v]) {
+                EARS
+            } else {
+                FACE
+            }
+        })
         .collect();
     let mut skull_volume = generate::star_volume(&skull_pts, opts.level, Point3::origin());
     // Its boundary is the skull (the mask's skull boundary): only inner nodes move.
@@ -277,12 +282,7 @@ fn face_surface(
         if round > 0 {
             smooth_along(&mut face_pts, nbrs, normals, iterations / 2 + 1);
         }
-        for (((f, s), n), &min) in face_pts
-            .iter_mut()
-            .zip(skull_pts)
-            .zip(normals)
-            .zip(&floor)
-        {
+        for (((f, s), n), &min) in face_pts.iter_mut().zip(skull_pts).zip(normals).zip(&floor) {
             let t = (*f - s).dot(n);
             if t < min {
                 *f += n * (min - t);

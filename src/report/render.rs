@@ -207,7 +207,11 @@ struct Projection {
 }
 
 impl Projection {
-    fn fit(mesh: &TriMesh, (dir, right, up): (Vector3<f64>, Vector3<f64>, Vector3<f64>), n: usize) -> Self {
+    fn fit(
+        mesh: &TriMesh,
+        (dir, right, up): (Vector3<f64>, Vector3<f64>, Vector3<f64>),
+        n: usize,
+    ) -> Self {
         let proj: Vec<(f64, f64, f64)> = mesh
             .vertices
             .iter()
