@@ -5,11 +5,12 @@
 //! of the advancement from 0 to 10 mm on one factorisation.
 
 use crate::error::Result;
-use crate::io::landmarks;
-use crate::mesh::DataArray;
+use crate::io::landmarks::{self, Landmark};
+use crate::mesh::{DataArray, TetMesh};
 use crate::osteotomy::landmarks::soft_hard_ratio;
 use crate::osteotomy::{landmark_motions, Model, Plan, Sweep};
 use crate::phantom::Database;
+use nalgebra::Vector3;
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
@@ -78,7 +79,7 @@ pub fn osteotomy_stage(out: &Path, db: &Database, say: &dyn Fn(String)) -> Resul
     let mask = crate::io::read_tet_mesh(&db.path(&s.mask))?;
     let lms = landmarks::read_csv(&db.path(&s.landmarks))?;
     let mut cases = Vec::new();
-    let mut kept = None;
+    let mut stuck = None;
     for (what, text) in [
         ("tissue stuck to the bone", LEFORT1.to_string()),
         (
@@ -88,41 +89,11 @@ pub fn osteotomy_stage(out: &Path, db: &Database, say: &dyn Fn(String)) -> Resul
     ] {
         say(format!("  Le Fort I, 5 mm advancement, {what}"));
         let plan = Plan::from_toml(&text, "plans/lefort1_advance5.toml", Path::new("plans"))?;
-        let mut model = Model::new(&mask, &plan)?;
-        let pred = model.solve(&plan.segment)?;
-        let g = model.bone_displacement(&plan.segment);
-        let motions = landmark_motions(&model, &lms, &pred.displacement, &g)?;
-        let t = nalgebra::Vector3::from(plan.segment[0].translate);
-        let ratios = PROFILE
-            .iter()
-            .filter_map(|(name, meaning)| {
-                motions.iter().find(|m| m.name == *name).map(|m| Ratio {
-                    landmark: name.to_string(),
-                    meaning: meaning.to_string(),
-                    skin_displacement: m.magnitude,
-                    soft_hard_ratio: soft_hard_ratio(&nalgebra::Vector3::from(m.displacement), &t)
-                        .unwrap_or(f64::NAN),
-                })
-            })
-            .collect();
-        let skin = model.skin();
-        let (skin, nodes) = (skin.surface, skin.to_volume);
-        cases.push(OsteotomyCase {
-            what: what.to_string(),
-            sliding_nodes: model.frames.count(),
-            max_skin_displacement: nodes
-                .iter()
-                .map(|&i| pred.displacement[i].norm())
-                .fold(0.0, f64::max),
-            ratios,
-            setup_seconds: model.setup_seconds,
-            solve_seconds: pred.seconds,
-        });
-        if kept.is_none() {
-            kept = Some((model, plan, pred.displacement, skin, nodes));
-        }
+        let (case, model, u) = run_case(&mask, &plan, &lms, what)?;
+        cases.push(case);
+        stuck.get_or_insert((model, plan, u));
     }
-    let (mut model, plan, u, skin, nodes) = kept.expect("two cases ran");
+    let (mut model, plan, u) = stuck.expect("two cases ran");
     // Sweep the advancement on the stuck model's factorisation.
     let sweep = Sweep::parse("maxilla.translate.y=0:10:1")?;
     let ts = Instant::now();
@@ -139,27 +110,7 @@ pub fn osteotomy_stage(out: &Path, db: &Database, say: &dyn Fn(String)) -> Resul
             (r.value, ls)
         })
         .collect();
-    let mut tissue = model.mesh.clone(); // the mask with the oral fissure open
-    tissue
-        .data
-        .set_point(DataArray::vectors("displacement", &u));
-    let mesh_path = out.join(format!("osteotomy_lefort1_{}.vtu", s.id));
-    crate::io::write_tet_mesh(&mesh_path, &tissue)?;
-    let mut after = skin.clone();
-    let mags: Vec<f64> = nodes.iter().map(|&i| u[i].norm()).collect();
-    for (p, &i) in after.vertices.iter_mut().zip(&nodes) {
-        *p += u[i];
-    }
-    let picture = out.join(format!("osteotomy_lefort1_{}.png", s.id));
-    crate::report::render_both(
-        &after,
-        Some(&mags),
-        &crate::report::RenderOptions {
-            size: 400,
-            ..Default::default()
-        },
-    )?
-    .write_png(&picture)?;
+    let (mesh_path, picture) = write_stuck_case(out, &s.id, &model, &u)?;
     Ok(OsteotomyStage {
         subject: s.id.clone(),
         tets: model.mesh.tets.len(),
@@ -171,4 +122,77 @@ pub fn osteotomy_stage(out: &Path, db: &Database, say: &dyn Fn(String)) -> Resul
         picture: picture.display().to_string(),
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// One plan on the mask: the skin's largest displacement and the profile
+/// landmarks' soft/hard ratios along the advancement (the horizontal
+/// soft-tissue change over the maxilla's horizontal movement); the model
+/// and the displacement, for the sweep and the files.
+fn run_case(
+    mask: &TetMesh,
+    plan: &Plan,
+    lms: &[Landmark],
+    what: &str,
+) -> Result<(OsteotomyCase, Model, Vec<Vector3<f64>>)> {
+    let mut model = Model::new(mask, plan)?;
+    let pred = model.solve(&plan.segment)?;
+    let g = model.bone_displacement(&plan.segment);
+    let motions = landmark_motions(&model, lms, &pred.displacement, &g)?;
+    let t = Vector3::from(plan.segment[0].translate);
+    let ratios = PROFILE
+        .iter()
+        .filter_map(|(name, meaning)| {
+            motions.iter().find(|m| m.name == *name).map(|m| Ratio {
+                landmark: name.to_string(),
+                meaning: meaning.to_string(),
+                skin_displacement: m.magnitude,
+                soft_hard_ratio: soft_hard_ratio(&Vector3::from(m.displacement), &t)
+                    .unwrap_or(f64::NAN),
+            })
+        })
+        .collect();
+    let nodes = model.skin().to_volume;
+    let case = OsteotomyCase {
+        what: what.to_string(),
+        sliding_nodes: model.frames.count(),
+        max_skin_displacement: nodes
+            .iter()
+            .map(|&i| pred.displacement[i].norm())
+            .fold(0.0, f64::max),
+        ratios,
+        setup_seconds: model.setup_seconds,
+        solve_seconds: pred.seconds,
+    };
+    Ok((case, model, pred.displacement))
+}
+
+/// The solved mask (fissure open, `displacement`) and a picture of the skin
+/// after, coloured by |u|; their paths.
+fn write_stuck_case(
+    out: &Path,
+    id: &str,
+    model: &Model,
+    u: &[Vector3<f64>],
+) -> Result<(std::path::PathBuf, std::path::PathBuf)> {
+    let mut tissue = model.mesh.clone();
+    tissue.data.set_point(DataArray::vectors("displacement", u));
+    let mesh_path = out.join(format!("osteotomy_lefort1_{id}.vtu"));
+    crate::io::write_tet_mesh(&mesh_path, &tissue)?;
+    let skin = model.skin();
+    let mut after = skin.surface.clone();
+    let mags: Vec<f64> = skin.to_volume.iter().map(|&i| u[i].norm()).collect();
+    for (p, &i) in after.vertices.iter_mut().zip(&skin.to_volume) {
+        *p += u[i];
+    }
+    let picture = out.join(format!("osteotomy_lefort1_{id}.png"));
+    crate::report::render_both(
+        &after,
+        Some(&mags),
+        &crate::report::RenderOptions {
+            size: 400,
+            ..Default::default()
+        },
+    )?
+    .write_png(&picture)?;
+    Ok((mesh_path, picture))
 }
