@@ -76,13 +76,25 @@ pub(crate) fn domain(
     outside_of: Option<&Path>,
     sign: Sign,
 ) -> anyhow::Result<Domain> {
+    Ok(target(surface, outside_of, sign)?.0)
+}
+
+/// The domain inside `surface` and outside `outside_of`, and the surfaces
+/// themselves as one (its boundary), each file read once.
+pub(crate) fn target(
+    surface: &Path,
+    outside_of: Option<&Path>,
+    sign: Sign,
+) -> anyhow::Result<(Domain, TriMesh)> {
     let s = read(surface)?;
     let outer = SignedDistance::new(&s, sign.into()).map_err(|e| e.in_file(surface))?;
     Ok(match outside_of {
-        None => Domain::inside(outer),
+        None => (Domain::inside(outer), s),
         Some(p) => {
-            let inner = SignedDistance::new(&read(p)?, sign.into()).map_err(|e| e.in_file(p))?;
-            Domain::between(outer, inner)?
+            let t = read(p)?;
+            let inner = SignedDistance::new(&t, sign.into()).map_err(|e| e.in_file(p))?;
+            let both = masque::matching::concatenate(&[&s, &t]);
+            (Domain::between(outer, inner)?, both)
         }
     })
 }
@@ -287,9 +299,7 @@ pub fn align_cmd(a: AlignArgs) -> anyhow::Result<()> {
         },
     )?;
     let mut out = moving.clone();
-    for p in &mut out.vertices {
-        *p = r.transform.apply(p);
-    }
+    r.transform.apply_all(&mut out.vertices);
     masque::io::write_surface(&a.out, &out)?;
     if a.json {
         return super::print_json(&r);

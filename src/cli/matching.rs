@@ -1,8 +1,8 @@
 //! `masque match`: elastic shape matching of a template tet mesh onto a
 //! target given by its surfaces (seed 001 §3).
 
-use super::geometry::{domain, Sign};
-use masque::matching::{concatenate, match_onto, GridSpacing, MatchOptions, OntoOptions};
+use super::geometry::{target, Sign};
+use masque::matching::{match_onto, GridSpacing, MatchOptions, OntoOptions};
 use std::path::PathBuf;
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -86,19 +86,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         .iter()
         .map(|s| patch_label(s))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let dom = domain(&a.target_surface, a.outside_of.as_deref(), a.sign)?;
-    let outer = super::geometry::read(&a.target_surface)?;
-    let inner = a
-        .outside_of
-        .as_deref()
-        .map(super::geometry::read)
-        .transpose()?;
-    let target = concatenate(
-        &[Some(&outer), inner.as_ref()]
-            .into_iter()
-            .flatten()
-            .collect::<Vec<_>>(),
-    );
+    let (dom, target) = target(&a.target_surface, a.outside_of.as_deref(), a.sign)?;
     if !masque::mesh::topology::surface_topology(&target).watertight && !a.json {
         eprintln!(
             "warning: {} is not closed: inside and outside come from the winding number, which \
@@ -139,7 +127,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             );
         }
     })
-    .map_err(|e| e.in_file(&a.template))?;
+    .map_err(|e| match e {
+        masque::Error::InvalidMesh { .. } => e.in_file(&a.template),
+        other => other,
+    })?;
     let (m, spacing, dist) = (&sm.matched, sm.grid_spacing, &sm.boundary_to_target);
     // Everything is computed before anything is written.
     let report_path = super::prepare_output(&a.out, a.report.as_deref())?;

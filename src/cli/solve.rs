@@ -46,7 +46,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut mesh = masque::io::read_tet_mesh(&a.mesh)?;
     let prob = problem::Problem::read(&a.problem)?;
     let read_s = t0.elapsed().as_secs_f64();
-    let s = problem::solve_problem(&prob, &mesh).map_err(|e| e.in_file(&a.problem))?;
+    // Input errors come from the problem file; mesh errors (an inverted tet) from the mesh.
+    let s = problem::solve_problem(&prob, &mesh).map_err(|e| match e {
+        masque::Error::InvalidMesh { .. } => e.in_file(&a.mesh),
+        other => other.in_file(&a.problem),
+    })?;
     let u = &s.displacement;
     mesh.data.set_point(DataArray::vectors("displacement", u));
     s.fields.attach(&mut mesh.data);

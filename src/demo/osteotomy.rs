@@ -178,12 +178,7 @@ fn write_stuck_case(
     tissue.data.set_point(DataArray::vectors("displacement", u));
     let mesh_path = out.join(format!("osteotomy_lefort1_{id}.vtu"));
     crate::io::write_tet_mesh(&mesh_path, &tissue)?;
-    let skin = model.skin();
-    let mut after = skin.surface.clone();
-    let mags: Vec<f64> = skin.to_volume.iter().map(|&i| u[i].norm()).collect();
-    for (p, &i) in after.vertices.iter_mut().zip(&skin.to_volume) {
-        *p += u[i];
-    }
+    let (after, mags) = model.skin_after(u);
     let picture = out.join(format!("osteotomy_lefort1_{id}.png"));
     crate::report::render_both(
         &after,

@@ -112,9 +112,7 @@ fn read_merged(db: &Database, rel: &str) -> Result<TriMesh> {
 fn face_discrepancy(face: &TriMesh, reference: &TriMesh) -> Result<f64> {
     let r = align(face, reference, IcpOptions::default())?;
     let mut moved = face.clone();
-    for p in &mut moved.vertices {
-        *p = r.transform.apply(p);
-    }
+    r.transform.apply_all(&mut moved.vertices);
     let dist = surface_distances(&moved, reference, 2.0)?;
     Ok(0.5 * (dist.a_to_b.discrepancy + dist.b_to_a.discrepancy))
 }

@@ -2,7 +2,9 @@
 //! columns are replaced by their diagonal and the coupling moves to the
 //! right-hand side, so the matrix keeps its pattern (the symbolic
 //! factorisation stays valid when the constrained set changes, as in sphere
-//! wrapping) and stays symmetric positive definite.
+//! wrapping) and stays symmetric positive definite. [`LocalFrames`] turn a
+//! node's dofs to a frame of its own, so that one component alone (the
+//! normal one of a sliding contact) can be prescribed.
 
 use super::assembly::DofPattern;
 use crate::error::{Error, Result};

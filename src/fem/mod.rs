@@ -6,10 +6,12 @@
 //! - [`element`]: P1 gradients and the element stiffness (hand-written kernel);
 //! - [`assembly`]: sparsity pattern built once, parallel deterministic assembly;
 //! - [`loads`]: pressure (P1 field), traction, body force;
-//! - [`dirichlet`]: prescribed displacements by symmetric elimination;
+//! - [`dirichlet`]: prescribed displacements by symmetric elimination, and
+//!   local frames for normal-only (sliding) constraints;
 //! - [`solver`]: faer supernodal Cholesky with METIS nested dissection, symbolic analysis reused;
 //! - [`post`]: strain, stress, von Mises;
-//! - [`problem`]: the TOML problem description of `masque solve`.
+//! - [`problem`]: the TOML problem description of `masque solve`;
+//! - [`verify`]: problems with known answers (patch test, manufactured solution, Lamé sphere).
 
 pub mod assembly;
 pub mod dirichlet;

@@ -118,11 +118,6 @@ impl Problem {
         let base = path.parent().unwrap_or(std::path::Path::new(""));
         Self::from_toml(&text, &path.display().to_string(), base)
     }
-
-    /// The material map, checked against the regions present in the mesh.
-    pub fn material_map(&self, mesh: &TetMesh) -> Result<MaterialMap> {
-        self.materials.map(mesh)
-    }
 }
 
 impl Materials {
@@ -173,7 +168,8 @@ pub struct Setup {
 /// errors name the entry at fault.
 pub fn setup(problem: &Problem, mesh: &TetMesh) -> Result<Setup> {
     let lame = problem
-        .material_map(mesh)?
+        .materials
+        .map(mesh)?
         .lame_per_tet(&mesh.regions, mesh.tets.len())?;
     if !(problem.alpha >= 0.0 && problem.alpha.is_finite()) {
         return Err(Error::input(format!(

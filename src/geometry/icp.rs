@@ -34,6 +34,12 @@ impl Similarity {
     pub fn apply(&self, p: &Point3<f64>) -> Point3<f64> {
         Point3::from(self.matrix() * p.coords * self.scale + Vector3::from(self.translation))
     }
+    /// Move every point.
+    pub fn apply_all(&self, points: &mut [Point3<f64>]) {
+        for p in points {
+            *p = self.apply(p);
+        }
+    }
 }
 
 #[derive(Clone, Debug, serde::Serialize)]

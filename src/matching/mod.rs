@@ -51,7 +51,7 @@ pub struct MatchOptions {
     pub refactor_every: usize,
     /// Boundary patch labels left out of the load (seed remark 3.1: ears).
     pub exclude_patches: Vec<i32>,
-    /// d_T is truncated below at −(this × grid spacing) (see [`match_shape`]).
+    /// d_T is truncated below at −(this × grid spacing) (see `Descent::new`).
     pub truncation: f64,
     /// Inner nodes are moved to raise tets whose scaled Jacobian falls below this.
     pub smooth_below: f64,

@@ -52,9 +52,7 @@ pub fn match_onto(
             ..Default::default()
         };
         let r = align(&b, surfaces, icp)?;
-        for p in &mut template.vertices {
-            *p = r.transform.apply(p);
-        }
+        r.transform.apply_all(&mut template.vertices);
         Some(r)
     } else {
         None

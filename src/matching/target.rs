@@ -39,7 +39,7 @@ pub fn target_grid(target: &Domain, template: &TetMesh, spacing: GridSpacing) ->
     if gap > 0.25 * diag {
         return Err(Error::input(format!(
             "the template's centre is {gap:.3} from the target's ({:.0} % of its diagonal): they are not aligned; \
-             add --align (similarity ICP) — matching deforms locally",
+             align them first (similarity ICP: `--align`, OntoOptions::align) — matching deforms locally",
             100.0 * gap / diag
         )));
     }

@@ -49,14 +49,50 @@ pub fn faces_between(mesh: &TetMesh, side: impl Fn(usize) -> Option<bool>) -> Ve
     out
 }
 
+/// Face → its tets, each with the face's local index there (one or two).
+type FaceTets = HashMap<[usize; 3], Vec<(usize, usize)>>;
+
 /// Open the crack along `cut` (interior faces, any vertex order); the new
 /// boundary faces on both sides are labelled `patch`, outward. Point data
 /// are copied to the new nodes; regions, cell data and the other labelled
 /// faces are kept (on the copies their tets now use).
 pub fn open(mesh: &TetMesh, cut: &[[usize; 3]], patch: i32) -> Result<Opened> {
-    let n = mesh.vertices.len();
-    // Face → its tets (one or two).
-    let mut face_tets: HashMap<[usize; 3], Vec<(usize, usize)>> = HashMap::new();
+    let face_tets = face_tets(mesh);
+    let cut: HashSet<[usize; 3]> = cut.iter().map(|&f| face_key(f)).collect();
+    check_interior(&cut, &face_tets)?;
+    let mut split = Split {
+        tets: mesh.tets.clone(),
+        parent: (0..mesh.vertices.len()).collect(),
+        vertices: mesh.vertices.clone(),
+    };
+    for (v, ts) in tets_around_cut(mesh, &cut) {
+        split.node(mesh, v, &ts, &cut, &face_tets);
+    }
+    let (mut faces, mut face_patches) = split.relabel(mesh, &face_tets);
+    let opened = split.walls(&cut, &face_tets, patch, &mut faces, &mut face_patches);
+    let mut data = mesh.data.clone();
+    data.point = mesh
+        .data
+        .point
+        .iter()
+        .map(|a: &DataArray| a.gather(&split.parent))
+        .collect();
+    Ok(Opened {
+        mesh: TetMesh {
+            vertices: split.vertices,
+            tets: split.tets,
+            regions: mesh.regions.clone(),
+            faces,
+            face_patches,
+            data,
+        },
+        parent: split.parent,
+        faces: opened,
+    })
+}
+
+fn face_tets(mesh: &TetMesh) -> FaceTets {
+    let mut face_tets: FaceTets = HashMap::new();
     for (t, tet) in mesh.tets.iter().enumerate() {
         for (f, lf) in TET_FACES.iter().enumerate() {
             face_tets
@@ -65,8 +101,12 @@ pub fn open(mesh: &TetMesh, cut: &[[usize; 3]], patch: i32) -> Result<Opened> {
                 .push((t, f));
         }
     }
-    let cut: HashSet<[usize; 3]> = cut.iter().map(|&f| face_key(f)).collect();
-    for f in &cut {
+    face_tets
+}
+
+/// Every face of the cut is shared by two tets.
+fn check_interior(cut: &HashSet<[usize; 3]>, face_tets: &FaceTets) -> Result<()> {
+    for f in cut {
         match face_tets.get(f).map(Vec::len) {
             Some(2) => {}
             Some(_) => {
@@ -81,13 +121,17 @@ pub fn open(mesh: &TetMesh, cut: &[[usize; 3]], patch: i32) -> Result<Opened> {
             }
         }
     }
-    let mut on_cut = vec![false; n];
-    for f in &cut {
+    Ok(())
+}
+
+/// The tets around each node of the cut, by increasing node.
+fn tets_around_cut(mesh: &TetMesh, cut: &HashSet<[usize; 3]>) -> Vec<(usize, Vec<usize>)> {
+    let mut on_cut = vec![false; mesh.vertices.len()];
+    for f in cut {
         for &v in f {
             on_cut[v] = true;
         }
     }
-    // Tets around each cut node.
     let mut around: HashMap<usize, Vec<usize>> = HashMap::new();
     for (t, tet) in mesh.tets.iter().enumerate() {
         for &v in tet {
@@ -96,23 +140,42 @@ pub fn open(mesh: &TetMesh, cut: &[[usize; 3]], patch: i32) -> Result<Opened> {
             }
         }
     }
-    let mut tets = mesh.tets.clone();
-    let mut parent: Vec<usize> = (0..n).collect();
-    let mut vertices = mesh.vertices.clone();
-    let mut nodes: Vec<usize> = around.keys().copied().collect();
-    nodes.sort_unstable();
-    for v in nodes {
-        let ts = &around[&v];
+    let mut nodes: Vec<(usize, Vec<usize>)> = around.into_iter().collect();
+    nodes.sort_unstable_by_key(|x| x.0);
+    nodes
+}
+
+/// Union–find root with path halving.
+fn find(r: &mut [usize], mut x: usize) -> usize {
+    while r[x] != x {
+        r[x] = r[r[x]];
+        x = r[x];
+    }
+    x
+}
+
+/// The mesh being split: its tets (renumbered as nodes are copied), the
+/// node each node copies, the positions.
+struct Split {
+    tets: Vec<[usize; 4]>,
+    parent: Vec<usize>,
+    vertices: Vec<nalgebra::Point3<f64>>,
+}
+
+impl Split {
+    /// Split node `v` (tets `ts` around it): its tets are grouped by the
+    /// faces holding v that are not cut; the first group keeps v, each
+    /// other group gets a copy.
+    fn node(
+        &mut self,
+        mesh: &TetMesh,
+        v: usize,
+        ts: &[usize],
+        cut: &HashSet<[usize; 3]>,
+        face_tets: &FaceTets,
+    ) {
         let local: HashMap<usize, usize> = ts.iter().enumerate().map(|(i, &t)| (t, i)).collect();
-        // Union the tets of v joined through a face holding v that is not cut.
         let mut root: Vec<usize> = (0..ts.len()).collect();
-        fn find(r: &mut [usize], mut x: usize) -> usize {
-            while r[x] != x {
-                r[x] = r[r[x]];
-                x = r[x];
-            }
-            x
-        }
         for (i, &t) in ts.iter().enumerate() {
             for lf in TET_FACES {
                 let f = lf.map(|k| mesh.tets[t][k]);
@@ -131,7 +194,6 @@ pub fn open(mesh: &TetMesh, cut: &[[usize; 3]], patch: i32) -> Result<Opened> {
                 }
             }
         }
-        // The first group keeps v, each other group gets a copy.
         let mut group_node: HashMap<usize, usize> = HashMap::new();
         for (i, &t) in ts.iter().enumerate() {
             let g = find(&mut root, i);
@@ -141,81 +203,80 @@ pub fn open(mesh: &TetMesh, cut: &[[usize; 3]], patch: i32) -> Result<Opened> {
                     let id = if group_node.is_empty() {
                         v
                     } else {
-                        vertices.push(mesh.vertices[v]);
-                        parent.push(v);
-                        vertices.len() - 1
+                        self.vertices.push(mesh.vertices[v]);
+                        self.parent.push(v);
+                        self.vertices.len() - 1
                     };
                     group_node.insert(g, id);
                     id
                 }
             };
-            for slot in tets[t].iter_mut() {
+            for slot in self.tets[t].iter_mut() {
                 if *slot == v {
                     *slot = id;
                 }
             }
         }
     }
-    // Labelled faces follow their tet's copies; the cut's two sides are new faces.
-    let renumber = |t: usize, f: [usize; 3]| -> [usize; 3] {
-        f.map(|v| {
-            let k = mesh.tets[t]
+
+    /// The mesh's labelled faces on the copies their tet now uses (a face
+    /// that is not a boundary face is left as it was).
+    fn relabel(&self, mesh: &TetMesh, face_tets: &FaceTets) -> (Vec<[usize; 3]>, Vec<i32>) {
+        let renumber = |t: usize, f: [usize; 3]| -> [usize; 3] {
+            f.map(|v| {
+                let k = mesh.tets[t]
+                    .iter()
+                    .position(|&w| w == v)
+                    .expect("face of its tet");
+                self.tets[t][k]
+            })
+        };
+        let mut faces = Vec::with_capacity(mesh.faces.len());
+        let mut face_patches = Vec::with_capacity(mesh.faces.len());
+        for (f, &p) in mesh.faces.iter().zip(&mesh.face_patches) {
+            let owner = face_tets
+                .get(&face_key(*f))
+                .and_then(|o| (o.len() == 1).then(|| o[0].0));
+            faces.push(match owner {
+                Some(t) => renumber(t, *f),
+                None => *f,
+            });
+            face_patches.push(p);
+        }
+        (faces, face_patches)
+    }
+
+    /// Both walls of every cut face that opened, labelled `patch`; the
+    /// number of faces opened. A cut face whose three nodes all stayed
+    /// single (each on the slit's front) is not opened: its two tets still
+    /// share it.
+    fn walls(
+        &self,
+        cut: &HashSet<[usize; 3]>,
+        face_tets: &FaceTets,
+        patch: i32,
+        faces: &mut Vec<[usize; 3]>,
+        face_patches: &mut Vec<i32>,
+    ) -> usize {
+        let mut sorted: Vec<&[usize; 3]> = cut.iter().collect();
+        sorted.sort_unstable();
+        let mut opened = 0;
+        for f in sorted {
+            let sides: Vec<[usize; 3]> = face_tets[f]
                 .iter()
-                .position(|&w| w == v)
-                .expect("face of its tet");
-            tets[t][k]
-        })
-    };
-    let mut faces = Vec::with_capacity(mesh.faces.len() + 2 * cut.len());
-    let mut face_patches = Vec::with_capacity(faces.capacity());
-    for (f, &p) in mesh.faces.iter().zip(&mesh.face_patches) {
-        let owner = face_tets
-            .get(&face_key(*f))
-            .and_then(|o| (o.len() == 1).then(|| o[0].0));
-        faces.push(match owner {
-            Some(t) => renumber(t, *f),
-            None => *f, // not a boundary face: left as it was
-        });
-        face_patches.push(p);
-    }
-    let mut sorted: Vec<&[usize; 3]> = cut.iter().collect();
-    sorted.sort_unstable();
-    let mut opened = 0;
-    for f in sorted {
-        let sides: Vec<[usize; 3]> = face_tets[f]
-            .iter()
-            .map(|&(t, lf)| TET_FACES[lf].map(|k| tets[t][k]))
-            .collect();
-        // A cut face whose three nodes all stayed single (each on the
-        // slit's front) is not opened: its two tets still share it.
-        if face_key(sides[0]) == face_key(sides[1]) {
-            continue;
+                .map(|&(t, lf)| TET_FACES[lf].map(|k| self.tets[t][k]))
+                .collect();
+            if face_key(sides[0]) == face_key(sides[1]) {
+                continue;
+            }
+            opened += 1;
+            for w in sides {
+                faces.push(w);
+                face_patches.push(patch);
+            }
         }
-        opened += 1;
-        for w in sides {
-            faces.push(w);
-            face_patches.push(patch);
-        }
+        opened
     }
-    let mut data = mesh.data.clone();
-    data.point = mesh
-        .data
-        .point
-        .iter()
-        .map(|a: &DataArray| a.gather(&parent))
-        .collect();
-    Ok(Opened {
-        mesh: TetMesh {
-            vertices,
-            tets,
-            regions: mesh.regions.clone(),
-            faces,
-            face_patches,
-            data,
-        },
-        parent,
-        faces: opened,
-    })
 }
 
 /// For the nodes that share their position with another (the two sides of

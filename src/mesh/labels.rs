@@ -1,7 +1,8 @@
 //! The label vocabulary: the numbers of boundary-face patches and their
 //! names, stated once for the crate (the phantom writes them, `match
 //! --exclude-patch` and the osteotomy plans read them) and for `meshing/`,
-//! which writes the same numbers (`meshing/labels.py` mirrors this table).
+//! which writes the same numbers (`meshing/__init__.py` mirrors this table,
+//! and its tests check it).
 //!
 //! | patch | name      | what                                                   |
 //! |-------|-----------|--------------------------------------------------------|
@@ -36,11 +37,6 @@ pub fn patch_number(name: &str) -> Option<i32> {
         .find(|(n, _)| *n == name)
         .map(|&(_, k)| k)
         .or_else(|| name.parse().ok())
-}
-
-/// The name of a patch number, when it has one.
-pub fn patch_name(patch: i32) -> Option<&'static str> {
-    PATCHES.iter().find(|&&(_, k)| k == patch).map(|&(n, _)| n)
 }
 
 /// The distinct labels of a list, in increasing order.

@@ -59,10 +59,10 @@ pub struct Plane {
     pub point: [f64; 3],
     pub normal: [f64; 3],
     /// Width (mm) of a transition band centred on the plane across which a
-    /// weight fades from 1 to 0 (0: a sharp cut). In an osteotomy the
-    /// tissue over a cut bridges the gap; a jump in the bone's displacement
-    /// is not an H¹ boundary datum, so near a sharp cut the solution does
-    /// not converge under mesh refinement.
+    /// weight fades from 1 to 0 (0: a sharp cut). A displacement that jumps
+    /// across a sharp cut is not an H¹ boundary datum (an osteotomy's cut
+    /// bone under the tissue that bridges it): near it the solution does not
+    /// converge under mesh refinement, across a band it does.
     #[serde(default)]
     pub blend: f64,
 }
@@ -431,7 +431,7 @@ fn listed_nodes(file: &NodeFile, n: usize) -> Result<Vec<bool>> {
     for &i in indices {
         if i >= n {
             return Err(Error::input(format!(
-                "{}: node {i} is out of range (the mask has {n} nodes)",
+                "{}: node {i} is out of range (the mesh has {n} nodes)",
                 file.path.display()
             )));
         }

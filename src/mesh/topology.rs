@@ -12,8 +12,6 @@ pub struct Boundary {
     pub surface: TriMesh,
     /// Volume node of each surface vertex.
     pub to_volume: Vec<usize>,
-    /// For each boundary face: the tet it belongs to and the local face index (0..4, see `TET_FACES`).
-    pub face_tet: Vec<(usize, usize)>,
 }
 
 impl Boundary {
@@ -180,11 +178,7 @@ pub fn extract_boundary(mesh: &TetMesh) -> Boundary {
             .map(|p| p.unwrap_or(-1))
             .collect();
     }
-    Boundary {
-        surface,
-        to_volume,
-        face_tet: faces.iter().map(|f| (f.tet, f.local)).collect(),
-    }
+    Boundary { surface, to_volume }
 }
 
 /// Union–find with path halving.

@@ -17,19 +17,18 @@
 //! on the selections, so every motion of the same segments (a sweep) costs
 //! one elimination of the right-hand side and one back-substitution.
 
+mod bone;
 mod fissure;
 pub mod landmarks;
 pub mod outcome;
 pub mod plan;
-mod select;
 mod sliding;
 
-pub use fissure::side_name as fissure_side_name;
 pub use landmarks::{landmark_motions, LandmarkMotion};
 pub use outcome::{predict, Outcome, Report, SweepRow};
 pub use plan::{Fissure, Plan, RigidMotion, Segment, Select, Sweep};
 
-pub use select::Segments;
+pub use bone::Segments;
 
 use crate::error::{Error, Result};
 use crate::fem::{self, Dirichlet, Elasticity, LocalFrames};
@@ -83,7 +82,7 @@ impl Model {
         let (mesh, fissure_faces) = fissure::open_all(mask, plan)?;
         let ctx = Context::with_cracks(&mesh, fissure::side_records(&mesh, plan));
         let boundary = topology::extract_boundary(&mesh);
-        let bone = select::bone_nodes(&boundary, mesh.vertices.len(), plan.skull_patch);
+        let bone = bone::bone_nodes(&boundary, mesh.vertices.len(), plan.skull_patch);
         if !bone.iter().any(|&b| b) {
             return Err(no_bone_label(&mesh, plan));
         }
@@ -92,7 +91,7 @@ impl Model {
             .map(&mesh)
             .map_err(|e| e.in_context(&plan.source))?
             .lame_per_tet(&mesh.regions, mesh.tets.len())?;
-        let segments = select::segments(&ctx, &bone, plan)?;
+        let segments = bone::segments(&ctx, &bone, plan)?;
         let frames = sliding::frames(&ctx, &boundary, &bone, plan)?;
         let (fem, values, dirichlet) = factorise(&mesh, &lame, &bone, &frames)?;
         drop(ctx);

@@ -122,6 +122,25 @@ impl Model {
         Ok(rows)
     }
 
+    /// The skin moved by the tissue displacement `u`, with point data
+    /// `displacement` and `displacement_mm`, and |u| at each skin vertex.
+    pub fn skin_after(&self, u: &[Vector3<f64>]) -> (TriMesh, Vec<f64>) {
+        let skin = self.skin();
+        let skin_u: Vec<Vector3<f64>> = skin.to_volume.iter().map(|&i| u[i]).collect();
+        let mags: Vec<f64> = skin_u.iter().map(|v| v.norm()).collect();
+        let mut after = skin.surface;
+        for (p, d) in after.vertices.iter_mut().zip(&skin_u) {
+            *p += d;
+        }
+        after
+            .data
+            .set_point(DataArray::vectors("displacement", &skin_u));
+        after
+            .data
+            .set_point(DataArray::scalars("displacement_mm", mags.clone()));
+        (after, mags)
+    }
+
     /// The mask as solved with the displacement `u` of `segments`' motions:
     /// point data `displacement`, `displacement_mm` and the boundary
     /// conditions as solved, so that another solver can be given the same
@@ -240,18 +259,7 @@ pub fn predict(
     let fields = post::element_fields(&mesh.vertices, &mesh.tets, &model.lame, u);
     let tissue = model.tissue(&plan.segment, u, &fields);
     let skin = model.skin();
-    let skin_u: Vec<Vector3<f64>> = skin.to_volume.iter().map(|&i| u[i]).collect();
-    let mags: Vec<f64> = skin_u.iter().map(|v| v.norm()).collect();
-    let mut after = skin.surface.clone();
-    for (p, d) in after.vertices.iter_mut().zip(&skin_u) {
-        *p += d;
-    }
-    after
-        .data
-        .set_point(DataArray::vectors("displacement", &skin_u));
-    after
-        .data
-        .set_point(DataArray::scalars("displacement_mm", mags.clone()));
+    let (after, mags) = model.skin_after(u);
     let report = Report {
         mask: mask_source.to_string(),
         plan: plan.source.clone(),
@@ -406,7 +414,7 @@ fn optional(x: Option<f64>) -> String {
 
 /// `landmarks.csv`: each skin landmark before and after, its displacement,
 /// the bone's at the bone landmark of the same name, the soft/hard ratio.
-pub fn landmark_csv(m: &[LandmarkMotion]) -> String {
+fn landmark_csv(m: &[LandmarkMotion]) -> String {
     let mut s = String::from("name,x,y,z,x_after,y_after,z_after,ux,uy,uz,magnitude,bone_ux,bone_uy,bone_uz,soft_hard_ratio\n");
     for l in m {
         let b = l.bone_displacement.map_or(",,".to_string(), |b| {
@@ -428,7 +436,7 @@ pub fn landmark_csv(m: &[LandmarkMotion]) -> String {
 
 /// `sweep.csv`: per value, the largest skin displacement and each
 /// landmark's displacement and soft/hard ratio.
-pub fn sweep_csv(text: &str, rows: &[SweepRow]) -> String {
+fn sweep_csv(text: &str, rows: &[SweepRow]) -> String {
     let param = text.split('=').next().unwrap_or("value").trim();
     let names: Vec<&str> = rows
         .first()

@@ -4,8 +4,8 @@
 //! normal ([`crate::fem::LocalFrames`]), and the normal component alone is
 //! prescribed: exact, no penalty.
 
+use super::bone::on_bone;
 use super::plan::Plan;
-use super::select::on_bone;
 use crate::error::{Error, Result};
 use crate::fem::LocalFrames;
 use crate::mesh::select::Context;
@@ -45,12 +45,9 @@ pub fn frames(
 fn bone_normals(ctx: &Context, boundary: &Boundary, skull_patch: i32) -> Vec<Vector3<f64>> {
     let x = &ctx.mesh.vertices;
     let mut normal = vec![Vector3::zeros(); x.len()];
-    let s = &boundary.surface;
-    for (t, &p) in s.triangles.iter().zip(&s.patches) {
-        if p != skull_patch {
-            continue;
-        }
-        let [a, b, c] = t.map(|v| boundary.to_volume[v]);
+    let bone = boundary.patch(skull_patch);
+    for t in &bone.surface.triangles {
+        let [a, b, c] = t.map(|v| bone.to_volume[v]);
         let w = (x[b] - x[a]).cross(&(x[c] - x[a]));
         for v in [a, b, c] {
             normal[v] += w;

@@ -1,4 +1,5 @@
-//! The bone of a mask and the plan's segments on it.
+//! The bone of a mask (its boundary faces labelled `skull_patch`) and the
+//! plan's segments on it.
 
 use super::plan::{Plan, Segment};
 use crate::error::{Error, Result};
@@ -9,15 +10,8 @@ use crate::mesh::topology::Boundary;
 /// labelled `skull_patch`.
 pub fn bone_nodes(boundary: &Boundary, n: usize, skull_patch: i32) -> Vec<bool> {
     let mut bone = vec![false; n];
-    let s = &boundary.surface;
-    if s.patches.len() == s.triangles.len() {
-        for (t, &p) in s.triangles.iter().zip(&s.patches) {
-            if p == skull_patch {
-                for &v in t {
-                    bone[boundary.to_volume[v]] = true;
-                }
-            }
-        }
+    for v in boundary.patch(skull_patch).to_volume {
+        bone[v] = true;
     }
     bone
 }
