@@ -187,6 +187,75 @@ fn bad_problems_exit_2_without_output() {
         &format!("{mat}{fix}[[pressure]]\nselect = {{ patch = 4 }}\nvalue = 1.0\n"),
         "no face patch 4",
     );
+    // Found by a new user: each of these used to exit 0 with a wrong answer.
+    // A NaN load gave an all-NaN solution reported as max |u| = 0.
+    expect_bad_problem(
+        &c,
+        "nan_load",
+        &format!("{mat}{fix}[[pressure]]\nselect = {{ all = true }}\nvalue = nan\n"),
+        "is not finite",
+    );
+    expect_bad_problem(
+        &c,
+        "nan_disp",
+        &format!("{mat}[[dirichlet]]\nselect = {{ all = true }}\ndisplacement = [nan, 0, 0]\n"),
+        "is not finite",
+    );
+    // Two sets prescribing different values to one dof: the last one won.
+    expect_bad_problem(
+        &c,
+        "conflict",
+        &format!("{mat}{fix}[[dirichlet]]\nselect = {{ half_space = {{ point = [0, 0, 0], normal = [0, 0, -1] }} }}\ndisplacement = [1, 0, 0]\n"),
+        "and 0 by dirichlet[0]",
+    );
+    expect_bad_problem(
+        &c,
+        "no_components",
+        &format!("{mat}[[dirichlet]]\nselect = {{ all = true }}\ncomponents = []\n"),
+        "prescribes nothing",
+    );
+    std::fs::write(c.dir.join("empty.txt"), "\n").unwrap();
+    expect_bad_problem(
+        &c,
+        "empty_nodes",
+        &format!("{mat}[[dirichlet]]\nselect = {{ nodes = \"empty.txt\" }}\n"),
+        "lists no node",
+    );
+    // A blended plane is not a whole-node selection.
+    expect_bad_problem(
+        &c,
+        "blend",
+        &format!("{mat}[[dirichlet]]\nselect = {{ planes = [ {{ point = [0, 0, 10], normal = [0, 0, -1], blend = 4 }} ] }}\n"),
+        "takes whole nodes",
+    );
+}
+
+/// The selection vocabulary in a problem: `{ patch = k }` and a node file
+/// (commas or white space) fix the same nodes as the half-space they stand
+/// for, and sharp planes count nodes on the plane in, as half-spaces do.
+#[test]
+fn problem_selections_agree_with_each_other() {
+    let c = bar();
+    let m = masque::io::read_tet_mesh(&c.mesh).unwrap();
+    let bottom: Vec<String> = (0..m.vertices.len())
+        .filter(|&i| m.vertices[i].z.abs() < 1e-9)
+        .map(|i| i.to_string())
+        .collect();
+    std::fs::write(c.dir.join("bottom.txt"), bottom.join(",")).unwrap();
+    let mat = "[materials.default]\nE = 0.003\nnu = 0.45\n";
+    let top = "[[traction]]\nselect = { half_space = { point = [0, 0, 20], normal = [0, 0, 1] } }\nvector = [0, 0, 0.001]\n";
+    let solve = |name: &str, select: &str| -> String {
+        let prob = c.dir.join(format!("{name}.toml"));
+        std::fs::write(&prob, format!("{mat}[[dirichlet]]\nselect = {select}\n{top}")).unwrap();
+        let out = c.dir.join(format!("{name}.vtu"));
+        let (code, json, err) = run(&["solve", "--mesh", s(&c.mesh), "--problem", s(&prob), "--out", s(&out), "--json"]);
+        assert_eq!(code, 0, "{name}: {err}");
+        let r: serde_json::Value = serde_json::from_str(&json).unwrap();
+        format!("{} {}", r["constrained_dofs"], r["max_displacement"])
+    };
+    let reference = solve("half", "{ half_space = { point = [0, 0, 0], normal = [0, 0, -1] } }");
+    assert_eq!(solve("planes", "{ planes = [ { point = [0, 0, 0], normal = [0, 0, -1] } ] }"), reference);
+    assert_eq!(solve("nodes", "{ nodes = \"bottom.txt\" }"), reference);
 }
 
 #[test]

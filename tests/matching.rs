@@ -164,6 +164,16 @@ fn excluding_every_patch_is_an_error() {
         .err()
         .unwrap();
     assert!(e.to_string().contains("excluded"), "{e}");
+    // A patch the template does not carry (`--exclude-patch rim` on a mesh
+    // whose rim is labelled otherwise) was silently a no-op.
+    let absent = MatchOptions {
+        exclude_patches: vec![4],
+        ..Default::default()
+    };
+    let e = match_shape(&template, &target, &absent, &|_| {})
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("no faces labelled 4"), "{e}");
 }
 
 /// The target bulges (by up to 4 at the pole) exactly where the excluded

@@ -556,3 +556,59 @@ fn a_staircase_fissure_keeps_each_side_with_its_bone_under_refinement() {
         assert!(some_below_plane);
     }
 }
+
+/// A node list, a label or a weight names the nodes the user had; a fissure
+/// opened in the same run splits some of them into a copy on each side,
+/// which those forms cannot tell apart (the old code moved one copy and
+/// left the other: the lower lip followed the maxilla). They are refused
+/// there; planes, which follow the fissure's sides, are not. Also refused:
+/// a fissure whose walls would carry a label that means something else
+/// (the fissure was then skipped as "open already"), and a blended
+/// sliding region (it widened the region).
+#[test]
+fn selections_that_cannot_tell_a_slits_sides_apart_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut mesh = walled_bar([2, 2, 4]);
+    let upper: Vec<usize> = (0..mesh.vertices.len())
+        .filter(|&i| mesh.vertices[i].z >= 10.0 - 1e-9 && mesh.vertices[i].x.abs() < 1e-9)
+        .collect();
+    let list: Vec<String> = upper.iter().map(|i| i.to_string()).collect();
+    std::fs::write(dir.path().join("upper.txt"), list.join(",")).unwrap();
+    mesh.data.set_point(masque::mesh::DataArray::labels(
+        "up",
+        (0..mesh.vertices.len())
+            .map(|i| i32::from(mesh.vertices[i].z >= 10.0 - 1e-9))
+            .collect(),
+    ));
+    let head = "[materials.default]\nE = 0.003\nnu = 0.45\n";
+    let slit = "[[fissure]]\nname = \"slit\"\nplane = { point = [0, 0, 10], normal = [0, 0, 1] }\nbox = { min = [-1, -1, -1], max = [11, 11, 21] }\n";
+    let run = |select: &str, extra: &str| {
+        let text = format!("{head}[[segment]]\nname = \"upper\"\nselect = {select}\ntranslate = [0, 1, 0]\n{extra}");
+        Plan::from_toml(&text, "plan.toml", dir.path())
+            .and_then(|p| Model::new(&mesh, &p).map(|_| ()))
+            .map_err(|e| e.to_string())
+    };
+    for select in ["{ nodes = \"upper.txt\" }", "{ label = { name = \"up\", value = 1 } }"] {
+        let e = run(select, slit).unwrap_err();
+        assert!(e.contains("splits it into a copy on each side"), "{select}: {e}");
+        // Without the fissure the same selection is fine.
+        run(select, "").unwrap();
+    }
+    run(
+        "{ planes = [ { point = [0, 0, 10], normal = [0, 0, 1] } ] }",
+        slit,
+    )
+    .unwrap();
+    let e = run(
+        "{ planes = [ { point = [0, 0, 10], normal = [0, 0, 1] } ] }",
+        &format!("{slit}patch = 4\n"),
+    )
+    .unwrap_err();
+    assert!(e.contains("is the 'rim' label"), "{e}");
+    let e = run(
+        "{ planes = [ { point = [0, 0, 10], normal = [0, 0, 1] } ] }",
+        "[[sliding]]\nselect = { planes = [ { point = [0, 0, 5], normal = [0, 0, -1], blend = 4 } ] }\n",
+    )
+    .unwrap_err();
+    assert!(e.contains("takes whole nodes"), "{e}");
+}

@@ -27,7 +27,7 @@ pub struct Args {
     /// The matched mesh (template connectivity, with `displacement` and `signed_distance` point data).
     #[arg(long)]
     pub out: PathBuf,
-    /// Boundary patch labels left out of the load (numbers, or the phantom's names: skull, face, ears, rim).
+    /// Boundary patch labels left out of the load: numbers, or the names skull (1), face (2), ears (3), rim (4), fissure (5); each must be on the template.
     #[arg(long = "exclude-patch")]
     pub exclude_patch: Vec<String>,
     #[arg(long = "max-iter", default_value_t = 400)]

@@ -104,13 +104,45 @@ impl Problem {
     pub fn from_toml(text: &str, source: &str, base: &std::path::Path) -> Result<Self> {
         let mut p: Problem = toml::from_str(text)
             .map_err(|e| Error::input(format!("{source}: {}", e.to_string().trim_end())))?;
-        let selections = (p.dirichlet.iter_mut().map(|d| &mut d.select))
-            .chain(p.pressure.iter_mut().map(|d| &mut d.select))
-            .chain(p.traction.iter_mut().map(|d| &mut d.select));
-        for s in selections {
-            s.resolve_files(base)?;
+        let named = |kind: &'static str| move |(k, s)| (format!("{source}: {kind}[{k}]"), s);
+        let selections = (p.dirichlet.iter_mut().map(|d| &mut d.select).enumerate().map(named("dirichlet")))
+            .chain(p.pressure.iter_mut().map(|d| &mut d.select).enumerate().map(named("pressure")))
+            .chain(p.traction.iter_mut().map(|d| &mut d.select).enumerate().map(named("traction")));
+        for (what, s) in selections {
+            s.resolve_files(base, &what)?;
         }
+        p.check_finite()?;
         Ok(p)
+    }
+
+    /// Every prescribed number finite (a NaN load gave an all-NaN
+    /// solution reported as max |u| = 0).
+    fn check_finite(&self) -> Result<()> {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        let bad = |what: String, v: &[f64]| {
+            Err(Error::input(format!("{what}: {v:?} is not finite")))
+        };
+        for (k, d) in self.dirichlet.iter().enumerate() {
+            if !finite(&d.displacement) {
+                return bad(format!("dirichlet[{k}]: displacement"), &d.displacement);
+            }
+        }
+        for (k, p) in self.pressure.iter().enumerate() {
+            if let Some(v) = p.value.filter(|v| !v.is_finite()) {
+                return bad(format!("pressure[{k}]: value"), &[v]);
+            }
+        }
+        for (k, t) in self.traction.iter().enumerate() {
+            if !finite(&t.vector) {
+                return bad(format!("traction[{k}]: vector"), &t.vector);
+            }
+        }
+        for (k, b) in self.body_force.iter().enumerate() {
+            if !finite(&b.vector) {
+                return bad(format!("body_force[{k}]: vector"), &b.vector);
+            }
+        }
+        Ok(())
     }
 
     pub fn read(path: &std::path::Path) -> Result<Self> {
@@ -195,9 +227,12 @@ pub fn setup(problem: &Problem, mesh: &TetMesh) -> Result<Setup> {
 }
 
 impl Problem {
-    /// Every `[[dirichlet]]` entry's components on every node it selects.
+    /// Every `[[dirichlet]]` entry's components on every node it selects;
+    /// two entries that prescribe different values to the same dof are
+    /// refused (neither may silently win).
     fn dirichlet_set(&self, ctx: &Context) -> Result<Dirichlet> {
         let mut dirichlet = Dirichlet::new(ctx.mesh.vertices.len());
+        let mut by = vec![usize::MAX; 3 * ctx.mesh.vertices.len()];
         for (k, d) in self.dirichlet.iter().enumerate() {
             let what = format!("dirichlet[{k}]");
             let nodes = d.select.nodes(ctx, &what)?;
@@ -205,7 +240,18 @@ impl Problem {
             let mut count = 0;
             for (i, _) in nodes.iter().enumerate().filter(|(_, &s)| s) {
                 for &c in &comps {
+                    let dof = 3 * i + c;
+                    if let Some(old) = dirichlet.value(dof).filter(|&v| v != d.displacement[c]) {
+                        return Err(Error::input(format!(
+                            "{what}: node {i} component {} is prescribed {} here and {old} by dirichlet[{}]; \
+                             make the selections disjoint or the values equal",
+                            ["x", "y", "z"][c],
+                            d.displacement[c],
+                            by[dof]
+                        )));
+                    }
                     dirichlet.set_dof(i, c, d.displacement[c]);
+                    by[dof] = k;
                 }
                 count += 1;
             }
@@ -258,6 +304,11 @@ impl DirichletSpec {
         let Some(cs) = &self.components else {
             return Ok(vec![0, 1, 2]);
         };
+        if cs.is_empty() {
+            return Err(Error::input(format!(
+                "{what}: components = [] prescribes nothing; list some of \"x\", \"y\", \"z\" or leave it out (all three)"
+            )));
+        }
         cs.iter()
             .map(|c| match c.as_str() {
                 "x" => Ok(0),
@@ -278,14 +329,15 @@ impl PressureSpec {
         match (&self.value, &self.field) {
             (Some(v), None) => Ok(vec![*v; n]),
             (None, Some(name)) => {
-                let a = mesh
-                    .data
-                    .point(name)
-                    .filter(|a| a.components == 1)
-                    .ok_or_else(|| {
-                        Error::input(format!("{what}: no scalar point data '{name}' in the mesh"))
-                    })?;
-                Ok((0..n).map(|i| a.values.get_f64(i)).collect())
+                let a = crate::mesh::select::scalar_point_data(mesh, name, what)?;
+                let f: Vec<f64> = (0..n).map(|i| a.values.get_f64(i)).collect();
+                if let Some(i) = f.iter().position(|x| !x.is_finite()) {
+                    return Err(Error::input(format!(
+                        "{what}: field '{name}' is {} at node {i}",
+                        f[i]
+                    )));
+                }
+                Ok(f)
             }
             _ => Err(Error::input(format!(
                 "{what}: give exactly one of 'value' or 'field'"

@@ -78,6 +78,12 @@ impl<'a> Descent<'a> {
             .bounds()
             .ok_or_else(|| Error::input("the template has no vertices"))?;
         let diag = (hi - lo).norm();
+        let present = template.patches_present();
+        if let Some(k) = opts.exclude_patches.iter().find(|k| !present.contains(k)) {
+            return Err(Error::input(format!(
+                "patch {k} is to be left out of the load, but the template has no faces labelled {k} (patches present: {present:?})"
+            )));
+        }
         let all_faces = topology::boundary_triangles(template);
         let loaded: Vec<[usize; 3]> = all_faces
             .iter()

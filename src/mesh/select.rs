@@ -9,7 +9,7 @@
 //! select = { planes = [ { point = [..], normal = [..], blend = 5 } ] }   # on the normal's side of every plane
 //! select = { patch = 1 }                                        # nodes of the faces labelled 1
 //! select = { label = { name = "fixed", value = 1 } }           # integer point data
-//! select = { nodes = "nodes.txt" }                              # 0-based indices, relative to the TOML file
+//! select = { nodes = "nodes.txt" }                              # 0-based indices of the mesh as given, relative to the TOML file
 //! select = { weight = "w" }                                     # scalar point data in [0, 1]
 //! ```
 //!
@@ -153,6 +153,20 @@ pub struct Context<'a> {
     /// their own side (see [`super::crack::side_points`]).
     pub points: Vec<Point3<f64>>,
     pub sides: Vec<SideRecord<'a>>,
+    /// The node count of the mesh as the user gave it: node files index
+    /// that mesh (nodes past it are copies a crack opened since made).
+    pub given: usize,
+    /// Nodes within this of a sharp plane or a half-space's boundary are on
+    /// its positive side (1e-9 of the mesh's bounding-box diagonal).
+    pub tolerance: f64,
+}
+
+/// 1e-9 of the mesh's bounding-box diagonal.
+fn plane_tolerance(mesh: &TetMesh) -> f64 {
+    1e-9 * mesh
+        .bounds()
+        .map(|(lo, hi)| (hi - lo).norm())
+        .unwrap_or(1.0)
 }
 
 impl<'a> Context<'a> {
@@ -162,16 +176,20 @@ impl<'a> Context<'a> {
             mesh,
             points: mesh.vertices.clone(),
             sides: Vec::new(),
+            given: mesh.vertices.len(),
+            tolerance: plane_tolerance(mesh),
         }
     }
 
     /// The two sides of an opened crack told apart by their tets, and the
-    /// side records of its slits.
-    pub fn with_cracks(mesh: &'a TetMesh, sides: Vec<SideRecord<'a>>) -> Self {
+    /// side records of its slits; the user gave `given` nodes.
+    pub fn with_cracks(mesh: &'a TetMesh, sides: Vec<SideRecord<'a>>, given: usize) -> Self {
         Context {
             mesh,
             points: super::crack::side_points(mesh),
             sides,
+            given,
+            tolerance: plane_tolerance(mesh),
         }
     }
 }
@@ -201,7 +219,7 @@ impl Select {
                 let n = Vector3::from(*normal);
                 if !(n.norm() > 0.0) || !finite(normal) || !finite(point) {
                     return Err(Error::input(format!(
-                        "{what}: half_space normal must be a non-zero vector"
+                        "{what}: half_space needs a finite point and a non-zero normal (got {point:?}, {normal:?})"
                     )));
                 }
                 Ok(())
@@ -212,23 +230,34 @@ impl Select {
 
     /// Read the node file of a `{ nodes = "file" }` selection (relative to
     /// `base`, the folder of the TOML file that names it), so that a bad
-    /// file is refused when the plan is read, before any work.
-    pub fn resolve_files(&mut self, base: &Path) -> Result<()> {
+    /// file is refused when the plan is read, before any work. Indices are
+    /// separated by white space or commas. `what` names the entry.
+    pub fn resolve_files(&mut self, base: &Path, what: &str) -> Result<()> {
         let Select::Nodes(file) = self else {
             return Ok(());
         };
         let path = base.join(&file.path);
-        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| Error::input(format!("{what}: node file {}: {e}", path.display())))?;
         let mut indices = Vec::new();
-        for (k, tok) in text.split_whitespace().enumerate() {
-            let i: usize = tok.trim_end_matches(',').parse().map_err(|_| {
+        let tokens = text
+            .split(|c: char| c.is_whitespace() || c == ',')
+            .filter(|t| !t.is_empty());
+        for (k, tok) in tokens.enumerate() {
+            let i: usize = tok.parse().map_err(|_| {
                 Error::input(format!(
-                    "{}: entry {} '{tok}' is not a node index",
+                    "{what}: node file {}: entry {} '{tok}' is not a node index (0, 1, 2, …)",
                     path.display(),
                     k + 1
                 ))
             })?;
             indices.push(i);
+        }
+        if indices.is_empty() {
+            return Err(Error::input(format!(
+                "{what}: node file {} lists no node",
+                path.display()
+            )));
         }
         file.path = path;
         file.indices = Some(indices);
@@ -255,7 +284,7 @@ impl Select {
                 .collect(),
             Select::Patch(k) => crisp(patch_nodes(mesh, *k, what)?),
             Select::Label { name, value } => crisp(label_nodes(mesh, name, *value, what)?),
-            Select::Nodes(file) => crisp(listed_nodes(file, n)?),
+            Select::Nodes(file) => crisp(listed_nodes(file, n, ctx.given, what)?),
             Select::Weight(name) => weight_array(mesh, name, what)?,
         })
     }
@@ -320,22 +349,17 @@ fn finite(v: &[f64]) -> bool {
 fn half_space(ctx: &Context, point: &[f64; 3], normal: &[f64; 3]) -> Vec<bool> {
     let nrm = Vector3::from(*normal);
     let p0 = Point3::from(*point);
-    let tol = 1e-9
-        * ctx
-            .mesh
-            .bounds()
-            .map(|(lo, hi)| (hi - lo).norm())
-            .unwrap_or(1.0);
     ctx.points
         .iter()
-        .map(|p| (p - p0).dot(&nrm) / nrm.norm() >= -tol)
+        .map(|p| (p - p0).dot(&nrm) / nrm.norm() >= -ctx.tolerance)
         .collect()
 }
 
 /// One plane's weight at node `i`. A blended plane is continuous (the two
 /// copies of a cracked node take the same value). A sharp plane that is a
 /// slit's plane sends a node the slit's record places on a side to that
-/// side; elsewhere it tests the node's side point.
+/// side; elsewhere it tests the node's side point, nodes on the plane (to
+/// the context's tolerance) in, as for a half-space.
 fn plane_weight(ctx: &Context, p: &Plane, i: usize) -> f64 {
     if p.blend > 0.0 {
         return p.weight(&ctx.mesh.vertices[i]);
@@ -348,7 +372,11 @@ fn plane_weight(ctx: &Context, p: &Plane, i: usize) -> f64 {
             }
         }
     }
-    p.weight(&ctx.points[i])
+    if p.signed_distance(&ctx.points[i]) >= -ctx.tolerance {
+        1.0
+    } else {
+        0.0
+    }
 }
 
 fn labelled_faces(mesh: &TetMesh, patch: i32) -> impl Iterator<Item = &[usize; 3]> {
@@ -383,7 +411,7 @@ fn patch_nodes(mesh: &TetMesh, k: i32, what: &str) -> Result<Vec<bool>> {
 
 /// The point data `name` (one component), named in errors with what the
 /// mesh has instead.
-fn scalar_point_data<'m>(mesh: &'m TetMesh, name: &str, what: &str) -> Result<&'m DataArray> {
+pub(crate) fn scalar_point_data<'m>(mesh: &'m TetMesh, name: &str, what: &str) -> Result<&'m DataArray> {
     let a = mesh.data.point(name).ok_or_else(|| {
         let names: Vec<&str> = mesh.data.point.iter().map(|a| a.name.as_str()).collect();
         Error::input(format!(
@@ -420,7 +448,7 @@ fn weight_array(mesh: &TetMesh, name: &str, what: &str) -> Result<Vec<f64>> {
     Ok(w)
 }
 
-fn listed_nodes(file: &NodeFile, n: usize) -> Result<Vec<bool>> {
+fn listed_nodes(file: &NodeFile, n: usize, given: usize, what: &str) -> Result<Vec<bool>> {
     let indices = file.indices.as_ref().ok_or_else(|| {
         Error::input(format!(
             "{}: the node file was not read (Select::resolve_files)",
@@ -429,9 +457,9 @@ fn listed_nodes(file: &NodeFile, n: usize) -> Result<Vec<bool>> {
     })?;
     let mut on = vec![false; n];
     for &i in indices {
-        if i >= n {
+        if i >= given {
             return Err(Error::input(format!(
-                "{}: node {i} is out of range (the mesh has {n} nodes)",
+                "{what}: node file {}: node {i} is out of range (the mesh has {given} nodes)",
                 file.path.display()
             )));
         }

@@ -26,6 +26,26 @@ pub fn on_bone(sel: &Select, ctx: &Context, bone: &[bool], what: &str) -> Result
         .collect())
 }
 
+/// A node a fissure split in this run has a copy on each side of the slit;
+/// geometric selections (planes, a box, a half-space) and patches tell the
+/// copies apart, but a node list, a label or a weight array names the node
+/// the user had, and both copies inherit its label and weight: the lower
+/// lip would follow the maxilla. Refused, with what to do instead.
+fn check_split(sel: &Select, w: &[f64], copies: &[(usize, usize)], what: &str) -> Result<()> {
+    if !matches!(sel, Select::Nodes(_) | Select::Label { .. } | Select::Weight(_)) {
+        return Ok(());
+    }
+    match copies.iter().find(|&&(c, o)| w[c] > 0.0 || w[o] > 0.0) {
+        Some(&(_, o)) => Err(Error::input(format!(
+            "{what}: node {o} is in the selection, but a fissure of the plan splits it into a copy on each side of the slit, \
+             and a node list, label or weight cannot say which side goes with the segment; \
+             leave the slit's nodes out of it, select the bone with planes or a box (they follow the fissure's sides), \
+             or give a mask whose fissure is open already"
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// The plan's segments on the bone.
 pub struct Segments {
     /// Per node: the segment that moves it (index into the plan's segments).
@@ -38,8 +58,14 @@ pub struct Segments {
 }
 
 /// Select every segment of the plan on the bone: each must hold bone, no
-/// two may share a node, and some bone must stay fixed.
-pub fn segments(ctx: &Context, bone: &[bool], plan: &Plan) -> Result<Segments> {
+/// two may share a node, and some bone must stay fixed. `copies`: the
+/// nodes the plan's fissures split in this run, (copy, original).
+pub fn segments(
+    ctx: &Context,
+    bone: &[bool],
+    plan: &Plan,
+    copies: &[(usize, usize)],
+) -> Result<Segments> {
     let n = bone.len();
     let mut out = Segments {
         segment_of: vec![None; n],
@@ -49,12 +75,19 @@ pub fn segments(ctx: &Context, bone: &[bool], plan: &Plan) -> Result<Segments> {
     for (k, s) in plan.segment.iter().enumerate() {
         let what = format!("{}: segment[{k}] '{}'", plan.source, s.name);
         let w = on_bone(&s.select, ctx, bone, &what)?;
+        check_split(&s.select, &w, copies, &what)?;
         let nodes: Vec<usize> = (0..n).filter(|&i| w[i] > 0.0).collect();
         if nodes.is_empty() {
+            let hint = match s.select {
+                Select::Planes(_) | Select::Box { .. } | Select::HalfSpace { .. } => format!(
+                    "; check it against the mask's bounds {}",
+                    super::bounds_text(ctx.mesh)
+                ),
+                _ => String::new(),
+            };
             return Err(Error::input(format!(
-                "{what}: the selection contains no bone node (nodes of faces labelled {}); check its planes/box against the mask's bounds {}",
-                plan.skull_patch,
-                super::bounds_text(ctx.mesh)
+                "{what}: the selection contains no bone node (nodes of faces labelled {}){hint}",
+                plan.skull_patch
             )));
         }
         for &i in &nodes {

@@ -31,28 +31,45 @@ pub fn side_records<'a>(mesh: &'a TetMesh, plan: &'a Plan) -> Vec<SideRecord<'a>
         .collect()
 }
 
-/// The mask with the plan's fissures opened, and the faces each cut (0
-/// where the mask has the fissure's wall patch already: a mask written by
-/// an earlier run is not cut again).
-pub fn open_all(mask: &TetMesh, plan: &Plan) -> Result<(TetMesh, Vec<usize>)> {
+/// The plan's fissures opened in a mask.
+pub struct Opened {
+    pub mesh: TetMesh,
+    /// Per fissure: the faces it cut (0 where the mask has the fissure's
+    /// wall patch already: a mask written by an earlier run is not cut again).
+    pub faces: Vec<usize>,
+    /// The copies made of the mask's nodes: (copy, the mask's node it copies).
+    pub copies: Vec<(usize, usize)>,
+}
+
+/// The mask with the plan's fissures opened.
+pub fn open_all(mask: &TetMesh, plan: &Plan) -> Result<Opened> {
     let mut mesh = mask.clone();
-    let mut counts = Vec::new();
+    let mut faces = Vec::new();
+    let mut parent: Vec<usize> = (0..mask.vertices.len()).collect();
     for (k, f) in plan.fissure.iter().enumerate() {
         if mesh.face_patches.contains(&f.patch) {
-            counts.push(0);
+            faces.push(0);
             continue;
         }
         let what = format!("{}: fissure[{k}] '{}'", plan.source, f.name);
-        let (opened, faces) = open(&mesh, f, &what)?;
-        counts.push(faces);
-        mesh = opened;
+        let opened = open(&mesh, f, &what)?;
+        faces.push(opened.faces);
+        parent = opened.parent.iter().map(|&p| parent[p]).collect();
+        mesh = opened.mesh;
     }
-    Ok((mesh, counts))
+    let copies = (mask.vertices.len()..mesh.vertices.len())
+        .map(|c| (c, parent[c]))
+        .collect();
+    Ok(Opened {
+        mesh,
+        faces,
+        copies,
+    })
 }
 
 /// Open one fissure: cut the interior faces inside its box between tets on
 /// the two sides of its plane, and record each node's side.
-fn open(mesh: &TetMesh, f: &Fissure, what: &str) -> Result<(TetMesh, usize)> {
+fn open(mesh: &TetMesh, f: &Fissure, what: &str) -> Result<crack::Opened> {
     let side = tet_sides(mesh, f);
     let cut = crack::faces_between(mesh, |t| side[t]);
     if cut.is_empty() {
@@ -70,7 +87,7 @@ fn open(mesh: &TetMesh, f: &Fissure, what: &str) -> Result<(TetMesh, usize)> {
         .mesh
         .data
         .set_point(DataArray::scalars(&side_name(f), record));
-    Ok((opened.mesh, opened.faces))
+    Ok(opened)
 }
 
 /// Per tet whose centroid is inside the fissure's box: on the plane

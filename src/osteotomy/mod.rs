@@ -79,8 +79,16 @@ impl Model {
         if !mask.face_patches.contains(&plan.skull_patch) {
             return Err(no_bone_label(mask, plan));
         }
-        let (mesh, fissure_faces) = fissure::open_all(mask, plan)?;
-        let ctx = Context::with_cracks(&mesh, fissure::side_records(&mesh, plan));
+        let fissure::Opened {
+            mesh,
+            faces: fissure_faces,
+            copies,
+        } = fissure::open_all(mask, plan)?;
+        let ctx = Context::with_cracks(
+            &mesh,
+            fissure::side_records(&mesh, plan),
+            mask.vertices.len(),
+        );
         let boundary = topology::extract_boundary(&mesh);
         let bone = bone::bone_nodes(&boundary, mesh.vertices.len(), plan.skull_patch);
         if !bone.iter().any(|&b| b) {
@@ -91,7 +99,7 @@ impl Model {
             .map(&mesh)
             .map_err(|e| e.in_context(&plan.source))?
             .lame_per_tet(&mesh.regions, mesh.tets.len())?;
-        let segments = bone::segments(&ctx, &bone, plan)?;
+        let segments = bone::segments(&ctx, &bone, plan, &copies)?;
         let frames = sliding::frames(&ctx, &boundary, &bone, plan)?;
         let (fem, values, dirichlet) = factorise(&mesh, &lame, &bone, &frames)?;
         drop(ctx);

@@ -141,10 +141,12 @@ impl Plan {
         p.base = base.to_path_buf();
         p.source = source.to_string();
         p.check()?;
-        let selections = (p.segment.iter_mut().map(|s| &mut s.select))
-            .chain(p.sliding.iter_mut().map(|s| &mut s.select));
-        for s in selections {
-            s.resolve_files(base)?;
+        for (k, s) in p.segment.iter_mut().enumerate() {
+            let what = format!("{source}: segment[{k}] '{}'", s.name);
+            s.select.resolve_files(base, &what)?;
+        }
+        for (k, s) in p.sliding.iter_mut().enumerate() {
+            s.select.resolve_files(base, &format!("{source}: sliding[{k}]"))?;
         }
         Ok(p)
     }
@@ -210,6 +212,20 @@ impl Plan {
                 return Err(Error::input(format!(
                     "{what}: patch {} is the skull patch; a fissure's walls are soft tissue, give another label",
                     f.patch
+                )));
+            }
+            // A mask that has faces labelled `patch` is taken as opened, so the
+            // walls' label must not be one that means something else.
+            if let Some(name) = labels::PATCHES
+                .iter()
+                .find(|&&(_, k)| k == f.patch && k != labels::FISSURE)
+                .map(|p| p.0)
+            {
+                return Err(Error::input(format!(
+                    "{what}: patch {} is the '{name}' label; a fissure's walls need their own (default {}, 'fissure'): \
+                     a mask that has the walls' label is taken as opened already, so this fissure would never be cut",
+                    f.patch,
+                    labels::FISSURE
                 )));
             }
         }

@@ -4,7 +4,6 @@
 //! normal ([`crate::fem::LocalFrames`]), and the normal component alone is
 //! prescribed: exact, no penalty.
 
-use super::bone::on_bone;
 use super::plan::Plan;
 use crate::error::{Error, Result};
 use crate::fem::LocalFrames;
@@ -27,13 +26,16 @@ pub fn frames(
     let normal = bone_normals(ctx, boundary, plan.skull_patch);
     for (k, s) in plan.sliding.iter().enumerate() {
         let what = format!("{}: sliding[{k}]", plan.source);
-        let w = on_bone(&s.select, ctx, bone, &what)?;
-        if !w.iter().any(|&b| b > 0.0) {
+        // Sliding or not: whole nodes (a blend or a fractional weight would
+        // widen the region to every node it touches).
+        let nodes = s.select.nodes(ctx, &what)?;
+        let w: Vec<bool> = nodes.iter().zip(bone).map(|(&a, &b)| a && b).collect();
+        if !w.iter().any(|&b| b) {
             return Err(Error::input(format!(
                 "{what}: the selection contains no bone node"
             )));
         }
-        for i in (0..n).filter(|&i| w[i] > 0.0) {
+        for i in (0..n).filter(|&i| w[i]) {
             frames.set_normal(i, &normal[i]);
         }
     }
