@@ -431,3 +431,114 @@ fn batch_queries_in_morton_order_equal_single_queries() {
     order.sort_unstable();
     assert_eq!(order, (0..pts.len()).collect::<Vec<_>>());
 }
+
+/// Align `shape` moved by a similarity of scale `s` (a 20° turn, a shift of
+/// a third of its size) back onto itself, and `shape` onto the moved one:
+/// the scale within 1e-6 relative and the rotation within 0.1° both ways.
+fn check_unknown_units(name: &str, shape: &TriMesh, s: f64) {
+    use masque::geometry::icp::{align, IcpOptions};
+    let rot = nalgebra::Rotation3::from_axis_angle(
+        &nalgebra::Unit::new_normalize(Vector3::new(0.3, -1.0, 0.4)),
+        20f64.to_radians(),
+    );
+    let (lo, hi) = shape.bounds().unwrap();
+    let shift = (hi - lo) * (s / 3.0);
+    let mut moved = shape.clone();
+    for p in &mut moved.vertices {
+        *p = Point3::from(rot * p.coords * s + shift);
+    }
+    let opts = IcpOptions {
+        scale: true,
+        ..Default::default()
+    };
+    for (moving, fixed, scale, r_true) in [
+        (&moved, shape, 1.0 / s, rot.inverse()),
+        (shape, &moved, s, rot),
+    ] {
+        let r = align(moving, fixed, opts).unwrap();
+        let angle = (nalgebra::Rotation3::from_matrix_unchecked(r.transform.matrix())
+            * r_true.inverse())
+        .angle()
+        .to_degrees();
+        let rel = (r.transform.scale / scale - 1.0).abs();
+        assert!(
+            rel < 1e-6 && angle < 0.1,
+            "{name} at scale {s}: scale {} (expected {scale}, relative error {rel:.1e}), rotation off by {angle:.3}°",
+            r.transform.scale
+        );
+        assert!(r.rms_final <= r.rms_initial, "{name}: worse than the identity");
+        assert!(r.relative_rms() < 1e-6, "{name}: {}", r.relative_rms());
+    }
+}
+
+/// Scans come in unknown units (mm, inches, metres): a skull 1000× larger
+/// than the one it is aligned to collapsed to scale 1e-6 when the initial
+/// scale came from area-weighted sums (it scaled as s⁴).
+#[test]
+fn similarity_icp_finds_unknown_units_both_ways() {
+    let params = masque::phantom::subject_params(1, 1);
+    let opts = masque::phantom::GenOptions {
+        level: 3,
+        layers: 2,
+    };
+    let skull = masque::phantom::generate_subject(&params[0], opts, 1).skull;
+    let mut missing = Vec::new();
+    let real = realdata_dir().join("mne_sample_outer_skull.stl");
+    let mne = real
+        .exists()
+        .then(|| masque::io::read_surface(&real).unwrap());
+    if mne.is_none() {
+        missing.push("mne_sample_outer_skull.stl");
+    }
+    for s in [0.001, 0.0254, 1.0, 25.4, 1000.0] {
+        check_unknown_units("phantom skull", &skull, s);
+        if let Some(m) = &mne {
+            check_unknown_units("MNE outer skull", m, s);
+        }
+    }
+    report_missing_realdata("similarity_icp_finds_unknown_units_both_ways", &missing);
+}
+
+/// Rigid alignment never ends worse than no alignment (it returned an RMS
+/// of 55 from a start of 25 for a skull in metres onto one in mm), and
+/// says how far apart the surfaces still are.
+#[test]
+fn rigid_icp_is_never_worse_than_the_identity() {
+    use masque::geometry::icp::{align, IcpOptions};
+    let big = blob(3);
+    let mut small = big.clone();
+    for p in &mut small.vertices {
+        *p = Point3::from(p.coords * 0.001);
+    }
+    for (moving, fixed) in [(&small, &big), (&big, &small)] {
+        let r = align(moving, fixed, IcpOptions::default()).unwrap();
+        assert!(r.rms_final <= r.rms_initial, "{r:?}");
+        assert!(r.relative_rms() > 0.05, "the remaining gap is reported: {r:?}");
+    }
+}
+
+/// An inward-oriented closed surface (every triangle wound the other way:
+/// negative enclosed volume) has the same signed distance as the outward
+/// one, with both sign methods, and says it was turned (it gave +25 at the
+/// centre of a skull, and a match onto it diverged).
+#[test]
+fn an_inward_surface_is_taken_turned_outward() {
+    let outward = sphere(10.0, Point3::new(1.0, 2.0, 3.0), 3);
+    let mut inward = outward.clone();
+    inward.flip();
+    assert!(inward.signed_volume() < 0.0);
+    let probes = [Point3::new(1.0, 2.0, 3.0), Point3::new(9.0, 2.0, 3.0), Point3::new(30.0, 0.0, 0.0)];
+    for method in [SignMethod::WindingNumber, SignMethod::Pseudonormal] {
+        let a = SignedDistance::new(&outward, method).unwrap();
+        let b = SignedDistance::new(&inward, method).unwrap();
+        assert!(!a.turned_outward && b.turned_outward);
+        for p in &probes {
+            assert_eq!(a.distance(p), b.distance(p), "{method:?} at {p}");
+        }
+        assert!(b.distance(&probes[0]) < -9.0);
+    }
+    let mut m = inward.clone();
+    assert!(m.orient_outward());
+    assert!(!m.orient_outward());
+    assert!(m.signed_volume() > 0.0);
+}

@@ -226,3 +226,46 @@ fn an_excluded_cap_is_not_pulled_to_the_target() {
         );
     }
 }
+
+/// Unknown units: a template in mm matched with `align` onto a target in
+/// metres gives the error of the match onto the target in mm, in the
+/// target's units (×0.001) (the alignment's initial scale once came out
+/// squared, and the template collapsed to volume 0).
+#[test]
+fn matching_onto_a_target_in_metres_is_the_match_in_mm_scaled() {
+    use masque::matching::{match_onto, OntoOptions};
+    let ball = generate::star_volume(&generate::icosphere(2).vertices, 2, Point3::origin());
+    let mut template = ball.clone();
+    for p in &mut template.vertices {
+        *p = Point3::from(p.coords * 10.0);
+    }
+    let lumpy = |s: f64| {
+        radial(3, |u| s * 11.0 * (1.0 + 0.2 * u.x * u.x - 0.1 * u.z + 0.15 * u.x * u.y))
+    };
+    let opts = OntoOptions {
+        matching: MatchOptions {
+            max_iterations: 60,
+            ..Default::default()
+        },
+        align: true,
+        ..Default::default()
+    };
+    let run = |s: f64| {
+        let target = lumpy(s);
+        let dom = Domain::inside(SignedDistance::new(&target, SignMethod::Pseudonormal).unwrap());
+        match_onto(&template, &dom, &target, &opts, &|_| {}).unwrap()
+    };
+    let (mm, m) = (run(1.0), run(0.001));
+    let scale = m.alignment.as_ref().unwrap().transform.scale
+        / mm.alignment.as_ref().unwrap().transform.scale;
+    // ICP stops on a relative tolerance, so the two poses agree to about it.
+    assert!((scale / 0.001 - 1.0).abs() < 1e-3, "alignment scale ratio {scale}");
+    // Both descents reach the same error (the last polishing steps, at
+    // 1e-4 of the start, may differ by an iteration or two).
+    let ratio = m.matched.report.final_error / mm.matched.report.final_error;
+    assert!((ratio / 0.001 - 1.0).abs() < 0.1, "error ratio {ratio}");
+    let initial = m.matched.report.initial_error / mm.matched.report.initial_error;
+    assert!((initial / 0.001 - 1.0).abs() < 1e-3, "initial error ratio {initial}");
+    assert!(mm.matched.report.final_error < 0.05 * mm.matched.report.initial_error);
+    assert_eq!(m.matched.report.inverted, 0);
+}

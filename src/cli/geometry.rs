@@ -79,6 +79,18 @@ pub(crate) fn domain(
     Ok(target(surface, outside_of, sign)?.0)
 }
 
+/// The warning for a surface that was oriented inward (its sides are taken
+/// from the outward orientation).
+pub(crate) fn warn_inward(path: &Path, sd: &SignedDistance) {
+    if sd.turned_outward {
+        eprintln!(
+            "warning: {} is oriented inward (its enclosed volume is negative: every triangle is wound the other way); \
+             it is taken turned outward, so that negative is inside",
+            path.display()
+        );
+    }
+}
+
 /// The domain inside `surface` and outside `outside_of`, and the surfaces
 /// themselves as one (its boundary), each file read once.
 pub(crate) fn target(
@@ -88,11 +100,13 @@ pub(crate) fn target(
 ) -> anyhow::Result<(Domain, TriMesh)> {
     let s = read(surface)?;
     let outer = SignedDistance::new(&s, sign.into()).map_err(|e| e.in_file(surface))?;
+    warn_inward(surface, &outer);
     Ok(match outside_of {
         None => (Domain::inside(outer), s),
         Some(p) => {
             let t = read(p)?;
             let inner = SignedDistance::new(&t, sign.into()).map_err(|e| e.in_file(p))?;
+            warn_inward(p, &inner);
             let both = masque::matching::concatenate(&[&s, &t]);
             (Domain::between(outer, inner)?, both)
         }
@@ -301,14 +315,24 @@ pub fn align_cmd(a: AlignArgs) -> anyhow::Result<()> {
     let mut out = moving.clone();
     r.transform.apply_all(&mut out.vertices);
     masque::io::write_surface(&a.out, &out)?;
+    if r.relative_rms() > 0.05 {
+        eprintln!(
+            "warning: after alignment the surfaces are still {:.1} % of the fixed surface's size apart (RMS {:.4}): \
+             the shapes differ, or their units do{}",
+            100.0 * r.relative_rms(),
+            r.rms_final,
+            if a.scale { "" } else { " (try --scale)" }
+        );
+    }
     if a.json {
         return super::print_json(&r);
     }
     println!(
-        "{} iterations: RMS distance {:.5} → {:.5}, scale {:.6}; wrote {}",
+        "{} iterations: symmetric RMS distance {:.5} → {:.5} ({:.2} % of the fixed surface's size), scale {:.6}; wrote {}",
         r.iterations,
         r.rms_initial,
         r.rms_final,
+        100.0 * r.relative_rms(),
         r.transform.scale,
         a.out.display()
     );

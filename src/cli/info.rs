@@ -23,6 +23,9 @@ struct SurfaceInfo {
     components: usize,
     area: f64,
     enclosed_volume: Option<f64>,
+    /// For a closed surface: "outward", or "inward" when its enclosed volume
+    /// is negative (every triangle wound the other way).
+    facing: Option<&'static str>,
     topology: topology::SurfaceTopology,
     patches: Vec<i32>,
     point_data: Vec<String>,
@@ -72,6 +75,9 @@ fn surface_info(m: TriMesh) -> SurfaceInfo {
         components,
         area: m.area(),
         enclosed_volume: topo.watertight.then(|| merged.signed_volume()),
+        facing: topo
+            .watertight
+            .then(|| if merged.signed_volume() < 0.0 { "inward" } else { "outward" }),
         topology: topo,
         patches: masque::mesh::labels::present(m.patches.iter().copied()),
         point_data: names(&m.data.point),
@@ -171,6 +177,12 @@ fn report_surface(m: TriMesh, json: bool) -> anyhow::Result<()> {
     );
     if let Some(v) = i.enclosed_volume {
         println!("  enclosed volume {v:.6}");
+    }
+    if i.facing == Some("inward") {
+        println!(
+            "  oriented INWARD: the enclosed volume is negative, every triangle is wound the other way \
+             (sdf, match and wrap take it turned outward, with a warning; `masque convert` does not change it)"
+        );
     }
     if !i.patches.is_empty() {
         println!("  patches {:?}", i.patches);

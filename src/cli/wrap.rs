@@ -38,6 +38,15 @@ pub struct Args {
 pub fn run(a: Args) -> anyhow::Result<()> {
     let ts = masque::io::read_surface(&a.input)?;
     wrap::check_input(&ts).map_err(|e| e.in_file(&a.input))?;
+    let mut merged = ts.clone();
+    masque::mesh::topology::merge_duplicate_vertices(&mut merged, 0.0);
+    if merged.signed_volume() < 0.0 && !a.json {
+        eprintln!(
+            "warning: {} is oriented inward (its enclosed volume is negative: every triangle is wound the other way); \
+             wrapping takes each piece's outward side whatever its winding",
+            a.input.display()
+        );
+    }
     let opts = WrapOptions {
         max_iterations: a.iterations,
         patience: a.patience,

@@ -45,10 +45,25 @@ impl Similarity {
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct IcpReport {
     pub transform: Similarity,
+    /// ICP iterations of the pose kept (0 when the identity was best).
     pub iterations: usize,
-    /// RMS of point-to-surface distances of the moving vertices, before and after.
+    /// The symmetric RMS distance (moving samples → fixed surface and fixed
+    /// samples → moved surface, combined) at the identity and at the pose
+    /// kept: never larger than at the identity, which is a candidate.
     pub rms_initial: f64,
     pub rms_final: f64,
+    /// The fixed surface's size: the RMS distance of its points to their
+    /// centroid (area-weighted).
+    pub fixed_size: f64,
+}
+
+impl IcpReport {
+    /// `rms_final` over the fixed surface's size: a few per cent for the
+    /// same shape well aligned; much more says the shapes, or their units,
+    /// differ.
+    pub fn relative_rms(&self) -> f64 {
+        self.rms_final / self.fixed_size.max(f64::MIN_POSITIVE)
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -77,10 +92,13 @@ impl Default for IcpOptions {
 }
 
 /// Area-weighted centroid, principal axes (a right-handed frame, by
-/// decreasing variance) and total variance of a surface's vertices, each
-/// weighted by a third of its triangles' area, so that the result does not
-/// depend on how densely the surface is sampled (uniform weights where it
-/// has no triangles).
+/// decreasing variance) and total variance (the mean squared distance to
+/// the centroid) of a surface's vertices, each weighted by a third of its
+/// triangles' area, so that the result does not depend on how densely the
+/// surface is sampled (uniform weights where it has no triangles). The
+/// variance is per unit weight: it scales as s² under a similarity of
+/// scale s (the weighted sum, which the initial scale once used, scales as
+/// s⁴ and gave s² as the scale: 10⁻⁶ for a skull in metres).
 fn centroid_and_axes(m: &TriMesh) -> (Point3<f64>, Matrix3<f64>, f64) {
     let p = &m.vertices;
     let mut w = vec![0.0; p.len()];
@@ -119,7 +137,7 @@ fn centroid_and_axes(m: &TriMesh) -> (Point3<f64>, Matrix3<f64>, f64) {
     if axes.determinant() < 0.0 {
         axes.set_column(2, &(-axes.column(2)));
     }
-    (Point3::from(c), axes, cov.trace())
+    (Point3::from(c), axes, cov.trace() / n)
 }
 
 fn rms(points: &[Point3<f64>], fixed: &TriangleIndex) -> f64 {
@@ -243,9 +261,12 @@ fn refine(
 }
 
 /// Align `moving` onto `fixed`: ICP from each initial guess (the identity
-/// and the four proper principal-axis frames, centroids matched), keeping
-/// the result with the smallest symmetric RMS (one-sided, a pose that tucks
-/// a part of one surface inside the other can win over the right one).
+/// and the four proper principal-axis frames, centroids matched, and with
+/// `scale` the ratio of the surfaces' RMS radii, so that unknown units are
+/// found from the shapes), keeping the result with the smallest symmetric
+/// RMS (one-sided, a pose that tucks a part of one surface inside the other
+/// can win over the right one). The identity itself is a candidate, so the
+/// result is never worse than no alignment.
 pub fn align(moving: &TriMesh, fixed: &TriMesh, opts: IcpOptions) -> Result<IcpReport> {
     if moving.vertices.is_empty() || fixed.triangles.is_empty() {
         return Err(Error::input(
@@ -258,7 +279,8 @@ pub fn align(moving: &TriMesh, fixed: &TriMesh, opts: IcpOptions) -> Result<IcpR
     let pts: Vec<Point3<f64>> = moving.vertices.iter().step_by(step).copied().collect();
     let fstep = (fixed.vertices.len() / opts.max_points.max(1)).max(1);
     let fixed_pts: Vec<Point3<f64>> = fixed.vertices.iter().step_by(fstep).copied().collect();
-    let rms0 = rms(&pts, &index);
+    let identity = (Matrix3::identity(), Vector3::zeros(), 1.0);
+    let rms0 = symmetric_rms(moving, &pts, &fixed_pts, &index, identity);
     let (cm, am, vm) = centroid_and_axes(moving);
     let (cf, af, vf) = centroid_and_axes(fixed);
     let s0 = if opts.scale { (vf / vm).sqrt() } else { 1.0 };
@@ -267,26 +289,21 @@ pub fn align(moving: &TriMesh, fixed: &TriMesh, opts: IcpOptions) -> Result<IcpR
         let flip = Matrix3::from_diagonal(&Vector3::new(a, b, a * b));
         candidates.push(af * flip * am.transpose());
     }
-    let mut best: Option<(f64, (Matrix3<f64>, Vector3<f64>, f64))> = None;
-    let mut iterations = 0;
+    let mut best = (rms0, identity, 0);
     for r in candidates {
         let t = cf.coords - r * cm.coords * s0;
         let (pose, it) = refine(&pts, &index, &opts, (r, t, s0));
-        iterations += it;
         let e = symmetric_rms(moving, &pts, &fixed_pts, &index, pose);
-        if best.as_ref().is_none_or(|b| e < b.0) {
-            best = Some((e, pose));
+        if e < best.0 {
+            best = (e, pose, it);
         }
     }
-    let (_, (r, t, s)) = best.unwrap();
-    let moved: Vec<Point3<f64>> = pts
-        .iter()
-        .map(|p| Point3::from(r * p.coords * s + t))
-        .collect();
+    let (e, (r, t, s), iterations) = best;
     Ok(IcpReport {
         transform: Similarity::new(&r, &t, s),
         iterations,
         rms_initial: rms0,
-        rms_final: rms(&moved, &index),
+        rms_final: e,
+        fixed_size: vf.sqrt(),
     })
 }

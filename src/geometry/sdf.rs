@@ -55,14 +55,20 @@ pub struct SignedDistance {
     pub index: TriangleIndex,
     pub method: SignMethod,
     normals: Option<Pseudonormals>,
+    /// The surface was oriented inward (negative enclosed volume) and was
+    /// turned outward ([`TriMesh::orient_outward`]): callers should say so.
+    pub turned_outward: bool,
 }
 
 impl SignedDistance {
     /// `mesh` should have merged vertices (an STL soup is merged here).
-    /// `Pseudonormal` requires a closed, manifold, oriented surface.
+    /// `Pseudonormal` requires a closed, manifold, oriented surface. An
+    /// inward-oriented surface is turned outward first (`turned_outward`),
+    /// so that negative is inside whatever way the file winds its triangles.
     pub fn new(mesh: &TriMesh, method: SignMethod) -> Result<Self> {
         let mut m = mesh.clone();
         topology::merge_duplicate_vertices(&mut m, 0.0);
+        let turned_outward = m.orient_outward();
         let index = TriangleIndex::new(&m)?;
         let normals = match method {
             SignMethod::WindingNumber => None,
@@ -85,6 +91,7 @@ impl SignedDistance {
             index,
             method,
             normals,
+            turned_outward,
         })
     }
 

@@ -171,6 +171,18 @@ impl TriMesh {
             t.swap(1, 2);
         }
     }
+
+    /// A surface whose enclosed (signed) volume is negative is oriented
+    /// inward — every triangle wound the other way, as some exporters
+    /// write them — and sides taken from it (inside, outside, a normal)
+    /// are all reversed. Turn it outward; whether it was inward.
+    pub fn orient_outward(&mut self) -> bool {
+        let inward = self.signed_volume() < 0.0;
+        if inward {
+            self.flip();
+        }
+        inward
+    }
 }
 
 impl TetMesh {
