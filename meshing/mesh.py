@@ -27,7 +27,11 @@ def boundary_faces(t):
 
 
 def quality(p, t):
-    """Min/mean scaled Jacobian (per corner, min over corners), min dihedral angle (degrees), inverted count."""
+    """Min/mean scaled Jacobian, min dihedral angle (degrees), inverted count.
+
+    The scaled Jacobian is VTK's (and ``masque info``'s): √2 · det / (the
+    largest product of a corner's three edge lengths), so that a regular tet
+    scores 1 (without the √2 it scored 1/√2 = 0.707)."""
     vol = signed_volumes(p, t)
     sj = np.full(len(t), np.inf)
     for k in range(4):
@@ -38,6 +42,7 @@ def quality(p, t):
             det = -det
         n = np.linalg.norm(e[0], axis=1) * np.linalg.norm(e[1], axis=1) * np.linalg.norm(e[2], axis=1)
         sj = np.minimum(sj, det / np.maximum(n, 1e-300))
+    sj = np.clip(np.sqrt(2.0) * sj, -1.0, 1.0)
     normals = []
     for f in FACES_OF_TET:
         a, b, c = (p[t[:, f[j]]] for j in range(3))

@@ -237,3 +237,18 @@ def test_labels_are_masques():
     assert table, "no label constants found in src/mesh/labels.rs"
     for name in ("SKULL", "FACE", "EARS", "RIM", "FISSURE"):
         assert getattr(meshing, name) == table[name], name
+
+
+def test_scaled_jacobian_is_vtks():
+    """A regular tet scores 1, as in VTK and `masque info` (it scored 0.707);
+    a flattened one its known value √2·det/(largest corner edge product)."""
+    s = np.sqrt(2.0)
+    p = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=float) / s
+    t = np.array([[0, 1, 2, 3]])
+    if mesh.signed_volumes(p, t)[0] < 0:
+        t = t[:, [0, 2, 1, 3]]
+    assert abs(mesh.quality(p, t)["min_scaled_jacobian"] - 1.0) < 1e-12
+    q = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 0.1]], dtype=float)
+    # Corner 0: det 0.1, edges 1·1·0.1 → 1; the largest product is at corner 1 or 2: |1|·√2·√1.01.
+    expect = s * 0.1 / (1.0 * s * np.sqrt(1.01))
+    assert abs(mesh.quality(q, np.array([[0, 1, 2, 3]]))["min_scaled_jacobian"] - expect) < 1e-12
