@@ -805,3 +805,24 @@ fn osteotomy_predicts_the_skin_and_refuses_bad_plans() {
     );
     assert!(!o.exists());
 }
+
+/// Values outside their meaning are refused before any work, not drawn or
+/// wrapped into a plausible-looking file (issue 24 item 7).
+#[test]
+fn values_outside_their_meaning_are_refused() {
+    let c = bar();
+    let tet = c.dir.join("tet.obj");
+    std::fs::write(&tet, "v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 10\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n").unwrap();
+    let png = c.dir.join("r.png");
+    let wrapped = c.dir.join("w.vtp");
+    for (args, want) in [
+        (vec!["render", s(&c.mesh), "--range", "2", "0", "--out", s(&png)], "lower first"),
+        (vec!["wrap", "--input", s(&tet), "--step", "5", "--out", s(&wrapped)], "outside (0, 0.1]"),
+        (vec!["wrap", "--input", s(&tet), "--iterations", "0", "--out", s(&wrapped)], "at least 1"),
+    ] {
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+    assert!(!png.exists() && !wrapped.exists());
+}

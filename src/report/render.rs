@@ -152,6 +152,14 @@ fn camera(view: View) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
 /// triangles, and a colour bar for the field.
 pub fn render(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Result<Image> {
     check_input(mesh, field)?;
+    if let Some((lo, hi)) = opts.range {
+        // `--range 2 0` drew everything in one colour with an inverted bar.
+        if !(lo < hi && lo.is_finite() && hi.is_finite()) {
+            return Err(Error::input(format!(
+                "colour range {lo} .. {hi}: give two finite numbers, the lower first"
+            )));
+        }
+    }
     let (dir, right, up) = camera(opts.view);
     let n = opts.size.max(16);
     let bar = if field.is_some() { n / 4 } else { 0 };

@@ -80,6 +80,34 @@ impl Default for WrapOptions {
     }
 }
 
+impl WrapOptions {
+    /// Values within their meaning: a step (a fraction of the input's
+    /// diagonal per iteration) in (0, 0.1] — the shell starts 5 % beyond
+    /// the input, so a larger step jumps through it —, at least one
+    /// iteration and one of patience, a resolution ≤ 7. (`--step 5` and
+    /// `--iterations 0` wrote the starting sphere, 0 % clamped, exit 0.)
+    pub fn check(&self) -> Result<()> {
+        if !(self.step > 0.0 && self.step <= 0.1) {
+            return Err(Error::input(format!(
+                "step {} is outside (0, 0.1]: it is the largest move of a node per iteration as a fraction of the input's diagonal (default 0.015)",
+                self.step
+            )));
+        }
+        if self.max_iterations == 0 || self.patience == 0 {
+            return Err(Error::input(
+                "iterations and patience must be at least 1 (with 0 the starting sphere is returned unwrapped)",
+            ));
+        }
+        if self.resolution > 7 {
+            return Err(Error::input(format!(
+                "resolution {} is above 7 (level 7 already has 163,842 vertices on Γ)",
+                self.resolution
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// One iteration's figures.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Iteration {
@@ -202,9 +230,7 @@ pub fn wrap(
 ) -> Result<Wrapped> {
     let t0 = Instant::now();
     check_input(ts)?;
-    if opts.step <= 0.0 || !opts.step.is_finite() || opts.resolution > 7 {
-        return Err(Error::input("wrap needs step > 0 and resolution ≤ 7"));
-    }
+    opts.check()?;
     let mut w = WrapState::new(ts, opts)?;
     let mut stop_reason = String::from("max iterations");
     for k in 1..=opts.max_iterations {
