@@ -826,3 +826,51 @@ fn values_outside_their_meaning_are_refused() {
     }
     assert!(!png.exists() && !wrapped.exists());
 }
+
+/// A command that owns an output folder empties it when it wrote it before
+/// (a rerun with fewer subjects kept S01/ beside the new S00/, and looked
+/// current), refuses someone else's non-empty folder unless --force, and
+/// every output's extension is checked before any work (`sdf --out g.csv`
+/// wrote VTI XML); a missing output folder is created, by every command.
+#[test]
+fn output_folders_and_extensions_mean_what_they_say() {
+    let c = bar();
+    let db = c.dir.join("db");
+    let phantom = |n: &str, extra: &[&str]| {
+        let mut args = vec!["phantom", "--subjects", n, "--level", "2", "--out", s(&db), "--json"];
+        args.extend_from_slice(extra);
+        run(&args)
+    };
+    assert_eq!(phantom("2", &[]).0, 0);
+    assert!(db.join("S01").is_dir());
+    let (code, _, err) = phantom("1", &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(db.join("S00").is_dir() && !db.join("S01").exists(), "a stale subject stayed");
+    // Someone else's folder: refused, untouched; --force replaces it.
+    let mine = c.dir.join("mine");
+    std::fs::create_dir_all(&mine).unwrap();
+    std::fs::write(mine.join("notes.txt"), "keep").unwrap();
+    let (code, _, err) = run(&["phantom", "--subjects", "1", "--level", "2", "--out", s(&mine)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not empty") && mine.join("notes.txt").exists(), "{err}");
+    let (code, _, err) = run(&["phantom", "--subjects", "1", "--level", "2", "--out", s(&mine), "--force"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!mine.join("notes.txt").exists() && mine.join("db.toml").exists());
+    // Extensions, refused before any work.
+    let skull = db.join("S00/skull.stl");
+    for (args, want) in [
+        (vec!["sdf", "--surface", s(&skull), "--spacing", "2", "--out", "g.csv"], ".vti"),
+        (vec!["render", s(&skull), "--out", "r.jpg"], ".png"),
+        (vec!["distance", s(&skull), s(&skull), "--out", "d.stl"], ".vtp"),
+        (vec!["solve", "--mesh", s(&c.mesh), "--problem", "p.toml", "--out", "x.stl"], ".vtu"),
+    ] {
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+    // A missing folder is created.
+    let deep = c.dir.join("new/deeper/b.vtk");
+    let (code, _, err) = run(&["convert", s(&c.mesh), s(&deep)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(deep.exists());
+}

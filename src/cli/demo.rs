@@ -15,6 +15,9 @@ pub struct Args {
     /// A smaller, faster run (3 coarser phantom subjects).
     #[arg(long)]
     pub quick: bool,
+    /// Replace what the output folder holds even if another program or command wrote it.
+    #[arg(long)]
+    pub force: bool,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -24,6 +27,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             eprintln!("{s}");
         }
     };
+    masque::io::own_folder(&a.out, "demo", a.force)?;
     let report = masque::demo::run(&a.out, a.quick, &say)?;
     if a.json {
         println!("{}", report.json()?);

@@ -57,6 +57,8 @@ pub enum What {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    let (What::Box { out, .. } | What::Shell { out, .. } | What::Refine { out, .. }) = &a.what;
+    masque::io::check_output(out, masque::io::Output::TetMesh)?;
     let (mesh, out) = match a.what {
         What::Box {
             min,

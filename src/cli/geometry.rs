@@ -115,6 +115,11 @@ pub(crate) fn target(
 
 pub fn sdf(a: SdfArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
+    let kind = match a.points {
+        Some(_) => masque::io::Output::Csv,
+        None => masque::io::Output::Grid,
+    };
+    masque::io::check_output(&a.out, kind)?;
     let domain = domain(&a.surface, a.outside_of.as_deref(), a.sign)?;
     if let Some(pts) = &a.points {
         return sdf_points(&domain, pts, &a.out, a.json, t0);
@@ -237,6 +242,10 @@ pub struct DistanceArgs {
 }
 
 pub fn distance_cmd(a: DistanceArgs) -> anyhow::Result<()> {
+    if let Some(out) = &a.out {
+        // The distances are point data: only VTK formats keep them.
+        masque::io::check_output(out, masque::io::Output::SurfaceWithData)?;
+    }
     let ma = read(&a.a)?;
     let mb = read(&a.b)?;
     let diag = ma.bounds().map(|(l, h)| (h - l).norm()).unwrap_or(1.0);
@@ -301,6 +310,7 @@ pub struct AlignArgs {
 }
 
 pub fn align_cmd(a: AlignArgs) -> anyhow::Result<()> {
+    masque::io::check_output(&a.out, masque::io::Output::Surface)?;
     let moving = masque::io::read_surface(&a.moving)?;
     let fixed = read(&a.fixed)?;
     let r = align(

@@ -80,6 +80,7 @@ struct Report<'a> {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    masque::io::check_output(&a.out, masque::io::Output::TetMesh)?;
     let template = masque::io::read_tet_mesh(&a.template)?;
     let exclude = a
         .exclude_patch

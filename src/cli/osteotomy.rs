@@ -27,6 +27,9 @@ pub struct Args {
     pub no_render: bool,
     #[arg(long)]
     pub json: bool,
+    /// Replace what the output folder holds even if another program or command wrote it.
+    #[arg(long)]
+    pub force: bool,
 }
 
 fn read_landmarks(a: &Args, plan: &Plan) -> anyhow::Result<Vec<Landmark>> {
@@ -43,6 +46,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let plan = Plan::read(&a.plan)?;
     let lms = read_landmarks(&a, &plan)?;
     let sweep = a.sweep.as_deref().map(Sweep::parse).transpose()?;
+    masque::io::check_folder(&a.out, "osteotomy", a.force)?;
     let quiet = a.json;
     let say = |s: String| {
         if !quiet {
@@ -51,6 +55,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     let mask_source = a.mask.display().to_string();
     let mut outcome = predict(&mask, &mask_source, &plan, &lms, sweep.as_ref(), &say)?;
+    masque::io::own_folder(&a.out, "osteotomy", a.force)?;
     outcome.write(&a.out, !a.no_render)?;
     if a.json {
         println!("{}", outcome.report_json()?);

@@ -14,10 +14,14 @@ pub struct Args {
     /// Prism layers through the soft tissue (default: 2 up to level 4, 3 at 5, 6 at 6).
     #[arg(long)]
     pub layers: Option<usize>,
+    /// The database folder (emptied first when an earlier `masque phantom` wrote it).
     #[arg(long)]
     pub out: PathBuf,
     #[arg(long)]
     pub json: bool,
+    /// Replace what the output folder holds even if another program or command wrote it.
+    #[arg(long)]
+    pub force: bool,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -27,6 +31,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.layers.is_some_and(|l| !(1..=12).contains(&l)) {
         anyhow::bail!(masque::Error::input("--layers must be between 1 and 12"));
     }
+    if a.subjects == 0 {
+        anyhow::bail!(masque::Error::input("--subjects must be at least 1"));
+    }
+    masque::io::own_folder(&a.out, "phantom", a.force)?;
     let bar = (!a.json).then(|| {
         let b = indicatif::ProgressBar::new(a.subjects as u64);
         b.set_style(

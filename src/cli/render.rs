@@ -52,6 +52,7 @@ fn field_values(a: &DataArray) -> Vec<f64> {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    masque::io::check_output(&a.out, masque::io::Output::Png)?;
     let is_vtk = matches!(
         a.mesh
             .extension()

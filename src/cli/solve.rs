@@ -43,6 +43,7 @@ struct Report {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let t0 = Instant::now();
+    masque::io::check_output(&a.out, masque::io::Output::TetMesh)?;
     let mut mesh = masque::io::read_tet_mesh(&a.mesh)?;
     let prob = problem::Problem::read(&a.problem)?;
     let read_s = t0.elapsed().as_secs_f64();

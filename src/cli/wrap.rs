@@ -33,9 +33,13 @@ pub struct Args {
     pub render: bool,
     #[arg(long)]
     pub json: bool,
+    /// Replace what the --series folder holds even if another program or command wrote it.
+    #[arg(long)]
+    pub force: bool,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    masque::io::check_output(&a.out, masque::io::Output::Surface)?;
     let ts = masque::io::read_surface(&a.input)?;
     wrap::check_input(&ts).map_err(|e| e.in_file(&a.input))?;
     let mut merged = ts.clone();
@@ -56,7 +60,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     let quiet = a.json;
     if let Some(dir) = &a.series {
-        std::fs::create_dir_all(dir).map_err(|e| masque::Error::io(dir, e))?;
+        masque::io::own_folder(dir, "wrap --series", a.force)?;
     }
     let series_error = std::sync::Mutex::new(None);
     let w = wrap::wrap(&ts, &opts, &|it, gamma| {

@@ -157,7 +157,57 @@ fn unknown_extension(path: &Path, ext: &str, what: &str, known: &str) -> Error {
     ))
 }
 
+/// What an output path is for: each kind is written in the formats its
+/// extensions name, and a command checks its outputs with
+/// [`check_output`] before any work (a wrong extension used to be found
+/// after minutes of it, or ignored: `sdf --out g.csv` wrote VTI XML).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Output {
+    /// A triangle surface: stl, obj, ply, off, vtp, vtk.
+    Surface,
+    /// A surface that carries point data (fields): vtp, vtk.
+    SurfaceWithData,
+    /// A tet mesh: vtu, vtk.
+    TetMesh,
+    /// A picture: png.
+    Png,
+    /// A signed-distance grid: vti.
+    Grid,
+    /// A table: csv.
+    Csv,
+}
+
+impl Output {
+    fn extensions(self) -> &'static [&'static str] {
+        match self {
+            Output::Surface => &["stl", "obj", "ply", "off", "vtp", "vtk"],
+            Output::SurfaceWithData => &["vtp", "vtk"],
+            Output::TetMesh => &["vtu", "vtk"],
+            Output::Png => &["png"],
+            Output::Grid => &["vti"],
+            Output::Csv => &["csv"],
+        }
+    }
+}
+
+/// Refuse an output path whose extension is not one of `kind`'s.
+pub fn check_output(path: &Path, kind: Output) -> Result<()> {
+    let ext = extension(path);
+    let known = kind.extensions();
+    if known.contains(&ext.as_str()) {
+        return Ok(());
+    }
+    Err(Error::input(format!(
+        "{}: the output must end in .{} (got '{}')",
+        path.display(),
+        known.join(", ."),
+        if ext.is_empty() { "no extension" } else { &ext }
+    )))
+}
+
 /// Write through a temporary file in the target's directory, then rename.
+/// A missing folder is created (every command the same way), and an error
+/// names the path.
 pub fn atomic_write(
     path: &Path,
     f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
@@ -166,6 +216,7 @@ pub fn atomic_write(
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("out");
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
     let result = (|| {
@@ -181,6 +232,54 @@ pub fn atomic_write(
         return Err(Error::io(path, e));
     }
     Ok(())
+}
+
+/// The file a command leaves in an output folder it owns, naming itself.
+pub const FOLDER_MARKER: &str = ".masque";
+
+/// Make `dir` the output folder of `masque COMMAND`, empty: a folder that
+/// command wrote before (its [`FOLDER_MARKER`] names it) is emptied, so
+/// that no file of an earlier run (a sweep, a series step, a subject)
+/// stays beside the new ones and looks current; any other folder that is
+/// not empty is refused unless `force`. A path that is a file is refused.
+/// [`check_folder`] makes the same checks without touching anything, for
+/// before the work.
+pub fn own_folder(dir: &Path, command: &str, force: bool) -> Result<()> {
+    if check_folder(dir, command, force)? {
+        std::fs::remove_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    write_text(&dir.join(FOLDER_MARKER), &format!("{command}\n"))
+}
+
+/// The checks of [`own_folder`], changing nothing; whether the folder holds
+/// files to remove.
+pub fn check_folder(dir: &Path, command: &str, force: bool) -> Result<bool> {
+    if dir.exists() {
+        if !dir.is_dir() {
+            return Err(Error::input(format!(
+                "{}: exists and is not a folder; give a folder for the outputs",
+                dir.display()
+            )));
+        }
+        let empty = std::fs::read_dir(dir)
+            .map_err(|e| Error::io(dir, e))?
+            .next()
+            .is_none();
+        let ours = std::fs::read_to_string(dir.join(FOLDER_MARKER))
+            .is_ok_and(|s| s.trim() == command);
+        if !empty {
+            if !(ours || force) {
+                return Err(Error::input(format!(
+                    "{}: the folder is not empty and was not written by `masque {command}`; \
+                     give a new or empty folder, or --force to replace what it holds",
+                    dir.display()
+                )));
+            }
+            return Ok(true);
+        }
+    }
+    Ok(false)
 }
 
 /// Write a text (JSON, CSV, TOML, Markdown) to `path` atomically.
