@@ -856,18 +856,21 @@ fn output_folders_and_extensions_mean_what_they_say() {
     let (code, _, err) = run(&["phantom", "--subjects", "1", "--level", "2", "--out", s(&mine), "--force"]);
     assert_eq!(code, 0, "{err}");
     assert!(!mine.join("notes.txt").exists() && mine.join("db.toml").exists());
-    // Extensions, refused before any work.
+    // Extensions, refused before any work (and nothing written).
     let skull = db.join("S00/skull.stl");
+    let out = |name: &str| c.dir.join(name);
+    let (g, r, d, x) = (out("g.csv"), out("r.jpg"), out("d.stl"), out("x.stl"));
     for (args, want) in [
-        (vec!["sdf", "--surface", s(&skull), "--spacing", "2", "--out", "g.csv"], ".vti"),
-        (vec!["render", s(&skull), "--out", "r.jpg"], ".png"),
-        (vec!["distance", s(&skull), s(&skull), "--out", "d.stl"], ".vtp"),
-        (vec!["solve", "--mesh", s(&c.mesh), "--problem", "p.toml", "--out", "x.stl"], ".vtu"),
+        (vec!["sdf", "--surface", s(&skull), "--spacing", "2", "--out", s(&g)], ".vti"),
+        (vec!["render", s(&skull), "--out", s(&r)], ".png"),
+        (vec!["distance", s(&skull), s(&skull), "--out", s(&d)], ".vtp"),
+        (vec!["solve", "--mesh", s(&c.mesh), "--problem", "p.toml", "--out", s(&x)], ".vtu"),
     ] {
         let (code, _, err) = run(&args);
         assert_eq!(code, 2, "{args:?}: {err}");
         assert!(err.contains(want), "{args:?}: {err}");
     }
+    assert!([g, r, d, x].iter().all(|p| !p.exists()));
     // A missing folder is created.
     let deep = c.dir.join("new/deeper/b.vtk");
     let (code, _, err) = run(&["convert", s(&c.mesh), s(&deep)]);
