@@ -612,3 +612,31 @@ fn selections_that_cannot_tell_a_slits_sides_apart_are_refused() {
     .unwrap_err();
     assert!(e.contains("takes whole nodes"), "{e}");
 }
+
+/// Landmarks say which surface they are on, and how far from it they lie:
+/// a file without a surface column naming a landmark twice (a skull and a
+/// face row) put the skull row on the skin; a landmark far off the mask was
+/// snapped to the skin without a word.
+#[test]
+fn landmarks_off_their_surface_are_reported_and_ambiguous_files_refused() {
+    use masque::io::landmarks::parse_csv;
+    use masque::osteotomy::landmark_motions;
+    let mesh = bar(&Rotation3::identity(), [2, 2, 4]);
+    let p = plan(
+        "[materials.default]\nE = 0.003\nnu = 0.45\n[[segment]]\nname = \"top\"\n\
+         select = { planes = [ { point = [0, 0, 19.99], normal = [0, 0, 1] } ] }\ntranslate = [0, 0, 1]\n",
+    );
+    let mut model = Model::new(&mesh, &p).unwrap();
+    let u = model.solve(&p.segment).unwrap().displacement;
+    let g = model.bone_displacement(&p.segment);
+    let on = parse_csv("name,x,y,z\nside,10,5,10\nfar,10,5,510\n").unwrap();
+    let m = landmark_motions(&model, &on, &u, &g).unwrap();
+    assert!(m[0].distance_to_skin < 1e-12, "{}", m[0].distance_to_skin);
+    assert!((m[1].distance_to_skin - 490.0).abs() < 1e-9, "{}", m[1].distance_to_skin);
+    let twice = parse_csv("name,x,y,z\nside,10,5,10\nside,10,5,0\n").unwrap();
+    let e = landmark_motions(&model, &twice, &u, &g).unwrap_err().to_string();
+    assert!(e.contains("listed twice"), "{e}");
+    let odd = parse_csv("name,surface,x,y,z\nside,Skull,10,5,10\n").unwrap();
+    let e = landmark_motions(&model, &odd, &u, &g).unwrap_err().to_string();
+    assert!(e.contains("not one of skull"), "{e}");
+}

@@ -16,6 +16,11 @@ pub struct LandmarkMotion {
     pub after: [f64; 3],
     pub displacement: [f64; 3],
     pub magnitude: f64,
+    /// How far the landmark as given lies from the skin (mm): it is moved
+    /// onto the skin's closest point (`before`); more than
+    /// [`OFF_SURFACE_MM`] says it is not on this mask's skin (below the
+    /// neck cut, another subject's, other units).
+    pub distance_to_skin: f64,
     /// The bone's displacement at the bone landmark of the same name, when
     /// the file has one.
     pub bone_displacement: Option<[f64; 3]>,
@@ -24,6 +29,9 @@ pub struct LandmarkMotion {
     /// there is none, or the bone there does not move).
     pub ratio: Option<f64>,
 }
+
+/// A landmark farther than this from its surface (mm) is reported as off it.
+pub const OFF_SURFACE_MM: f64 = 1.0;
 
 /// The soft/hard ratio: the skin displacement along the bone's direction
 /// of motion over the bone's displacement, d·g/|g|² (None where the bone
@@ -45,14 +53,16 @@ impl Located {
     }
 
     /// The closest point to `p` and the nodal `field` interpolated there.
-    fn interpolate(&self, field: &[Vector3<f64>], p: &Point3<f64>) -> (Point3<f64>, Vector3<f64>) {
+    /// The closest point to `p`, its distance, and the nodal `field`
+    /// interpolated there.
+    fn interpolate(&self, field: &[Vector3<f64>], p: &Point3<f64>) -> (Point3<f64>, f64, Vector3<f64>) {
         let c = self.index.closest_point(p);
         let t = self.part.surface.triangles[c.triangle];
         let mut u = Vector3::zeros();
         for k in 0..3 {
             u += field[self.part.to_volume[t[k]]] * c.barycentric[k];
         }
-        (c.point, u)
+        (c.point, c.distance, u)
     }
 }
 
@@ -61,6 +71,34 @@ fn is_bone(l: &Landmark) -> bool {
     l.surface
         .as_deref()
         .is_some_and(|s| s == "skull" || s == "bone")
+}
+
+/// Which surface each landmark is on must be clear: a file without a
+/// `surface` column that names a landmark twice (a skull and a face row, as
+/// the phantom's file has them) would put the skull row on the skin.
+pub fn check_surfaces(landmarks: &[Landmark]) -> Result<()> {
+    if landmarks.iter().any(|l| l.surface.is_some()) {
+        if let Some(l) = landmarks.iter().find(|l| {
+            !matches!(l.surface.as_deref(), Some("skull" | "bone" | "face" | "skin"))
+        }) {
+            return Err(crate::error::Error::input(format!(
+                "landmark '{}': surface '{}' is not one of skull, bone, face, skin",
+                l.name,
+                l.surface.as_deref().unwrap_or("")
+            )));
+        }
+        return Ok(());
+    }
+    for (k, l) in landmarks.iter().enumerate() {
+        if landmarks[..k].iter().any(|o| o.name == l.name) {
+            return Err(crate::error::Error::input(format!(
+                "landmark '{}' is listed twice and the file has no surface column: say which surface each row is on \
+                 (a header name,surface,x,y,z with surface skull or face)",
+                l.name
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// The motion of the skin landmarks (surface `face`/`skin`, or none given)
@@ -72,21 +110,23 @@ pub fn landmark_motions(
     u: &[Vector3<f64>],
     bone_u: &[Vector3<f64>],
 ) -> Result<Vec<LandmarkMotion>> {
+    check_surfaces(landmarks)?;
     let skin = Located::new(model.skin())?;
     let bone = Located::new(model.bone_surface())?;
     let mut out = Vec::new();
     for l in landmarks.iter().filter(|l| !is_bone(l)) {
-        let (at, d) = skin.interpolate(u, &l.point);
+        let (at, off, d) = skin.interpolate(u, &l.point);
         let g = landmarks
             .iter()
             .find(|b| is_bone(b) && b.name == l.name)
-            .map(|b| bone.interpolate(bone_u, &b.point).1);
+            .map(|b| bone.interpolate(bone_u, &b.point).2);
         out.push(LandmarkMotion {
             name: l.name.clone(),
             before: [at.x, at.y, at.z],
             after: [at.x + d.x, at.y + d.y, at.z + d.z],
             displacement: [d.x, d.y, d.z],
             magnitude: d.norm(),
+            distance_to_skin: off,
             bone_displacement: g.map(|g| [g.x, g.y, g.z]),
             ratio: g.and_then(|g| soft_hard_ratio(&d, &g)),
         });

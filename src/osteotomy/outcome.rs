@@ -4,7 +4,7 @@
 //! landmark and sweep tables. [`predict`] computes everything and writes
 //! nothing; [`Outcome::write`] writes it.
 
-use super::landmarks::{landmark_motions, LandmarkMotion};
+use super::landmarks::{landmark_motions, LandmarkMotion, OFF_SURFACE_MM};
 use super::{Model, Plan, Segment, Sweep};
 use crate::error::{Error, Result};
 use crate::fem::post::{self, ElementFields};
@@ -215,6 +215,7 @@ pub fn predict(
     if let Some(s) = sweep {
         s.apply(&plan.segment, s.values[0])?; // names and rotations checked before any work
     }
+    super::landmarks::check_surfaces(landmarks)?;
     say(format!(
         "osteotomy: {} nodes, {} tets; assembling and factorising …",
         mask.vertices.len(),
@@ -241,6 +242,13 @@ pub fn predict(
     } else {
         landmark_motions(&model, landmarks, u, &bone_u)?
     };
+    for l in motions.iter().filter(|l| l.distance_to_skin > OFF_SURFACE_MM) {
+        say(format!(
+            "  warning: landmark '{}' is {:.1} mm from the mask's skin (below the neck cut, another subject's, other units?); \
+             it is followed at its closest skin point",
+            l.name, l.distance_to_skin
+        ));
+    }
     let (sweep_rows, sweep_seconds) = match sweep {
         Some(s) => {
             let t = Instant::now();
@@ -415,7 +423,7 @@ fn optional(x: Option<f64>) -> String {
 /// `landmarks.csv`: each skin landmark before and after, its displacement,
 /// the bone's at the bone landmark of the same name, the soft/hard ratio.
 fn landmark_csv(m: &[LandmarkMotion]) -> String {
-    let mut s = String::from("name,x,y,z,x_after,y_after,z_after,ux,uy,uz,magnitude,bone_ux,bone_uy,bone_uz,soft_hard_ratio\n");
+    let mut s = String::from("name,x,y,z,x_after,y_after,z_after,ux,uy,uz,magnitude,bone_ux,bone_uy,bone_uz,soft_hard_ratio,distance_to_skin\n");
     for l in m {
         let b = l.bone_displacement.map_or(",,".to_string(), |b| {
             format!("{:.6},{:.6},{:.6}", b[0], b[1], b[2])
@@ -425,10 +433,11 @@ fn landmark_csv(m: &[LandmarkMotion]) -> String {
         let [ux, uy, uz] = l.displacement;
         let _ = writeln!(
             s,
-            "{},{x:.6},{y:.6},{z:.6},{xa:.6},{ya:.6},{za:.6},{ux:.6},{uy:.6},{uz:.6},{:.6},{b},{}",
+            "{},{x:.6},{y:.6},{z:.6},{xa:.6},{ya:.6},{za:.6},{ux:.6},{uy:.6},{uz:.6},{:.6},{b},{},{:.6}",
             l.name,
             l.magnitude,
-            optional(l.ratio)
+            optional(l.ratio),
+            l.distance_to_skin
         );
     }
     s
