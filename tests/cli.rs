@@ -221,6 +221,14 @@ fn bad_problems_exit_2_without_output() {
         &format!("{mat}[[dirichlet]]\nselect = {{ nodes = \"empty.txt\" }}\n"),
         "lists no node",
     );
+    // One fixed node leaves the rotations about it free: |u| ~ 1e13, exit 0.
+    std::fs::write(c.dir.join("one.txt"), "0\n").unwrap();
+    expect_bad_problem(
+        &c,
+        "one_node",
+        &format!("{mat}[[dirichlet]]\nselect = {{ nodes = \"one.txt\" }}\n[[traction]]\nselect = {{ all = true }}\nvector = [0, 0, 0.001]\n"),
+        "leave 3 rigid motion(s)",
+    );
     // A blended plane is not a whole-node selection.
     expect_bad_problem(
         &c,
@@ -246,15 +254,37 @@ fn problem_selections_agree_with_each_other() {
     let top = "[[traction]]\nselect = { half_space = { point = [0, 0, 20], normal = [0, 0, 1] } }\nvector = [0, 0, 0.001]\n";
     let solve = |name: &str, select: &str| -> String {
         let prob = c.dir.join(format!("{name}.toml"));
-        std::fs::write(&prob, format!("{mat}[[dirichlet]]\nselect = {select}\n{top}")).unwrap();
+        std::fs::write(
+            &prob,
+            format!("{mat}[[dirichlet]]\nselect = {select}\n{top}"),
+        )
+        .unwrap();
         let out = c.dir.join(format!("{name}.vtu"));
-        let (code, json, err) = run(&["solve", "--mesh", s(&c.mesh), "--problem", s(&prob), "--out", s(&out), "--json"]);
+        let (code, json, err) = run(&[
+            "solve",
+            "--mesh",
+            s(&c.mesh),
+            "--problem",
+            s(&prob),
+            "--out",
+            s(&out),
+            "--json",
+        ]);
         assert_eq!(code, 0, "{name}: {err}");
         let r: serde_json::Value = serde_json::from_str(&json).unwrap();
         format!("{} {}", r["constrained_dofs"], r["max_displacement"])
     };
-    let reference = solve("half", "{ half_space = { point = [0, 0, 0], normal = [0, 0, -1] } }");
-    assert_eq!(solve("planes", "{ planes = [ { point = [0, 0, 0], normal = [0, 0, -1] } ] }"), reference);
+    let reference = solve(
+        "half",
+        "{ half_space = { point = [0, 0, 0], normal = [0, 0, -1] } }",
+    );
+    assert_eq!(
+        solve(
+            "planes",
+            "{ planes = [ { point = [0, 0, 0], normal = [0, 0, -1] } ] }"
+        ),
+        reference
+    );
     assert_eq!(solve("nodes", "{ nodes = \"bottom.txt\" }"), reference);
 }
 
@@ -812,13 +842,42 @@ fn osteotomy_predicts_the_skin_and_refuses_bad_plans() {
 fn values_outside_their_meaning_are_refused() {
     let c = bar();
     let tet = c.dir.join("tet.obj");
-    std::fs::write(&tet, "v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 10\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n").unwrap();
+    std::fs::write(
+        &tet,
+        "v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 10\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
+    )
+    .unwrap();
     let png = c.dir.join("r.png");
     let wrapped = c.dir.join("w.vtp");
     for (args, want) in [
-        (vec!["render", s(&c.mesh), "--range", "2", "0", "--out", s(&png)], "lower first"),
-        (vec!["wrap", "--input", s(&tet), "--step", "5", "--out", s(&wrapped)], "outside (0, 0.1]"),
-        (vec!["wrap", "--input", s(&tet), "--iterations", "0", "--out", s(&wrapped)], "at least 1"),
+        (
+            vec!["render", s(&c.mesh), "--range", "2", "0", "--out", s(&png)],
+            "lower first",
+        ),
+        (
+            vec![
+                "wrap",
+                "--input",
+                s(&tet),
+                "--step",
+                "5",
+                "--out",
+                s(&wrapped),
+            ],
+            "outside (0, 0.1]",
+        ),
+        (
+            vec![
+                "wrap",
+                "--input",
+                s(&tet),
+                "--iterations",
+                "0",
+                "--out",
+                s(&wrapped),
+            ],
+            "at least 1",
+        ),
     ] {
         let (code, _, err) = run(&args);
         assert_eq!(code, 2, "{args:?}: {err}");
@@ -837,7 +896,16 @@ fn output_folders_and_extensions_mean_what_they_say() {
     let c = bar();
     let db = c.dir.join("db");
     let phantom = |n: &str, extra: &[&str]| {
-        let mut args = vec!["phantom", "--subjects", n, "--level", "2", "--out", s(&db), "--json"];
+        let mut args = vec![
+            "phantom",
+            "--subjects",
+            n,
+            "--level",
+            "2",
+            "--out",
+            s(&db),
+            "--json",
+        ];
         args.extend_from_slice(extra);
         run(&args)
     };
@@ -845,15 +913,38 @@ fn output_folders_and_extensions_mean_what_they_say() {
     assert!(db.join("S01").is_dir());
     let (code, _, err) = phantom("1", &[]);
     assert_eq!(code, 0, "{err}");
-    assert!(db.join("S00").is_dir() && !db.join("S01").exists(), "a stale subject stayed");
+    assert!(
+        db.join("S00").is_dir() && !db.join("S01").exists(),
+        "a stale subject stayed"
+    );
     // Someone else's folder: refused, untouched; --force replaces it.
     let mine = c.dir.join("mine");
     std::fs::create_dir_all(&mine).unwrap();
     std::fs::write(mine.join("notes.txt"), "keep").unwrap();
-    let (code, _, err) = run(&["phantom", "--subjects", "1", "--level", "2", "--out", s(&mine)]);
+    let (code, _, err) = run(&[
+        "phantom",
+        "--subjects",
+        "1",
+        "--level",
+        "2",
+        "--out",
+        s(&mine),
+    ]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("not empty") && mine.join("notes.txt").exists(), "{err}");
-    let (code, _, err) = run(&["phantom", "--subjects", "1", "--level", "2", "--out", s(&mine), "--force"]);
+    assert!(
+        err.contains("not empty") && mine.join("notes.txt").exists(),
+        "{err}"
+    );
+    let (code, _, err) = run(&[
+        "phantom",
+        "--subjects",
+        "1",
+        "--level",
+        "2",
+        "--out",
+        s(&mine),
+        "--force",
+    ]);
     assert_eq!(code, 0, "{err}");
     assert!(!mine.join("notes.txt").exists() && mine.join("db.toml").exists());
     // Extensions, refused before any work (and nothing written).
@@ -861,10 +952,35 @@ fn output_folders_and_extensions_mean_what_they_say() {
     let out = |name: &str| c.dir.join(name);
     let (g, r, d, x) = (out("g.csv"), out("r.jpg"), out("d.stl"), out("x.stl"));
     for (args, want) in [
-        (vec!["sdf", "--surface", s(&skull), "--spacing", "2", "--out", s(&g)], ".vti"),
+        (
+            vec![
+                "sdf",
+                "--surface",
+                s(&skull),
+                "--spacing",
+                "2",
+                "--out",
+                s(&g),
+            ],
+            ".vti",
+        ),
         (vec!["render", s(&skull), "--out", s(&r)], ".png"),
-        (vec!["distance", s(&skull), s(&skull), "--out", s(&d)], ".vtp"),
-        (vec!["solve", "--mesh", s(&c.mesh), "--problem", "p.toml", "--out", s(&x)], ".vtu"),
+        (
+            vec!["distance", s(&skull), s(&skull), "--out", s(&d)],
+            ".vtp",
+        ),
+        (
+            vec![
+                "solve",
+                "--mesh",
+                s(&c.mesh),
+                "--problem",
+                "p.toml",
+                "--out",
+                s(&x),
+            ],
+            ".vtu",
+        ),
     ] {
         let (code, _, err) = run(&args);
         assert_eq!(code, 2, "{args:?}: {err}");

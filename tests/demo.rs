@@ -89,6 +89,33 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
         .find(|x| x["landmark"] == "labrale_superius")
         .unwrap();
     assert_eq!(ls.magnitude, num(reported, &["skin_displacement"]));
+    // A descent that takes no step from a template off the target is an
+    // error, not a "matched" mesh equal to the template: S00's mask onto
+    // S01's with the skull left out of the load made 0 iterations, error
+    // 2.66 → 2.66, exit 0.
+    {
+        use masque::geometry::{Domain, SignMethod, SignedDistance};
+        use masque::matching::{match_shape, target_grid, GridSpacing, MatchOptions};
+        let s1 = &db.subject[1];
+        let surface = |rel: &str| {
+            let mut m = masque::io::read_surface(&db.path(rel)).unwrap();
+            masque::mesh::topology::merge_duplicate_vertices(&mut m, 0.0);
+            SignedDistance::new(&m, SignMethod::Pseudonormal).unwrap()
+        };
+        let dom = Domain::between(surface(&s1.face), surface(&s1.skull)).unwrap();
+        let grid = target_grid(&dom, &mask, GridSpacing::Divisions(150.0)).unwrap();
+        let skull_out = MatchOptions {
+            exclude_patches: vec![masque::mesh::labels::SKULL],
+            max_iterations: 20,
+            ..Default::default()
+        };
+        let e = match_shape(&mask, &grid, &skull_out, &|_| {}).err();
+        assert!(
+            e.as_ref()
+                .is_some_and(|e| e.to_string().contains("no step lowered J")),
+            "{e:?}"
+        );
+    }
     // The library's geometry stage reproduces the report's, number for number.
     let g = masque::demo::geometry::geometry_stage(dir.path()).unwrap();
     assert_eq!(

@@ -466,7 +466,10 @@ fn check_unknown_units(name: &str, shape: &TriMesh, s: f64) {
             "{name} at scale {s}: scale {} (expected {scale}, relative error {rel:.1e}), rotation off by {angle:.3}°",
             r.transform.scale
         );
-        assert!(r.rms_final <= r.rms_initial, "{name}: worse than the identity");
+        assert!(
+            r.rms_final <= r.rms_initial,
+            "{name}: worse than the identity"
+        );
         assert!(r.relative_rms() < 1e-6, "{name}: {}", r.relative_rms());
     }
 }
@@ -513,7 +516,10 @@ fn rigid_icp_is_never_worse_than_the_identity() {
     for (moving, fixed) in [(&small, &big), (&big, &small)] {
         let r = align(moving, fixed, IcpOptions::default()).unwrap();
         assert!(r.rms_final <= r.rms_initial, "{r:?}");
-        assert!(r.relative_rms() > 0.05, "the remaining gap is reported: {r:?}");
+        assert!(
+            r.relative_rms() > 0.05,
+            "the remaining gap is reported: {r:?}"
+        );
     }
 }
 
@@ -527,7 +533,11 @@ fn an_inward_surface_is_taken_turned_outward() {
     let mut inward = outward.clone();
     inward.flip();
     assert!(inward.signed_volume() < 0.0);
-    let probes = [Point3::new(1.0, 2.0, 3.0), Point3::new(9.0, 2.0, 3.0), Point3::new(30.0, 0.0, 0.0)];
+    let probes = [
+        Point3::new(1.0, 2.0, 3.0),
+        Point3::new(9.0, 2.0, 3.0),
+        Point3::new(30.0, 0.0, 0.0),
+    ];
     for method in [SignMethod::WindingNumber, SignMethod::Pseudonormal] {
         let a = SignedDistance::new(&outward, method).unwrap();
         let b = SignedDistance::new(&inward, method).unwrap();

@@ -240,7 +240,9 @@ fn matching_onto_a_target_in_metres_is_the_match_in_mm_scaled() {
         *p = Point3::from(p.coords * 10.0);
     }
     let lumpy = |s: f64| {
-        radial(3, |u| s * 11.0 * (1.0 + 0.2 * u.x * u.x - 0.1 * u.z + 0.15 * u.x * u.y))
+        radial(3, |u| {
+            s * 11.0 * (1.0 + 0.2 * u.x * u.x - 0.1 * u.z + 0.15 * u.x * u.y)
+        })
     };
     let opts = OntoOptions {
         matching: MatchOptions {
@@ -259,13 +261,19 @@ fn matching_onto_a_target_in_metres_is_the_match_in_mm_scaled() {
     let scale = m.alignment.as_ref().unwrap().transform.scale
         / mm.alignment.as_ref().unwrap().transform.scale;
     // ICP stops on a relative tolerance, so the two poses agree to about it.
-    assert!((scale / 0.001 - 1.0).abs() < 1e-3, "alignment scale ratio {scale}");
+    assert!(
+        (scale / 0.001 - 1.0).abs() < 1e-3,
+        "alignment scale ratio {scale}"
+    );
     // Both descents reach the same error (the last polishing steps, at
     // 1e-4 of the start, may differ by an iteration or two).
     let ratio = m.matched.report.final_error / mm.matched.report.final_error;
     assert!((ratio / 0.001 - 1.0).abs() < 0.1, "error ratio {ratio}");
     let initial = m.matched.report.initial_error / mm.matched.report.initial_error;
-    assert!((initial / 0.001 - 1.0).abs() < 1e-3, "initial error ratio {initial}");
+    assert!(
+        (initial / 0.001 - 1.0).abs() < 1e-3,
+        "initial error ratio {initial}"
+    );
     assert!(mm.matched.report.final_error < 0.05 * mm.matched.report.initial_error);
     assert_eq!(m.matched.report.inverted, 0);
 }

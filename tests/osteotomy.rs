@@ -588,9 +588,15 @@ fn selections_that_cannot_tell_a_slits_sides_apart_are_refused() {
             .and_then(|p| Model::new(&mesh, &p).map(|_| ()))
             .map_err(|e| e.to_string())
     };
-    for select in ["{ nodes = \"upper.txt\" }", "{ label = { name = \"up\", value = 1 } }"] {
+    for select in [
+        "{ nodes = \"upper.txt\" }",
+        "{ label = { name = \"up\", value = 1 } }",
+    ] {
         let e = run(select, slit).unwrap_err();
-        assert!(e.contains("splits it into a copy on each side"), "{select}: {e}");
+        assert!(
+            e.contains("splits it into a copy on each side"),
+            "{select}: {e}"
+        );
         // Without the fissure the same selection is fine.
         run(select, "").unwrap();
     }
@@ -632,11 +638,19 @@ fn landmarks_off_their_surface_are_reported_and_ambiguous_files_refused() {
     let on = parse_csv("name,x,y,z\nside,10,5,10\nfar,10,5,510\n").unwrap();
     let m = landmark_motions(&model, &on, &u, &g).unwrap();
     assert!(m[0].distance_to_skin < 1e-12, "{}", m[0].distance_to_skin);
-    assert!((m[1].distance_to_skin - 490.0).abs() < 1e-9, "{}", m[1].distance_to_skin);
+    assert!(
+        (m[1].distance_to_skin - 490.0).abs() < 1e-9,
+        "{}",
+        m[1].distance_to_skin
+    );
     let twice = parse_csv("name,x,y,z\nside,10,5,10\nside,10,5,0\n").unwrap();
-    let e = landmark_motions(&model, &twice, &u, &g).unwrap_err().to_string();
+    let e = landmark_motions(&model, &twice, &u, &g)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("listed twice"), "{e}");
     let odd = parse_csv("name,surface,x,y,z\nside,Skull,10,5,10\n").unwrap();
-    let e = landmark_motions(&model, &odd, &u, &g).unwrap_err().to_string();
+    let e = landmark_motions(&model, &odd, &u, &g)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("not one of skull"), "{e}");
 }

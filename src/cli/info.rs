@@ -75,9 +75,13 @@ fn surface_info(m: TriMesh) -> SurfaceInfo {
         components,
         area: m.area(),
         enclosed_volume: topo.watertight.then(|| merged.signed_volume()),
-        facing: topo
-            .watertight
-            .then(|| if merged.signed_volume() < 0.0 { "inward" } else { "outward" }),
+        facing: topo.watertight.then(|| {
+            if merged.signed_volume() < 0.0 {
+                "inward"
+            } else {
+                "outward"
+            }
+        }),
         topology: topo,
         patches: masque::mesh::labels::present(m.patches.iter().copied()),
         point_data: names(&m.data.point),

@@ -8,7 +8,7 @@
 
 use super::assembly::DofPattern;
 use crate::error::{Error, Result};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Point3, Vector3};
 
 /// Prescribed values per dof (None = free).
 #[derive(Clone, Debug)]
@@ -55,6 +55,46 @@ impl Dirichlet {
 
     pub fn value(&self, dof: usize) -> Option<f64> {
         self.values[dof]
+    }
+
+    /// How many rigid motions of a body with nodes `x` these constraints
+    /// leave free (0 to 6): with none left free and no α term the stiffness
+    /// is positive definite. The six rigid modes (three translations, three
+    /// rotations about the centroid, scaled by the body's size) restricted
+    /// to the constrained dofs form a matrix C; the modes it does not see are
+    /// the null space of CᵀC (eigenvalues below 1e-10 of the largest
+    /// possible, one per constrained dof). One fixed node leaves the three
+    /// rotations about it free (the solve then gave |u| ~ 1e13).
+    pub fn free_rigid_motions(&self, x: &[Point3<f64>]) -> usize {
+        let n = x.len().max(1) as f64;
+        let c = x.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
+        let size = x
+            .iter()
+            .map(|p| (p.coords - c).norm())
+            .fold(0.0, f64::max)
+            .max(f64::MIN_POSITIVE);
+        let mut ctc = nalgebra::Matrix6::<f64>::zeros();
+        let mut count: f64 = 0.0;
+        for (dof, v) in self.values.iter().enumerate() {
+            if v.is_none() {
+                continue;
+            }
+            let (i, r) = (dof / 3, dof % 3);
+            let d = (x[i].coords - c) / size;
+            let e = Vector3::ith(r, 1.0);
+            // Component r of each mode at node i: translations e_k, rotations e_k × d.
+            let row = nalgebra::Vector6::from_fn(|k, _| {
+                if k < 3 {
+                    e[k]
+                } else {
+                    Vector3::ith(k - 3, 1.0).cross(&d)[r]
+                }
+            });
+            ctc += row * row.transpose();
+            count += 1.0;
+        }
+        let ev = ctc.symmetric_eigenvalues();
+        ev.iter().filter(|&&l| l <= 1e-10 * count.max(1.0)).count()
     }
 
     /// Apply to the upper-triangular `values` and the `rhs` in place.

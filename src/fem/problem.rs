@@ -105,9 +105,26 @@ impl Problem {
         let mut p: Problem = toml::from_str(text)
             .map_err(|e| Error::input(format!("{source}: {}", e.to_string().trim_end())))?;
         let named = |kind: &'static str| move |(k, s)| (format!("{source}: {kind}[{k}]"), s);
-        let selections = (p.dirichlet.iter_mut().map(|d| &mut d.select).enumerate().map(named("dirichlet")))
-            .chain(p.pressure.iter_mut().map(|d| &mut d.select).enumerate().map(named("pressure")))
-            .chain(p.traction.iter_mut().map(|d| &mut d.select).enumerate().map(named("traction")));
+        let selections = (p
+            .dirichlet
+            .iter_mut()
+            .map(|d| &mut d.select)
+            .enumerate()
+            .map(named("dirichlet")))
+        .chain(
+            p.pressure
+                .iter_mut()
+                .map(|d| &mut d.select)
+                .enumerate()
+                .map(named("pressure")),
+        )
+        .chain(
+            p.traction
+                .iter_mut()
+                .map(|d| &mut d.select)
+                .enumerate()
+                .map(named("traction")),
+        );
         for (what, s) in selections {
             s.resolve_files(base, &what)?;
         }
@@ -119,9 +136,8 @@ impl Problem {
     /// solution reported as max |u| = 0).
     fn check_finite(&self) -> Result<()> {
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-        let bad = |what: String, v: &[f64]| {
-            Err(Error::input(format!("{what}: {v:?} is not finite")))
-        };
+        let bad =
+            |what: String, v: &[f64]| Err(Error::input(format!("{what}: {v:?} is not finite")));
         for (k, d) in self.dirichlet.iter().enumerate() {
             if !finite(&d.displacement) {
                 return bad(format!("dirichlet[{k}]: displacement"), &d.displacement);
@@ -217,6 +233,14 @@ pub fn setup(problem: &Problem, mesh: &TetMesh) -> Result<Setup> {
             "the problem is singular: no [[dirichlet]] set and alpha = 0 leave rigid motions free; \
              add a Dirichlet set or alpha > 0",
         ));
+    }
+    let free = dirichlet.free_rigid_motions(&mesh.vertices);
+    if free > 0 && problem.alpha == 0.0 {
+        return Err(Error::input(format!(
+            "the problem is singular: the [[dirichlet]] sets leave {free} rigid motion(s) of the mesh free \
+             (one fixed node leaves it free to turn about that node, nodes on a line to turn about the line); \
+             fix more nodes, not all on one line, or add alpha > 0"
+        )));
     }
     Ok(Setup {
         lame,

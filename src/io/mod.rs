@@ -266,8 +266,8 @@ pub fn check_folder(dir: &Path, command: &str, force: bool) -> Result<bool> {
             .map_err(|e| Error::io(dir, e))?
             .next()
             .is_none();
-        let ours = std::fs::read_to_string(dir.join(FOLDER_MARKER))
-            .is_ok_and(|s| s.trim() == command);
+        let ours =
+            std::fs::read_to_string(dir.join(FOLDER_MARKER)).is_ok_and(|s| s.trim() == command);
         if !empty {
             if !(ours || force) {
                 return Err(Error::input(format!(

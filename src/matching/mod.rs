@@ -26,7 +26,7 @@ use descent::{Descent, Step};
 pub use onto::{concatenate, match_onto, OntoOptions, SurfaceMatch};
 pub use target::{target_grid, GridSpacing};
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::geometry::Grid;
 use crate::mesh::{quality, TetMesh};
 use nalgebra::{Point3, Vector3};
@@ -210,5 +210,18 @@ pub fn match_shape(
             }
         }
     }
-    Ok(descent.finish(history, stop_reason, t0))
+    let matched = descent.finish(history, stop_reason, t0);
+    // A descent that could take no step from a template that is not on the
+    // target returned it unchanged as "matched" (a mask with its skull left
+    // out of the load: the face's pull alone lowers no J).
+    let r = &matched.report;
+    if r.iterations == 0 && r.initial_error > target.spacing {
+        return Err(Error::input(format!(
+            "no step lowered J from the start ({}); the template's boundary error stays {:.4}: \
+             the load does not move it towards the target — are the faces that must reach the target \
+             among the excluded patches {:?}?",
+            r.stop_reason, r.initial_error, opts.exclude_patches
+        )));
+    }
+    Ok(matched)
 }

@@ -411,7 +411,11 @@ fn patch_nodes(mesh: &TetMesh, k: i32, what: &str) -> Result<Vec<bool>> {
 
 /// The point data `name` (one component), named in errors with what the
 /// mesh has instead.
-pub(crate) fn scalar_point_data<'m>(mesh: &'m TetMesh, name: &str, what: &str) -> Result<&'m DataArray> {
+pub(crate) fn scalar_point_data<'m>(
+    mesh: &'m TetMesh,
+    name: &str,
+    what: &str,
+) -> Result<&'m DataArray> {
     let a = mesh.data.point(name).ok_or_else(|| {
         let names: Vec<&str> = mesh.data.point.iter().map(|a| a.name.as_str()).collect();
         Error::input(format!(

@@ -32,7 +32,10 @@ pub fn on_bone(sel: &Select, ctx: &Context, bone: &[bool], what: &str) -> Result
 /// the user had, and both copies inherit its label and weight: the lower
 /// lip would follow the maxilla. Refused, with what to do instead.
 fn check_split(sel: &Select, w: &[f64], copies: &[(usize, usize)], what: &str) -> Result<()> {
-    if !matches!(sel, Select::Nodes(_) | Select::Label { .. } | Select::Weight(_)) {
+    if !matches!(
+        sel,
+        Select::Nodes(_) | Select::Label { .. } | Select::Weight(_)
+    ) {
         return Ok(());
     }
     match copies.iter().find(|&&(c, o)| w[c] > 0.0 || w[o] > 0.0) {

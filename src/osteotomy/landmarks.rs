@@ -55,7 +55,11 @@ impl Located {
     /// The closest point to `p` and the nodal `field` interpolated there.
     /// The closest point to `p`, its distance, and the nodal `field`
     /// interpolated there.
-    fn interpolate(&self, field: &[Vector3<f64>], p: &Point3<f64>) -> (Point3<f64>, f64, Vector3<f64>) {
+    fn interpolate(
+        &self,
+        field: &[Vector3<f64>],
+        p: &Point3<f64>,
+    ) -> (Point3<f64>, f64, Vector3<f64>) {
         let c = self.index.closest_point(p);
         let t = self.part.surface.triangles[c.triangle];
         let mut u = Vector3::zeros();
@@ -79,7 +83,10 @@ fn is_bone(l: &Landmark) -> bool {
 pub fn check_surfaces(landmarks: &[Landmark]) -> Result<()> {
     if landmarks.iter().any(|l| l.surface.is_some()) {
         if let Some(l) = landmarks.iter().find(|l| {
-            !matches!(l.surface.as_deref(), Some("skull" | "bone" | "face" | "skin"))
+            !matches!(
+                l.surface.as_deref(),
+                Some("skull" | "bone" | "face" | "skin")
+            )
         }) {
             return Err(crate::error::Error::input(format!(
                 "landmark '{}': surface '{}' is not one of skull, bone, face, skin",

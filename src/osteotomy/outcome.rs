@@ -242,7 +242,10 @@ pub fn predict(
     } else {
         landmark_motions(&model, landmarks, u, &bone_u)?
     };
-    for l in motions.iter().filter(|l| l.distance_to_skin > OFF_SURFACE_MM) {
+    for l in motions
+        .iter()
+        .filter(|l| l.distance_to_skin > OFF_SURFACE_MM)
+    {
         say(format!(
             "  warning: landmark '{}' is {:.1} mm from the mask's skin (below the neck cut, another subject's, other units?); \
              it is followed at its closest skin point",

@@ -146,7 +146,8 @@ impl Plan {
             s.select.resolve_files(base, &what)?;
         }
         for (k, s) in p.sliding.iter_mut().enumerate() {
-            s.select.resolve_files(base, &format!("{source}: sliding[{k}]"))?;
+            s.select
+                .resolve_files(base, &format!("{source}: sliding[{k}]"))?;
         }
         Ok(p)
     }
