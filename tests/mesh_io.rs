@@ -386,8 +386,20 @@ fn writes_are_atomic_and_leave_no_temporary_files() {
         .map(|e| e.unwrap().file_name())
         .collect();
     assert_eq!(names.len(), 1, "{names:?}");
-    // Writing into a missing directory fails without creating anything.
-    assert!(io::write_tet_mesh(&dir.path().join("no/such/dir.vtu"), &labelled_box()).is_err());
+    // A missing folder is created (every command the same way) …
+    let deep = dir.path().join("no/such/dir.vtu");
+    io::write_tet_mesh(&deep, &labelled_box()).unwrap();
+    assert_eq!(std::fs::read_dir(deep.parent().unwrap()).unwrap().count(), 1);
+    // … and a write that cannot happen (a folder where a file stands) fails,
+    // naming the path, and leaves nothing behind.
+    let blocked = p.join("x.vtu");
+    let e = io::write_tet_mesh(&blocked, &labelled_box()).unwrap_err();
+    assert!(e.to_string().contains("a.vtu"), "{e}");
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names.len(), 2, "{names:?}");
 }
 
 #[test]
