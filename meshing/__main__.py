@@ -65,8 +65,11 @@ def main(argv=None):
         q = mesh.quality(p, t)
         if q["inverted"]:
             raise MeshingError(f"the {a.engine} mesh has {q['inverted']} inverted tets")
-        a.out.parent.mkdir(parents=True, exist_ok=True)
-        mesh.write_vtu(a.out, p, t, f, lab)
+        try:
+            a.out.parent.mkdir(parents=True, exist_ok=True)
+            mesh.write_vtu(a.out, p, t, f, lab)
+        except OSError as e:  # a read-only folder: a message, not a traceback
+            raise MeshingError(f"{a.out}: cannot write it ({e.strerror or e})") from None
     except MeshingError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -106,7 +109,13 @@ def _convert(a):
             if c.data.size and (c.data.min() < 0 or c.data.max() >= len(m.points)):
                 raise MeshingError(f"{a.input}: a {c.type} cell refers to a point that does not exist")
         try:
+            a.output.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise MeshingError(f"{a.output.parent}: cannot create the folder ({e.strerror or e})") from None
+        try:
             meshio.write(str(a.output), m)
+        except OSError as e:
+            raise MeshingError(f"{a.output}: cannot write it ({e.strerror or e})") from None
         except Exception as e:
             if a.output.exists():
                 a.output.unlink()

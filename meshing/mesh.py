@@ -1,6 +1,7 @@
 """Tet meshes of a mask (between a closed skull and a closed skin) or of a
 closed surface's inside, by TetGen or fTetWild; boundary faces labelled
 (1 skull, 2 face); quality measured; written as masque's `.vtu`."""
+import sys
 import time
 
 import meshio
@@ -70,10 +71,23 @@ def _finish(points, tets):
     return points[used], remap[tets]
 
 
+def warn_if_sizes_differ(skull, skin):
+    """A skull in metres inside a skin in mm is nested, and would be meshed
+    without a word: say so when the two differ in size by more than 10×."""
+    def size(s):
+        return float(np.linalg.norm(s.v.max(axis=0) - s.v.min(axis=0)))
+
+    a, b = size(skull), size(skin)
+    if min(a, b) > 0 and max(a, b) / min(a, b) > 10:
+        print(f"warning: {skull.name} is {a:.4g} across and {skin.name} {b:.4g}: "
+              f"their sizes differ {max(a, b) / min(a, b):.0f}×; are they in the same units (mm)?", file=sys.stderr)
+
+
 def mask(skull, skin, engine="tetgen", max_volume=None, edge_length=None):
     """The tissue between `skull` and `skin` (Surface objects)."""
     for s in (skull, skin):
-        check_closed(s)
+        check_closed(s, engine)
+    warn_if_sizes_differ(skull, skin)
     skull, skin = skull.outward(), skin.outward()
     w = skin.winding(skull.v[:: max(1, len(skull.v) // 200)])
     if np.any(w < 0.5):
@@ -144,7 +158,7 @@ def mask_cut(skull, skin, point, normal, max_volume=None):
 
 def volume(surface, engine="tetgen", max_volume=None, edge_length=None, label=SKULL):
     """The inside of a closed surface."""
-    check_closed(surface)
+    check_closed(surface, engine)
     surface = surface.outward()
     t0 = time.perf_counter()
     if engine == "tetgen":

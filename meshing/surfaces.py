@@ -98,17 +98,21 @@ def read(path, name=None):
     return Surface(uniq, t[keep], name)
 
 
-def check_closed(s):
-    """Raise unless every edge has exactly two triangles, used once in each direction."""
+def check_closed(s, engine="tetgen"):
+    """Raise unless every edge has exactly two triangles, used once in each
+    direction. The advice depends on the engine: fTetWild is the remedy for
+    TetGen's failures, not for its own (it answered "try --engine tetwild"
+    to a tetwild run)."""
     e = np.vstack([s.t[:, [0, 1]], s.t[:, [1, 2]], s.t[:, [2, 0]]])
     key = np.sort(e, axis=1)
     _, counts = np.unique(key, axis=0, return_counts=True)
+    other = "" if engine == "tetwild" else ", or use --engine tetwild"
     if np.any(counts == 1):
         raise MeshingError(f"{s.name}: the surface is open ({int((counts == 1).sum())} boundary edges); "
-                           "a closed surface is needed (close it, e.g. with `masque wrap`, or use --engine tetwild)")
+                           f"a closed surface is needed (close it, e.g. with `masque wrap`{other})")
     if np.any(counts > 2):
         raise MeshingError(f"{s.name}: the surface is non-manifold ({int((counts > 2).sum())} edges with more than "
-                           "two triangles); try --engine tetwild")
+                           f"two triangles); repair it (e.g. `masque wrap` gives a closed manifold surface){other}")
     _, dcounts = np.unique(e, axis=0, return_counts=True)
     if np.any(dcounts > 1):
         raise MeshingError(f"{s.name}: the triangles are not consistently oriented")

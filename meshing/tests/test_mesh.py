@@ -252,3 +252,28 @@ def test_scaled_jacobian_is_vtks():
     # Corner 0: det 0.1, edges 1·1·0.1 → 1; the largest product is at corner 1 or 2: |1|·√2·√1.01.
     expect = s * 0.1 / (1.0 * s * np.sqrt(1.01))
     assert abs(mesh.quality(q, np.array([[0, 1, 2, 3]]))["min_scaled_jacobian"] - expect) < 1e-12
+
+
+@needs_tetgen
+def test_meshing_errors_say_what_to_do(tmp_path, capsys):
+    """Issue 24 item 11: advice that fits the engine, a message (not a
+    traceback) for an unwritable output, a convert into a new folder, and a
+    warning for a skull and a skin of different units."""
+    sphere = icosphere(2, 10.0)
+    open_s = surfaces.Surface(sphere.v, sphere.t[1:], "open sphere")
+    with pytest.raises(MeshingError) as e:
+        mesh.volume(open_s, "tetwild")
+    assert "open" in str(e.value) and "--engine tetwild" not in str(e.value)
+    with pytest.raises(MeshingError) as e:
+        mesh.volume(open_s, "tetgen")
+    assert "--engine tetwild" in str(e.value)
+    skull, skin = write_stl(tmp_path / "skull.stl", icosphere(2, 10.0)), write_stl(tmp_path / "skin.stl", icosphere(2, 20.0))
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    assert main(["mask", "--skull", str(skull), "--skin", str(skin), "--out", str(blocker / "m.vtu")]) == 2
+    assert "cannot write it" in capsys.readouterr().err
+    out = tmp_path / "new" / "deeper" / "skin.vtk"
+    assert main(["convert", str(skin), str(out)]) == 0 and out.exists()
+    tiny = write_stl(tmp_path / "tiny.stl", icosphere(2, 0.01))
+    main(["mask", "--skull", str(tiny), "--skin", str(skin), "--out", str(tmp_path / "units.vtu")])
+    assert "same units" in capsys.readouterr().err
