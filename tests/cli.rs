@@ -993,3 +993,64 @@ fn output_folders_and_extensions_mean_what_they_say() {
     assert_eq!(code, 0, "{err}");
     assert!(deep.exists());
 }
+
+/// Friction a new user met: `sdf --points` with a header line, `--spacing
+/// -1` (parsed as a flag) and `--spacing 0` (blamed on --margin), and
+/// `convert` from STL writing a soup.
+#[test]
+fn sdf_and_convert_take_what_users_give() {
+    let c = bar();
+    let tet = c.dir.join("tet.obj");
+    std::fs::write(
+        &tet,
+        "v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 10\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
+    )
+    .unwrap();
+    let stl = c.dir.join("tet.stl");
+    assert_eq!(run(&["convert", s(&tet), s(&stl)]).0, 0);
+    let back = c.dir.join("back.obj");
+    assert_eq!(run(&["convert", s(&stl), s(&back)]).0, 0);
+    let text = std::fs::read_to_string(&back).unwrap();
+    assert_eq!(
+        text.lines().filter(|l| l.starts_with("v ")).count(),
+        4,
+        "an STL soup was written as is"
+    );
+    let pts = c.dir.join("p.csv");
+    std::fs::write(&pts, "x,y,z\n1,1,1\n").unwrap();
+    let out = c.dir.join("d.csv");
+    let (code, _, err) = run(&[
+        "sdf",
+        "--surface",
+        s(&tet),
+        "--points",
+        s(&pts),
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let d: f64 = std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .nth(3)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((d + 1.0).abs() < 1e-12, "{d}");
+    for h in ["-1", "0"] {
+        let (code, _, err) = run(&[
+            "sdf",
+            "--surface",
+            s(&tet),
+            "--spacing",
+            h,
+            "--out",
+            s(&c.dir.join("g.vti")),
+        ]);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains("positive length"), "{err}");
+    }
+}

@@ -389,7 +389,10 @@ fn writes_are_atomic_and_leave_no_temporary_files() {
     // A missing folder is created (every command the same way) …
     let deep = dir.path().join("no/such/dir.vtu");
     io::write_tet_mesh(&deep, &labelled_box()).unwrap();
-    assert_eq!(std::fs::read_dir(deep.parent().unwrap()).unwrap().count(), 1);
+    assert_eq!(
+        std::fs::read_dir(deep.parent().unwrap()).unwrap().count(),
+        1
+    );
     // … and a write that cannot happen (a folder where a file stands) fails,
     // naming the path, and leaves nothing behind.
     let blocked = p.join("x.vtu");

@@ -7,9 +7,13 @@ pub struct Args {
     pub input: PathBuf,
     /// Output mesh; format from the extension.
     pub output: PathBuf,
-    /// Merge duplicated vertices of a surface (STL soups) before writing.
+    /// Merge duplicated vertices of a surface before writing (the default
+    /// for an STL input, which stores every triangle's corners apart).
     #[arg(long)]
     pub merge: bool,
+    /// Keep an STL input's duplicated vertices (a triangle soup) as they are.
+    #[arg(long = "keep-duplicates", conflicts_with = "merge")]
+    pub keep_duplicates: bool,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -35,7 +39,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     }
     let mut s = io::read_surface(&a.input)?;
-    if a.merge {
+    if a.merge || (ext(&a.input) == "stl" && !a.keep_duplicates) {
         masque::mesh::topology::merge_duplicate_vertices(&mut s, 0.0);
     }
     if out_is_volume {

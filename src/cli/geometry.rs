@@ -39,14 +39,18 @@ pub struct SdfArgs {
     #[arg(long = "outside-of")]
     pub outside_of: Option<PathBuf>,
     /// Grid spacing (units of the input).
-    #[arg(long, required_unless_present = "points")]
+    #[arg(
+        long,
+        required_unless_present = "points",
+        allow_negative_numbers = true
+    )]
     pub spacing: Option<f64>,
     /// Instead of a grid: evaluate at the points of this text file (x y z per
     /// line, spaces or commas) and write `x,y,z,signed_distance` rows to `--out` (.csv).
     #[arg(long)]
     pub points: Option<PathBuf>,
     /// Margin around the surfaces' bounding box (default: 5 spacings).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub margin: Option<f64>,
     #[arg(long, value_enum, default_value = "winding")]
     pub sign: Sign,
@@ -120,6 +124,13 @@ pub fn sdf(a: SdfArgs) -> anyhow::Result<()> {
         None => masque::io::Output::Grid,
     };
     masque::io::check_output(&a.out, kind)?;
+    if let (None, Some(h)) = (&a.points, a.spacing) {
+        if !(h > 0.0 && h.is_finite()) {
+            anyhow::bail!(masque::Error::input(format!(
+                "--spacing {h}: the grid spacing must be a positive length"
+            )));
+        }
+    }
     let domain = domain(&a.surface, a.outside_of.as_deref(), a.sign)?;
     if let Some(pts) = &a.points {
         return sdf_points(&domain, pts, &a.out, a.json, t0);
@@ -161,37 +172,6 @@ struct PointsReport {
     output: String,
 }
 
-fn read_points(path: &Path) -> masque::Result<Vec<nalgebra::Point3<f64>>> {
-    let text = std::fs::read_to_string(path).map_err(|e| masque::Error::io(path, e))?;
-    let mut out = Vec::new();
-    for (ln, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let v: Vec<f64> = line
-            .split(|c: char| c == ',' || c.is_whitespace())
-            .filter(|s| !s.is_empty())
-            .map(|s| s.parse::<f64>())
-            .collect::<Result<_, _>>()
-            .map_err(|_| {
-                masque::Error::parse(path, Some(ln + 1), "expected three numbers x y z")
-            })?;
-        if v.len() != 3 || !v.iter().all(|x| x.is_finite()) {
-            return Err(masque::Error::parse(
-                path,
-                Some(ln + 1),
-                "expected three finite numbers x y z",
-            ));
-        }
-        out.push(nalgebra::Point3::new(v[0], v[1], v[2]));
-    }
-    if out.is_empty() {
-        return Err(masque::Error::parse(path, None, "no points"));
-    }
-    Ok(out)
-}
-
 fn sdf_points(
     domain: &Domain,
     pts: &Path,
@@ -200,7 +180,7 @@ fn sdf_points(
     t0: Instant,
 ) -> anyhow::Result<()> {
     use std::fmt::Write as _;
-    let p = read_points(pts)?;
+    let p = masque::io::points::read_points(pts)?;
     let t1 = Instant::now();
     let d = domain.distances(&p);
     let qs = t1.elapsed().as_secs_f64();

@@ -10,6 +10,7 @@ pub mod landmarks;
 mod obj;
 mod off;
 mod ply;
+pub mod points;
 mod scalar;
 mod stl;
 mod vtk;
