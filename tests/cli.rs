@@ -107,6 +107,46 @@ fn solve_reproduces_uniaxial_tension_exactly() {
     // The output reads back with its fields.
     let m = masque::io::read_tet_mesh(&out).unwrap();
     assert!(m.data.point("displacement").is_some() && m.data.cell("stress").is_some());
+    // render colours by its cell data (uniform von Mises: one colour, the
+    // middle of the map for a flat field) on the displaced boundary; a
+    // scalar to warp by or an unknown name is refused.
+    let png = c.dir.join("vm.png");
+    let (code, _, err) = run(&[
+        "render",
+        s(&out),
+        "--field",
+        "von_mises",
+        "--warp",
+        "displacement",
+        "--view",
+        "front",
+        "--size",
+        "100",
+        "--out",
+        s(&png),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&png).unwrap()));
+    let mut r = dec.read_info().unwrap();
+    let mut buf = vec![0; r.output_buffer_size().unwrap()];
+    r.next_frame(&mut buf).unwrap();
+    let mid = masque::report::render::viridis(0.5);
+    let centre = &buf[3 * (50 * 125 + 50)..3 * (50 * 125 + 50) + 3];
+    assert!(
+        (0..3).all(|k| centre[k] <= mid[k] && centre[k] as f64 >= 0.6 * mid[k] as f64),
+        "{centre:?}"
+    );
+    for (args, want) in [
+        (vec!["--warp", "von_mises"], "no point data 'von_mises'"),
+        (vec!["--field", "vonmises"], "present: displacement"),
+        (vec!["--front", "+z"], "must differ"),
+    ] {
+        let png2 = c.dir.join("bad.png");
+        let (code, _, err) = run(&[&["render", s(&out), "--out", s(&png2)][..], &args].concat());
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert!(!png2.exists());
+    }
 }
 
 #[test]
@@ -576,6 +616,10 @@ fn match_moves_a_box_onto_a_box_and_refuses_bad_targets() {
     // Sharp edges and corners: the smooth elastic field rounds them a little.
     assert!(e0 > 1.0 && e < 0.25 * e0, "{e0} → {e}");
     assert!(out.exists());
+    // Side files are named <out>.<what> (one convention for every command).
+    for side in ["m.vtu.report.json", "m.vtu.convergence.png"] {
+        assert!(d.join(side).exists(), "{side}");
+    }
     // Far away, no --align: refused with the advice; with --align it runs.
     let far = write("far.obj", cube_obj([100.0; 3], [112.0; 3], None));
     let out2 = d.join("far.vtu");

@@ -32,7 +32,7 @@ fn a_square_covers_the_expected_pixels_and_nearer_surfaces_win() {
     m.validate("test").unwrap();
     let img = render(
         &m,
-        Some(&field),
+        Some(masque::report::Field::Point(&field)),
         &RenderOptions {
             size: 200,
             ..Default::default()
@@ -112,10 +112,14 @@ fn viridis_ends_and_bad_input() {
     assert_eq!(viridis(f64::NAN), viridis(0.0));
     assert!(render(&TriMesh::default(), None, &RenderOptions::default()).is_err());
     let s = generate::icosphere(1);
-    assert!(render(&s, Some(&[1.0, 2.0]), &RenderOptions::default())
-        .unwrap_err()
-        .to_string()
-        .contains("field"));
+    assert!(render(
+        &s,
+        Some(masque::report::Field::Point(&[1.0, 2.0])),
+        &RenderOptions::default()
+    )
+    .unwrap_err()
+    .to_string()
+    .contains("field"));
 }
 
 // Convergence plots (report::plot). Their frame, for 640 × 400: the plot
@@ -263,4 +267,156 @@ fn values_without_a_logarithm_are_left_out_and_empty_plots_are_blank() {
     // One value: an axis of one decade and nothing to join.
     let one = plot(&[(&[5.0], BLUE)]);
     assert_eq!(grey_rows(&one, 610), [20]);
+}
+
+/// Two triangles of one square with different cell values: flat colours,
+/// each the colormap's end for its value (a point field would blend them).
+#[test]
+fn cell_data_colours_each_triangle_flat() {
+    let m = TriMesh::new(
+        vec![
+            Point3::new(-1.0, 0.0, -1.0),
+            Point3::new(1.0, 0.0, -1.0),
+            Point3::new(1.0, 0.0, 1.0),
+            Point3::new(-1.0, 0.0, 1.0),
+        ],
+        vec![[0, 1, 2], [0, 2, 3]],
+    );
+    let img = render(
+        &m,
+        Some(masque::report::Field::Cell(&[0.0, 1.0])),
+        &RenderOptions {
+            size: 200,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    // Front view: x to the image's left. Triangle 0 (x > z side) lies at the
+    // image's lower left, triangle 1 at its upper right.
+    let (lo, hi) = (img.pixel(40, 160), img.pixel(160, 40));
+    let near = |c: [u8; 3], want: [u8; 3]| {
+        (0..3).all(|k| c[k] <= want[k] && c[k] as f64 >= 0.8 * want[k] as f64)
+    };
+    assert!(near(lo, viridis(0.0)), "{lo:?}");
+    assert!(near(hi, viridis(1.0)), "{hi:?}");
+    assert!(render(
+        &m,
+        Some(masque::report::Field::Cell(&[0.0])),
+        &RenderOptions::default()
+    )
+    .unwrap_err()
+    .to_string()
+    .contains("2 triangles"));
+}
+
+/// A head facing −y (an LPS scan) drawn with `front = −y` is the head facing
+/// +y drawn with the default frame: the same pixels.
+#[test]
+fn a_frame_with_front_minus_y_sees_what_the_default_sees_of_the_turned_surface() {
+    use masque::report::Frame;
+    use nalgebra::Vector3;
+    // An asymmetric surface: a sphere with a bump on its front (+y) and one to its right (+x).
+    let mut s = generate::icosphere(3);
+    for p in &mut s.vertices {
+        let bump = |d: Vector3<f64>| 0.4 * (-(p.coords - d).norm_squared() * 8.0).exp();
+        let k = 1.0 + bump(Vector3::y()) + bump(Vector3::x() * 0.7 + Vector3::z() * 0.7);
+        *p = Point3::from(p.coords * k);
+    }
+    // The same head turned 180° about z: it faces −y.
+    let mut turned = s.clone();
+    for p in &mut turned.vertices {
+        *p = Point3::new(-p.x, -p.y, p.z);
+    }
+    let opts = RenderOptions {
+        size: 100,
+        ..Default::default()
+    };
+    let a = render_both(&s, None, &opts).unwrap();
+    let b = render_both(
+        &turned,
+        None,
+        &RenderOptions {
+            frame: Frame::Axes {
+                front: -Vector3::y(),
+                up: Vector3::z(),
+            },
+            ..opts.clone()
+        },
+    )
+    .unwrap();
+    let differ = a
+        .rgb
+        .iter()
+        .zip(&b.rgb)
+        .filter(|(x, y)| x.abs_diff(**y) > 2)
+        .count();
+    assert!(differ < 30, "{differ} bytes differ");
+    // And the default frame on the turned head sees it from behind: the images differ.
+    let c = render_both(&turned, None, &opts).unwrap();
+    let differ = a
+        .rgb
+        .iter()
+        .zip(&c.rgb)
+        .filter(|(x, y)| x.abs_diff(**y) > 2)
+        .count();
+    assert!(differ > 1000, "{differ}");
+    assert!(Frame::axis("-y").unwrap() == -Vector3::y() && Frame::axis("w").is_err());
+}
+
+/// The principal frame looks along the longest axis of an elongated box in
+/// an arbitrary pose: the front view shows its small cross-section.
+#[test]
+fn the_principal_frame_looks_along_the_longest_axis() {
+    use masque::report::Frame;
+    use nalgebra::{Rotation3, Vector3};
+    let mut s = generate::icosphere(3);
+    let r = Rotation3::from_axis_angle(
+        &nalgebra::Unit::new_normalize(Vector3::new(1.0, 2.0, 0.5)),
+        0.9,
+    );
+    for p in &mut s.vertices {
+        *p = r * Point3::new(p.x * 1.0, p.y * 4.0, p.z * 2.0);
+    }
+    let covered = |frame| {
+        let img = render(
+            &s,
+            None,
+            &RenderOptions {
+                size: 100,
+                frame,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let n = (0..100 * 100)
+            .filter(|&i| img.pixel(i % 100, i / 100) != [255, 255, 255])
+            .count();
+        n as f64 / 1e4
+    };
+    // Along the longest axis (4) the 2 × 1 ellipse is fitted to its long side:
+    // it covers π/4 · 0.9² · (1/2) of the square.
+    let along = covered(Frame::Principal);
+    let expect = std::f64::consts::PI / 4.0 * 0.81 * 0.5;
+    assert!((along - expect).abs() < 0.03, "{along} vs {expect}");
+}
+
+#[test]
+fn warp_moves_each_vertex_by_the_scaled_field() {
+    use masque::mesh::DataArray;
+    use nalgebra::Vector3;
+    let mut s = generate::icosphere(1);
+    let u: Vec<Vector3<f64>> = s
+        .vertices
+        .iter()
+        .map(|p| p.coords * 0.5 + Vector3::x())
+        .collect();
+    s.data.set_point(DataArray::vectors("displacement", &u));
+    let w = masque::report::render::warp(&s, "displacement", 2.0).unwrap();
+    for ((p, q), d) in s.vertices.iter().zip(&w.vertices).zip(&u) {
+        assert!((q - (p + d * 2.0)).norm() < 1e-12);
+    }
+    s.data
+        .set_point(DataArray::scalars("r", vec![0.0; s.vertices.len()]));
+    assert!(masque::report::render::warp(&s, "r", 1.0).is_err());
+    assert!(masque::report::render::warp(&s, "none", 1.0).is_err());
 }

@@ -136,7 +136,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     // Everything is computed before anything is written.
     let report_path = super::prepare_output(&a.out, a.report.as_deref())?;
     masque::io::write_tet_mesh(&a.out, &m.labelled_mesh())?;
-    let plot = a.out.with_extension("convergence.png");
+    let plot = masque::io::side_file(&a.out, "convergence.png");
     m.report.convergence_plot().write_png(&plot)?;
     let report = Report {
         matching: &m.report,

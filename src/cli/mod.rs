@@ -93,7 +93,7 @@ pub(crate) fn prepare_output(
     }
     Ok(report
         .map(|r| r.to_path_buf())
-        .unwrap_or_else(|| std::path::PathBuf::from(format!("{}.report.json", out.display()))))
+        .unwrap_or_else(|| masque::io::side_file(out, "report.json")))
 }
 
 /// Print a serialisable value as pretty JSON on stdout.

@@ -98,11 +98,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     if a.render {
         let opts = masque::report::RenderOptions::default();
-        let stem = a.out.with_extension("");
         masque::report::render_both(&ts, None, &opts)?
-            .write_png(&PathBuf::from(format!("{}_input.png", stem.display())))?;
+            .write_png(&masque::io::side_file(&a.out, "input.png"))?;
         masque::report::render_both(&w.surface, None, &opts)?
-            .write_png(&PathBuf::from(format!("{}_wrapped.png", stem.display())))?;
+            .write_png(&masque::io::side_file(&a.out, "wrapped.png"))?;
     }
     if a.json {
         println!("{json}");

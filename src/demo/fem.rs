@@ -55,7 +55,7 @@ fn render_inner_error(mesh: &TetMesh, path: &Path) -> Result<()> {
     });
     render_both(
         &inner.surface,
-        err.as_deref(),
+        err.as_deref().map(crate::report::Field::Point),
         &RenderOptions {
             size: 400,
             units: "mm".into(),

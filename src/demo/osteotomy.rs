@@ -182,7 +182,7 @@ fn write_stuck_case(
     let picture = out.join(format!("osteotomy_lefort1_{id}.png"));
     crate::report::render_both(
         &after,
-        Some(&mags),
+        Some(crate::report::Field::Point(&mags)),
         &crate::report::RenderOptions {
             size: 400,
             ..Default::default()

@@ -111,7 +111,7 @@ pub fn wrap_stage(
         let picture = out.join(format!("wrap_{}.png", s.id));
         render_both(
             &w.surface,
-            Some(&err),
+            Some(crate::report::Field::Point(&err)),
             &RenderOptions {
                 size: 400,
                 range: Some((0.0, 4.0)),

@@ -23,7 +23,7 @@ pub use vtk::{read_vtk, write_image_data, VtkMesh};
 use crate::error::{Error, Result};
 use crate::mesh::{TetMesh, TriMesh};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 fn extension(path: &Path) -> String {
     path.extension()
@@ -204,6 +204,16 @@ pub fn check_output(path: &Path, kind: Output) -> Result<()> {
         known.join(", ."),
         if ext.is_empty() { "no extension" } else { &ext }
     )))
+}
+
+/// A file that goes with the output `out`, named `<out>.<what>` — one
+/// convention for every side file: `m.vtu.report.json`,
+/// `m.vtu.convergence.png`, `w.vtp.input.png`.
+pub fn side_file(out: &Path, what: &str) -> PathBuf {
+    let mut name = out.as_os_str().to_os_string();
+    name.push(".");
+    name.push(what);
+    PathBuf::from(name)
 }
 
 /// Write through a temporary file in the target's directory, then rename.

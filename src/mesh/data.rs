@@ -68,6 +68,33 @@ impl DataArray {
         self.values.len() / self.components.max(1)
     }
 
+    /// One value per tuple: the value of a scalar array, the Euclidean norm
+    /// of a vector (or tensor) array's components.
+    pub fn magnitudes(&self) -> Vec<f64> {
+        let c = self.components.max(1);
+        (0..self.tuples())
+            .map(|t| {
+                if c == 1 {
+                    self.values.get_f64(t)
+                } else {
+                    (0..c)
+                        .map(|k| self.values.get_f64(t * c + k).powi(2))
+                        .sum::<f64>()
+                        .sqrt()
+                }
+            })
+            .collect()
+    }
+
+    /// A 3-component array as vectors (None for another number of components).
+    pub fn to_vectors(&self) -> Option<Vec<nalgebra::Vector3<f64>>> {
+        (self.components == 3).then(|| {
+            (0..self.tuples())
+                .map(|t| nalgebra::Vector3::from_fn(|k, _| self.values.get_f64(3 * t + k)))
+                .collect()
+        })
+    }
+
     /// The array restricted (or re-ordered, or repeated) to the given tuples.
     pub fn gather(&self, rows: &[usize]) -> DataArray {
         let c = self.components;

@@ -12,6 +12,8 @@ pub struct Boundary {
     pub surface: TriMesh,
     /// Volume node of each surface vertex.
     pub to_volume: Vec<usize>,
+    /// The tet each surface triangle is a face of.
+    pub to_tet: Vec<usize>,
 }
 
 impl Boundary {
@@ -22,6 +24,20 @@ impl Boundary {
             .iter()
             .map(|t| t.map(|v| self.to_volume[v]))
             .collect()
+    }
+
+    /// The surface carrying the volume's data: each point array at the
+    /// surface's vertices, each cell array at its triangles (the value of
+    /// the tet each is a face of).
+    pub fn surface_with_data(&self, mesh: &TetMesh) -> TriMesh {
+        let mut s = self.surface.clone();
+        for a in &mesh.data.point {
+            s.data.set_point(a.gather(&self.to_volume));
+        }
+        for a in &mesh.data.cell {
+            s.data.set_cell(a.gather(&self.to_tet));
+        }
+        s
     }
 }
 
@@ -55,7 +71,11 @@ impl Boundary {
             surface.patches = kept.iter().map(|&t| s.patches[t]).collect();
         }
         let to_volume = to_volume.iter().map(|&v| self.to_volume[v]).collect();
-        SubSurface { surface, to_volume }
+        SubSurface {
+            surface,
+            to_volume,
+            to_tet: kept.iter().map(|&t| self.to_tet[t]).collect(),
+        }
     }
 
     /// The boundary faces labelled `patch`, as a [`SubSurface`].
@@ -71,6 +91,8 @@ pub struct SubSurface {
     pub surface: TriMesh,
     /// Volume node of each surface vertex.
     pub to_volume: Vec<usize>,
+    /// The tet each surface triangle is a face of.
+    pub to_tet: Vec<usize>,
 }
 
 /// Label every boundary face (outward, as [`boundary_faces`] gives them)
@@ -178,7 +200,12 @@ pub fn extract_boundary(mesh: &TetMesh) -> Boundary {
             .map(|p| p.unwrap_or(-1))
             .collect();
     }
-    Boundary { surface, to_volume }
+    let to_tet = faces.iter().map(|f| f.tet).collect();
+    Boundary {
+        surface,
+        to_volume,
+        to_tet,
+    }
 }
 
 /// Union–find with path halving.

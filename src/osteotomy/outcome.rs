@@ -331,8 +331,12 @@ impl Outcome {
             let opts = crate::report::RenderOptions::default();
             crate::report::render_both(&self.skin_before, None, &opts)?
                 .write_png(&put("before.png"))?;
-            crate::report::render_both(&self.skin_after, Some(&self.skin_magnitude), &opts)?
-                .write_png(&put("after.png"))?;
+            crate::report::render_both(
+                &self.skin_after,
+                Some(crate::report::Field::Point(&self.skin_magnitude)),
+                &opts,
+            )?
+            .write_png(&put("after.png"))?;
         }
         let report_path = put("report.json");
         self.report.files = files;

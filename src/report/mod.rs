@@ -5,4 +5,4 @@ mod font;
 pub mod plot;
 pub mod render;
 
-pub use render::{render, render_both, Image, RenderOptions, View};
+pub use render::{render, render_both, Field, Frame, Image, RenderOptions, View};

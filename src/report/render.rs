@@ -3,9 +3,12 @@
 //! z-buffer, Lambert shading with a headlight, a perceptual colormap
 //! (viridis) for a scalar field, a colour bar with its range and units.
 //!
-//! Conventions: RAS-like coordinates (x to the subject's right... left of the
+//! Conventions: by default RAS-like coordinates (x to the subject's right... left of the
 //! image in the front view, y anterior, z superior). Front view: the camera on
-//! +y looking towards −y; side view: the camera on the subject's right (+x).
+//! the front axis (+y) looking back along it; side view: the camera on
+//! front × up (+x). A surface in another frame says which axes are its front
+//! and up ([`Frame::Axes`]: an LPS scan has front −y), or is framed by its own
+//! principal axes ([`Frame::Principal`]).
 
 use super::font::glyph;
 use crate::error::{Error, Result};
@@ -17,6 +20,115 @@ use nalgebra::{Point3, Vector3};
 pub enum View {
     Front,
     Side,
+}
+
+/// Which way the subject faces and which way is up.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Frame {
+    /// Unit vectors: the direction the face looks, and up.
+    Axes {
+        front: Vector3<f64>,
+        up: Vector3<f64>,
+    },
+    /// The surface's own principal axes (area-weighted covariance of its
+    /// triangles): the front view looks along the axis of largest extent
+    /// (front to back of a head), up is the axis of the second largest,
+    /// each signed so that the surface's third moment along it is positive.
+    /// The signs are a convention, not anatomy: a view that shows the back
+    /// of a head is fixed with [`Frame::Axes`].
+    Principal,
+}
+
+impl Default for Frame {
+    fn default() -> Self {
+        Frame::Axes {
+            front: Vector3::y(),
+            up: Vector3::z(),
+        }
+    }
+}
+
+impl Frame {
+    /// Parse `+x`, `-y`, … (a signed coordinate axis).
+    pub fn axis(text: &str) -> Result<Vector3<f64>> {
+        let (sign, name) = match text.trim().as_bytes() {
+            [b'+', c] => (1.0, *c),
+            [b'-', c] => (-1.0, *c),
+            [c] => (1.0, *c),
+            _ => (0.0, b'?'),
+        };
+        let mut v = Vector3::zeros();
+        match name.to_ascii_lowercase() {
+            b'x' => v.x = sign,
+            b'y' => v.y = sign,
+            b'z' => v.z = sign,
+            _ => {
+                return Err(Error::input(format!(
+                    "axis '{text}': give one of +x, -x, +y, -y, +z, -z"
+                )))
+            }
+        }
+        Ok(v)
+    }
+
+    /// The front and up axes for `mesh`, orthonormal.
+    fn resolve(&self, mesh: &TriMesh) -> Result<(Vector3<f64>, Vector3<f64>)> {
+        let (front, up) = match *self {
+            Frame::Axes { front, up } => (front, up),
+            Frame::Principal => principal_axes(mesh),
+        };
+        let up = up - front * front.dot(&up) / front.norm_squared().max(1e-300);
+        if !(front.norm() > 0.0 && up.norm() > 1e-9 * front.norm()) {
+            return Err(Error::input(
+                "the front and up axes must differ (and not be opposite)",
+            ));
+        }
+        Ok((front.normalize(), up.normalize()))
+    }
+}
+
+/// The principal axes of a surface as [`Frame::Principal`] defines them.
+fn principal_axes(mesh: &TriMesh) -> (Vector3<f64>, Vector3<f64>) {
+    // Triangle centroids weighted by area: the covariance of the surface.
+    let tris: Vec<(Vector3<f64>, f64)> = mesh
+        .triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|i| mesh.vertices[i].coords);
+            ((a + b + c) / 3.0, 0.5 * (b - a).cross(&(c - a)).norm())
+        })
+        .collect();
+    let area: f64 = tris.iter().map(|t| t.1).sum::<f64>().max(1e-300);
+    let mean = tris.iter().map(|(c, w)| c * *w).sum::<Vector3<f64>>() / area;
+    let cov = tris
+        .iter()
+        .map(|(c, w)| (c - mean) * (c - mean).transpose() * *w)
+        .sum::<nalgebra::Matrix3<f64>>()
+        / area;
+    let eig = cov.symmetric_eigen();
+    let mut order = [0, 1, 2];
+    order.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
+    let signed = |k: usize| {
+        let e: Vector3<f64> = eig.eigenvectors.column(order[k]).into();
+        let m3: f64 = tris
+            .iter()
+            .map(|(c, w)| (c - mean).dot(&e).powi(3) * w)
+            .sum();
+        if m3 < 0.0 {
+            -e
+        } else {
+            e
+        }
+    };
+    (signed(0), signed(1))
+}
+
+/// What colours the surface: one value per vertex (interpolated over each
+/// triangle) or one per triangle (flat).
+#[derive(Clone, Copy, Debug)]
+pub enum Field<'a> {
+    Point(&'a [f64]),
+    Cell(&'a [f64]),
 }
 
 /// An RGB image.
@@ -125,6 +237,7 @@ pub struct RenderOptions {
     /// Colour range of the field; None uses its min and max.
     pub range: Option<(f64, f64)>,
     pub units: String,
+    pub frame: Frame,
 }
 
 impl Default for RenderOptions {
@@ -134,15 +247,19 @@ impl Default for RenderOptions {
             view: View::Front,
             range: None,
             units: "mm".into(),
+            frame: Frame::default(),
         }
     }
 }
 
-fn camera(view: View) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
-    let up = Vector3::z();
+/// The view direction, screen right and screen up.
+fn camera(
+    view: View,
+    (front, up): (Vector3<f64>, Vector3<f64>),
+) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
     let dir = match view {
-        View::Front => -Vector3::y(),
-        View::Side => -Vector3::x(),
+        View::Front => -front,
+        View::Side => -front.cross(&up),
     };
     (dir, dir.cross(&up), up)
 }
@@ -150,7 +267,7 @@ fn camera(view: View) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
 /// Render a surface, coloured by `field` (one value per vertex) when given:
 /// an orthographic view fitted to the surface, a z-buffer, Phong-shaded
 /// triangles, and a colour bar for the field.
-pub fn render(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Result<Image> {
+pub fn render(mesh: &TriMesh, field: Option<Field>, opts: &RenderOptions) -> Result<Image> {
     check_input(mesh, field)?;
     if let Some((lo, hi)) = opts.range {
         // `--range 2 0` drew everything in one colour with an inverted bar.
@@ -160,7 +277,7 @@ pub fn render(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Re
             )));
         }
     }
-    let (dir, right, up) = camera(opts.view);
+    let (dir, right, up) = camera(opts.view, opts.frame.resolve(mesh)?);
     let n = opts.size.max(16);
     let bar = if field.is_some() { n / 4 } else { 0 };
     let mut img = Image::new(n + bar, n, [255, 255, 255]);
@@ -177,8 +294,8 @@ pub fn render(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Re
         range: (lo, hi),
     };
     let mut depth = vec![f64::INFINITY; n * n];
-    for t in &mesh.triangles {
-        draw_triangle(&mut img, &mut depth, mesh, t, &view, &shading);
+    for k in 0..mesh.triangles.len() {
+        draw_triangle(&mut img, &mut depth, mesh, k, &view, &shading);
     }
     if field.is_some() {
         draw_colour_bar(&mut img, n, bar, lo, hi, &opts.units);
@@ -186,21 +303,22 @@ pub fn render(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Re
     Ok(img)
 }
 
-fn check_input(mesh: &TriMesh, field: Option<&[f64]>) -> Result<()> {
+fn check_input(mesh: &TriMesh, field: Option<Field>) -> Result<()> {
     if mesh.triangles.is_empty() {
         return Err(Error::input(
             "nothing to render: the surface has no triangles",
         ));
     }
     mesh.validate("render")?;
-    if let Some(f) = field {
-        if f.len() != mesh.vertices.len() {
-            return Err(Error::input(format!(
-                "field has {} values for {} vertices",
-                f.len(),
-                mesh.vertices.len()
-            )));
-        }
+    let (len, want, what) = match field {
+        None => return Ok(()),
+        Some(Field::Point(f)) => (f.len(), mesh.vertices.len(), "vertices"),
+        Some(Field::Cell(f)) => (f.len(), mesh.triangles.len(), "triangles"),
+    };
+    if len != want {
+        return Err(Error::input(format!(
+            "field has {len} values for {want} {what}"
+        )));
     }
     Ok(())
 }
@@ -259,14 +377,18 @@ impl Projection {
 }
 
 /// The colour range: the given one, else the field's finite extremes.
-fn field_range(range: Option<(f64, f64)>, field: Option<&[f64]>) -> (f64, f64) {
+fn field_range(range: Option<(f64, f64)>, field: Option<Field>) -> (f64, f64) {
     match (range, field) {
         (Some(r), _) => r,
-        (None, Some(f)) => {
+        (None, Some(Field::Point(f) | Field::Cell(f))) => {
             let fin = f.iter().copied().filter(|x| x.is_finite());
             let lo = fin.clone().fold(f64::INFINITY, f64::min);
             let hi = fin.fold(f64::NEG_INFINITY, f64::max);
-            if lo.is_finite() {
+            if lo.is_finite() && hi - lo <= 1e-9 * lo.abs().max(hi.abs()) {
+                // A constant field up to round-off (uniform stress): one
+                // colour, the middle of the map, not noise stretched over it.
+                (lo, lo)
+            } else if lo.is_finite() {
                 (lo, hi)
             } else {
                 (0.0, 1.0)
@@ -281,7 +403,7 @@ struct Shading<'a> {
     vnormal: Vec<Vector3<f64>>,
     key: Vector3<f64>,
     dir: Vector3<f64>,
-    field: Option<&'a [f64]>,
+    field: Option<Field<'a>>,
     range: (f64, f64),
 }
 
@@ -289,17 +411,19 @@ impl Shading<'_> {
     /// The colour at barycentric `w` of triangle `t`, with the interpolated
     /// unit normal `nn`: two-sided (the side facing the camera is lit), a
     /// key light and a headlight over an ambient term.
-    fn colour(&self, t: &[usize; 3], w: [f64; 3], mut nn: Vector3<f64>) -> [u8; 3] {
+    fn colour(&self, k: usize, t: &[usize; 3], w: [f64; 3], mut nn: Vector3<f64>) -> [u8; 3] {
         if nn.dot(&self.dir) > 0.0 {
             nn = -nn;
         }
         let shade = 0.18 + 0.62 * nn.dot(&self.key).max(0.0) + 0.25 * (-nn.dot(&self.dir)).max(0.0);
         let (lo, hi) = self.range;
-        let base = match self.field {
-            Some(f) => {
-                let v = w[0] * f[t[0]] + w[1] * f[t[1]] + w[2] * f[t[2]];
-                viridis(if hi > lo { (v - lo) / (hi - lo) } else { 0.5 })
-            }
+        let value = match self.field {
+            Some(Field::Point(f)) => Some(w[0] * f[t[0]] + w[1] * f[t[1]] + w[2] * f[t[2]]),
+            Some(Field::Cell(f)) => Some(f[k]),
+            None => None,
+        };
+        let base = match value {
+            Some(v) => viridis(if hi > lo { (v - lo) / (hi - lo) } else { 0.5 }),
             None => [227, 218, 201], // bone / skin neutral
         };
         base.map(|c| (c as f64 * shade).round().min(255.0) as u8)
@@ -311,10 +435,11 @@ fn draw_triangle(
     img: &mut Image,
     depth: &mut [f64],
     mesh: &TriMesh,
-    t: &[usize; 3],
+    k: usize,
     view: &Projection,
     shading: &Shading,
 ) {
+    let t = &mesh.triangles[k];
     let n = view.n;
     let p: [Point3<f64>; 3] = t.map(|i| mesh.vertices[i]);
     let normal = (p[1] - p[0]).cross(&(p[2] - p[0]));
@@ -370,7 +495,7 @@ fn draw_triangle(
             if m > 0.0 {
                 nn /= m;
             }
-            img.put(x, y, shading.colour(t, [w0, w1, w2], nn));
+            img.put(x, y, shading.colour(k, t, [w0, w1, w2], nn));
         }
     }
 }
@@ -403,7 +528,7 @@ fn draw_colour_bar(img: &mut Image, x0: usize, w: usize, lo: f64, hi: f64, units
 }
 
 /// Front and side views side by side.
-pub fn render_both(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) -> Result<Image> {
+pub fn render_both(mesh: &TriMesh, field: Option<Field>, opts: &RenderOptions) -> Result<Image> {
     let f = render(
         mesh,
         field,
@@ -423,5 +548,60 @@ pub fn render_both(mesh: &TriMesh, field: Option<&[f64]>, opts: &RenderOptions) 
     let mut out = Image::new(f.width + s.width, f.height, [255, 255, 255]);
     out.blit(&f, 0);
     out.blit(&s, f.width);
+    Ok(out)
+}
+
+/// The values of the data array `name` of `surface` to colour it by, and
+/// whether they are per vertex (true) or per triangle: point data first,
+/// then cell data, then the patch labels (`patch`). A vector array gives
+/// its magnitude.
+pub fn colour_field(surface: &TriMesh, name: &str) -> Result<(Vec<f64>, bool)> {
+    if let Some(a) = surface.data.point(name) {
+        return Ok((a.magnitudes(), true));
+    }
+    if let Some(a) = surface.data.cell(name) {
+        return Ok((a.magnitudes(), false));
+    }
+    if name == "patch" && !surface.patches.is_empty() {
+        return Ok((surface.patches.iter().map(|&p| p as f64).collect(), false));
+    }
+    let mut names: Vec<&str> = surface.data.point.iter().map(|x| x.name.as_str()).collect();
+    names.extend(surface.data.cell.iter().map(|x| x.name.as_str()));
+    if !surface.patches.is_empty() {
+        names.push("patch");
+    }
+    Err(Error::input(format!(
+        "no point or cell data '{name}' (present: {})",
+        if names.is_empty() {
+            "none".to_string()
+        } else {
+            names.join(", ")
+        }
+    )))
+}
+
+/// `surface` with each vertex moved by `scale` times the point vector array
+/// `name` (a displacement field).
+pub fn warp(surface: &TriMesh, name: &str, scale: f64) -> Result<TriMesh> {
+    let a = surface
+        .data
+        .point(name)
+        .ok_or_else(|| Error::input(format!("no point data '{name}' to warp by")))?;
+    let u = a.to_vectors().ok_or_else(|| {
+        Error::input(format!(
+            "'{name}' has {} components; --warp needs a vector (3)",
+            a.components
+        ))
+    })?;
+    if !scale.is_finite() {
+        return Err(Error::input(format!(
+            "warp scale {scale} is not a finite number"
+        )));
+    }
+    let mut out = surface.clone();
+    for (p, d) in out.vertices.iter_mut().zip(&u) {
+        *p += d * scale;
+    }
+    out.validate(name)?;
     Ok(out)
 }
