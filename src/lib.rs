@@ -18,6 +18,7 @@
 //! - [`demo`]: `masque demo`'s stages, each returning its figures;
 //! - [`rng`]: the deterministic generator the phantom and the tests draw from (no dependency).
 
+pub mod craniofacial;
 pub mod demo;
 pub mod error;
 pub mod fem;

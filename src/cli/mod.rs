@@ -1,6 +1,7 @@
 //! Subcommands of the `masque` binary.
 
 mod convert;
+mod craniofacial;
 mod demo;
 mod generate;
 mod geometry;
@@ -51,6 +52,14 @@ pub enum Command {
     Match(matching::Args),
     /// Osteotomy soft-tissue prediction: move bone segments of a mask by a plan (TOML), solve, predict the skin.
     Osteotomy(osteotomy::Args),
+    /// Craniofacial templates (seed 001 §4): the reference mask matched onto every subject of a database.
+    Templates(craniofacial::TemplatesArgs),
+    /// A convex combination of templates: a new shape (I + Σ α_i u_i)(M0).
+    Average(craniofacial::AverageArgs),
+    /// Predict a face from a skull: skull matching, each template's elastic transport, their mean.
+    Reconstruct(craniofacial::ReconstructArgs),
+    /// Leave-one-out validation (seed 001 §5, Table 1) of the reconstruction on a database.
+    Loo(craniofacial::LooArgs),
     /// The main job on embedded data: every stage of masque, with its figures.
     Demo(demo::Args),
 }
@@ -62,6 +71,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Solve(a) => solve::run(a),
         Command::Generate(a) => generate::run(a),
         Command::Demo(a) => demo::run(a),
+        Command::Templates(a) => craniofacial::templates(a),
+        Command::Average(a) => craniofacial::average_cmd(a),
+        Command::Reconstruct(a) => craniofacial::reconstruct_cmd(a),
+        Command::Loo(a) => craniofacial::loo_cmd(a),
         Command::Phantom(a) => phantom::run(a),
         Command::Wrap(a) => wrap::run(a),
         Command::Match(a) => matching::run(a),

@@ -263,6 +263,31 @@ pub fn own_folder(dir: &Path, command: &str, force: bool) -> Result<()> {
     write_text(&dir.join(FOLDER_MARKER), &format!("{command}\n"))
 }
 
+/// [`own_folder`] that keeps the entries named in `keep` (a study's
+/// `cache/`, so that a rerun resumes): everything else an earlier run of
+/// `command` wrote is removed.
+pub fn own_folder_keeping(dir: &Path, command: &str, force: bool, keep: &[&str]) -> Result<()> {
+    if check_folder(dir, command, force)? {
+        for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+            let p = e.map_err(|e| Error::io(dir, e))?.path();
+            if p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| keep.contains(&n))
+            {
+                continue;
+            }
+            let r = if p.is_dir() {
+                std::fs::remove_dir_all(&p)
+            } else {
+                std::fs::remove_file(&p)
+            };
+            r.map_err(|e| Error::io(&p, e))?;
+        }
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    write_text(&dir.join(FOLDER_MARKER), &format!("{command}\n"))
+}
+
 /// The checks of [`own_folder`], changing nothing; whether the folder holds
 /// files to remove.
 pub fn check_folder(dir: &Path, command: &str, force: bool) -> Result<bool> {

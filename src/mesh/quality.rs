@@ -84,6 +84,11 @@ pub fn scaled_jacobians(mesh: &TetMesh) -> Vec<f64> {
         .collect()
 }
 
+/// The smallest scaled Jacobian of the mesh (1 for an empty mesh).
+pub fn min_scaled_jacobian(mesh: &TetMesh) -> f64 {
+    scaled_jacobians(mesh).into_iter().fold(1.0, f64::min)
+}
+
 /// The first tet whose volume is not positive, with its volume. A tet counts
 /// as degenerate when its volume is below 1e-14 of the cube of its longest
 /// edge (round-off level), so that scale does not matter.

@@ -1,0 +1,236 @@
+//! `masque templates`, `average`, `reconstruct`, `loo` (seed 001 §4–5).
+
+use masque::craniofacial::cache::Cache;
+use masque::craniofacial::loo::{leave_one_out, LooOptions};
+use masque::craniofacial::predict::{reconstruct, ReconstructOptions, Weighting};
+use masque::craniofacial::templates::{
+    average, mean_weights, parse_weights, TemplateOptions, Templates,
+};
+use masque::craniofacial::Members;
+use masque::mesh::DataArray;
+use std::path::PathBuf;
+
+fn say(line: &str) {
+    eprintln!("  {line}");
+}
+
+fn list(text: &Option<String>) -> Option<Vec<String>> {
+    text.as_ref().map(|s| {
+        s.split(',')
+            .map(|x| x.trim().to_string())
+            .filter(|x| !x.is_empty())
+            .collect()
+    })
+}
+
+#[derive(clap::Args, Debug)]
+pub struct TemplatesArgs {
+    /// A database folder (`db.toml`: `masque phantom`, or your subjects laid out the same way).
+    #[arg(long)]
+    pub db: PathBuf,
+    /// The reference subject whose mask M0 is matched onto every other (default: the first).
+    #[arg(long)]
+    pub reference: Option<String>,
+    /// Only these subjects' matchings (comma-separated), to spread the work:
+    /// runs sharing one --cache reuse each other's.
+    #[arg(long)]
+    pub only: Option<String>,
+    /// Where finished matchings are kept (default: `<out>.cache/`).
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
+    /// The templates: M0 with one point array `u_<id>` per subject (.vtu), and `<out>.index.json`.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn templates(a: TemplatesArgs) -> anyhow::Result<()> {
+    masque::io::check_output(&a.out, masque::io::Output::TetMesh)?;
+    let members = Members::read(&a.db)?;
+    let reference = a
+        .reference
+        .clone()
+        .unwrap_or_else(|| members.list[0].id.clone());
+    let cache = Cache::new(
+        &a.cache
+            .clone()
+            .unwrap_or_else(|| masque::io::side_file(&a.out, "cache")),
+    )?;
+    let only = list(&a.only);
+    let t = Templates::build(
+        &members,
+        &reference,
+        only.as_deref(),
+        &TemplateOptions::default(),
+        &cache,
+        &say,
+    )?;
+    t.write(&a.out)?;
+    for i in &t.info {
+        eprintln!(
+            "  {:4}  error {:.4} → {:.4} in {:3} iterations, min scaled Jacobian {:.3}",
+            i.id, i.initial_error, i.final_error, i.iterations, i.min_scaled_jacobian
+        );
+    }
+    let (reused, computed) = cache.counts();
+    eprintln!(
+        "wrote {} ({} templates on {}'s mask; {reused} matchings reused, {computed} computed)",
+        a.out.display(),
+        t.info.len(),
+        t.reference
+    );
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct AverageArgs {
+    /// Templates written by `masque templates`.
+    #[arg(long)]
+    pub templates: PathBuf,
+    /// Convex weights `S01=0.5,S02=0.5` (default: the mean of all).
+    #[arg(long)]
+    pub weights: Option<String>,
+    /// The shape (I + Σ α_i u_i)(M0), with its `displacement` (.vtu).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn average_cmd(a: AverageArgs) -> anyhow::Result<()> {
+    masque::io::check_output(&a.out, masque::io::Output::TetMesh)?;
+    let t = Templates::read(&a.templates)?;
+    let w = match &a.weights {
+        Some(text) => parse_weights(text)?,
+        None => mean_weights(&t),
+    };
+    let u = average(&t, &w)?;
+    let mut m = t.mesh.clone();
+    for (p, d) in m.vertices.iter_mut().zip(&u) {
+        *p += d;
+    }
+    m.data.set_point(DataArray::vectors("displacement", &u));
+    masque::mesh::quality::first_non_positive_tet(&m).map_or(Ok(()), |(t, v)| {
+        Err(masque::Error::input(format!(
+            "the combination inverts tet {t} (volume {v:.3e}); the templates are not compatible"
+        )))
+    })?;
+    masque::io::write_tet_mesh(&a.out, &m)?;
+    eprintln!("wrote {} (weights {:?})", a.out.display(), w);
+    Ok(())
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum WeightsArg {
+    /// Equal weights.
+    Mean,
+    /// w_i ∝ 1 / D(S_i, S_T)²: templates whose skull is nearer count more.
+    Skull,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ReconstructArgs {
+    #[arg(long)]
+    pub db: PathBuf,
+    /// The unknown skull: a closed surface, or a scan with --wrap.
+    #[arg(long)]
+    pub skull: PathBuf,
+    /// Wrap the skull first (`masque wrap`): a scan with holes.
+    #[arg(long)]
+    pub wrap: bool,
+    /// Similarity ICP onto the reference skull first (unknown units and
+    /// pose); the face is written back in the input's frame and units.
+    #[arg(long)]
+    pub align: bool,
+    #[arg(long)]
+    pub reference: Option<String>,
+    #[arg(long, value_enum, default_value = "mean", conflicts_with = "bmi")]
+    pub weights: WeightsArg,
+    /// Condition on a body-mass index: w_i ∝ exp(−(BMI_i − b)²/(2·3²)).
+    #[arg(long)]
+    pub bmi: Option<f64>,
+    /// Output folder: face.vtp, face.stl, transported/, face.png, report.json (cache/ kept for reruns).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub force: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
+    masque::io::check_folder(&a.out, "reconstruct", a.force)?;
+    let members = Members::read(&a.db)?;
+    let mut skull = masque::io::read_surface(&a.skull)?;
+    masque::mesh::topology::merge_duplicate_vertices(&mut skull, 0.0);
+    if a.wrap {
+        say(&format!("wrapping {}", a.skull.display()));
+        skull = masque::wrap::wrap(&skull, &Default::default(), &|_, _| {})
+            .map_err(|e| e.in_file(&a.skull))?
+            .surface;
+    }
+    let opts = ReconstructOptions {
+        reference: a.reference.clone(),
+        weighting: match (a.bmi, a.weights) {
+            (Some(b), _) => Weighting::Bmi(b),
+            (None, WeightsArg::Skull) => Weighting::Skull,
+            (None, WeightsArg::Mean) => Weighting::Mean,
+        },
+        align: a.align,
+        ..Default::default()
+    };
+    masque::io::own_folder_keeping(&a.out, "reconstruct", a.force, &["cache"])?;
+    let cache = Cache::new(&a.out.join("cache"))?;
+    let r = reconstruct(&members, &skull, &opts, &cache, &say).map_err(|e| match e {
+        masque::Error::InvalidMesh { .. } => e.in_file(&a.skull),
+        other => other,
+    })?;
+    r.write(&a.out)?;
+    let rep = r.report();
+    if a.json {
+        return super::print_json(&rep);
+    }
+    println!(
+        "predicted face from {} templates (reference {}); skull matching error {:.3}; spread mean {:.2}, max {:.2}; wrote {}",
+        rep.templates,
+        rep.reference,
+        rep.skull_matching.final_error,
+        rep.spread_mean,
+        rep.spread_max,
+        a.out.display()
+    );
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct LooArgs {
+    #[arg(long)]
+    pub db: PathBuf,
+    /// Output folder: loo.md, loo.json, folds/ (error maps), cache/ (a rerun resumes from it).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Only these folds (comma-separated subject ids).
+    #[arg(long)]
+    pub subjects: Option<String>,
+    #[arg(long)]
+    pub reference: Option<String>,
+    #[arg(long)]
+    pub force: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
+    masque::io::check_folder(&a.out, "loo", a.force)?;
+    let members = Members::read(&a.db)?;
+    let opts = LooOptions {
+        reference: a.reference.clone(),
+        subjects: list(&a.subjects),
+        ..Default::default()
+    };
+    masque::io::own_folder_keeping(&a.out, "loo", a.force, &["cache"])?;
+    let (report, maps) = leave_one_out(&members, &opts, &a.out, &say)?;
+    report.write(&a.out, &maps)?;
+    if a.json {
+        return super::print_json(&report);
+    }
+    print!("{}", report.markdown());
+    Ok(())
+}

@@ -1,0 +1,140 @@
+//! Finished units of a long study (a matching, a transport, a fold) kept
+//! on disk, so that a run that is killed and started again with the same
+//! command resumes where it stopped and gives the same numbers.
+//!
+//! A unit is a JSON file `<name>.json` holding the key it was computed
+//! for (the SHA-256 of everything it depends on: input files' bytes,
+//! options, the program version) and its metadata, beside an optional
+//! `<name>.bin` of little-endian f64 (a displacement field): the binary is
+//! written first, the JSON last, both atomically, so a unit is either whole
+//! or absent. A unit whose key differs (a changed input) is recomputed;
+//! the others are reused.
+
+use crate::error::{Error, Result};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// A key under construction: the parts a unit depends on, hashed in order.
+#[derive(Clone)]
+pub struct Key(Sha256);
+
+impl Key {
+    /// A key for units of this `kind` (and this version of masque).
+    pub fn new(kind: &str) -> Self {
+        let mut h = Sha256::new();
+        h.update(env!("CARGO_PKG_VERSION").as_bytes());
+        h.update([0]);
+        h.update(kind.as_bytes());
+        h.update([0]);
+        Key(h)
+    }
+    /// Add a part (a string, a file's hash, options in their Debug form).
+    pub fn with(mut self, part: &str) -> Self {
+        self.0.update(part.as_bytes());
+        self.0.update([0]);
+        self
+    }
+    pub fn hex(&self) -> String {
+        hex(&self.0.clone().finalize())
+    }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The SHA-256 of a file's bytes, in hex (an error names the file).
+pub fn file_hash(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    Ok(hex(&Sha256::digest(&bytes)))
+}
+
+#[derive(Serialize, Deserialize)]
+struct Stored<M> {
+    key: String,
+    meta: M,
+    /// Number of f64 in the binary part.
+    values: usize,
+}
+
+/// The folder of units, with counts of what was reused and computed.
+pub struct Cache {
+    dir: PathBuf,
+    reused: AtomicUsize,
+    computed: AtomicUsize,
+}
+
+impl Cache {
+    pub fn new(dir: &Path) -> Result<Self> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        Ok(Cache {
+            dir: dir.to_path_buf(),
+            reused: AtomicUsize::new(0),
+            computed: AtomicUsize::new(0),
+        })
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Units reused from an earlier run and units computed by this one.
+    pub fn counts(&self) -> (usize, usize) {
+        (
+            self.reused.load(Ordering::Relaxed),
+            self.computed.load(Ordering::Relaxed),
+        )
+    }
+
+    /// The unit `name` for `key`: read back when it is stored with that
+    /// key, else `compute`d (metadata and f64 values) and stored.
+    pub fn unit<M: Serialize + DeserializeOwned>(
+        &self,
+        name: &str,
+        key: &Key,
+        compute: impl FnOnce() -> Result<(M, Vec<f64>)>,
+    ) -> Result<(M, Vec<f64>)> {
+        let key = key.hex();
+        if let Some(found) = self.read(name, &key) {
+            self.reused.fetch_add(1, Ordering::Relaxed);
+            return Ok(found);
+        }
+        let (meta, values) = compute()?;
+        let bin = self.dir.join(format!("{name}.bin"));
+        crate::io::atomic_write(&bin, |w| {
+            for v in &values {
+                w.write_all(&v.to_le_bytes())?;
+            }
+            Ok(())
+        })?;
+        let stored = Stored {
+            key,
+            meta,
+            values: values.len(),
+        };
+        let text = serde_json::to_string(&stored).map_err(|e| Error::Numerical(e.to_string()))?;
+        crate::io::write_text(&self.dir.join(format!("{name}.json")), &text)?;
+        self.computed.fetch_add(1, Ordering::Relaxed);
+        Ok((stored.meta, values))
+    }
+
+    /// A stored unit with this key, whole (None for absent, stale or torn).
+    fn read<M: DeserializeOwned>(&self, name: &str, key: &str) -> Option<(M, Vec<f64>)> {
+        let text = std::fs::read_to_string(self.dir.join(format!("{name}.json"))).ok()?;
+        let stored: Stored<M> = serde_json::from_str(&text).ok()?;
+        if stored.key != key {
+            return None;
+        }
+        let bytes = std::fs::read(self.dir.join(format!("{name}.bin"))).ok()?;
+        if bytes.len() != 8 * stored.values {
+            return None;
+        }
+        let values = bytes
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        Some((stored.meta, values))
+    }
+}

@@ -1,0 +1,171 @@
+//! The subjects of a database as the reconstruction reads them: the
+//! `db.toml` of `masque phantom`, or any folder laid out the same way (a
+//! user's own subjects). Every file a subject names is checked before any
+//! work, and a mask whose patches are not the database's is refused, naming
+//! the file.
+
+use super::cache::file_hash;
+use crate::error::{Error, Result};
+use crate::geometry::{SignMethod, SignedDistance};
+use crate::mesh::topology::{extract_boundary, merge_duplicate_vertices, SubSurface};
+use crate::mesh::{labels, TetMesh, TriMesh};
+use crate::phantom::Database;
+use std::path::{Path, PathBuf};
+
+/// One subject's files (absolute) and what the reconstruction conditions on.
+#[derive(Clone, Debug)]
+pub struct Member {
+    pub id: String,
+    pub bmi: f64,
+    /// The mask M_i (tet mesh, patches skull, face, ears, rim).
+    pub mask: PathBuf,
+    /// The closed skull surface S_i.
+    pub skull: PathBuf,
+    /// The closed skin surface (the whole head): the face's inside.
+    pub face: PathBuf,
+    /// The skull volume (tet mesh): only the reference's is used.
+    pub skull_volume: PathBuf,
+    /// Landmarks (`name,surface,x,y,z`): the reference's place the eyes.
+    pub landmarks: PathBuf,
+}
+
+/// The members of a database, in `db.toml` order.
+#[derive(Clone, Debug)]
+pub struct Members {
+    pub root: PathBuf,
+    pub list: Vec<Member>,
+}
+
+impl Members {
+    /// Read `dir/db.toml` and check that every file it names exists.
+    pub fn read(dir: &Path) -> Result<Self> {
+        let db = Database::read(dir)?;
+        if db.subject.len() < 2 {
+            return Err(Error::input(format!(
+                "{}: a reconstruction needs at least 2 subjects, the database has {}",
+                dir.join("db.toml").display(),
+                db.subject.len()
+            )));
+        }
+        let mut list = Vec::new();
+        for s in &db.subject {
+            let m = Member {
+                id: s.id.clone(),
+                bmi: s.bmi,
+                mask: db.path(&s.mask),
+                skull: db.path(&s.skull),
+                face: db.path(&s.face),
+                skull_volume: db.path(&s.skull_volume),
+                landmarks: db.path(&s.landmarks),
+            };
+            for p in [&m.mask, &m.skull, &m.face, &m.skull_volume, &m.landmarks] {
+                if !p.is_file() {
+                    return Err(Error::input(format!(
+                        "{}: subject {} names {}, which does not exist",
+                        dir.join("db.toml").display(),
+                        s.id,
+                        p.display()
+                    )));
+                }
+            }
+            list.push(m);
+        }
+        let mut ids: Vec<&str> = list.iter().map(|m| m.id.as_str()).collect();
+        ids.sort_unstable();
+        if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+            return Err(Error::input(format!(
+                "{}: subject {} appears twice",
+                dir.join("db.toml").display(),
+                w[0]
+            )));
+        }
+        Ok(Members {
+            root: dir.to_path_buf(),
+            list,
+        })
+    }
+
+    /// The member with this id (an error lists the ids).
+    pub fn get(&self, id: &str) -> Result<&Member> {
+        self.list.iter().find(|m| m.id == id).ok_or_else(|| {
+            Error::input(format!(
+                "no subject '{id}' in {} (subjects: {})",
+                self.root.join("db.toml").display(),
+                self.ids().join(", ")
+            ))
+        })
+    }
+
+    pub fn ids(&self) -> Vec<String> {
+        self.list.iter().map(|m| m.id.clone()).collect()
+    }
+}
+
+/// The patches a database mask must have.
+pub const MASK_PATCHES: [i32; 4] = [labels::SKULL, labels::FACE, labels::EARS, labels::RIM];
+
+impl Member {
+    /// The mask, checked: valid tets, and the patches skull, face, ears and rim.
+    pub fn read_mask(&self) -> Result<TetMesh> {
+        let m = crate::io::read_tet_mesh(&self.mask)?;
+        let have = m.patches_present();
+        if have != MASK_PATCHES {
+            return Err(Error::input(format!(
+                "{}: subject {}'s mask has patches {have:?}, the database's masks have {:?} \
+                 (skull, face, ears, rim)",
+                self.mask.display(),
+                self.id,
+                MASK_PATCHES
+            )));
+        }
+        Ok(m)
+    }
+
+    /// A closed surface (duplicated vertices merged: STL).
+    fn read_closed(path: &Path) -> Result<TriMesh> {
+        let mut s = crate::io::read_surface(path)?;
+        merge_duplicate_vertices(&mut s, 0.0);
+        Ok(s)
+    }
+
+    pub fn read_skull(&self) -> Result<TriMesh> {
+        Self::read_closed(&self.skull)
+    }
+
+    pub fn read_face(&self) -> Result<TriMesh> {
+        Self::read_closed(&self.face)
+    }
+
+    /// The signed distance to the skin (negative inside the head).
+    pub fn face_distance(&self) -> Result<SignedDistance> {
+        SignedDistance::new(&self.read_face()?, SignMethod::Pseudonormal)
+            .map_err(|e| e.in_file(&self.face))
+    }
+
+    /// The signed distance to the skull (negative inside the bone).
+    pub fn skull_distance(&self) -> Result<SignedDistance> {
+        SignedDistance::new(&self.read_skull()?, SignMethod::Pseudonormal)
+            .map_err(|e| e.in_file(&self.skull))
+    }
+
+    /// The hashes of the files a template matching onto this subject reads.
+    pub fn target_hash(&self) -> Result<String> {
+        Ok(format!(
+            "{}+{}",
+            file_hash(&self.face)?,
+            file_hash(&self.skull)?
+        ))
+    }
+}
+
+/// The face of a mask: its boundary faces labelled face or ears, with the
+/// mask node of each vertex.
+pub fn face_of(mask: &TetMesh) -> SubSurface {
+    let b = extract_boundary(mask);
+    b.sub_surface(|t| {
+        matches!(
+            b.surface.patches.get(t),
+            Some(&labels::FACE) | Some(&labels::EARS)
+        )
+    })
+}

@@ -1,0 +1,515 @@
+//! The prediction of a face from a skull: the skull matching u0 of the
+//! reference skull onto it, each template's transport (U_i = u0 − u_i on
+//! its skull), and the mean of the transported faces (they share M0's
+//! connectivity: a vertex average, optionally weighted), with the spread of
+//! the transported faces about it per vertex.
+
+use super::cache::{file_hash, Cache, Key};
+use super::database::{face_of, Members};
+use super::skull::{match_skull, skull_nodes, SkullInfo, SkullNodes, SkullOptions};
+use super::templates::{TemplateOptions, Templates};
+use super::transport::Transport;
+use crate::error::{Error, Result};
+use crate::geometry::icp::{align, IcpOptions, Similarity};
+use crate::mesh::topology::SubSurface;
+use crate::mesh::{DataArray, TetMesh, TriMesh};
+use nalgebra::{Point3, Vector3};
+use sha2::Digest;
+
+/// The reference subject's pieces: its templates, its skull volume S0, the
+/// pairing of its mask's skull nodes with S0's, and its face.
+pub struct Reference {
+    pub templates: Templates,
+    pub skull_volume: TetMesh,
+    pub skull_key: String,
+    pub skull: SkullNodes,
+    pub face: SubSurface,
+}
+
+impl Reference {
+    /// Build (or reuse from `cache`) the templates of `reference` onto the
+    /// subjects of `members`, and read its skull volume.
+    pub fn build(
+        members: &Members,
+        reference: &str,
+        opts: &TemplateOptions,
+        cache: &Cache,
+        say: &dyn Fn(&str),
+    ) -> Result<Self> {
+        let templates = Templates::build(members, reference, None, opts, cache, say)?;
+        let r = members.get(reference)?;
+        let skull_volume = crate::io::read_tet_mesh(&r.skull_volume)?;
+        let skull = skull_nodes(
+            &templates.mesh,
+            &skull_volume,
+            &format!("subject {} ({})", r.id, r.mask.display()),
+        )?;
+        let face = face_of(&templates.mesh);
+        Ok(Reference {
+            templates,
+            skull_volume,
+            skull_key: file_hash(&r.skull_volume)?,
+            skull,
+            face,
+        })
+    }
+
+    /// Where the mask's skull nodes go under a skull matching `u0` of S0
+    /// (from S0's positions `start`).
+    pub fn skull_targets(&self, start: &[Point3<f64>], u0: &[Vector3<f64>]) -> Vec<Point3<f64>> {
+        self.skull
+            .volume
+            .iter()
+            .map(|&j| start[j] + u0[j])
+            .collect()
+    }
+
+    /// The face of template `i` at mask node positions `x`.
+    pub fn face_at(&self, x: &[Point3<f64>]) -> TriMesh {
+        let mut s = self.face.surface.clone();
+        s.vertices = self.face.to_volume.iter().map(|&v| x[v]).collect();
+        s
+    }
+
+    /// Template `i`'s mask node positions, (I + u_i)(M0).
+    pub fn template_positions(&self, i: usize) -> Vec<Point3<f64>> {
+        self.templates
+            .mesh
+            .vertices
+            .iter()
+            .zip(&self.templates.displacement[i])
+            .map(|(p, u)| p + u)
+            .collect()
+    }
+}
+
+/// An unknown skull as the transports see it: where each of the mask's
+/// skull nodes must go, and a key naming it in the cache.
+pub struct SkullTarget {
+    pub name: String,
+    pub key: String,
+    pub targets: Vec<Point3<f64>>,
+    pub info: SkullInfo,
+}
+
+/// Match the reference skull (from `start`, S0's positions or S0 already
+/// carried onto another subject: `start_key` says which) onto `skull`.
+pub fn skull_target(
+    r: &Reference,
+    start: &TetMesh,
+    start_key: &str,
+    skull: &TriMesh,
+    skull_hash: &str,
+    name: &str,
+    opts: &SkullOptions,
+    cache: &Cache,
+) -> Result<(SkullTarget, Vec<Vector3<f64>>)> {
+    let (info, u0) = match_skull(
+        start,
+        start_key,
+        skull,
+        skull_hash,
+        opts,
+        cache,
+        &format!("skull_{name}"),
+    )?;
+    let targets = r.skull_targets(&start.vertices, &u0);
+    let key = Key::new("skull target").with(&hash_points(&targets)).hex();
+    Ok((
+        SkullTarget {
+            name: name.to_string(),
+            key,
+            targets,
+            info,
+        },
+        u0,
+    ))
+}
+
+fn hash_points(p: &[Point3<f64>]) -> String {
+    let mut h = sha2::Sha256::new();
+    for q in p {
+        for c in [q.x, q.y, q.z] {
+            h.update(c.to_le_bytes());
+        }
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// A transported face and what the transport did to its template.
+#[derive(Clone, Debug)]
+pub struct Transported {
+    pub template: String,
+    pub face: TriMesh,
+    pub inverted: usize,
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+struct TransportMeta {
+    inverted: usize,
+}
+
+/// The transports of the pairs `jobs` = (template index, skull index),
+/// grouped by template so that each template's stiffness is factorised once
+/// (and not at all when all its transports are cached). `say` gets a line
+/// per factorised template.
+pub fn transport_faces(
+    r: &Reference,
+    jobs: &[(usize, usize)],
+    skulls: &[SkullTarget],
+    cache: &Cache,
+    say: &dyn Fn(&str),
+) -> Result<Vec<Transported>> {
+    let mut out: Vec<Option<Transported>> = vec![None; jobs.len()];
+    let n_templates = r.templates.info.len();
+    for i in 0..n_templates {
+        let mine: Vec<usize> = (0..jobs.len()).filter(|&j| jobs[j].0 == i).collect();
+        if mine.is_empty() {
+            continue;
+        }
+        let id = &r.templates.info[i].id;
+        let tkey = hash_points(&r.template_positions(i));
+        let mut transport: Option<Transport> = None;
+        for j in mine {
+            let s = &skulls[jobs[j].1];
+            let key = Key::new("transport").with(&tkey).with(&s.key);
+            let (meta, values) =
+                cache.unit(&format!("transport_{id}_onto_{}", s.name), &key, || {
+                    if transport.is_none() {
+                        say(&format!("factorising template {id}"));
+                        transport = Some(Transport::new(
+                            r.template_positions(i),
+                            &r.templates.mesh.tets,
+                            &r.skull.mask,
+                        )?);
+                    }
+                    let (moved, inverted) = transport.as_mut().unwrap().solve(&s.targets)?;
+                    let face = r.face_at(&moved);
+                    let values = face.vertices.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+                    Ok((TransportMeta { inverted }, values))
+                })?;
+            let mut face = r.face.surface.clone();
+            if values.len() != 3 * face.vertices.len() {
+                return Err(Error::input(format!(
+                    "cache unit transport_{id}_onto_{} does not fit the face ({} values)",
+                    s.name,
+                    values.len()
+                )));
+            }
+            face.vertices = values
+                .chunks_exact(3)
+                .map(|c| Point3::new(c[0], c[1], c[2]))
+                .collect();
+            out[j] = Some(Transported {
+                template: id.clone(),
+                face,
+                inverted: meta.inverted,
+            });
+        }
+    }
+    Ok(out.into_iter().map(|t| t.unwrap()).collect())
+}
+
+/// A predicted face: the weighted mean of the transported faces, with per
+/// vertex the RMS distance of the transported faces from it (`spread`).
+pub struct Prediction {
+    pub face: TriMesh,
+    pub spread: Vec<f64>,
+    pub weights: Vec<(String, f64)>,
+    pub transported: Vec<Transported>,
+}
+
+impl Prediction {
+    /// The mean of `transported` with `weights` (one per face, summing to 1).
+    pub fn mean(transported: Vec<Transported>, weights: &[f64]) -> Self {
+        let mut face = transported[0].face.clone();
+        let n = face.vertices.len();
+        let mut mean = vec![Vector3::zeros(); n];
+        for (t, w) in transported.iter().zip(weights) {
+            for (m, p) in mean.iter_mut().zip(&t.face.vertices) {
+                *m += p.coords * *w;
+            }
+        }
+        let mut var = vec![0.0; n];
+        for (t, w) in transported.iter().zip(weights) {
+            for ((v, m), p) in var.iter_mut().zip(&mean).zip(&t.face.vertices) {
+                *v += w * (p.coords - m).norm_squared();
+            }
+        }
+        face.vertices = mean.into_iter().map(Point3::from).collect();
+        let spread: Vec<f64> = var.into_iter().map(f64::sqrt).collect();
+        face.data
+            .set_point(DataArray::scalars("spread", spread.clone()));
+        Prediction {
+            face,
+            spread,
+            weights: transported
+                .iter()
+                .zip(weights)
+                .map(|(t, w)| (t.template.clone(), *w))
+                .collect(),
+            transported,
+        }
+    }
+}
+
+/// How the transported faces are weighted in the mean.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Weighting {
+    /// Equal weights.
+    Mean,
+    /// w_i ∝ 1 / D(S_i, S_T)²: the templates whose skull is nearer the
+    /// unknown skull count more.
+    Skull,
+    /// w_i ∝ exp(−(BMI_i − b)² / (2 σ²)), σ = [`BMI_SIGMA`]: conditioned on
+    /// the body-mass index the investigator gives.
+    Bmi(f64),
+}
+
+/// The width of the BMI weighting, kg/m².
+pub const BMI_SIGMA: f64 = 3.0;
+
+impl Weighting {
+    /// Normalised weights for templates with these skull discrepancies and BMIs.
+    pub fn weights(&self, skull_d: &[f64], bmi: &[f64]) -> Result<Vec<f64>> {
+        let raw: Vec<f64> = match self {
+            Weighting::Mean => vec![1.0; bmi.len()],
+            Weighting::Skull => skull_d.iter().map(|d| 1.0 / d.max(1e-12).powi(2)).collect(),
+            Weighting::Bmi(b) => {
+                if !(b.is_finite() && *b > 0.0) {
+                    return Err(Error::input(format!(
+                        "--bmi {b}: give a positive body-mass index"
+                    )));
+                }
+                bmi.iter()
+                    .map(|x| (-(x - b).powi(2) / (2.0 * BMI_SIGMA * BMI_SIGMA)).exp())
+                    .collect()
+            }
+        };
+        let sum: f64 = raw.iter().sum();
+        if !(sum > 1e-12) {
+            return Err(Error::input(format!(
+                "no template has a weight for {self:?} (the database's BMIs are {:.1}…{:.1})",
+                bmi.iter().cloned().fold(f64::INFINITY, f64::min),
+                bmi.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+            )));
+        }
+        Ok(raw.into_iter().map(|w| w / sum).collect())
+    }
+}
+
+/// Options of [`reconstruct`].
+#[derive(Clone, Debug)]
+pub struct ReconstructOptions {
+    pub reference: Option<String>,
+    pub templates: TemplateOptions,
+    pub skull: SkullOptions,
+    pub weighting: Weighting,
+    /// Similarity ICP of the unknown skull onto the reference skull first
+    /// (unknown units and pose); the face is mapped back.
+    pub align: bool,
+}
+
+impl Default for ReconstructOptions {
+    fn default() -> Self {
+        ReconstructOptions {
+            reference: None,
+            templates: TemplateOptions::default(),
+            skull: SkullOptions::default(),
+            weighting: Weighting::Mean,
+            align: false,
+        }
+    }
+}
+
+/// A reconstruction: the prediction in the input skull's frame and units,
+/// and what it took.
+pub struct Reconstruction {
+    pub prediction: Prediction,
+    /// The predicted face in the reference's frame (the phantom's RAS): what is rendered.
+    pub face_in_reference_frame: TriMesh,
+    pub reference: String,
+    pub skull: SkullInfo,
+    /// The similarity that took the input skull to the reference's frame (with `align`).
+    pub alignment: Option<Similarity>,
+    pub skull_discrepancy: Vec<(String, f64)>,
+}
+
+/// Predict the face of `skull` (a closed surface; `--wrap` it first when it
+/// is a scan) from the database `members`.
+pub fn reconstruct(
+    members: &Members,
+    skull: &TriMesh,
+    opts: &ReconstructOptions,
+    cache: &Cache,
+    say: &dyn Fn(&str),
+) -> Result<Reconstruction> {
+    let reference = opts
+        .reference
+        .clone()
+        .unwrap_or_else(|| members.list[0].id.clone());
+    let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
+    let ref_skull = members.get(&reference)?.read_skull()?;
+    // The unknown skull in the reference's frame.
+    let mut skull = skull.clone();
+    let alignment = if opts.align {
+        let rep = align(
+            &skull,
+            &ref_skull,
+            IcpOptions {
+                scale: true,
+                ..Default::default()
+            },
+        )?;
+        rep.transform.apply_all(&mut skull.vertices);
+        Some(rep.transform)
+    } else {
+        None
+    };
+    check_near(&skull, &ref_skull)?;
+    say("matching the reference skull onto the unknown skull");
+    let skull_hash = hash_points(&skull.vertices);
+    let (target, _) = skull_target(
+        &r,
+        &r.skull_volume,
+        &r.skull_key,
+        &skull,
+        &skull_hash,
+        "unknown",
+        &opts.skull,
+        cache,
+    )?;
+    let n = r.templates.info.len();
+    let jobs: Vec<(usize, usize)> = (0..n).map(|i| (i, 0)).collect();
+    let transported = transport_faces(&r, &jobs, std::slice::from_ref(&target), cache, say)?;
+    let mut skull_d = Vec::new();
+    for m in &members.list {
+        let s = m.read_skull()?;
+        let d = crate::geometry::surface_distances(&s, &skull, super::loo::quadrature_h(&s))?;
+        skull_d.push((m.id.clone(), d.a_to_b.discrepancy));
+    }
+    let bmi: Vec<f64> = r.templates.info.iter().map(|i| i.bmi).collect();
+    let d: Vec<f64> = skull_d.iter().map(|x| x.1).collect();
+    let w = opts.weighting.weights(&d, &bmi)?;
+    let mut prediction = Prediction::mean(transported, &w);
+    let face_in_reference_frame = prediction.face.clone();
+    if let Some(a) = &alignment {
+        let inv = inverse(a);
+        for f in std::iter::once(&mut prediction.face)
+            .chain(prediction.transported.iter_mut().map(|t| &mut t.face))
+        {
+            inv.apply_all(&mut f.vertices);
+        }
+        for s in &mut prediction.spread {
+            *s /= a.scale;
+        }
+        prediction
+            .face
+            .data
+            .set_point(DataArray::scalars("spread", prediction.spread.clone()));
+    }
+    Ok(Reconstruction {
+        prediction,
+        face_in_reference_frame,
+        reference,
+        skull: target.info,
+        alignment,
+        skull_discrepancy: skull_d,
+    })
+}
+
+/// x ↦ s R x + t inverted: x ↦ (1/s) Rᵀ (x − t).
+pub fn inverse(a: &Similarity) -> Similarity {
+    let r = a.matrix().transpose();
+    let t = -(r * Vector3::from(a.translation)) / a.scale;
+    Similarity {
+        rotation: std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)])),
+        translation: [t.x, t.y, t.z],
+        scale: 1.0 / a.scale,
+    }
+}
+
+/// Refuse an unknown skull that does not overlap the reference skull's
+/// box by half (other units or pose: `--align`).
+fn check_near(skull: &TriMesh, reference: &TriMesh) -> Result<()> {
+    let (a0, a1) = skull
+        .bounds()
+        .ok_or_else(|| Error::input("the unknown skull is empty"))?;
+    let (b0, b1) = reference
+        .bounds()
+        .ok_or_else(|| Error::input("the reference skull is empty"))?;
+    let size = |a: Point3<f64>, b: Point3<f64>| (b - a).norm();
+    let (sa, sb) = (size(a0, a1), size(b0, b1));
+    let centre = (nalgebra::center(&a0, &a1) - nalgebra::center(&b0, &b1)).norm();
+    if !(sa < 2.0 * sb && sb < 2.0 * sa && centre < 0.25 * sb) {
+        return Err(Error::input(format!(
+            "the unknown skull (size {sa:.4}, centre {centre:.4} from the reference's) is not where \
+             the database's skulls are (size {sb:.4}): other units or another pose — add --align"
+        )));
+    }
+    Ok(())
+}
+
+/// `report.json` of `masque reconstruct`.
+#[derive(serde::Serialize)]
+pub struct ReconstructReport<'a> {
+    pub reference: &'a str,
+    pub templates: usize,
+    pub weights: &'a [(String, f64)],
+    pub skull_matching: &'a SkullInfo,
+    /// D(S_i → unknown skull) per database skull.
+    pub skull_discrepancy: &'a [(String, f64)],
+    pub alignment: Option<Similarity>,
+    pub inverted_tets: usize,
+    /// Spread of the transported faces about the prediction: mean and max over the vertices.
+    pub spread_mean: f64,
+    pub spread_max: f64,
+}
+
+impl Reconstruction {
+    pub fn report(&self) -> ReconstructReport<'_> {
+        let s = &self.prediction.spread;
+        ReconstructReport {
+            reference: &self.reference,
+            templates: self.prediction.transported.len(),
+            weights: &self.prediction.weights,
+            skull_matching: &self.skull,
+            skull_discrepancy: &self.skull_discrepancy,
+            alignment: self.alignment,
+            inverted_tets: self.prediction.transported.iter().map(|t| t.inverted).sum(),
+            spread_mean: s.iter().sum::<f64>() / s.len().max(1) as f64,
+            spread_max: s.iter().cloned().fold(0.0, f64::max),
+        }
+    }
+
+    /// Write `face.vtp` (with `spread`), `face.stl`, `transported/<id>.vtp`,
+    /// `face.png` (front and side, in the reference's frame, coloured by the
+    /// spread) and `report.json` into `dir`.
+    pub fn write(&self, dir: &std::path::Path) -> Result<()> {
+        let face = &self.prediction.face;
+        crate::io::write_surface(&dir.join("face.vtp"), face)?;
+        let mut plain = face.clone();
+        plain.data = Default::default();
+        plain.patches.clear();
+        crate::io::write_surface(&dir.join("face.stl"), &plain)?;
+        for t in &self.prediction.transported {
+            crate::io::write_surface(
+                &dir.join("transported").join(format!("{}.vtp", t.template)),
+                &t.face,
+            )?;
+        }
+        let opts = crate::report::RenderOptions {
+            units: "mm".into(),
+            ..Default::default()
+        };
+        crate::report::render_both(
+            &self.face_in_reference_frame,
+            Some(crate::report::Field::Point(&self.prediction.spread)),
+            &opts,
+        )?
+        .write_png(&dir.join("face.png"))?;
+        let text = serde_json::to_string_pretty(&self.report())
+            .map_err(|e| Error::Numerical(e.to_string()))?;
+        crate::io::write_text(&dir.join("report.json"), &text)
+    }
+}

@@ -1,0 +1,151 @@
+//! Skull matching (seed 001 §4, "face-to-skull mapping"): the displacement
+//! u0 that carries the reference skull volume S0 onto an unknown skull S_T
+//! (the matching of §3 onto the inside of S_T), and the correspondence
+//! between the reference mask's skull boundary and S0's nodes, through
+//! which u0 becomes the Dirichlet data of every template's transport.
+
+use super::cache::{Cache, Key};
+use crate::error::{Error, Result};
+use crate::geometry::{Domain, SignMethod, SignedDistance};
+use crate::matching::{match_onto, GridSpacing, MatchOptions, OntoOptions};
+use crate::mesh::{labels, TetMesh, TriMesh};
+use nalgebra::{Point3, Vector3};
+use std::collections::HashMap;
+
+/// The mask's skull-boundary nodes and, for each, the skull volume's node
+/// at the same place.
+#[derive(Clone, Debug)]
+pub struct SkullNodes {
+    pub mask: Vec<usize>,
+    pub volume: Vec<usize>,
+}
+
+/// Pair the nodes of `mask`'s skull patch with the nodes of `volume` at the
+/// same coordinates (to 1e-7 of the mask's size). A mask whose skull is not
+/// the skull volume's boundary is refused: its skull boundary could not
+/// follow a skull matching. `what` names the subject in the error.
+pub fn skull_nodes(mask: &TetMesh, volume: &TetMesh, what: &str) -> Result<SkullNodes> {
+    let mut on_skull = vec![false; mask.vertices.len()];
+    for (f, &p) in mask.faces.iter().zip(&mask.face_patches) {
+        if p == labels::SKULL {
+            for &v in f {
+                on_skull[v] = true;
+            }
+        }
+    }
+    let q = 1e-7
+        * crate::mesh::bounds(&mask.vertices)
+            .map(|(a, b)| (b - a).norm())
+            .unwrap_or(1.0)
+            .max(1e-300);
+    let key = |p: &Point3<f64>| [p.x, p.y, p.z].map(|c| (c / q).round() as i64);
+    let index: HashMap<[i64; 3], usize> = volume
+        .vertices
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (key(p), i))
+        .collect();
+    let mut nodes = SkullNodes {
+        mask: Vec::new(),
+        volume: Vec::new(),
+    };
+    let mut missing = 0;
+    for (v, _) in on_skull.iter().enumerate().filter(|(_, &s)| s) {
+        match index.get(&key(&mask.vertices[v])) {
+            Some(&j) => {
+                nodes.mask.push(v);
+                nodes.volume.push(j);
+            }
+            None => missing += 1,
+        }
+    }
+    if nodes.mask.is_empty() || missing > 0 {
+        return Err(Error::input(format!(
+            "{what}: {missing} of {} nodes of the mask's skull boundary are not nodes of the skull volume; \
+             the mask's skull must be the skull volume's boundary (the same vertices) for the skull \
+             matching to move it",
+            missing + nodes.mask.len()
+        )));
+    }
+    Ok(nodes)
+}
+
+/// How a skull is matched.
+#[derive(Clone, Debug)]
+pub struct SkullOptions {
+    pub divisions: f64,
+    pub max_iterations: usize,
+}
+
+impl Default for SkullOptions {
+    fn default() -> Self {
+        SkullOptions {
+            divisions: 150.0,
+            max_iterations: 120,
+        }
+    }
+}
+
+/// A skull matching: u0 on the skull volume's nodes.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct SkullInfo {
+    pub initial_error: f64,
+    pub final_error: f64,
+    pub iterations: usize,
+    pub min_scaled_jacobian: f64,
+    pub seconds: f64,
+}
+
+/// The signed distance to a skull: exact (pseudonormals) when it is closed
+/// and manifold, else by winding numbers.
+pub fn skull_distance(skull: &TriMesh) -> Result<SignedDistance> {
+    SignedDistance::new(skull, SignMethod::Pseudonormal)
+        .or_else(|_| SignedDistance::new(skull, SignMethod::WindingNumber))
+}
+
+/// Match the skull volume `start` onto the inside of `target` (cache unit
+/// `name`, keyed by `start_key`: what `start`'s positions came from, and
+/// `target_hash`).
+pub fn match_skull(
+    start: &TetMesh,
+    start_key: &str,
+    target: &TriMesh,
+    target_hash: &str,
+    opts: &SkullOptions,
+    cache: &Cache,
+    name: &str,
+) -> Result<(SkullInfo, Vec<Vector3<f64>>)> {
+    let key = Key::new("skull matching")
+        .with(start_key)
+        .with(target_hash)
+        .with(&format!("{opts:?}"));
+    let (info, values) = cache.unit(name, &key, || {
+        let domain = Domain::inside(skull_distance(target)?);
+        let onto = OntoOptions {
+            matching: MatchOptions {
+                max_iterations: opts.max_iterations,
+                ..Default::default()
+            },
+            spacing: GridSpacing::Divisions(opts.divisions),
+            align: false,
+        };
+        let sm = match_onto(start, &domain, target, &onto, &|_| {})?;
+        let r = &sm.matched.report;
+        let info = SkullInfo {
+            initial_error: r.initial_error,
+            final_error: r.final_error,
+            iterations: r.iterations,
+            min_scaled_jacobian: r.min_scaled_jacobian,
+            seconds: r.seconds + sm.grid_seconds,
+        };
+        Ok((info, crate::fem::to_dofs(&sm.matched.displacement)))
+    })?;
+    if values.len() != 3 * start.vertices.len() {
+        return Err(Error::input(format!(
+            "cache unit {name} has {} values for {} nodes",
+            values.len(),
+            start.vertices.len()
+        )));
+    }
+    Ok((info, crate::fem::to_vectors(&values)))
+}

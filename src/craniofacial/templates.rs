@@ -1,0 +1,293 @@
+//! Craniofacial templates (seed 001 §4): the reference mask M0 matched onto
+//! every other subject's mask, M_i = (I + u_i)(M0) — the matching of §3
+//! onto the domain between the subject's skin and skull, ears and neck rim
+//! left out of the load (remark 3.1) — kept as displacement fields on M0's
+//! connectivity, and their convex combinations W = (I + Σ α_i u_i)(M0).
+
+use super::cache::{file_hash, Cache, Key};
+use super::database::{Member, Members};
+use crate::error::{Error, Result};
+use crate::geometry::Domain;
+use crate::matching::{concatenate, match_onto, GridSpacing, MatchOptions, OntoOptions};
+use crate::mesh::{labels, quality, DataArray, TetMesh};
+use nalgebra::Vector3;
+use std::path::Path;
+
+/// How the templates are matched.
+#[derive(Clone, Debug)]
+pub struct TemplateOptions {
+    /// The signed-distance grid: the mask's target diagonal over this many
+    /// cells (the descent's chord error is larger than the grid's below ~150).
+    pub divisions: f64,
+    pub max_iterations: usize,
+}
+
+impl Default for TemplateOptions {
+    fn default() -> Self {
+        TemplateOptions {
+            divisions: 150.0,
+            max_iterations: 120,
+        }
+    }
+}
+
+/// One template: the matching of M0 onto subject `id`'s mask.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct TemplateInfo {
+    pub id: String,
+    pub bmi: f64,
+    /// Boundary error of the matching (L2 of d_T over the loaded boundary), before and after.
+    pub initial_error: f64,
+    pub final_error: f64,
+    pub iterations: usize,
+    pub min_scaled_jacobian: f64,
+    pub seconds: f64,
+}
+
+/// The reference mask and every subject's displacement on it (the
+/// reference's own is zero).
+#[derive(Clone, Debug)]
+pub struct Templates {
+    pub reference: String,
+    pub mesh: TetMesh,
+    pub info: Vec<TemplateInfo>,
+    pub displacement: Vec<Vec<Vector3<f64>>>,
+}
+
+/// The JSON index written beside the templates' `.vtu`.
+#[derive(serde::Serialize, serde::Deserialize)]
+pub struct Index {
+    pub format: String,
+    pub reference: String,
+    pub templates: Vec<TemplateInfo>,
+}
+
+const FORMAT: &str = "masque-templates 1";
+
+impl Templates {
+    /// The reference's mask and the matchings of it onto each subject in
+    /// `only` (None: every subject), reused from `cache` when they are
+    /// there. `say` gets a line per matching.
+    pub fn build(
+        members: &Members,
+        reference: &str,
+        only: Option<&[String]>,
+        opts: &TemplateOptions,
+        cache: &Cache,
+        say: &dyn Fn(&str),
+    ) -> Result<Self> {
+        let r = members.get(reference)?;
+        let mesh = r.read_mask()?;
+        let ref_hash = file_hash(&r.mask)?;
+        let mut t = Templates {
+            reference: reference.to_string(),
+            mesh,
+            info: Vec::new(),
+            displacement: Vec::new(),
+        };
+        for m in &members.list {
+            if let Some(only) = only {
+                if !only.contains(&m.id) {
+                    continue;
+                }
+            }
+            let (info, u) = if m.id == reference {
+                (
+                    TemplateInfo {
+                        id: m.id.clone(),
+                        bmi: m.bmi,
+                        initial_error: 0.0,
+                        final_error: 0.0,
+                        iterations: 0,
+                        min_scaled_jacobian: quality::min_scaled_jacobian(&t.mesh),
+                        seconds: 0.0,
+                    },
+                    vec![Vector3::zeros(); t.mesh.vertices.len()],
+                )
+            } else {
+                say(&format!("matching {reference} onto {}", m.id));
+                template_matching(&t.mesh, &ref_hash, m, opts, cache)?
+            };
+            t.info.push(info);
+            t.displacement.push(u);
+        }
+        if let Some(only) = only {
+            for id in only {
+                members.get(id)?;
+            }
+        }
+        Ok(t)
+    }
+
+    /// The index of subject `id` (an error lists the templates).
+    pub fn position(&self, id: &str) -> Result<usize> {
+        self.info.iter().position(|i| i.id == id).ok_or_else(|| {
+            Error::input(format!(
+                "no template '{id}' (templates: {})",
+                self.info
+                    .iter()
+                    .map(|i| i.id.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })
+    }
+
+    /// M0 with one point array `u_<id>` per template, and the index.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let mut m = self.mesh.clone();
+        for (i, u) in self.info.iter().zip(&self.displacement) {
+            m.data
+                .set_point(DataArray::vectors(&format!("u_{}", i.id), u));
+        }
+        let index = Index {
+            format: FORMAT.into(),
+            reference: self.reference.clone(),
+            templates: self.info.clone(),
+        };
+        let text =
+            serde_json::to_string_pretty(&index).map_err(|e| Error::Numerical(e.to_string()))?;
+        crate::io::write_tet_mesh(path, &m)?;
+        crate::io::write_text(&crate::io::side_file(path, "index.json"), &text)
+    }
+
+    /// Read what [`write`](Self::write) wrote.
+    pub fn read(path: &Path) -> Result<Self> {
+        let index_path = crate::io::side_file(path, "index.json");
+        let text = std::fs::read_to_string(&index_path).map_err(|e| Error::io(&index_path, e))?;
+        let index: Index = serde_json::from_str(&text)
+            .map_err(|e| Error::input(format!("{}: {e}", index_path.display())))?;
+        if index.format != FORMAT {
+            return Err(Error::input(format!(
+                "{}: format '{}', expected '{FORMAT}'",
+                index_path.display(),
+                index.format
+            )));
+        }
+        let mut mesh = crate::io::read_tet_mesh(path)?;
+        let mut displacement = Vec::new();
+        for i in &index.templates {
+            let name = format!("u_{}", i.id);
+            let u = mesh
+                .data
+                .point(&name)
+                .and_then(|a| a.to_vectors())
+                .ok_or_else(|| {
+                    Error::input(format!(
+                        "{}: the index names template {} but the mesh has no vector point data '{name}'",
+                        path.display(),
+                        i.id
+                    ))
+                })?;
+            displacement.push(u);
+        }
+        mesh.data.point.retain(|a| !a.name.starts_with("u_"));
+        Ok(Templates {
+            reference: index.reference,
+            mesh,
+            info: index.templates,
+            displacement,
+        })
+    }
+}
+
+/// The matching of `reference` onto member `m`'s mask domain, through the cache.
+fn template_matching(
+    reference: &TetMesh,
+    ref_hash: &str,
+    m: &Member,
+    opts: &TemplateOptions,
+    cache: &Cache,
+) -> Result<(TemplateInfo, Vec<Vector3<f64>>)> {
+    let key = Key::new("template matching")
+        .with(ref_hash)
+        .with(&m.target_hash()?)
+        .with(&format!("{opts:?}"));
+    let (info, values) = cache.unit(&format!("template_{}", m.id), &key, || {
+        let (face, skull) = (m.read_face()?, m.read_skull()?);
+        let domain = Domain::between(m.face_distance()?, m.skull_distance()?)
+            .map_err(|e| e.in_file(&m.face))?;
+        let onto = OntoOptions {
+            matching: MatchOptions {
+                exclude_patches: vec![labels::EARS, labels::RIM],
+                max_iterations: opts.max_iterations,
+                ..Default::default()
+            },
+            spacing: GridSpacing::Divisions(opts.divisions),
+            align: false,
+        };
+        let sm = match_onto(
+            reference,
+            &domain,
+            &concatenate(&[&face, &skull]),
+            &onto,
+            &|_| {},
+        )?;
+        let r = &sm.matched.report;
+        let info = TemplateInfo {
+            id: m.id.clone(),
+            bmi: m.bmi,
+            initial_error: r.initial_error,
+            final_error: r.final_error,
+            iterations: r.iterations,
+            min_scaled_jacobian: r.min_scaled_jacobian,
+            seconds: r.seconds + sm.grid_seconds,
+        };
+        Ok((info, crate::fem::to_dofs(&sm.matched.displacement)))
+    })?;
+    if values.len() != 3 * reference.vertices.len() {
+        return Err(Error::input(format!(
+            "cache unit template_{} has {} values for {} nodes",
+            m.id,
+            values.len(),
+            reference.vertices.len()
+        )));
+    }
+    Ok((info, crate::fem::to_vectors(&values)))
+}
+
+/// The convex combination Σ α_i u_i of the templates (seed §4: α_i ∈ [0, 1],
+/// Σ α_i = 1): refused otherwise, naming the weights.
+pub fn average(t: &Templates, weights: &[(String, f64)]) -> Result<Vec<Vector3<f64>>> {
+    let sum: f64 = weights.iter().map(|w| w.1).sum();
+    if let Some((id, a)) = weights.iter().find(|w| !(w.1 >= 0.0 && w.1 <= 1.0)) {
+        return Err(Error::input(format!(
+            "weight {id}={a}: a convex combination needs weights in [0, 1]"
+        )));
+    }
+    if (sum - 1.0).abs() > 1e-9 {
+        return Err(Error::input(format!(
+            "the weights sum to {sum}, not 1 (a convex combination)"
+        )));
+    }
+    let mut w = vec![Vector3::zeros(); t.mesh.vertices.len()];
+    for (id, a) in weights {
+        let u = &t.displacement[t.position(id)?];
+        for (x, d) in w.iter_mut().zip(u) {
+            *x += d * *a;
+        }
+    }
+    Ok(w)
+}
+
+/// Equal weights over every template.
+pub fn mean_weights(t: &Templates) -> Vec<(String, f64)> {
+    let n = t.info.len() as f64;
+    t.info.iter().map(|i| (i.id.clone(), 1.0 / n)).collect()
+}
+
+/// Parse `S01=0.5,S02=0.5`.
+pub fn parse_weights(text: &str) -> Result<Vec<(String, f64)>> {
+    text.split(',')
+        .filter(|s| !s.trim().is_empty())
+        .map(|part| {
+            let (id, v) = part.split_once('=').ok_or_else(|| {
+                Error::input(format!("weight '{part}': write ID=VALUE (S01=0.5)"))
+            })?;
+            let v: f64 = v.trim().parse().map_err(|_| {
+                Error::input(format!("weight '{part}': '{}' is not a number", v.trim()))
+            })?;
+            Ok((id.trim().to_string(), v))
+        })
+        .collect()
+}
