@@ -75,6 +75,8 @@ pub fn skull_nodes(mask: &TetMesh, volume: &TetMesh, what: &str) -> Result<Skull
 pub struct SkullOptions {
     pub divisions: f64,
     pub max_iterations: usize,
+    /// Stop below this fraction of the grid spacing (`MatchOptions::stop_error`).
+    pub stop_error: f64,
 }
 
 impl Default for SkullOptions {
@@ -82,6 +84,7 @@ impl Default for SkullOptions {
         SkullOptions {
             divisions: 150.0,
             max_iterations: 120,
+            stop_error: 0.02,
         }
     }
 }
@@ -124,6 +127,7 @@ pub fn match_skull(
         let onto = OntoOptions {
             matching: MatchOptions {
                 max_iterations: opts.max_iterations,
+                stop_error: opts.stop_error,
                 ..Default::default()
             },
             spacing: GridSpacing::Divisions(opts.divisions),

@@ -20,6 +20,8 @@ pub struct TemplateOptions {
     /// cells (the descent's chord error is larger than the grid's below ~150).
     pub divisions: f64,
     pub max_iterations: usize,
+    /// Stop below this fraction of the grid spacing (`MatchOptions::stop_error`).
+    pub stop_error: f64,
 }
 
 impl Default for TemplateOptions {
@@ -27,6 +29,7 @@ impl Default for TemplateOptions {
         TemplateOptions {
             divisions: 150.0,
             max_iterations: 120,
+            stop_error: 0.02,
         }
     }
 }
@@ -211,6 +214,7 @@ fn template_matching(
             matching: MatchOptions {
                 exclude_patches: vec![labels::EARS, labels::RIM],
                 max_iterations: opts.max_iterations,
+                stop_error: opts.stop_error,
                 ..Default::default()
             },
             spacing: GridSpacing::Divisions(opts.divisions),

@@ -55,6 +55,10 @@ pub struct MatchOptions {
     pub truncation: f64,
     /// Inner nodes are moved to raise tets whose scaled Jacobian falls below this.
     pub smooth_below: f64,
+    /// Stop once the boundary error falls below this fraction of the grid
+    /// spacing (0: go on until the step vanishes). The grid's own error is a
+    /// fraction of its spacing: a template matched much closer gains nothing.
+    pub stop_error: f64,
 }
 
 impl Default for MatchOptions {
@@ -70,6 +74,7 @@ impl Default for MatchOptions {
             exclude_patches: Vec::new(),
             truncation: 4.0,
             smooth_below: 0.1,
+            stop_error: 0.0,
         }
     }
 }
@@ -201,7 +206,15 @@ pub fn match_shape(
         match descent.iterate(history.len())? {
             Step::Taken(rec) => {
                 progress(&rec);
+                let close = rec.error < opts.stop_error * target.spacing;
                 history.push(rec);
+                if close {
+                    stop_reason = format!(
+                        "the boundary error fell below {} of the grid spacing",
+                        opts.stop_error
+                    );
+                    break;
+                }
             }
             Step::Polish => continue,
             Step::Stop(why) => {

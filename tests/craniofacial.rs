@@ -1,0 +1,167 @@
+//! Templates, transport, reconstruction and leave-one-out (seed 001 §4–5)
+//! on a tiny phantom database: invariants of the transport, the refusals,
+//! the Table 1 inequalities, and resumption from the cache.
+
+use masque::craniofacial::cache::Cache;
+use masque::craniofacial::loo::{leave_one_out, LooOptions};
+use masque::craniofacial::predict::Weighting;
+use masque::craniofacial::skull::{skull_nodes, SkullOptions};
+use masque::craniofacial::templates::{average, TemplateOptions, Templates};
+use masque::craniofacial::transport::Transport;
+use masque::craniofacial::Members;
+use nalgebra::{Point3, Vector3};
+use std::path::Path;
+
+fn database(dir: &Path, n: usize) -> Members {
+    masque::phantom::write_database(dir, n, 7, 3, &|_, _| {}).unwrap();
+    Members::read(dir).unwrap()
+}
+
+fn coarse() -> LooOptions {
+    LooOptions {
+        templates: TemplateOptions {
+            divisions: 60.0,
+            max_iterations: 60,
+            stop_error: 0.02,
+        },
+        skull: SkullOptions {
+            divisions: 60.0,
+            max_iterations: 60,
+            stop_error: 0.02,
+        },
+        ..Default::default()
+    }
+}
+
+/// Elasticity with the skull held where it is moves nothing; with the
+/// skull translated by t, every node moves by t (a rigid translation is
+/// in the kernel of the strain: the exact solution, to round-off).
+#[test]
+fn transport_reproduces_rest_and_rigid_translation_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let members = database(dir.path(), 1.max(2));
+    let m = &members.list[0];
+    let mask = m.read_mask().unwrap();
+    let volume = masque::io::read_tet_mesh(&m.skull_volume).unwrap();
+    let nodes = skull_nodes(&mask, &volume, "S00").unwrap();
+    assert!(nodes.mask.len() > 50);
+    let mut t = Transport::new(mask.vertices.clone(), &mask.tets, &nodes.mask).unwrap();
+    let rest: Vec<Point3<f64>> = nodes.mask.iter().map(|&v| mask.vertices[v]).collect();
+    let (moved, inverted) = t.solve(&rest).unwrap();
+    let worst = moved
+        .iter()
+        .zip(&mask.vertices)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-9, "{worst}");
+    assert_eq!(inverted, 0);
+    let shift = Vector3::new(3.0, -2.0, 5.0);
+    let (moved, _) = t
+        .solve(&rest.iter().map(|p| p + shift).collect::<Vec<_>>())
+        .unwrap();
+    let worst = moved
+        .iter()
+        .zip(&mask.vertices)
+        .map(|(a, b)| (a - b - shift).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-8, "{worst}");
+}
+
+/// A mask whose skull boundary is not the skull volume's is refused, naming it.
+#[test]
+fn a_mask_whose_skull_is_not_the_skull_volume_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let members = database(dir.path(), 2);
+    let (a, b) = (&members.list[0], &members.list[1]);
+    let mask = a.read_mask().unwrap();
+    let other = masque::io::read_tet_mesh(&b.skull_volume).unwrap();
+    let e = skull_nodes(&mask, &other, "subject S00")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("subject S00") && e.contains("not nodes of the skull volume"),
+        "{e}"
+    );
+}
+
+/// Weights must be convex; the mean of one template is that template.
+#[test]
+fn averages_are_convex_combinations() {
+    let dir = tempfile::tempdir().unwrap();
+    let members = database(dir.path(), 2);
+    let cache = Cache::new(&dir.path().join("cache")).unwrap();
+    let t = Templates::build(&members, "S00", None, &coarse().templates, &cache, &|_| {}).unwrap();
+    assert_eq!(t.info.len(), 2);
+    let path = dir.path().join("T.vtu");
+    t.write(&path).unwrap();
+    let back = Templates::read(&path).unwrap();
+    assert_eq!(back.displacement, t.displacement);
+    let u = average(&back, &[("S01".into(), 1.0)]).unwrap();
+    assert_eq!(u, t.displacement[1]);
+    let half = average(&back, &[("S00".into(), 0.5), ("S01".into(), 0.5)]).unwrap();
+    assert!((half[7] - t.displacement[1][7] * 0.5).norm() < 1e-12);
+    for (w, want) in [
+        (vec![("S01".to_string(), 0.7)], "sum to 0.7"),
+        (
+            vec![("S00".to_string(), 1.5), ("S01".to_string(), -0.5)],
+            "[0, 1]",
+        ),
+        (vec![("S09".to_string(), 1.0)], "no template 'S09'"),
+    ] {
+        let e = average(&back, &w).unwrap_err().to_string();
+        assert!(e.contains(want), "{w:?}: {e}");
+    }
+    // The BMI weighting favours the template nearest the given BMI.
+    let w = Weighting::Bmi(25.0)
+        .weights(&[1.0, 1.0], &[24.0, 31.0])
+        .unwrap();
+    assert!(w[0] > 0.8 && (w[0] + w[1] - 1.0).abs() < 1e-12, "{w:?}");
+}
+
+/// The leave-one-out on three subjects: Table 1's inequalities hold in the
+/// mean in every fold (transport brings the faces closer, the prediction
+/// is nearer the true face than the database faces are); a run whose units
+/// are partly gone (killed) resumes and gives the same folds.
+#[test]
+fn leave_one_out_holds_table_1_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let members = database(&dir.path().join("db"), 3);
+    let out = dir.path().join("loo");
+    let (first, maps) = leave_one_out(&members, &coarse(), &out, &|_| {}).unwrap();
+    assert_eq!(first.folds.len(), 3);
+    assert_eq!(maps.len(), 3);
+    // Three coarse subjects are close to each other (the reference's face
+    // is 1.2 mm from S01's): a template already that close may come out a
+    // little farther after transport, so the test asks the means; the
+    // 26-subject study's figures are in the README.
+    for f in &first.folds {
+        assert!(f.transported.mean < 0.6 * f.faces.mean, "{f:?}");
+        assert!(f.predicted_to_true < 0.6 * f.faces.mean, "{f:?}");
+        assert!(f.predicted_to_true <= f.transported.max, "{f:?}");
+        assert_eq!(f.templates, 2);
+    }
+    assert!(first.folds[0].reference.contains("carried onto S01"));
+    // Kill: the fold units and one transport gone.
+    let cache = out.join("cache");
+    for e in std::fs::read_dir(&cache).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_str().unwrap().to_string();
+        if name.starts_with("fold_") || name.starts_with("transport_S01_onto_S02") {
+            std::fs::remove_file(&p).unwrap();
+        }
+    }
+    let (again, _) = leave_one_out(&members, &coarse(), &out, &|_| {}).unwrap();
+    assert_eq!(again.folds, first.folds);
+    assert!(
+        again.units_reused > 0 && again.units_computed == 4,
+        "{} {}",
+        again.units_reused,
+        again.units_computed
+    );
+    // Everything there: nothing computed.
+    let (third, _) = leave_one_out(&members, &coarse(), &out, &|_| {}).unwrap();
+    assert_eq!(
+        (third.units_computed, third.folds == first.folds),
+        (0, true)
+    );
+}
