@@ -127,7 +127,13 @@ fn leave_one_out_holds_table_1_and_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let members = database(&dir.path().join("db"), 3);
     let out = dir.path().join("loo");
-    let (first, maps) = leave_one_out(&members, &coarse(), &out, &|_| {}).unwrap();
+    let (first, maps) = leave_one_out(
+        &members,
+        &coarse(),
+        &Cache::new(&out.join("cache")).unwrap(),
+        &|_| {},
+    )
+    .unwrap();
     assert_eq!(first.folds.len(), 3);
     assert_eq!(maps.len(), 3);
     // Three coarse subjects are close to each other (the reference's face
@@ -150,7 +156,13 @@ fn leave_one_out_holds_table_1_and_resumes() {
             std::fs::remove_file(&p).unwrap();
         }
     }
-    let (again, _) = leave_one_out(&members, &coarse(), &out, &|_| {}).unwrap();
+    let (again, _) = leave_one_out(
+        &members,
+        &coarse(),
+        &Cache::new(&out.join("cache")).unwrap(),
+        &|_| {},
+    )
+    .unwrap();
     assert_eq!(again.folds, first.folds);
     assert!(
         again.units_reused > 0 && again.units_computed == 4,
@@ -159,9 +171,116 @@ fn leave_one_out_holds_table_1_and_resumes() {
         again.units_computed
     );
     // Everything there: nothing computed.
-    let (third, _) = leave_one_out(&members, &coarse(), &out, &|_| {}).unwrap();
+    let (third, _) = leave_one_out(
+        &members,
+        &coarse(),
+        &Cache::new(&out.join("cache")).unwrap(),
+        &|_| {},
+    )
+    .unwrap();
     assert_eq!(
         (third.units_computed, third.folds == first.folds),
         (0, true)
     );
+}
+
+fn masque(args: &[&str]) -> (i32, String) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_masque"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+/// Bad databases and inputs: a clear error naming the file, exit 2, and no
+/// output folder.
+#[test]
+fn bad_databases_and_inputs_are_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("db");
+    let members = database(&db, 2);
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let out = dir.path().join("out");
+    // A subject's file missing.
+    let face = members.list[1].face.clone();
+    std::fs::rename(&face, dir.path().join("kept.stl")).unwrap();
+    let (code, err) = masque(&["loo", "--db", &s(&db), "--out", &s(&out)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("S01") && err.contains("face.stl") && err.contains("does not exist"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    std::fs::rename(dir.path().join("kept.stl"), &face).unwrap();
+    // A mask with another label set (its ears relabelled face).
+    let mask_path = members.list[1].mask.clone();
+    let mut mask = masque::io::read_tet_mesh(&mask_path).unwrap();
+    let kept = std::fs::read(&mask_path).unwrap();
+    for p in &mut mask.face_patches {
+        if *p == masque::mesh::labels::EARS {
+            *p = masque::mesh::labels::FACE;
+        }
+    }
+    masque::io::write_tet_mesh(&mask_path, &mask).unwrap();
+    let (code, err) = masque(&["loo", "--db", &s(&db), "--out", &s(&out)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("mask.vtu") && err.contains("patches [1, 2, 4]"),
+        "{err}"
+    );
+    std::fs::write(&mask_path, kept).unwrap();
+    // A skull in metres without --align.
+    let mut skull = members.list[1].read_skull().unwrap();
+    for p in &mut skull.vertices {
+        *p *= 0.001;
+    }
+    let far = dir.path().join("skull_m.stl");
+    masque::io::write_surface(&far, &skull).unwrap();
+    let rec = dir.path().join("rec");
+    let (code, err) = masque(&[
+        "reconstruct",
+        "--db",
+        &s(&db),
+        "--skull",
+        &s(&far),
+        "--out",
+        &s(&rec),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--align"), "{err}");
+    assert!(!rec.join("face.vtp").exists());
+    // Weights that do not sum to 1.
+    let t = dir.path().join("T.vtu");
+    let cache = Cache::new(&dir.path().join("c")).unwrap();
+    Templates::build(&members, "S00", None, &coarse().templates, &cache, &|_| {})
+        .unwrap()
+        .write(&t)
+        .unwrap();
+    let w = dir.path().join("W.vtu");
+    let (code, err) = masque(&[
+        "average",
+        "--templates",
+        &s(&t),
+        "--weights",
+        "S00=0.3,S01=0.3",
+        "--out",
+        &s(&w),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("sum to 0.6"), "{err}");
+    assert!(!w.exists());
+    let (code, err) = masque(&[
+        "average",
+        "--templates",
+        &s(&t),
+        "--weights",
+        "S00=0.5,S01=0.5",
+        "--out",
+        &s(&w),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(w.exists());
 }

@@ -149,6 +149,10 @@ pub struct ReconstructArgs {
     /// Output folder: face.vtp, face.stl, transported/, face.png, report.json (cache/ kept for reruns).
     #[arg(long)]
     pub out: PathBuf,
+    /// Where finished units are kept (default: `<out>/cache`): give the
+    /// folder of an earlier `loo` or `templates` to reuse its matchings.
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
     #[arg(long)]
     pub force: bool,
     #[arg(long)]
@@ -177,7 +181,7 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
         ..Default::default()
     };
     masque::io::own_folder_keeping(&a.out, "reconstruct", a.force, &["cache"])?;
-    let cache = Cache::new(&a.out.join("cache"))?;
+    let cache = Cache::new(&a.cache.clone().unwrap_or_else(|| a.out.join("cache")))?;
     let r = reconstruct(&members, &skull, &opts, &cache, &say).map_err(|e| match e {
         masque::Error::InvalidMesh { .. } => e.in_file(&a.skull),
         other => other,
@@ -206,6 +210,9 @@ pub struct LooArgs {
     /// Output folder: loo.md, loo.json, folds/ (error maps), cache/ (a rerun resumes from it).
     #[arg(long)]
     pub out: PathBuf,
+    /// Where finished units are kept (default: `<out>/cache`).
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
     /// Only these folds (comma-separated subject ids).
     #[arg(long)]
     pub subjects: Option<String>,
@@ -226,7 +233,8 @@ pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
         ..Default::default()
     };
     masque::io::own_folder_keeping(&a.out, "loo", a.force, &["cache"])?;
-    let (report, maps) = leave_one_out(&members, &opts, &a.out, &say)?;
+    let cache = Cache::new(&a.cache.clone().unwrap_or_else(|| a.out.join("cache")))?;
+    let (report, maps) = leave_one_out(&members, &opts, &cache, &say)?;
     report.write(&a.out, &maps)?;
     if a.json {
         return super::print_json(&report);

@@ -27,6 +27,9 @@ pub struct Member {
     pub skull_volume: PathBuf,
     /// Landmarks (`name,surface,x,y,z`): the reference's place the eyes.
     pub landmarks: PathBuf,
+    /// For a phantom: D from the face to the same skull's face with the
+    /// population's mean soft tissue (the floor of a reconstruction's error).
+    pub tissue_floor: Option<f64>,
 }
 
 /// The members of a database, in `db.toml` order.
@@ -57,6 +60,7 @@ impl Members {
                 face: db.path(&s.face),
                 skull_volume: db.path(&s.skull_volume),
                 landmarks: db.path(&s.landmarks),
+                tissue_floor: s.tissue_floor,
             };
             for p in [&m.mask, &m.skull, &m.face, &m.skull_volume, &m.landmarks] {
                 if !p.is_file() {

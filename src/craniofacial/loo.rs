@@ -17,28 +17,32 @@ use super::predict::{skull_target, transport_faces, Prediction, Reference, Skull
 use super::skull::SkullOptions;
 use super::templates::TemplateOptions;
 use crate::error::{Error, Result};
-use crate::geometry::{surface_distances, SignMethod, SignedDistance};
+use crate::geometry::distance::one_sided;
+use crate::geometry::{SignMethod, SignedDistance, TriangleIndex};
 use crate::mesh::{labels, DataArray, TriMesh};
 use nalgebra::Point3;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::Instant;
 
-/// The quadrature spacing of D on a surface: its mean edge length.
+/// The quadrature spacing of D on a surface: its longest edge, so that each
+/// triangle gets the degree-2 three-point rule once (the faces' triangles
+/// are a few mm, the distances between faces vary slowly over one: on two
+/// level-5 phantom faces, sampling at 1 mm moved D by 3e-5 relative, at
+/// 18 times the cost).
 pub fn quadrature_h(s: &TriMesh) -> f64 {
-    let (mut sum, mut n) = (0.0, 0usize);
+    let mut h = 0.0f64;
     for t in &s.triangles {
         for k in 0..3 {
-            sum += (s.vertices[t[k]] - s.vertices[t[(k + 1) % 3]]).norm();
-            n += 1;
+            h = h.max((s.vertices[t[k]] - s.vertices[t[(k + 1) % 3]]).norm());
         }
     }
-    (sum / n.max(1) as f64).max(1e-12)
+    h.max(1e-12)
 }
 
-/// D(a → b), one-sided, area-weighted.
-fn discrepancy(a: &TriMesh, b: &TriMesh) -> Result<f64> {
-    Ok(surface_distances(a, b, quadrature_h(a))?.a_to_b.discrepancy)
+/// D(a → b), one-sided, area-weighted, to a surface already indexed.
+fn discrepancy(a: &TriMesh, b: &TriangleIndex) -> f64 {
+    one_sided(a, b, quadrature_h(a)).discrepancy
 }
 
 /// Min, mean and max of a row of Table 1.
@@ -99,6 +103,10 @@ pub struct Fold {
     pub within_two_spreads: f64,
     pub inverted: usize,
     pub skull_matching_error: f64,
+    /// The phantom's floor for this subject (`db.toml` `tissue_floor`):
+    /// D from its face to the face of its skull with mean soft tissue.
+    #[serde(default)]
+    pub tissue_floor: Option<f64>,
 }
 
 /// Seconds of each phase of this run (units reused from the cache cost ~0).
@@ -122,6 +130,8 @@ pub struct Summary {
     pub closer_than_every_database_face: usize,
     pub region_of_interest_mean_abs: Stat,
     pub region_of_interest_within_2_5mm: Stat,
+    /// Over the folds whose subject has a floor.
+    pub tissue_floor: Option<Stat>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -263,18 +273,21 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
 struct Truth {
     skulls: Vec<TriMesh>,
     faces: Vec<TriMesh>,
+    /// The same, indexed for distance queries (built once for every fold).
+    skull_index: Vec<TriangleIndex>,
+    face_index: Vec<TriangleIndex>,
     hashes: Vec<String>,
 }
 
-/// Run the leave-one-out study into `out` (`out/cache`, `out/folds/`).
+/// Run the leave-one-out study, every unit through `cache`; the report
+/// and each fold's error map (write them with [`LooReport::write`]).
 pub fn leave_one_out(
     members: &Members,
     opts: &LooOptions,
-    out: &Path,
+    cache: &Cache,
     say: &dyn Fn(&str),
 ) -> Result<(LooReport, Vec<TriMesh>)> {
     let t0 = Instant::now();
-    let cache = Cache::new(&out.join("cache"))?;
     let reference = opts
         .reference
         .clone()
@@ -288,13 +301,14 @@ pub fn leave_one_out(
         }
         None => members.ids(),
     };
-    let mut timings = Timings::default();
-    let t = Instant::now();
-    let r = Reference::build(members, &reference, &opts.templates, &cache, say)?;
-    timings.matchings_s = t.elapsed().as_secs_f64();
-    let roi = region_of_interest(&r, &members.get(&reference)?.landmarks)?;
+    // Every subject's skull and face first: a bad file is found before any work.
     say("reading the subjects' skulls and faces");
     let truth = read_truth(members)?;
+    let mut timings = Timings::default();
+    let t = Instant::now();
+    let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
+    timings.matchings_s = t.elapsed().as_secs_f64();
+    let roi = region_of_interest(&r, &members.get(&reference)?.landmarks)?;
     // Skull matchings: S0 onto each left-out skull; for the reference's own
     // fold, S0 first carried onto another subject's skull (R').
     let t = Instant::now();
@@ -324,7 +338,7 @@ pub fn leave_one_out(
                 &truth.hashes[ki],
                 k,
                 &opts.skull,
-                &cache,
+                cache,
             )?;
             (st, reference.clone())
         } else {
@@ -337,7 +351,7 @@ pub fn leave_one_out(
                 &truth.hashes[oi],
                 &other,
                 &opts.skull,
-                &cache,
+                cache,
             )?;
             let mut start = r.skull_volume.clone();
             for (p, d) in start.vertices.iter_mut().zip(&u) {
@@ -355,7 +369,7 @@ pub fn leave_one_out(
                 &truth.hashes[ki],
                 &format!("{k}_from_{other}"),
                 &opts.skull,
-                &cache,
+                cache,
             )?;
             (st, format!("{reference} carried onto {other}"))
         };
@@ -373,7 +387,7 @@ pub fn leave_one_out(
             }
         }
     }
-    let transported = transport_faces(&r, &jobs, &skulls, &cache, say)?;
+    let transported = transport_faces(&r, &jobs, &skulls, cache, say)?;
     timings.transports_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let mut report_folds = Vec::new();
@@ -387,7 +401,7 @@ pub fn leave_one_out(
             .map(|(_, t)| t.clone())
             .collect();
         let (fold, map) = measure_fold(
-            members, &roi, &truth, k, &starts[s], &skulls[s], faces, &cache,
+            members, &roi, &truth, k, &starts[s], &skulls[s], faces, cache,
         )?;
         report_folds.push(fold);
         maps.push(map);
@@ -413,11 +427,19 @@ fn read_truth(members: &Members) -> Result<Truth> {
     let mut t = Truth {
         skulls: Vec::new(),
         faces: Vec::new(),
+        skull_index: Vec::new(),
+        face_index: Vec::new(),
         hashes: Vec::new(),
     };
     for m in &members.list {
-        t.skulls.push(m.read_skull()?);
-        t.faces.push(face_of(&m.read_mask()?).surface);
+        let skull = m.read_skull()?;
+        let face = face_of(&m.read_mask()?).surface;
+        t.skull_index
+            .push(TriangleIndex::new(&skull).map_err(|e| e.in_file(&m.skull))?);
+        t.face_index
+            .push(TriangleIndex::new(&face).map_err(|e| e.in_file(&m.mask))?);
+        t.skulls.push(skull);
+        t.faces.push(face);
         t.hashes.push(file_hash(&m.skull)?);
     }
     Ok(t)
@@ -468,7 +490,7 @@ fn measure_fold(
         "region_of_interest",
         roi.keep.iter().map(|&b| b as i32).collect(),
     ));
-    let mut key = Key::new("fold")
+    let mut key = Key::new("fold: D by one three-point rule per triangle, v2")
         .with(&skull.key)
         .with(&truth.hashes[ki])
         .with(&file_hash(&members.list[ki].mask)?);
@@ -476,17 +498,19 @@ fn measure_fold(
         key = key.with(&format!("{:?}", t.face.vertices.first()));
     }
     let (fold, _) = cache.unit(&format!("fold_{k}"), &key, || {
-        let row = |f: &dyn Fn(usize) -> Result<f64>| -> Result<Vec<f64>> {
-            (0..ids.len()).map(f).collect()
-        };
-        let skulls = row(&|j| discrepancy(&truth.skulls[ids[j]], &truth.skulls[ki]))?;
-        let faces = row(&|j| discrepancy(&truth.faces[ids[j]], &truth.faces[ki]))?;
-        let moved = row(&|j| discrepancy(&pred.transported[j].face, &truth.faces[ki]))?;
-        let to_pred = row(&|j| discrepancy(&truth.faces[ids[j]], &pred.face))?;
-        let d = surface_distances(&pred.face, &truth.faces[ki], quadrature_h(&pred.face))?;
-        let to_each: Vec<f64> = (0..members.list.len())
-            .map(|j| discrepancy(&pred.face, &truth.faces[j]))
-            .collect::<Result<_>>()?;
+        let row = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..ids.len()).map(f).collect() };
+        let (skull_k, face_k) = (&truth.skull_index[ki], &truth.face_index[ki]);
+        let skulls = row(&|j| discrepancy(&truth.skulls[ids[j]], skull_k));
+        let faces = row(&|j| discrepancy(&truth.faces[ids[j]], face_k));
+        let moved = row(&|j| discrepancy(&pred.transported[j].face, face_k));
+        let pred_index = TriangleIndex::new(&pred.face)?;
+        let to_pred = row(&|j| discrepancy(&truth.faces[ids[j]], &pred_index));
+        let true_to_pred = discrepancy(&truth.faces[ki], &pred_index);
+        let to_each: Vec<f64> = truth
+            .face_index
+            .iter()
+            .map(|f| discrepancy(&pred.face, f))
+            .collect();
         let rank = 1 + to_each.iter().filter(|&&x| x < to_each[ki]).count();
         let area = vertex_areas(&pred.face);
         let abs: Vec<f64> = error.iter().map(|e| e.abs()).collect();
@@ -508,8 +532,8 @@ fn measure_fold(
             faces: Stat::of(&faces),
             transported: Stat::of(&moved),
             faces_to_prediction: Stat::of(&to_pred),
-            predicted_to_true: d.a_to_b.discrepancy,
-            true_to_predicted: d.b_to_a.discrepancy,
+            predicted_to_true: to_each[ki],
+            true_to_predicted: true_to_pred,
             every_face_closer: moved.iter().zip(&faces).all(|(m, f)| m < f),
             rank,
             all: region_error(&error, &area, |_| true),
@@ -518,6 +542,7 @@ fn measure_fold(
             within_two_spreads: within_two,
             inverted,
             skull_matching_error: skull.info.final_error,
+            tissue_floor: members.list[ki].tissue_floor,
         };
         Ok((fold, Vec::new()))
     })?;
@@ -539,6 +564,10 @@ fn summarise(folds: &[Fold]) -> Summary {
             .count(),
         region_of_interest_mean_abs: col(&|f| f.region_of_interest.mean_abs),
         region_of_interest_within_2_5mm: col(&|f| f.region_of_interest.within_2_5mm),
+        tissue_floor: {
+            let v: Vec<f64> = folds.iter().filter_map(|f| f.tissue_floor).collect();
+            (!v.is_empty()).then(|| Stat::of(&v))
+        },
     }
 }
 

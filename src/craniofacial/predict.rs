@@ -348,7 +348,6 @@ pub fn reconstruct(
         .reference
         .clone()
         .unwrap_or_else(|| members.list[0].id.clone());
-    let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
     let ref_skull = members.get(&reference)?.read_skull()?;
     // The unknown skull in the reference's frame.
     let mut skull = skull.clone();
@@ -367,6 +366,7 @@ pub fn reconstruct(
         None
     };
     check_near(&skull, &ref_skull)?;
+    let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
     say("matching the reference skull onto the unknown skull");
     let skull_hash = hash_points(&skull.vertices);
     let (target, _) = skull_target(

@@ -39,6 +39,7 @@ pub fn report(r: &Report, out: &Path) -> String {
     phantom(&mut s, r, out);
     wrap(&mut s, r, out);
     matching(&mut s, r, out);
+    reconstruction(&mut s, r, out);
     osteotomy(&mut s, r, out);
     fem(&mut s, r, out);
     geometry(&mut s, r, out);
@@ -61,6 +62,11 @@ fn phantom(s: &mut String, r: &Report, out: &Path) {
         "| face discrepancy D to S00 after rigid alignment (mm) | {} (mean {:.2}) | mean 3–10 (real faces: 4–16, seed 001 Table 1) |",
         list(&p.face_discrepancy_after_alignment, 2),
         p.face_discrepancy_mean
+    );
+    let _ = writeln!(
+        s,
+        "| soft-tissue floor: D from each face to its skull's face with mean soft tissue (mm) | {} | the error no reconstruction from the skull can go below |",
+        list(&p.tissue_floor, 2)
     );
     let _ = writeln!(s, "| mask tets | {} | — |", counts(&p.mask_tets));
     let _ = writeln!(
@@ -292,4 +298,47 @@ fn geometry(s: &mut String, r: &Report, _out: &Path) {
         g.icp_rotation_error,
         g.icp_rms_final
     );
+}
+
+fn reconstruction(s: &mut String, r: &Report, out: &Path) {
+    let rc = &r.reconstruction;
+    let _ = writeln!(
+        s,
+        "\n## Face reconstruction, leave-one-out ({:.1} s)\n",
+        rc.seconds
+    );
+    // The study's own page, one heading level down.
+    for line in rc.loo.markdown().lines().skip(1) {
+        let line = line
+            .strip_prefix("## ")
+            .map(|l| format!("### {l}"))
+            .unwrap_or(line.to_string());
+        let _ = writeln!(s, "{line}");
+    }
+    let _ = writeln!(
+        s,
+        "\nError maps (signed distance to the true skin, −5 … 5 mm):\n"
+    );
+    for p in &rc.pictures {
+        let _ = writeln!(s, "![]({})", rel(p, out));
+    }
+    let _ = writeln!(
+        s,
+        "\n{} (BMI {:.1}) left out and reconstructed with BMI-weighted templates \
+         (w ∝ exp(−(BMI_i − b)²/(2·3²))); the predictions at BMI 18 and 32 are {:.2} mm apart (D):\n",
+        rc.bmi_subject, rc.bmi_of_subject, rc.bmi_extremes_apart
+    );
+    let _ = writeln!(
+        s,
+        "| BMI | D(prediction → true face) mm | picture |\n|---|---|---|"
+    );
+    for b in &rc.bmi {
+        let _ = writeln!(
+            s,
+            "| {:.0} | {:.2} | ![]({}) |",
+            b.bmi,
+            b.predicted_to_true,
+            rel(&b.picture, out)
+        );
+    }
 }

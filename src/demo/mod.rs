@@ -4,8 +4,9 @@
 //! [`run`] runs them all and writes `report.json` and `report.md`.
 //!
 //! Stages: [`phantom`] (the database), [`wrap`] (seed 001 §2),
-//! [`matching`] (seed 001 §3), [`osteotomy`] (Le Fort I), [`fem`] (analytic
-//! answers), [`geometry`] (distances, signed distance, ICP).
+//! [`matching`] (seed 001 §3), [`reconstruction`] (seed 001 §4–5: the
+//! leave-one-out and a face at three BMIs), [`osteotomy`] (Le Fort I),
+//! [`fem`] (analytic answers), [`geometry`] (distances, signed distance, ICP).
 
 pub mod fem;
 pub mod geometry;
@@ -13,6 +14,7 @@ pub mod markdown;
 pub mod matching;
 pub mod osteotomy;
 pub mod phantom;
+pub mod reconstruction;
 pub mod wrap;
 
 use crate::error::{Error, Result};
@@ -25,6 +27,7 @@ pub struct Report {
     pub phantom: phantom::PhantomStage,
     pub wrap: wrap::WrapStage,
     pub matching: matching::MatchStage,
+    pub reconstruction: reconstruction::ReconstructionStage,
     pub osteotomy: osteotomy::OsteotomyStage,
     pub fem: fem::FemStage,
     pub geometry: geometry::GeometryStage,
@@ -45,6 +48,11 @@ pub fn run(out: &Path, quick: bool, say: &dyn Fn(String)) -> Result<Report> {
             .into(),
     );
     let matching = matching::match_stage(out, &db, quick, say)?;
+    say(
+        "[reconstruct] leave-one-out face reconstruction (templates, skull matching, transport)"
+            .into(),
+    );
+    let reconstruction = reconstruction::reconstruction_stage(out, quick, say)?;
     say("[osteotomy] Le Fort I advancement of the reference subject's maxilla".into());
     let osteotomy = osteotomy::osteotomy_stage(out, &db, say)?;
     say("[fem] patch test, manufactured solution, Lamé thick sphere".into());
@@ -55,6 +63,7 @@ pub fn run(out: &Path, quick: bool, say: &dyn Fn(String)) -> Result<Report> {
         phantom,
         wrap,
         matching,
+        reconstruction,
         osteotomy,
         fem,
         geometry,

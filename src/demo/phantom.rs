@@ -30,6 +30,10 @@ pub struct PhantomStage {
     pub skull_volume_min_scaled_jacobian: Vec<f64>,
     /// Soft-tissue thickness at landmarks (mm): name, mean and range over the subjects.
     pub tissue_thickness: Vec<(String, f64, f64, f64)>,
+    /// Per subject, D (mm) from its face to the face of its skull with the
+    /// population's mean soft tissue: what a reconstruction from the skull
+    /// cannot know.
+    pub tissue_floor: Vec<f64>,
     pub pictures: Vec<String>,
     pub seconds: f64,
 }
@@ -95,6 +99,11 @@ pub fn phantom_stage(out: &Path, quick: bool, say: &dyn Fn(String)) -> Result<Ph
             .map(|f| f.skull_volume_min_scaled_jacobian)
             .collect(),
         tissue_thickness: thickness_table(&thickness),
+        tissue_floor: db
+            .subject
+            .iter()
+            .map(|s| s.tissue_floor.unwrap_or(f64::NAN))
+            .collect(),
         pictures,
         seconds: t0.elapsed().as_secs_f64(),
     })

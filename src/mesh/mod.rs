@@ -120,6 +120,19 @@ impl TriMesh {
             .sum()
     }
 
+    /// The mean length of the triangles' edges (each interior edge counted
+    /// twice); 0 for a surface without triangles.
+    pub fn mean_edge_length(&self) -> f64 {
+        let (mut sum, mut n) = (0.0, 0usize);
+        for t in &self.triangles {
+            for k in 0..3 {
+                sum += (self.vertices[t[k]] - self.vertices[t[(k + 1) % 3]]).norm();
+                n += 1;
+            }
+        }
+        sum / n.max(1) as f64
+    }
+
     /// Signed enclosed volume by the divergence theorem (positive for a closed
     /// surface whose normals point outward).
     pub fn signed_volume(&self) -> f64 {

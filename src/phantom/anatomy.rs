@@ -9,6 +9,33 @@ use nalgebra::{Point3, Vector3};
 /// Number of shape modes (standard-normal amplitudes) a subject carries.
 pub const MODES: usize = 15;
 
+/// Soft-tissue modes independent of the bone (standard-normal amplitudes):
+/// what a face has that its skull does not determine. Each is a Gaussian
+/// change of the tissue thickness (or, for the nose and lips, of the
+/// features on top of it) at an anatomical site, its standard deviation
+/// that of adult tissue-depth studies at that site (about 1 mm on the
+/// forehead and temples, 1.5–2 mm at the chin, lips and nose, 3 mm over
+/// the jaw and under the chin, 3.5 mm over the cheeks: e.g. De Greef et al. 2006).
+/// (centre at unit scale, σ, SD in mm, feature or tissue, mirrored).
+pub const TISSUE_SITES: [([f64; 3], f64, f64, bool, bool); 16] = [
+    ([0.0, 80.0, 55.0], 25.0, 1.0, false, false), // forehead
+    ([46.0, 60.0, -40.0], 15.0, 3.5, false, false), // cheek, left
+    ([-46.0, 60.0, -40.0], 15.0, 3.5, false, false), // cheek, right
+    ([0.0, 88.0, -80.0], 10.0, 2.0, false, false), // chin pad
+    ([0.0, 25.0, -85.0], 20.0, 3.0, false, false), // submental
+    ([50.0, 20.0, -66.0], 12.0, 2.0, false, true), // masseters
+    ([60.0, 50.0, 30.0], 15.0, 1.2, false, true), // temples
+    ([0.0, 92.0, -40.0], 8.0, 1.5, true, false),  // upper lip
+    ([0.0, 93.0, -54.0], 7.0, 1.5, true, false),  // lower lip
+    ([0.0, 100.0, -14.0], 6.0, 1.5, true, false), // nasal tip
+    ([15.0, 95.0, -17.0], 5.0, 1.0, true, true),  // alae
+    ([35.0, 85.0, -20.0], 10.0, 1.2, false, false), // infraorbital, left
+    ([-35.0, 85.0, -20.0], 10.0, 1.2, false, false), // infraorbital, right
+    ([25.0, 92.0, -35.0], 9.0, 1.5, false, true), // nasolabial folds
+    ([20.0, 88.0, -70.0], 9.0, 1.5, false, true), // mental region
+    ([35.0, 80.0, 45.0], 12.0, 1.0, false, true), // lateral forehead
+];
+
 /// The parameters that make one subject.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct SubjectParams {
@@ -22,6 +49,10 @@ pub struct SubjectParams {
     pub scale: f64,
     /// Shape-mode amplitudes (standard normal); see [`Anatomy::new`] for what each moves.
     pub modes: Vec<f64>,
+    /// Soft-tissue amplitudes (standard normal) at [`TISSUE_SITES`],
+    /// independent of the bone (empty: the population mean).
+    #[serde(default)]
+    pub tissue: Vec<f64>,
 }
 
 impl SubjectParams {
@@ -43,10 +74,43 @@ impl SubjectParams {
             bmi,
             scale,
             modes,
+            tissue: Vec::new(),
         }
     }
+
+    /// Draw the soft-tissue amplitudes (from their own stream, so the bone
+    /// of every subject is that of a database drawn without them).
+    pub fn draw_tissue(&mut self, rng: &mut crate::rng::SplitMix) {
+        self.tissue = (0..TISSUE_SITES.len())
+            .map(|_| {
+                let (u1, u2) = (rng.next_f64().max(1e-12), rng.next_f64());
+                (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+            })
+            .collect();
+    }
+
+    /// The same skull with the population's mean soft tissue: BMI 24, age
+    /// 45, the soft-tissue shape modes (nose, lips, cheeks) and amplitudes
+    /// zero. What the skull alone determines of the face.
+    pub fn mean_tissue(&self) -> Self {
+        let mut p = self.clone();
+        p.bmi = 24.0;
+        p.age = 45.0;
+        for k in 10..=13 {
+            if let Some(m) = p.modes.get_mut(k) {
+                *m = 0.0;
+            }
+        }
+        p.tissue.clear();
+        p
+    }
+
     fn mode(&self, k: usize) -> f64 {
         self.modes.get(k).copied().unwrap_or(0.0).clamp(-3.0, 3.0)
+    }
+
+    fn tissue_mode(&self, k: usize) -> f64 {
+        self.tissue.get(k).copied().unwrap_or(0.0).clamp(-3.0, 3.0)
     }
 }
 
@@ -135,7 +199,23 @@ impl Anatomy {
     /// 11 nose width, 12 lips, 13 cheeks, 14 occiput.
     pub fn new(p: &SubjectParams) -> Self {
         let d = Dims::new(p);
-        let (tissue, features) = soft_tissue(&d);
+        let (mut tissue, mut features) = soft_tissue(&d);
+        for (k, &(c, sigma, sd, feature, mirrored)) in TISSUE_SITES.iter().enumerate() {
+            let amp = sd * p.tissue_mode(k);
+            let c = v(c[0], c[1] + d.dy, c[2]);
+            let sites = if mirrored {
+                vec![c, v(-c.x, c.y, c.z)]
+            } else {
+                vec![c]
+            };
+            for c in sites {
+                if feature {
+                    features.push((c, sigma, amp));
+                } else {
+                    tissue.push((c, sigma, amp));
+                }
+            }
+        }
         let orbits = sym(32.0, 88.0 + d.dy * 0.5, 12.0)
             .into_iter()
             .map(|c| (c, d.orbit_r))
@@ -147,11 +227,13 @@ impl Anatomy {
             cuts: cuts(&d),
             tissue,
             features,
+            // The cartilaginous dorsum, from rhinion (the nasal bones' lower
+            // end, where the skin is 2–4 mm) to the tip.
             nose: (
-                v(0.0, 90.0 + d.dy * 0.5, 16.0),
+                v(0.0, 96.0 + d.dy * 0.8, 2.0),
                 v(0.0, 100.0 + d.dy, -13.0),
                 [4.0, d.nose_w],
-                [2.0, 0.4 * d.nose],
+                [0.0, 0.4 * d.nose],
             ),
             ear_centres: [v(73.0, -8.0, -4.0), v(-73.0, -8.0, -4.0)],
             ear_radius: 18.0,
@@ -264,9 +346,10 @@ impl Anatomy {
         self.scale * t
     }
 
-    /// The thinnest soft tissue anywhere (mm, subject scale).
+    /// The thinnest soft tissue anywhere (mm, subject scale): over the
+    /// nasal bones.
     pub fn min_thickness(&self) -> f64 {
-        self.scale * 0.9 * BASE_THICKNESS
+        self.scale * 1.8
     }
 
     /// Soft-tissue features added on top of the smoothed tissue (mm,
@@ -579,15 +662,17 @@ fn cuts(d: &Dims) -> Vec<(Shape, f64)> {
 #[allow(clippy::type_complexity)]
 fn soft_tissue(d: &Dims) -> (Vec<(V, f64, f64)>, Vec<(V, f64, f64)>) {
     let mut features = vec![
-        (v(0.0, 100.0 + d.dy, -14.0), 1.2 * d.nose_w, 0.4 * d.nose),
+        (v(0.0, 100.0 + d.dy, -14.0), 0.9 * d.nose_w, 0.4 * d.nose),
         (v(0.0, 92.0 + d.dy, -40.0 - d.dz * 0.6), 6.0, 5.0 * d.lips),
         (v(0.0, 93.0 + d.dy, -54.0 - d.dz * 0.9), 5.0, 6.0 * d.lips),
     ];
     let mut tissue = vec![
+        // Thin skin over the nasal bones (rhinion 2–4 mm).
+        (v(0.0, 98.0 + d.dy * 0.8, 4.0), 8.0, -3.5),
         // The nasal aperture is filled by the cartilage of the d.nose.
         (v(0.0, 96.0 + d.dy, -14.0 - d.dz * 0.2), 8.0, 4.0),
-        (v(0.0, 92.0 + d.dy, -47.0 - d.dz * 0.7), 12.0, 6.0),
-        (v(0.0, d.chin_y + 8.0, -80.0 - d.dz), 10.0, 6.0 * d.fat),
+        (v(0.0, 92.0 + d.dy, -47.0 - d.dz * 0.7), 12.0, 5.0),
+        (v(0.0, d.chin_y + 8.0, -80.0 - d.dz), 10.0, 7.5 * d.fat),
         (
             v(0.0, d.chin_y - 6.0, -96.0 - d.dz),
             12.0,
@@ -605,6 +690,8 @@ fn soft_tissue(d: &Dims) -> (Vec<(V, f64, f64)>, Vec<(V, f64, f64)>) {
         ));
         features.push((v(s * 15.0, 95.0 + d.dy, -17.0), 5.0, 6.0 * d.nose / 18.0));
         tissue.push((v(s * 64.0, 30.0, 12.0), 15.0, 4.0));
+        // The gonial angle's pad (gonion 8–18 mm).
+        tissue.push((v(s * d.gx, 12.0, -80.0 - d.dz), 10.0, 3.5 * d.fat.sqrt()));
         // Masseter over the gonial angle.
         tissue.push((
             v(s * (d.gx + 4.0), 20.0, -66.0 - d.dz),

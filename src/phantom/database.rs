@@ -26,6 +26,11 @@ pub struct SubjectEntry {
     pub skull_volume: String,
     pub cranium_volume: String,
     pub landmarks: String,
+    /// D (mm) from this face to the face the phantom makes on the same
+    /// skull with the population's mean soft tissue: the part of the face
+    /// its skull does not determine, the floor of any reconstruction's error.
+    #[serde(default)]
+    pub tissue_floor: Option<f64>,
 }
 
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
@@ -35,6 +40,10 @@ pub struct Patches {
     pub ears: i32,
     pub rim: i32,
 }
+
+/// The format written: 2 adds per-subject soft tissue independent of the
+/// bone (`SubjectParams::tissue`), thin skin at rhinion, and `tissue_floor`.
+pub const FORMAT: &str = "masque-phantom-db 2";
 
 /// `db.toml`.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
@@ -65,8 +74,13 @@ impl Database {
 /// The parameters of the subjects S00, S01, … of a database with this seed.
 pub fn subject_params(n: usize, seed: u64) -> Vec<SubjectParams> {
     let mut rng = SplitMix(seed);
+    let mut tissue = SplitMix(seed ^ 0x7155_0e5f_ace5_u64);
     (0..n)
-        .map(|k| SubjectParams::random(&format!("S{k:02}"), &mut rng))
+        .map(|k| {
+            let mut p = SubjectParams::random(&format!("S{k:02}"), &mut rng);
+            p.draw_tissue(&mut tissue);
+            p
+        })
         .collect()
 }
 
@@ -147,11 +161,12 @@ pub fn write_database_layers(
             skull_volume: rel("skull_volume.vtu"),
             cranium_volume: rel("cranium_volume.vtu"),
             landmarks: rel("landmarks.csv"),
+            tissue_floor: Some((s.tissue_floor * 1e4).round() / 1e4),
         });
     }
     progress(n, n);
     let db = Database {
-        format: "masque-phantom-db 1".into(),
+        format: FORMAT.into(),
         seed,
         generator: format!(
             "masque {} phantom, icosphere level {level}",

@@ -22,6 +22,10 @@ pub struct Subject {
     pub cranium_volume: TetMesh,
     /// Each landmark on the skull (surface `skull`) and on the face (`face`).
     pub landmarks: Vec<Landmark>,
+    /// D (mm) from the face above the neck cut to the face of the same
+    /// skull with the population's mean soft tissue
+    /// ([`SubjectParams::mean_tissue`]): what the skull does not determine.
+    pub tissue_floor: f64,
 }
 
 /// How far the sphere's directions are drawn towards the face (0: uniform).
@@ -148,6 +152,11 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
     let iterations = (16.0 * 4f64.powi(opts.level as i32 - 5)).round().max(3.0) as usize;
     let normals = crate::mesh::smoothed_vertex_normals(&skull_pts, &sphere.triangles, iterations);
     let mut face_pts = face_surface(&anatomy, &sphere, &skull_pts, &normals, iterations);
+    let tissue_floor = {
+        let mean = Anatomy::new(&params.mean_tissue());
+        let floor = face_surface(&mean, &sphere, &skull_pts, &normals, iterations);
+        face_distance_above_neck(&anatomy, &sphere.triangles, &face_pts, floor)
+    };
     let ear: Vec<bool> = skull_pts.iter().map(|s| anatomy.in_ear(s)).collect();
     let mask = mask_between(
         &anatomy,
@@ -187,7 +196,28 @@ pub fn generate_subject(params: &SubjectParams, opts: GenOptions, scan_seed: u64
         skull_volume,
         cranium_volume,
         landmarks,
+        tissue_floor,
     }
+}
+
+/// D from the face above the neck cut to another face on the same sphere.
+fn face_distance_above_neck(
+    anatomy: &Anatomy,
+    triangles: &[[usize; 3]],
+    face: &[Point3<f64>],
+    other: Vec<Point3<f64>>,
+) -> f64 {
+    let above: Vec<[usize; 3]> = triangles
+        .iter()
+        .filter(|t| t.iter().all(|&v| anatomy.above_neck(&face[v]) > 0.0))
+        .copied()
+        .collect();
+    let region = TriMesh::new(face.to_vec(), above);
+    let other = TriMesh::new(other, triangles.to_vec());
+    let h = region.mean_edge_length().max(1e-12);
+    crate::geometry::surface_distances(&region, &other, h)
+        .map(|d| d.a_to_b.discrepancy)
+        .unwrap_or(f64::NAN)
 }
 
 /// The subject's sphere of directions: the icosphere drawn towards the face,
