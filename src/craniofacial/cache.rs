@@ -6,8 +6,10 @@
 //! for (the SHA-256 of everything it depends on: input files' bytes,
 //! options, the program version) and its metadata, beside an optional
 //! `<name>.bin` of little-endian f64 (a displacement field): the binary is
-//! written first, the JSON last, both atomically, so a unit is either whole
-//! or absent. A unit whose key differs (a changed input) is recomputed;
+//! written first, the JSON last, both atomically, and the JSON holds the
+//! binary's SHA-256: a unit is whole or not taken (a kill between the two
+//! writes under a name whose key alternates leaves a JSON that does not
+//! match the binary). A unit whose key differs (a changed input) is recomputed;
 //! the others are reused.
 
 use crate::error::{Error, Result};
@@ -55,8 +57,10 @@ pub fn file_hash(path: &Path) -> Result<String> {
 struct Stored<M> {
     key: String,
     meta: M,
-    /// Number of f64 in the binary part.
+    /// Number of f64 in the binary part, and its SHA-256.
     values: usize,
+    #[serde(default)]
+    bin_sha256: Option<String>,
 }
 
 /// The folder of units, with counts of what was reused and computed.
@@ -102,17 +106,14 @@ impl Cache {
             return Ok(found);
         }
         let (meta, values) = compute()?;
+        let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
         let bin = self.dir.join(format!("{name}.bin"));
-        crate::io::atomic_write(&bin, |w| {
-            for v in &values {
-                w.write_all(&v.to_le_bytes())?;
-            }
-            Ok(())
-        })?;
+        crate::io::atomic_write(&bin, |w| w.write_all(&bytes))?;
         let stored = Stored {
             key,
             meta,
             values: values.len(),
+            bin_sha256: Some(hex(&Sha256::digest(&bytes))),
         };
         let text = serde_json::to_string(&stored).map_err(|e| Error::Numerical(e.to_string()))?;
         crate::io::write_text(&self.dir.join(format!("{name}.json")), &text)?;
@@ -130,6 +131,11 @@ impl Cache {
         let bytes = std::fs::read(self.dir.join(format!("{name}.bin"))).ok()?;
         if bytes.len() != 8 * stored.values {
             return None;
+        }
+        if let Some(sha) = &stored.bin_sha256 {
+            if *sha != hex(&Sha256::digest(&bytes)) {
+                return None;
+            }
         }
         let values = bytes
             .chunks_exact(8)

@@ -127,7 +127,11 @@ pub struct Summary {
     pub faces: Stat,
     pub rank_one: usize,
     pub every_face_closer: usize,
+    /// D(predicted → true) < min of row (2) (the criterion).
     pub closer_than_every_database_face: usize,
+    /// D(true → predicted) < min of row (4): the prediction is nearer the
+    /// true face than to any other database face (the seed's criterion).
+    pub nearer_than_every_database_face: usize,
     pub region_of_interest_mean_abs: Stat,
     pub region_of_interest_within_2_5mm: Stat,
     /// Over the folds whose subject has a floor.
@@ -277,6 +281,7 @@ struct Truth {
     skull_index: Vec<TriangleIndex>,
     face_index: Vec<TriangleIndex>,
     hashes: Vec<String>,
+    mask_hashes: Vec<String>,
 }
 
 /// Run the leave-one-out study, every unit through `cache`; the report
@@ -294,8 +299,14 @@ pub fn leave_one_out(
         .unwrap_or_else(|| members.list[0].id.clone());
     let folds: Vec<String> = match &opts.subjects {
         Some(s) => {
-            for id in s {
+            if s.is_empty() {
+                return Err(Error::input("--subjects names no subject"));
+            }
+            for (i, id) in s.iter().enumerate() {
                 members.get(id)?;
+                if s[..i].contains(id) {
+                    return Err(Error::input(format!("--subjects names {id} twice")));
+                }
             }
             s.clone()
         }
@@ -410,9 +421,9 @@ pub fn leave_one_out(
     timings.total_s = t0.elapsed().as_secs_f64();
     let (reused, computed) = cache.counts();
     let report = LooReport {
+        summary: summarise(&report_folds, &reference),
         reference,
         subjects: members.list.len(),
-        summary: summarise(&report_folds),
         folds: report_folds,
         eye_radius: roi.eye_radius,
         neck_margin: roi.neck,
@@ -430,6 +441,7 @@ fn read_truth(members: &Members) -> Result<Truth> {
         skull_index: Vec::new(),
         face_index: Vec::new(),
         hashes: Vec::new(),
+        mask_hashes: Vec::new(),
     };
     for m in &members.list {
         let skull = m.read_skull()?;
@@ -441,6 +453,7 @@ fn read_truth(members: &Members) -> Result<Truth> {
         t.skulls.push(skull);
         t.faces.push(face);
         t.hashes.push(file_hash(&m.skull)?);
+        t.mask_hashes.push(file_hash(&m.mask)?);
     }
     Ok(t)
 }
@@ -490,12 +503,19 @@ fn measure_fold(
         "region_of_interest",
         roi.keep.iter().map(|&b| b as i32).collect(),
     ));
-    let mut key = Key::new("fold: D by one three-point rule per triangle, v2")
+    // Everything the measures read: the transported faces, every subject's
+    // skull and mask, k's skin, the region of interest.
+    let mut key = Key::new("fold: D by one three-point rule per triangle, rank by row 4")
         .with(&skull.key)
-        .with(&truth.hashes[ki])
-        .with(&file_hash(&members.list[ki].mask)?);
+        .with(&file_hash(&members.list[ki].face)?)
+        .with(&format!("{:?}", roi.keep));
+    for h in truth.hashes.iter().chain(&truth.mask_hashes) {
+        key = key.with(h);
+    }
     for t in &pred.transported {
-        key = key.with(&format!("{:?}", t.face.vertices.first()));
+        key = key
+            .with(&t.template)
+            .with(&super::predict::hash_points(&t.face.vertices));
     }
     let (fold, _) = cache.unit(&format!("fold_{k}"), &key, || {
         let row = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..ids.len()).map(f).collect() };
@@ -506,12 +526,10 @@ fn measure_fold(
         let pred_index = TriangleIndex::new(&pred.face)?;
         let to_pred = row(&|j| discrepancy(&truth.faces[ids[j]], &pred_index));
         let true_to_pred = discrepancy(&truth.faces[ki], &pred_index);
-        let to_each: Vec<f64> = truth
-            .face_index
-            .iter()
-            .map(|f| discrepancy(&pred.face, f))
-            .collect();
-        let rank = 1 + to_each.iter().filter(|&&x| x < to_each[ki]).count();
+        let pred_to_true = discrepancy(&pred.face, face_k);
+        // Identification: the true face's rank among all the database's
+        // faces by D(face → prediction), the direction of row (4).
+        let rank = 1 + to_pred.iter().filter(|&&x| x < true_to_pred).count();
         let area = vertex_areas(&pred.face);
         let abs: Vec<f64> = error.iter().map(|e| e.abs()).collect();
         let within_two = {
@@ -532,7 +550,7 @@ fn measure_fold(
             faces: Stat::of(&faces),
             transported: Stat::of(&moved),
             faces_to_prediction: Stat::of(&to_pred),
-            predicted_to_true: to_each[ki],
+            predicted_to_true: pred_to_true,
             true_to_predicted: true_to_pred,
             every_face_closer: moved.iter().zip(&faces).all(|(m, f)| m < f),
             rank,
@@ -546,10 +564,25 @@ fn measure_fold(
         };
         Ok((fold, Vec::new()))
     })?;
+    let fold = Fold {
+        reference: start_from.to_string(),
+        tissue_floor: members.list[ki].tissue_floor,
+        ..fold
+    };
     Ok((fold, map))
 }
 
-fn summarise(folds: &[Fold]) -> Summary {
+/// The summary over the folds whose subject is not the reference: in the
+/// reference's own fold the templates are its mask matched onto the others,
+/// and what the matching does not pin (the ears and the neck rim, left out
+/// of the load; the nodes' places along the surfaces) is still its own.
+fn summarise(all: &[Fold], reference: &str) -> Summary {
+    let folds: Vec<Fold> = all
+        .iter()
+        .filter(|f| f.subject != reference)
+        .cloned()
+        .collect();
+    let folds = &folds[..];
     let col = |f: &dyn Fn(&Fold) -> f64| Stat::of(&folds.iter().map(f).collect::<Vec<_>>());
     Summary {
         folds: folds.len(),
@@ -561,6 +594,10 @@ fn summarise(folds: &[Fold]) -> Summary {
         closer_than_every_database_face: folds
             .iter()
             .filter(|f| f.predicted_to_true < f.faces.min)
+            .count(),
+        nearer_than_every_database_face: folds
+            .iter()
+            .filter(|f| f.true_to_predicted < f.faces_to_prediction.min)
             .count(),
         region_of_interest_mean_abs: col(&|f| f.region_of_interest.mean_abs),
         region_of_interest_within_2_5mm: col(&|f| f.region_of_interest.within_2_5mm),
@@ -608,7 +645,11 @@ impl LooReport {
             );
         }
         let m = &self.summary;
-        let _ = writeln!(s, "\n## Summary over {} folds\n", m.folds);
+        let _ = writeln!(
+            s,
+            "\n## Summary over the {} folds other than the reference's\n\n(In the reference's own fold the templates are its mask matched onto the others: what the matching does not pin — ears, neck rim, node places — is still its own, so that fold is listed above but not counted here.)\n",
+            m.folds
+        );
         let _ = writeln!(s, "- D(predicted → true): {}", st(&m.predicted_to_true));
         let _ = writeln!(
             s,
@@ -625,6 +666,11 @@ impl LooReport {
             s,
             "- prediction closer than every database face (D(pred→true) < min row 2): {} of {}",
             m.closer_than_every_database_face, m.folds
+        );
+        let _ = writeln!(
+            s,
+            "- true face nearer the prediction than every other database face is (D(true→pred) < min row 4): {} of {}",
+            m.nearer_than_every_database_face, m.folds
         );
         let _ = writeln!(
             s,

@@ -126,7 +126,8 @@ pub fn skull_target(
     ))
 }
 
-fn hash_points(p: &[Point3<f64>]) -> String {
+/// The SHA-256 of points' coordinates (their bits), in hex.
+pub fn hash_points(p: &[Point3<f64>]) -> String {
     let mut h = sha2::Sha256::new();
     for q in p {
         for c in [q.x, q.y, q.z] {
@@ -221,7 +222,12 @@ pub struct Prediction {
 
 impl Prediction {
     /// The mean of `transported` with `weights` (one per face, summing to 1).
+    /// `transported` must not be empty (every caller has a template).
     pub fn mean(transported: Vec<Transported>, weights: &[f64]) -> Self {
+        assert!(
+            !transported.is_empty(),
+            "a prediction needs a transported face"
+        );
         let mut face = transported[0].face.clone();
         let n = face.vertices.len();
         let mut mean = vec![Vector3::zeros(); n];
@@ -392,6 +398,7 @@ pub fn reconstruct(
     let d: Vec<f64> = skull_d.iter().map(|x| x.1).collect();
     let w = opts.weighting.weights(&d, &bmi)?;
     let mut prediction = Prediction::mean(transported, &w);
+    // What is rendered: the face and its spread in the reference's frame and units.
     let face_in_reference_frame = prediction.face.clone();
     if let Some(a) = &alignment {
         let inv = inverse(a);
@@ -502,9 +509,15 @@ impl Reconstruction {
             units: "mm".into(),
             ..Default::default()
         };
+        let spread = self
+            .face_in_reference_frame
+            .data
+            .point("spread")
+            .map(|a| a.magnitudes())
+            .unwrap_or_default();
         crate::report::render_both(
             &self.face_in_reference_frame,
-            Some(crate::report::Field::Point(&self.prediction.spread)),
+            Some(crate::report::Field::Point(&spread)),
             &opts,
         )?
         .write_png(&dir.join("face.png"))?;

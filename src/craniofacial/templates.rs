@@ -82,6 +82,11 @@ impl Templates {
         let r = members.get(reference)?;
         let mesh = r.read_mask()?;
         let ref_hash = file_hash(&r.mask)?;
+        if let Some(only) = only {
+            for id in only {
+                members.get(id)?;
+            }
+        }
         let mut t = Templates {
             reference: reference.to_string(),
             mesh,
@@ -113,11 +118,6 @@ impl Templates {
             };
             t.info.push(info);
             t.displacement.push(u);
-        }
-        if let Some(only) = only {
-            for id in only {
-                members.get(id)?;
-            }
         }
         Ok(t)
     }
@@ -259,7 +259,12 @@ pub fn average(t: &Templates, weights: &[(String, f64)]) -> Result<Vec<Vector3<f
             "weight {id}={a}: a convex combination needs weights in [0, 1]"
         )));
     }
-    if (sum - 1.0).abs() > 1e-9 {
+    for (i, (id, _)) in weights.iter().enumerate() {
+        if weights[..i].iter().any(|w| &w.0 == id) {
+            return Err(Error::input(format!("weight {id} is given twice")));
+        }
+    }
+    if (sum - 1.0).abs() > 1e-6 {
         return Err(Error::input(format!(
             "the weights sum to {sum}, not 1 (a convex combination)"
         )));

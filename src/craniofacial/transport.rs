@@ -52,6 +52,13 @@ impl Transport {
     /// The template's nodes after the transport that puts each skull node
     /// `skull[k]` at `targets[k]`, and the number of tets it inverts.
     pub fn solve(&mut self, targets: &[Point3<f64>]) -> Result<(Vec<Point3<f64>>, usize)> {
+        if targets.len() != self.skull.len() {
+            return Err(crate::error::Error::input(format!(
+                "{} skull targets for {} skull nodes",
+                targets.len(),
+                self.skull.len()
+            )));
+        }
         let mut d = Dirichlet::new(self.positions.len());
         for (&v, t) in self.skull.iter().zip(targets) {
             d.set_node(v, t - self.positions[v]);

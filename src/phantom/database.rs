@@ -161,7 +161,10 @@ pub fn write_database_layers(
             skull_volume: rel("skull_volume.vtu"),
             cranium_volume: rel("cranium_volume.vtu"),
             landmarks: rel("landmarks.csv"),
-            tissue_floor: Some((s.tissue_floor * 1e4).round() / 1e4),
+            tissue_floor: s
+                .tissue_floor
+                .is_finite()
+                .then(|| (s.tissue_floor * 1e4).round() / 1e4),
         });
     }
     progress(n, n);
