@@ -192,7 +192,7 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
         return super::print_json(&rep);
     }
     println!(
-        "predicted face from {} templates (reference {}); skull matching error {:.3}; spread mean {:.2}, max {:.2}; wrote {}",
+        "predicted face from {} templates (reference {}); skull matching error {:.4} (reference units); spread (input units) mean {:.4e}, max {:.4e}; wrote {}",
         rep.templates,
         rep.reference,
         rep.skull_matching.final_error,

@@ -10,14 +10,16 @@ use nalgebra::{Point3, Vector3};
 pub const MODES: usize = 15;
 
 /// Soft-tissue modes independent of the bone (standard-normal amplitudes):
-/// what a face has that its skull does not determine. Each is a Gaussian
+/// what a face has that its skull does not determine. (The lips vary by
+/// the shape mode 12 and age: a mode of their own moved the oral fissure of
+/// the Le Fort I plan off the lips' line.) Each is a Gaussian
 /// change of the tissue thickness (or, for the nose and lips, of the
 /// features on top of it) at an anatomical site, its standard deviation
 /// that of adult tissue-depth studies at that site (about 1 mm on the
-/// forehead and temples, 1.5–2 mm at the chin, lips and nose, 3 mm over
+/// forehead and temples, 1.5–2 mm at the chin and nose, 3 mm over
 /// the jaw and under the chin, 3.5 mm over the cheeks: e.g. De Greef et al. 2006).
 /// (centre at unit scale, σ, SD in mm, feature or tissue, mirrored).
-pub const TISSUE_SITES: [([f64; 3], f64, f64, bool, bool); 16] = [
+pub const TISSUE_SITES: [([f64; 3], f64, f64, bool, bool); 14] = [
     ([0.0, 80.0, 55.0], 25.0, 1.0, false, false), // forehead
     ([46.0, 60.0, -40.0], 15.0, 3.5, false, false), // cheek, left
     ([-46.0, 60.0, -40.0], 15.0, 3.5, false, false), // cheek, right
@@ -25,8 +27,6 @@ pub const TISSUE_SITES: [([f64; 3], f64, f64, bool, bool); 16] = [
     ([0.0, 25.0, -85.0], 20.0, 3.0, false, false), // submental
     ([50.0, 20.0, -66.0], 12.0, 2.0, false, true), // masseters
     ([60.0, 50.0, 30.0], 15.0, 1.2, false, true), // temples
-    ([0.0, 92.0, -40.0], 8.0, 1.5, true, false),  // upper lip
-    ([0.0, 93.0, -54.0], 7.0, 1.5, true, false),  // lower lip
     ([0.0, 100.0, -14.0], 6.0, 1.5, true, false), // nasal tip
     ([15.0, 95.0, -17.0], 5.0, 1.0, true, true),  // alae
     ([35.0, 85.0, -20.0], 10.0, 1.2, false, false), // infraorbital, left
@@ -671,7 +671,7 @@ fn soft_tissue(d: &Dims) -> (Vec<(V, f64, f64)>, Vec<(V, f64, f64)>) {
         (v(0.0, 98.0 + d.dy * 0.8, 4.0), 8.0, -3.5),
         // The nasal aperture is filled by the cartilage of the d.nose.
         (v(0.0, 96.0 + d.dy, -14.0 - d.dz * 0.2), 8.0, 4.0),
-        (v(0.0, 92.0 + d.dy, -47.0 - d.dz * 0.7), 12.0, 5.0),
+        (v(0.0, 92.0 + d.dy, -47.0 - d.dz * 0.7), 12.0, 6.0),
         (v(0.0, d.chin_y + 8.0, -80.0 - d.dz), 10.0, 7.5 * d.fat),
         (
             v(0.0, d.chin_y - 6.0, -96.0 - d.dz),
