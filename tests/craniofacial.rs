@@ -251,7 +251,12 @@ fn bad_databases_and_inputs_are_refused_before_any_work() {
     ]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--align"), "{err}");
-    assert!(!rec.join("face.vtp").exists());
+    assert!(!rec.exists(), "a failed run into a new folder leaves it");
+    // A database inside the output folder (a rerun would delete it).
+    let (code, err) = masque(&["loo", "--db", &s(&db), "--out", &s(dir.path())]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("inside the output folder"), "{err}");
+    assert!(members.list[0].mask.exists());
     // Weights that do not sum to 1.
     let t = dir.path().join("T.vtu");
     let cache = Cache::new(&dir.path().join("c")).unwrap();
@@ -283,4 +288,47 @@ fn bad_databases_and_inputs_are_refused_before_any_work() {
     ]);
     assert_eq!(code, 0, "{err}");
     assert!(w.exists());
+}
+
+/// A study's folder: a rerun keeps its cache wherever it is inside the
+/// folder (not only `cache/`) and removes the rest; a failed run into a new
+/// folder leaves nothing, unless its cache holds finished units (then the
+/// cache and the marker stay, so the same command resumes).
+#[test]
+fn a_study_folder_keeps_its_cache_and_a_failed_run_leaves_nothing() {
+    use masque::io::own_study_folder;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let cache = out.join("my_units");
+    let f = own_study_folder(&out, "loo", false, &[&cache], &[]).unwrap();
+    std::fs::create_dir_all(&cache).unwrap();
+    std::fs::write(cache.join("unit.json"), "{}").unwrap();
+    std::fs::write(out.join("loo.md"), "old").unwrap();
+    f.done();
+    let f = own_study_folder(&out, "loo", false, &[&cache], &[]).unwrap();
+    assert!(cache.join("unit.json").exists(), "the cache is kept");
+    assert!(!out.join("loo.md").exists(), "the old outputs are removed");
+    drop(f);
+    assert!(
+        cache.join("unit.json").exists(),
+        "a failed rerun keeps the folder"
+    );
+    // A failed run into a new folder, nothing cached: no folder left.
+    let new = dir.path().join("new");
+    let f = own_study_folder(&new, "loo", false, &[&new.join("cache")], &[]).unwrap();
+    std::fs::create_dir_all(new.join("cache")).unwrap();
+    std::fs::write(new.join("loo.md"), "partial").unwrap();
+    drop(f);
+    assert!(!new.exists());
+    // The same with a finished unit: the cache and the marker stay.
+    let f = own_study_folder(&new, "loo", false, &[&new.join("cache")], &[]).unwrap();
+    std::fs::create_dir_all(new.join("cache")).unwrap();
+    std::fs::write(new.join("cache").join("u.json"), "{}").unwrap();
+    std::fs::write(new.join("loo.md"), "partial").unwrap();
+    drop(f);
+    assert!(new.join("cache").join("u.json").exists());
+    assert!(!new.join("loo.md").exists());
+    own_study_folder(&new, "loo", false, &[&new.join("cache")], &[])
+        .expect("the same command resumes in it")
+        .done();
 }

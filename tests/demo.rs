@@ -49,7 +49,8 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
     // Known answers: the patch test is exact, P1 converges at rates 2 (L2)
     // and 1 (H1), concentric spheres of radii 60 and 50 are 10 apart.
     assert!(num(&r, &["fem", "patch_test_max_rel_error"]) < 1e-10);
-    let last = &r["fem"]["manufactured"][4];
+    // (--quick stops at h = 1/16: rates 1.91 and 0.984.)
+    let last = &r["fem"]["manufactured"][3];
     assert!((num(last, &["l2_rate"]) - 2.0).abs() < 0.1, "{last}");
     assert!((num(last, &["h1_rate"]) - 1.0).abs() < 0.05, "{last}");
     assert!((num(&r, &["geometry", "hausdorff"]) - 10.0).abs() < 1e-9);

@@ -200,6 +200,58 @@ fn grid_interpolates_value_and_gradient() {
     assert!((gr - Vector3::new(2.0, -1.0, 0.5)).norm() < 1e-12);
 }
 
+/// The banded grid (geometry::banded) holds the dense grid's bits at every
+/// node within the band, the interpolant of exact values elsewhere (close
+/// to d far from the surfaces), and evaluates d at far fewer nodes.
+#[test]
+fn a_banded_grid_is_exact_in_its_band_and_cheaper() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let s = sphere(10.0, Point3::origin(), 4);
+    let sd = SignedDistance::new(&s, SignMethod::Pseudonormal).unwrap();
+    let (lo, hi) = s.bounds().unwrap();
+    let count = AtomicUsize::new(0);
+    let f = |p: &Point3<f64>| {
+        count.fetch_add(1, Ordering::Relaxed);
+        sd.distance(p)
+    };
+    let dense = Grid::sample(&f, &lo, &hi, 0.5, 12.0).unwrap();
+    let n_dense = count.swap(0, Ordering::Relaxed);
+    let band = 2.0;
+    let banded = Grid::sample_banded(&f, &lo, &hi, 0.5, 12.0, band).unwrap();
+    let n_banded = count.load(Ordering::Relaxed);
+    assert_eq!((banded.dims, banded.origin), (dense.dims, dense.origin));
+    let (mut in_band, mut worst_far) = (0, 0.0f64);
+    for (a, b) in dense.values.iter().zip(&banded.values) {
+        if a.abs() <= band {
+            assert_eq!(a.to_bits(), b.to_bits(), "{a} vs {b} in the band");
+            in_band += 1;
+        } else {
+            // A convex combination of corners all beyond the band: beyond
+            // it too, on the same side (what a truncation at −band reads).
+            assert!(b.abs() > band && a.signum() == b.signum(), "{a} vs {b}");
+            if *a > 0.0 {
+                worst_far = worst_far.max((a - b).abs() / a);
+            }
+        }
+    }
+    assert!(in_band > 10_000, "{in_band}");
+    eprintln!("{n_banded} exact of {n_dense}, worst outside {worst_far:.2e}");
+    // Outside the sphere d is smooth (no medial axis): the interpolant is
+    // within 5 % of it. (Inside, across the centre, it is not.)
+    assert!(
+        worst_far < 0.05,
+        "worst relative error outside the band {worst_far}"
+    );
+    assert_eq!(n_dense, dense.values.len());
+    assert!(
+        n_banded * 3 < n_dense,
+        "{n_banded} exact evaluations of {n_dense}"
+    );
+    // An infinite band is the dense grid.
+    let all = Grid::sample_banded(&f, &lo, &hi, 0.5, 12.0, f64::INFINITY).unwrap();
+    assert_eq!(all.values, dense.values);
+}
+
 #[test]
 fn mask_domain_is_inside_face_and_outside_skull() {
     let face =

@@ -4,10 +4,9 @@ use masque::craniofacial::cache::Cache;
 use masque::craniofacial::loo::{leave_one_out, LooOptions};
 use masque::craniofacial::predict::{reconstruct, ReconstructOptions, Weighting};
 use masque::craniofacial::templates::{
-    average, mean_weights, parse_weights, TemplateOptions, Templates,
+    mean_weights, parse_weights, shape, TemplateOptions, Templates,
 };
 use masque::craniofacial::Members;
-use masque::mesh::DataArray;
 use std::path::PathBuf;
 
 fn say(line: &str) {
@@ -68,7 +67,11 @@ pub fn templates(a: TemplatesArgs) -> anyhow::Result<()> {
     for i in &t.info {
         eprintln!(
             "  {:4}  error {:.4} → {:.4} in {:3} iterations, min scaled Jacobian {:.3}",
-            i.id, i.initial_error, i.final_error, i.iterations, i.min_scaled_jacobian
+            i.id,
+            i.matching.initial_error,
+            i.matching.final_error,
+            i.matching.iterations,
+            i.matching.min_scaled_jacobian
         );
     }
     let (reused, computed) = cache.counts();
@@ -101,17 +104,7 @@ pub fn average_cmd(a: AverageArgs) -> anyhow::Result<()> {
         Some(text) => parse_weights(text)?,
         None => mean_weights(&t),
     };
-    let u = average(&t, &w)?;
-    let mut m = t.mesh.clone();
-    for (p, d) in m.vertices.iter_mut().zip(&u) {
-        *p += d;
-    }
-    m.data.set_point(DataArray::vectors("displacement", &u));
-    masque::mesh::quality::first_non_positive_tet(&m).map_or(Ok(()), |(t, v)| {
-        Err(masque::Error::input(format!(
-            "the combination inverts tet {t} (volume {v:.3e}); the templates are not compatible"
-        )))
-    })?;
+    let m = shape(&t, &w)?;
     masque::io::write_tet_mesh(&a.out, &m)?;
     eprintln!("wrote {} (weights {:?})", a.out.display(), w);
     Ok(())
@@ -160,16 +153,9 @@ pub struct ReconstructArgs {
 }
 
 pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
-    masque::io::check_folder(&a.out, "reconstruct", a.force)?;
+    masque::io::check_study_folder(&a.out, "reconstruct", a.force, &[&a.db, &a.skull])?;
     let members = Members::read(&a.db)?;
-    let mut skull = masque::io::read_surface(&a.skull)?;
-    masque::mesh::topology::merge_duplicate_vertices(&mut skull, 0.0);
-    if a.wrap {
-        say(&format!("wrapping {}", a.skull.display()));
-        skull = masque::wrap::wrap(&skull, &Default::default(), &|_, _| {})
-            .map_err(|e| e.in_file(&a.skull))?
-            .surface;
-    }
+    let skull = masque::io::read_surface(&a.skull)?;
     let opts = ReconstructOptions {
         reference: a.reference.clone(),
         weighting: match (a.bmi, a.weights) {
@@ -177,16 +163,25 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
             (None, WeightsArg::Skull) => Weighting::Skull,
             (None, WeightsArg::Mean) => Weighting::Mean,
         },
+        wrap: a.wrap,
         align: a.align,
         ..Default::default()
     };
-    masque::io::own_folder_keeping(&a.out, "reconstruct", a.force, &["cache"])?;
-    let cache = Cache::new(&a.cache.clone().unwrap_or_else(|| a.out.join("cache")))?;
+    let cache_dir = a.cache.clone().unwrap_or_else(|| a.out.join("cache"));
+    let folder = masque::io::own_study_folder(
+        &a.out,
+        "reconstruct",
+        a.force,
+        &[&cache_dir],
+        &[&a.db, &a.skull],
+    )?;
+    let cache = Cache::new(&cache_dir)?;
     let r = reconstruct(&members, &skull, &opts, &cache, &say).map_err(|e| match e {
         masque::Error::InvalidMesh { .. } => e.in_file(&a.skull),
         other => other,
     })?;
     r.write(&a.out)?;
+    folder.done();
     let rep = r.report();
     if a.json {
         return super::print_json(&rep);
@@ -225,17 +220,19 @@ pub struct LooArgs {
 }
 
 pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
-    masque::io::check_folder(&a.out, "loo", a.force)?;
+    masque::io::check_study_folder(&a.out, "loo", a.force, &[&a.db])?;
     let members = Members::read(&a.db)?;
     let opts = LooOptions {
         reference: a.reference.clone(),
         subjects: list(&a.subjects),
         ..Default::default()
     };
-    masque::io::own_folder_keeping(&a.out, "loo", a.force, &["cache"])?;
-    let cache = Cache::new(&a.cache.clone().unwrap_or_else(|| a.out.join("cache")))?;
+    let cache_dir = a.cache.clone().unwrap_or_else(|| a.out.join("cache"));
+    let folder = masque::io::own_study_folder(&a.out, "loo", a.force, &[&cache_dir], &[&a.db])?;
+    let cache = Cache::new(&cache_dir)?;
     let (report, maps) = leave_one_out(&members, &opts, &cache, &say)?;
     report.write(&a.out, &maps)?;
+    folder.done();
     if a.json {
         return super::print_json(&report);
     }

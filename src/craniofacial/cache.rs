@@ -47,6 +47,29 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// The SHA-256 of points' coordinates (their bits), in hex.
+pub fn points_hash(p: &[nalgebra::Point3<f64>]) -> String {
+    let mut h = Sha256::new();
+    for q in p {
+        for c in [q.x, q.y, q.z] {
+            h.update(c.to_le_bytes());
+        }
+    }
+    hex(&h.finalize())
+}
+
+/// A unit's values read as `n` 3-vectors, refused (naming the unit) when
+/// they are not 3n: a unit stored for another mesh.
+pub fn triples(name: &str, values: &[f64], n: usize) -> Result<Vec<nalgebra::Vector3<f64>>> {
+    if values.len() != 3 * n {
+        return Err(Error::input(format!(
+            "cache unit {name} has {} values for {n} nodes",
+            values.len()
+        )));
+    }
+    Ok(crate::fem::to_vectors(values))
+}
+
 /// The SHA-256 of a file's bytes, in hex (an error names the file).
 pub fn file_hash(path: &Path) -> Result<String> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;

@@ -103,6 +103,23 @@ impl Members {
     pub fn ids(&self) -> Vec<String> {
         self.list.iter().map(|m| m.id.clone()).collect()
     }
+
+    /// The database without subject `id` (its skull the unknown of a
+    /// reconstruction); refused when it is not there or would leave fewer
+    /// than 2 subjects.
+    pub fn without(&self, id: &str) -> Result<Members> {
+        self.get(id)?;
+        if self.list.len() < 3 {
+            return Err(Error::input(format!(
+                "{}: without {id}, fewer than 2 subjects are left",
+                self.root.join("db.toml").display()
+            )));
+        }
+        Ok(Members {
+            root: self.root.clone(),
+            list: self.list.iter().filter(|m| m.id != id).cloned().collect(),
+        })
+    }
 }
 
 /// The patches a database mask must have.

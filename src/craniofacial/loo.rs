@@ -297,21 +297,7 @@ pub fn leave_one_out(
         .reference
         .clone()
         .unwrap_or_else(|| members.list[0].id.clone());
-    let folds: Vec<String> = match &opts.subjects {
-        Some(s) => {
-            if s.is_empty() {
-                return Err(Error::input("--subjects names no subject"));
-            }
-            for (i, id) in s.iter().enumerate() {
-                members.get(id)?;
-                if s[..i].contains(id) {
-                    return Err(Error::input(format!("--subjects names {id} twice")));
-                }
-            }
-            s.clone()
-        }
-        None => members.ids(),
-    };
+    let folds = fold_subjects(members, opts)?;
     // Every subject's skull and face first: a bad file is found before any work.
     say("reading the subjects' skulls and faces");
     let truth = read_truth(members)?;
@@ -320,84 +306,22 @@ pub fn leave_one_out(
     let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
     timings.matchings_s = t.elapsed().as_secs_f64();
     let roi = region_of_interest(&r, &members.get(&reference)?.landmarks)?;
-    // Skull matchings: S0 onto each left-out skull; for the reference's own
-    // fold, S0 first carried onto another subject's skull (R').
     let t = Instant::now();
-    let index = |id: &str| members.list.iter().position(|m| m.id == id).unwrap();
-    let other = members
-        .list
-        .iter()
-        .find(|m| m.id != reference)
-        .unwrap()
-        .id
-        .clone();
-    let mut skulls: Vec<SkullTarget> = Vec::new();
-    let mut starts: Vec<String> = Vec::new();
+    let (mut skulls, mut starts) = (Vec::new(), Vec::new());
     for (n, k) in folds.iter().enumerate() {
         say(&format!(
             "[{}/{}] skull matching onto {k}",
             n + 1,
             folds.len()
         ));
-        let ki = index(k);
-        let (target, start_from) = if *k != reference {
-            let (st, _) = skull_target(
-                &r,
-                &r.skull_volume,
-                &r.skull_key,
-                &truth.skulls[ki],
-                &truth.hashes[ki],
-                k,
-                &opts.skull,
-                cache,
-            )?;
-            (st, reference.clone())
-        } else {
-            let oi = index(&other);
-            let (_, u) = skull_target(
-                &r,
-                &r.skull_volume,
-                &r.skull_key,
-                &truth.skulls[oi],
-                &truth.hashes[oi],
-                &other,
-                &opts.skull,
-                cache,
-            )?;
-            let mut start = r.skull_volume.clone();
-            for (p, d) in start.vertices.iter_mut().zip(&u) {
-                *p += d;
-            }
-            let start_key = Key::new("S0 carried")
-                .with(&r.skull_key)
-                .with(&truth.hashes[oi])
-                .hex();
-            let (st, _) = skull_target(
-                &r,
-                &start,
-                &start_key,
-                &truth.skulls[ki],
-                &truth.hashes[ki],
-                &format!("{k}_from_{other}"),
-                &opts.skull,
-                cache,
-            )?;
-            (st, format!("{reference} carried onto {other}"))
-        };
+        let (target, start_from) = fold_skull(&r, members, &truth, k, &opts.skull, cache)?;
         skulls.push(target);
         starts.push(start_from);
     }
     timings.skull_matchings_s = t.elapsed().as_secs_f64();
     // Transports: every template i ≠ k onto every fold's skull k.
     let t = Instant::now();
-    let mut jobs = Vec::new();
-    for (s, k) in folds.iter().enumerate() {
-        for (i, info) in r.templates.info.iter().enumerate() {
-            if info.id != *k {
-                jobs.push((i, s));
-            }
-        }
-    }
+    let jobs = transport_jobs(&r, &folds);
     let transported = transport_faces(&r, &jobs, &skulls, cache, say)?;
     timings.transports_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
@@ -432,6 +356,82 @@ pub fn leave_one_out(
         units_computed: computed,
     };
     Ok((report, maps))
+}
+
+/// The subjects left out in turn: `opts.subjects` (each once, each in the
+/// database) or every subject.
+fn fold_subjects(members: &Members, opts: &LooOptions) -> Result<Vec<String>> {
+    let Some(s) = &opts.subjects else {
+        return Ok(members.ids());
+    };
+    if s.is_empty() {
+        return Err(Error::input("--subjects names no subject"));
+    }
+    for (i, id) in s.iter().enumerate() {
+        members.get(id)?;
+        if s[..i].contains(id) {
+            return Err(Error::input(format!("--subjects names {id} twice")));
+        }
+    }
+    Ok(s.clone())
+}
+
+/// The skull matching of fold `k` and what it started from: S0 onto k's
+/// skull, or, for the reference's own fold (S0 is k's skull), S0 first
+/// carried onto another subject's skull (R') and matched on from there.
+fn fold_skull(
+    r: &Reference,
+    members: &Members,
+    truth: &Truth,
+    k: &str,
+    opts: &SkullOptions,
+    cache: &Cache,
+) -> Result<(SkullTarget, String)> {
+    let index = |id: &str| members.list.iter().position(|m| m.id == id).unwrap();
+    let onto = |start: &crate::mesh::TetMesh, start_key: &str, id: &str, name: &str| {
+        let i = index(id);
+        skull_target(
+            r,
+            start,
+            start_key,
+            &truth.skulls[i],
+            &truth.hashes[i],
+            name,
+            opts,
+            cache,
+        )
+    };
+    let reference = &r.templates.reference;
+    if k != reference {
+        let (target, _) = onto(&r.skull_volume, &r.skull_key, k, k)?;
+        return Ok((target, reference.clone()));
+    }
+    let other = &members.list.iter().find(|m| m.id != *k).unwrap().id;
+    let (_, u) = onto(&r.skull_volume, &r.skull_key, other, other)?;
+    let mut start = r.skull_volume.clone();
+    for (p, d) in start.vertices.iter_mut().zip(&u) {
+        *p += d;
+    }
+    let start_key = Key::new("S0 carried")
+        .with(&r.skull_key)
+        .with(&truth.hashes[index(other)])
+        .hex();
+    let (target, _) = onto(&start, &start_key, k, &format!("{k}_from_{other}"))?;
+    Ok((target, format!("{reference} carried onto {other}")))
+}
+
+/// The transport jobs (template, fold): every template i ≠ k onto every
+/// fold k's skull.
+fn transport_jobs(r: &Reference, folds: &[String]) -> Vec<(usize, usize)> {
+    let mut jobs = Vec::new();
+    for (s, k) in folds.iter().enumerate() {
+        for (i, info) in r.templates.info.iter().enumerate() {
+            if info.id != *k {
+                jobs.push((i, s));
+            }
+        }
+    }
+    jobs
 }
 
 fn read_truth(members: &Members) -> Result<Truth> {
@@ -503,8 +503,36 @@ fn measure_fold(
         "region_of_interest",
         roi.keep.iter().map(|&b| b as i32).collect(),
     ));
-    // Everything the measures read: the transported faces, every subject's
-    // skull and mask, k's skin, the region of interest.
+    let key = fold_key(members, roi, truth, ki, skull, &pred)?;
+    let (fold, _) = cache.unit(&format!("fold_{k}"), &key, || {
+        let fold = Fold {
+            subject: k.to_string(),
+            reference: start_from.to_string(),
+            inverted,
+            skull_matching_error: skull.info.final_error,
+            tissue_floor: members.list[ki].tissue_floor,
+            ..measure(truth, roi, ki, &ids, &pred, &error)?
+        };
+        Ok((fold, Vec::new()))
+    })?;
+    let fold = Fold {
+        reference: start_from.to_string(),
+        tissue_floor: members.list[ki].tissue_floor,
+        ..fold
+    };
+    Ok((fold, map))
+}
+
+/// Everything fold `ki`'s measures read: the transported faces, every
+/// subject's skull and mask, k's skin, the region of interest.
+fn fold_key(
+    members: &Members,
+    roi: &Roi,
+    truth: &Truth,
+    ki: usize,
+    skull: &SkullTarget,
+    pred: &Prediction,
+) -> Result<Key> {
     let mut key = Key::new("fold: D by one three-point rule per triangle, rank by row 4")
         .with(&skull.key)
         .with(&file_hash(&members.list[ki].face)?)
@@ -515,61 +543,67 @@ fn measure_fold(
     for t in &pred.transported {
         key = key
             .with(&t.template)
-            .with(&super::predict::hash_points(&t.face.vertices));
+            .with(&super::cache::points_hash(&t.face.vertices));
     }
-    let (fold, _) = cache.unit(&format!("fold_{k}"), &key, || {
-        let row = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..ids.len()).map(f).collect() };
-        let (skull_k, face_k) = (&truth.skull_index[ki], &truth.face_index[ki]);
-        let skulls = row(&|j| discrepancy(&truth.skulls[ids[j]], skull_k));
-        let faces = row(&|j| discrepancy(&truth.faces[ids[j]], face_k));
-        let moved = row(&|j| discrepancy(&pred.transported[j].face, face_k));
-        let pred_index = TriangleIndex::new(&pred.face)?;
-        let to_pred = row(&|j| discrepancy(&truth.faces[ids[j]], &pred_index));
-        let true_to_pred = discrepancy(&truth.faces[ki], &pred_index);
-        let pred_to_true = discrepancy(&pred.face, face_k);
-        // Identification: the true face's rank among all the database's
-        // faces by D(face → prediction), the direction of row (4).
-        let rank = 1 + to_pred.iter().filter(|&&x| x < true_to_pred).count();
-        let area = vertex_areas(&pred.face);
-        let abs: Vec<f64> = error.iter().map(|e| e.abs()).collect();
-        let within_two = {
-            let (mut w, mut a) = (0.0f64, 0.0f64);
-            for ((e, s), x) in abs.iter().zip(&pred.spread).zip(&area) {
-                a += x;
-                if *e <= 2.0 * s {
-                    w += x;
-                }
+    Ok(key)
+}
+
+/// Table 1's rows, D both ways, the rank and the region errors of the
+/// prediction `pred` of subject `ki` from the templates of subjects `ids`
+/// (`error`: its signed distance to the true skin per vertex); the fold's
+/// names and counts are the caller's.
+fn measure(
+    truth: &Truth,
+    roi: &Roi,
+    ki: usize,
+    ids: &[usize],
+    pred: &Prediction,
+    error: &[f64],
+) -> Result<Fold> {
+    let row = |f: &dyn Fn(usize) -> f64| -> Vec<f64> { (0..ids.len()).map(f).collect() };
+    let (skull_k, face_k) = (&truth.skull_index[ki], &truth.face_index[ki]);
+    let skulls = row(&|j| discrepancy(&truth.skulls[ids[j]], skull_k));
+    let faces = row(&|j| discrepancy(&truth.faces[ids[j]], face_k));
+    let moved = row(&|j| discrepancy(&pred.transported[j].face, face_k));
+    let pred_index = TriangleIndex::new(&pred.face)?;
+    let to_pred = row(&|j| discrepancy(&truth.faces[ids[j]], &pred_index));
+    let true_to_pred = discrepancy(&truth.faces[ki], &pred_index);
+    let pred_to_true = discrepancy(&pred.face, face_k);
+    // Identification: the true face's rank among all the database's
+    // faces by D(face → prediction), the direction of row (4).
+    let rank = 1 + to_pred.iter().filter(|&&x| x < true_to_pred).count();
+    let area = vertex_areas(&pred.face);
+    let abs: Vec<f64> = error.iter().map(|e| e.abs()).collect();
+    let within_two = {
+        let (mut w, mut a) = (0.0f64, 0.0f64);
+        for ((e, s), x) in abs.iter().zip(&pred.spread).zip(&area) {
+            a += x;
+            if *e <= 2.0 * s {
+                w += x;
             }
-            w / a.max(1e-300)
-        };
-        let fold = Fold {
-            subject: k.to_string(),
-            reference: start_from.to_string(),
-            templates: ids.len(),
-            skulls: Stat::of(&skulls),
-            faces: Stat::of(&faces),
-            transported: Stat::of(&moved),
-            faces_to_prediction: Stat::of(&to_pred),
-            predicted_to_true: pred_to_true,
-            true_to_predicted: true_to_pred,
-            every_face_closer: moved.iter().zip(&faces).all(|(m, f)| m < f),
-            rank,
-            all: region_error(&error, &area, |_| true),
-            region_of_interest: region_error(&error, &area, |v| roi.keep[v]),
-            spread_correlation: pearson(&pred.spread, &abs),
-            within_two_spreads: within_two,
-            inverted,
-            skull_matching_error: skull.info.final_error,
-            tissue_floor: members.list[ki].tissue_floor,
-        };
-        Ok((fold, Vec::new()))
-    })?;
-    let fold = Fold {
-        reference: start_from.to_string(),
-        tissue_floor: members.list[ki].tissue_floor,
-        ..fold
+        }
+        w / a.max(1e-300)
     };
-    Ok((fold, map))
+    Ok(Fold {
+        subject: String::new(),
+        reference: String::new(),
+        templates: ids.len(),
+        skulls: Stat::of(&skulls),
+        faces: Stat::of(&faces),
+        transported: Stat::of(&moved),
+        faces_to_prediction: Stat::of(&to_pred),
+        predicted_to_true: pred_to_true,
+        true_to_predicted: true_to_pred,
+        every_face_closer: moved.iter().zip(&faces).all(|(m, f)| m < f),
+        rank,
+        all: region_error(error, &area, |_| true),
+        region_of_interest: region_error(error, &area, |v| roi.keep[v]),
+        spread_correlation: pearson(&pred.spread, &abs),
+        within_two_spreads: within_two,
+        inverted: 0,
+        skull_matching_error: f64::NAN,
+        tissue_floor: None,
+    })
 }
 
 /// The summary over the folds whose subject is not the reference: in the

@@ -18,6 +18,7 @@
 pub mod cache;
 pub mod database;
 pub mod loo;
+pub mod matched;
 pub mod predict;
 pub mod skull;
 pub mod templates;

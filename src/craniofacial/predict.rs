@@ -4,23 +4,25 @@
 //! connectivity: a vertex average, optionally weighted), with the spread of
 //! the transported faces about it per vertex.
 
-use super::cache::{file_hash, Cache, Key};
+use super::cache::{file_hash, points_hash, triples, Cache, Key};
 use super::database::{face_of, Members};
-use super::skull::{match_skull, skull_nodes, SkullInfo, SkullNodes, SkullOptions};
+use super::matched::MatchInfo;
+use super::skull::{match_skull, skull_nodes, SkullNodes, SkullOptions};
 use super::templates::{TemplateOptions, Templates};
-use super::transport::Transport;
+use super::transport::{Transport, POISSON};
 use crate::error::{Error, Result};
 use crate::geometry::icp::{align, IcpOptions, Similarity};
 use crate::mesh::topology::SubSurface;
 use crate::mesh::{DataArray, TetMesh, TriMesh};
 use nalgebra::{Point3, Vector3};
-use sha2::Digest;
 
 /// The reference subject's pieces: its templates, its skull volume S0, the
 /// pairing of its mask's skull nodes with S0's, and its face.
 pub struct Reference {
     pub templates: Templates,
     pub skull_volume: TetMesh,
+    /// The SHA-256 of the reference's mask and skull-volume files.
+    pub mask_key: String,
     pub skull_key: String,
     pub skull: SkullNodes,
     pub face: SubSurface,
@@ -48,6 +50,7 @@ impl Reference {
         Ok(Reference {
             templates,
             skull_volume,
+            mask_key: file_hash(&r.mask)?,
             skull_key: file_hash(&r.skull_volume)?,
             skull,
             face,
@@ -89,7 +92,7 @@ pub struct SkullTarget {
     pub name: String,
     pub key: String,
     pub targets: Vec<Point3<f64>>,
-    pub info: SkullInfo,
+    pub info: MatchInfo,
 }
 
 /// Match the reference skull (from `start`, S0's positions or S0 already
@@ -114,7 +117,7 @@ pub fn skull_target(
         &format!("skull_{name}"),
     )?;
     let targets = r.skull_targets(&start.vertices, &u0);
-    let key = Key::new("skull target").with(&hash_points(&targets)).hex();
+    let key = Key::new("skull target").with(&points_hash(&targets)).hex();
     Ok((
         SkullTarget {
             name: name.to_string(),
@@ -124,17 +127,6 @@ pub fn skull_target(
         },
         u0,
     ))
-}
-
-/// The SHA-256 of points' coordinates (their bits), in hex.
-pub fn hash_points(p: &[Point3<f64>]) -> String {
-    let mut h = sha2::Sha256::new();
-    for q in p {
-        for c in [q.x, q.y, q.z] {
-            h.update(c.to_le_bytes());
-        }
-    }
-    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// A transported face and what the transport did to its template.
@@ -169,37 +161,34 @@ pub fn transport_faces(
             continue;
         }
         let id = &r.templates.info[i].id;
-        let tkey = hash_points(&r.template_positions(i));
+        let tkey = points_hash(&r.template_positions(i));
         let mut transport: Option<Transport> = None;
         for j in mine {
             let s = &skulls[jobs[j].1];
-            let key = Key::new("transport").with(&tkey).with(&s.key);
-            let (meta, values) =
-                cache.unit(&format!("transport_{id}_onto_{}", s.name), &key, || {
-                    if transport.is_none() {
-                        say(&format!("factorising template {id}"));
-                        transport = Some(Transport::new(
-                            r.template_positions(i),
-                            &r.templates.mesh.tets,
-                            &r.skull.mask,
-                        )?);
-                    }
-                    let (moved, inverted) = transport.as_mut().unwrap().solve(&s.targets)?;
-                    let face = r.face_at(&moved);
-                    let values = face.vertices.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
-                    Ok((TransportMeta { inverted }, values))
-                })?;
+            let key = Key::new("transport")
+                .with(&r.mask_key)
+                .with(&tkey)
+                .with(&s.key)
+                .with(&format!("nu {POISSON}"));
+            let name = format!("transport_{id}_onto_{}", s.name);
+            let (meta, values) = cache.unit(&name, &key, || {
+                if transport.is_none() {
+                    say(&format!("factorising template {id}"));
+                    transport = Some(Transport::new(
+                        r.template_positions(i),
+                        &r.templates.mesh.tets,
+                        &r.skull.mask,
+                    )?);
+                }
+                let (moved, inverted) = transport.as_mut().unwrap().solve(&s.targets)?;
+                let face = r.face_at(&moved);
+                let values = face.vertices.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+                Ok((TransportMeta { inverted }, values))
+            })?;
             let mut face = r.face.surface.clone();
-            if values.len() != 3 * face.vertices.len() {
-                return Err(Error::input(format!(
-                    "cache unit transport_{id}_onto_{} does not fit the face ({} values)",
-                    s.name,
-                    values.len()
-                )));
-            }
-            face.vertices = values
-                .chunks_exact(3)
-                .map(|c| Point3::new(c[0], c[1], c[2]))
+            face.vertices = triples(&name, &values, face.vertices.len())?
+                .into_iter()
+                .map(Point3::from)
                 .collect();
             out[j] = Some(Transported {
                 template: id.clone(),
@@ -311,6 +300,9 @@ pub struct ReconstructOptions {
     pub templates: TemplateOptions,
     pub skull: SkullOptions,
     pub weighting: Weighting,
+    /// Wrap the unknown skull first (`wrap`, default options): a scan with
+    /// holes, not a closed surface.
+    pub wrap: bool,
     /// Similarity ICP of the unknown skull onto the reference skull first
     /// (unknown units and pose); the face is mapped back.
     pub align: bool,
@@ -323,6 +315,7 @@ impl Default for ReconstructOptions {
             templates: TemplateOptions::default(),
             skull: SkullOptions::default(),
             weighting: Weighting::Mean,
+            wrap: false,
             align: false,
         }
     }
@@ -335,14 +328,14 @@ pub struct Reconstruction {
     /// The predicted face in the reference's frame (the phantom's RAS): what is rendered.
     pub face_in_reference_frame: TriMesh,
     pub reference: String,
-    pub skull: SkullInfo,
+    pub skull: MatchInfo,
     /// The similarity that took the input skull to the reference's frame (with `align`).
     pub alignment: Option<Similarity>,
     pub skull_discrepancy: Vec<(String, f64)>,
 }
 
-/// Predict the face of `skull` (a closed surface; `--wrap` it first when it
-/// is a scan) from the database `members`.
+/// Predict the face of `skull` (a closed surface, or a scan with
+/// `opts.wrap`) from the database `members`.
 pub fn reconstruct(
     members: &Members,
     skull: &TriMesh,
@@ -355,8 +348,18 @@ pub fn reconstruct(
         .clone()
         .unwrap_or_else(|| members.list[0].id.clone());
     let ref_skull = members.get(&reference)?.read_skull()?;
-    // The unknown skull in the reference's frame.
     let mut skull = skull.clone();
+    crate::mesh::topology::merge_duplicate_vertices(&mut skull, 0.0);
+    if opts.wrap {
+        say("wrapping the unknown skull");
+        skull = crate::wrap::wrap(&skull, &Default::default(), &|_, _| {})
+            .map_err(|e| match e {
+                Error::InvalidInput(m) => Error::InvalidInput(format!("the unknown skull: {m}")),
+                e => e,
+            })?
+            .surface;
+    }
+    // The unknown skull in the reference's frame.
     let alignment = if opts.align {
         let rep = align(
             &skull,
@@ -374,7 +377,7 @@ pub fn reconstruct(
     check_near(&skull, &ref_skull)?;
     let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
     say("matching the reference skull onto the unknown skull");
-    let skull_hash = hash_points(&skull.vertices);
+    let skull_hash = points_hash(&skull.vertices);
     let (target, _) = skull_target(
         &r,
         &r.skull_volume,
@@ -463,7 +466,7 @@ pub struct ReconstructReport<'a> {
     pub reference: &'a str,
     pub templates: usize,
     pub weights: &'a [(String, f64)],
-    pub skull_matching: &'a SkullInfo,
+    pub skull_matching: &'a MatchInfo,
     /// D(S_i → unknown skull) per database skull.
     pub skull_discrepancy: &'a [(String, f64)],
     pub alignment: Option<Similarity>,

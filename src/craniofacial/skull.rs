@@ -5,9 +5,10 @@
 //! which u0 becomes the Dirichlet data of every template's transport.
 
 use super::cache::{Cache, Key};
+use super::matched::{cached_match, MatchInfo};
 use crate::error::{Error, Result};
 use crate::geometry::{Domain, SignMethod, SignedDistance};
-use crate::matching::{match_onto, GridSpacing, MatchOptions, OntoOptions};
+use crate::matching::{GridSpacing, MatchOptions, OntoOptions};
 use crate::mesh::{labels, TetMesh, TriMesh};
 use nalgebra::{Point3, Vector3};
 use std::collections::HashMap;
@@ -89,16 +90,6 @@ impl Default for SkullOptions {
     }
 }
 
-/// A skull matching: u0 on the skull volume's nodes.
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
-pub struct SkullInfo {
-    pub initial_error: f64,
-    pub final_error: f64,
-    pub iterations: usize,
-    pub min_scaled_jacobian: f64,
-    pub seconds: f64,
-}
-
 /// The signed distance to a skull: exact (pseudonormals) when it is closed
 /// and manifold, else by winding numbers.
 pub fn skull_distance(skull: &TriMesh) -> Result<SignedDistance> {
@@ -108,7 +99,7 @@ pub fn skull_distance(skull: &TriMesh) -> Result<SignedDistance> {
 
 /// Match the skull volume `start` onto the inside of `target` (cache unit
 /// `name`, keyed by `start_key`: what `start`'s positions came from, and
-/// `target_hash`).
+/// `target_hash`): u0 on the skull volume's nodes.
 pub fn match_skull(
     start: &TetMesh,
     start_key: &str,
@@ -117,39 +108,18 @@ pub fn match_skull(
     opts: &SkullOptions,
     cache: &Cache,
     name: &str,
-) -> Result<(SkullInfo, Vec<Vector3<f64>>)> {
-    let key = Key::new("skull matching")
-        .with(start_key)
-        .with(target_hash)
-        .with(&format!("{opts:?}"));
-    let (info, values) = cache.unit(name, &key, || {
-        let domain = Domain::inside(skull_distance(target)?);
-        let onto = OntoOptions {
-            matching: MatchOptions {
-                max_iterations: opts.max_iterations,
-                stop_error: opts.stop_error,
-                ..Default::default()
-            },
-            spacing: GridSpacing::Divisions(opts.divisions),
-            align: false,
-        };
-        let sm = match_onto(start, &domain, target, &onto, &|_| {})?;
-        let r = &sm.matched.report;
-        let info = SkullInfo {
-            initial_error: r.initial_error,
-            final_error: r.final_error,
-            iterations: r.iterations,
-            min_scaled_jacobian: r.min_scaled_jacobian,
-            seconds: r.seconds + sm.grid_seconds,
-        };
-        Ok((info, crate::fem::to_dofs(&sm.matched.displacement)))
-    })?;
-    if values.len() != 3 * start.vertices.len() {
-        return Err(Error::input(format!(
-            "cache unit {name} has {} values for {} nodes",
-            values.len(),
-            start.vertices.len()
-        )));
-    }
-    Ok((info, crate::fem::to_vectors(&values)))
+) -> Result<(MatchInfo, Vec<Vector3<f64>>)> {
+    let onto = OntoOptions {
+        matching: MatchOptions {
+            max_iterations: opts.max_iterations,
+            stop_error: opts.stop_error,
+            ..Default::default()
+        },
+        spacing: GridSpacing::Divisions(opts.divisions),
+        align: false,
+    };
+    let key = Key::new("skull matching").with(start_key).with(target_hash);
+    cached_match(name, key, start, &onto, cache, || {
+        Ok((Domain::inside(skull_distance(target)?), target.clone()))
+    })
 }

@@ -6,9 +6,10 @@
 
 use super::cache::{file_hash, Cache, Key};
 use super::database::{Member, Members};
+use super::matched::{cached_match, MatchInfo};
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
-use crate::matching::{concatenate, match_onto, GridSpacing, MatchOptions, OntoOptions};
+use crate::matching::{concatenate, GridSpacing, MatchOptions, OntoOptions};
 use crate::mesh::{labels, quality, DataArray, TetMesh};
 use nalgebra::Vector3;
 use std::path::Path;
@@ -39,12 +40,8 @@ impl Default for TemplateOptions {
 pub struct TemplateInfo {
     pub id: String,
     pub bmi: f64,
-    /// Boundary error of the matching (L2 of d_T over the loaded boundary), before and after.
-    pub initial_error: f64,
-    pub final_error: f64,
-    pub iterations: usize,
-    pub min_scaled_jacobian: f64,
-    pub seconds: f64,
+    #[serde(flatten)]
+    pub matching: MatchInfo,
 }
 
 /// The reference mask and every subject's displacement on it (the
@@ -104,11 +101,7 @@ impl Templates {
                     TemplateInfo {
                         id: m.id.clone(),
                         bmi: m.bmi,
-                        initial_error: 0.0,
-                        final_error: 0.0,
-                        iterations: 0,
-                        min_scaled_jacobian: quality::min_scaled_jacobian(&t.mesh),
-                        seconds: 0.0,
+                        matching: MatchInfo::identity(quality::min_scaled_jacobian(&t.mesh)),
                     },
                     vec![Vector3::zeros(); t.mesh.vertices.len()],
                 )
@@ -202,52 +195,38 @@ fn template_matching(
     opts: &TemplateOptions,
     cache: &Cache,
 ) -> Result<(TemplateInfo, Vec<Vector3<f64>>)> {
+    let onto = OntoOptions {
+        matching: MatchOptions {
+            exclude_patches: vec![labels::EARS, labels::RIM],
+            max_iterations: opts.max_iterations,
+            stop_error: opts.stop_error,
+            ..Default::default()
+        },
+        spacing: GridSpacing::Divisions(opts.divisions),
+        align: false,
+    };
     let key = Key::new("template matching")
         .with(ref_hash)
-        .with(&m.target_hash()?)
-        .with(&format!("{opts:?}"));
-    let (info, values) = cache.unit(&format!("template_{}", m.id), &key, || {
-        let (face, skull) = (m.read_face()?, m.read_skull()?);
-        let domain = Domain::between(m.face_distance()?, m.skull_distance()?)
-            .map_err(|e| e.in_file(&m.face))?;
-        let onto = OntoOptions {
-            matching: MatchOptions {
-                exclude_patches: vec![labels::EARS, labels::RIM],
-                max_iterations: opts.max_iterations,
-                stop_error: opts.stop_error,
-                ..Default::default()
-            },
-            spacing: GridSpacing::Divisions(opts.divisions),
-            align: false,
-        };
-        let sm = match_onto(
-            reference,
-            &domain,
-            &concatenate(&[&face, &skull]),
-            &onto,
-            &|_| {},
-        )?;
-        let r = &sm.matched.report;
-        let info = TemplateInfo {
-            id: m.id.clone(),
-            bmi: m.bmi,
-            initial_error: r.initial_error,
-            final_error: r.final_error,
-            iterations: r.iterations,
-            min_scaled_jacobian: r.min_scaled_jacobian,
-            seconds: r.seconds + sm.grid_seconds,
-        };
-        Ok((info, crate::fem::to_dofs(&sm.matched.displacement)))
-    })?;
-    if values.len() != 3 * reference.vertices.len() {
-        return Err(Error::input(format!(
-            "cache unit template_{} has {} values for {} nodes",
-            m.id,
-            values.len(),
-            reference.vertices.len()
-        )));
-    }
-    Ok((info, crate::fem::to_vectors(&values)))
+        .with(&m.target_hash()?);
+    let (matching, u) = cached_match(
+        &format!("template_{}", m.id),
+        key,
+        reference,
+        &onto,
+        cache,
+        || {
+            let (face, skull) = (m.read_face()?, m.read_skull()?);
+            let domain = Domain::between(m.face_distance()?, m.skull_distance()?)
+                .map_err(|e| e.in_file(&m.face))?;
+            Ok((domain, concatenate(&[&face, &skull])))
+        },
+    )?;
+    let info = TemplateInfo {
+        id: m.id.clone(),
+        bmi: m.bmi,
+        matching,
+    };
+    Ok((info, u))
 }
 
 /// The convex combination Σ α_i u_i of the templates (seed §4: α_i ∈ [0, 1],
@@ -277,6 +256,24 @@ pub fn average(t: &Templates, weights: &[(String, f64)]) -> Result<Vec<Vector3<f
         }
     }
     Ok(w)
+}
+
+/// The shape (I + Σ α_i u_i)(M0) of the convex combination `weights`
+/// ([`average`]) with its `displacement`; refused when it inverts a tet
+/// (templates that are not compatible).
+pub fn shape(t: &Templates, weights: &[(String, f64)]) -> Result<TetMesh> {
+    let u = average(t, weights)?;
+    let mut m = t.mesh.clone();
+    for (p, d) in m.vertices.iter_mut().zip(&u) {
+        *p += d;
+    }
+    m.data.set_point(DataArray::vectors("displacement", &u));
+    if let Some((tet, v)) = quality::first_non_positive_tet(&m) {
+        return Err(Error::input(format!(
+            "the combination inverts tet {tet} (volume {v:.3e}); the templates are not compatible"
+        )));
+    }
+    Ok(m)
 }
 
 /// Equal weights over every template.

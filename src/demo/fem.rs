@@ -19,15 +19,23 @@ pub struct FemStage {
     pub seconds: f64,
 }
 
-pub fn fem_stage(out: &Path) -> Result<FemStage> {
+pub fn fem_stage(out: &Path, quick: bool) -> Result<FemStage> {
     let t0 = Instant::now();
     let patch = verify::patch_test(6, 1)?;
-    let manufactured = verify::convergence(&[2, 4, 8, 16, 32])?;
+    // --quick: one refinement fewer of each (the finest levels are 90 % of
+    // the stage's time; `tests/fem_verify.rs` asserts the full figures).
+    let (cubes, shells): (&[usize], &[(usize, usize)]) = if quick {
+        (&[2, 4, 8, 16], &[(2, 5), (3, 10)])
+    } else {
+        (&[2, 4, 8, 16, 32], &[(2, 5), (3, 10), (4, 20)])
+    };
+    let manufactured = verify::convergence(cubes)?;
     let mut lame = Vec::new();
     let mut mesh_path = String::new();
-    for (level, layers) in [(2, 5), (3, 10), (4, 20)] {
+    let finest = shells.last().unwrap().0;
+    for &(level, layers) in shells {
         let (mesh, r) = verify::lame_sphere_solution(level, layers)?;
-        if level == 4 {
+        if level == finest {
             let p = out.join("fem_lame_shell.vtu");
             crate::io::write_tet_mesh(&p, &mesh)?;
             mesh_path = p.display().to_string();

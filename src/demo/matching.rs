@@ -66,8 +66,14 @@ pub fn match_stage(
         say(format!("  {what}"));
         let template = crate::io::read_tet_mesh(&db.path(template))?;
         let tg = Instant::now();
-        // The grid is the larger cost: coarser for --quick.
-        let divisions = if quick { 150.0 } else { 250.0 };
+        // The grid is the larger cost: coarser for --quick (the skull's
+        // coarser still: its descent is short at any spacing; the mask's
+        // takes longer below 150).
+        let divisions = match (quick, tag) {
+            (true, "skull") => 100.0,
+            (true, _) => 150.0,
+            _ => 250.0,
+        };
         let grid = target_grid(&dom, &template, GridSpacing::Divisions(divisions))?;
         let grid_seconds = tg.elapsed().as_secs_f64();
         let opts = MatchOptions {

@@ -56,7 +56,7 @@ pub fn run(out: &Path, quick: bool, say: &dyn Fn(String)) -> Result<Report> {
     say("[osteotomy] Le Fort I advancement of the reference subject's maxilla".into());
     let osteotomy = osteotomy::osteotomy_stage(out, &db, say)?;
     say("[fem] patch test, manufactured solution, Lamé thick sphere".into());
-    let fem = fem::fem_stage(out)?;
+    let fem = fem::fem_stage(out, quick)?;
     say("[geometry] sphere distances, mask signed distance grid, ICP".into());
     let geometry = geometry::geometry_stage(out)?;
     let report = Report {

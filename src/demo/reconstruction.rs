@@ -46,7 +46,7 @@ pub fn reconstruction_stage(
     let members = Members::read(&out.join("phantom_db"))?;
     // --quick: a coarser grid and shorter descents, to stay within the
     // quick demo's minute (its figures are a check of the stage, not the study's).
-    let (divisions, max_iterations) = if quick { (60.0, 60) } else { (150.0, 120) };
+    let (divisions, max_iterations) = if quick { (60.0, 30) } else { (150.0, 120) };
     let templates = TemplateOptions {
         divisions,
         max_iterations,
@@ -78,15 +78,7 @@ pub fn reconstruction_stage(
         .collect();
     // The second subject's skull, left out of the database, at three BMIs.
     let k = members.list[1].clone();
-    let others = Members {
-        root: members.root.clone(),
-        list: members
-            .list
-            .iter()
-            .filter(|m| m.id != k.id)
-            .cloned()
-            .collect(),
-    };
+    let others = members.without(&k.id)?;
     let truth = crate::craniofacial::database::face_of(&k.read_mask()?).surface;
     let mut bmi = Vec::new();
     let mut faces = Vec::new();

@@ -66,7 +66,7 @@ pub fn wrap_stage(
 ) -> Result<WrapStage> {
     use crate::report::{render_both, RenderOptions};
     let t0 = Instant::now();
-    let (count, resolution) = if quick { (1, 4) } else { (3, 5) };
+    let (count, resolution) = if quick { (1, 3) } else { (3, 5) };
     let params: Vec<SubjectParams> = crate::phantom::subject_params(db.subject.len(), db.seed);
     let mut cases = Vec::new();
     for (s, p) in db.subject.iter().zip(&params).take(count) {

@@ -3,6 +3,7 @@
 //! surface or a multi-surface domain sampled on grids, and surface-to-surface
 //! distances (the discrepancy D of seed 001 §5, Hausdorff, RMS).
 
+pub mod banded;
 pub mod bvh;
 pub mod distance;
 pub mod icp;

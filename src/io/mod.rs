@@ -263,29 +263,123 @@ pub fn own_folder(dir: &Path, command: &str, force: bool) -> Result<()> {
     write_text(&dir.join(FOLDER_MARKER), &format!("{command}\n"))
 }
 
-/// [`own_folder`] that keeps the entries named in `keep` (a study's
-/// `cache/`, so that a rerun resumes): everything else an earlier run of
-/// `command` wrote is removed.
-pub fn own_folder_keeping(dir: &Path, command: &str, force: bool, keep: &[&str]) -> Result<()> {
-    if check_folder(dir, command, force)? {
-        for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
-            let p = e.map_err(|e| Error::io(dir, e))?.path();
-            if p.file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| keep.contains(&n))
-            {
-                continue;
+/// A study's output folder, owned for one run ([`own_study_folder`]).
+/// Dropped before [`StudyFolder::done`] (the run failed), a folder this run
+/// created is removed again — but a kept path that holds something (a cache
+/// with finished units) stays, with the marker, so that the same command
+/// resumes. A killed run drops nothing: its folder resumes as it is.
+pub struct StudyFolder {
+    dir: PathBuf,
+    /// The folder was absent or empty: everything in it is this run's.
+    fresh: bool,
+    /// It was absent.
+    created: bool,
+    keep: Vec<PathBuf>,
+    done: bool,
+}
+
+impl StudyFolder {
+    /// The run finished: its outputs stay.
+    pub fn done(mut self) {
+        self.done = true;
+    }
+}
+
+impl Drop for StudyFolder {
+    fn drop(&mut self) {
+        if self.done || !self.fresh {
+            return;
+        }
+        let kept = remove_all_but(&self.dir, &self.keep, true).unwrap_or(true);
+        if !kept {
+            let _ = std::fs::remove_file(self.dir.join(FOLDER_MARKER));
+            if self.created {
+                let _ = std::fs::remove_dir(&self.dir);
             }
-            let r = if p.is_dir() {
-                std::fs::remove_dir_all(&p)
-            } else {
-                std::fs::remove_file(&p)
-            };
-            r.map_err(|e| Error::io(&p, e))?;
         }
     }
+}
+
+/// The path made absolute (against the working folder), for comparisons.
+fn absolute(p: &Path) -> PathBuf {
+    std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf())
+}
+
+/// Remove the entries of `dir` except those that are or hold a path of
+/// `keep` (with `only_full`: only when that path holds something) and the
+/// marker; whether anything was kept.
+fn remove_all_but(dir: &Path, keep: &[PathBuf], only_full: bool) -> Result<bool> {
+    let mut kept = false;
+    for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let p = e.map_err(|e| Error::io(dir, e))?.path();
+        if p.file_name().is_some_and(|n| n == FOLDER_MARKER) {
+            continue;
+        }
+        let ap = absolute(&p);
+        let full =
+            |k: &PathBuf| !only_full || std::fs::read_dir(k).is_ok_and(|mut d| d.next().is_some());
+        if keep.iter().any(|k| k.starts_with(&ap) && full(k)) {
+            kept = true;
+            continue;
+        }
+        let r = if p.is_dir() {
+            std::fs::remove_dir_all(&p)
+        } else {
+            std::fs::remove_file(&p)
+        };
+        r.map_err(|e| Error::io(&p, e))?;
+    }
+    Ok(kept)
+}
+
+/// [`own_folder`] for a study that keeps the paths in `keep` (its cache, so
+/// that a rerun resumes; a cache outside `dir` is not touched): everything
+/// else an earlier run of `command` wrote is removed. An input (`inputs`: a
+/// database folder, a skull) inside `dir` is refused: the run would delete it.
+pub fn own_study_folder(
+    dir: &Path,
+    command: &str,
+    force: bool,
+    keep: &[&Path],
+    inputs: &[&Path],
+) -> Result<StudyFolder> {
+    let existing = check_study_folder(dir, command, force, inputs)?;
+    let keep: Vec<PathBuf> = keep.iter().map(|k| absolute(k)).collect();
+    if existing {
+        remove_all_but(dir, &keep, false)?;
+    }
+    let created = !dir.exists();
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    write_text(&dir.join(FOLDER_MARKER), &format!("{command}\n"))
+    write_text(&dir.join(FOLDER_MARKER), &format!("{command}\n"))?;
+    Ok(StudyFolder {
+        dir: dir.to_path_buf(),
+        fresh: !existing,
+        created,
+        keep,
+        done: false,
+    })
+}
+
+/// The checks of [`own_study_folder`], changing nothing: [`check_folder`]'s,
+/// and no input inside `dir`.
+pub fn check_study_folder(
+    dir: &Path,
+    command: &str,
+    force: bool,
+    inputs: &[&Path],
+) -> Result<bool> {
+    let ad = absolute(dir);
+    for i in inputs {
+        if absolute(i).starts_with(&ad) {
+            return Err(Error::input(format!(
+                "{}: the input {} is inside the output folder, which a run replaces; \
+                 give an output folder that does not hold the inputs",
+                dir.display(),
+                i.display()
+            )));
+        }
+    }
+    check_folder(dir, command, force)
 }
 
 /// The checks of [`own_folder`], changing nothing; whether the folder holds

@@ -47,11 +47,45 @@ pub fn target_grid(target: &Domain, template: &TetMesh, spacing: GridSpacing) ->
         GridSpacing::Absolute(h) => h,
         GridSpacing::Divisions(k) => diag / k,
     };
-    Grid::sample(
+    Grid::sample_banded(
         |p| target.distance(p),
         &lo.inf(&tlo),
         &hi.sup(&thi),
         h,
         0.1 * diag,
+        band(target, template, h),
     )
+}
+
+/// How far from the target's surfaces d_T is sampled exactly
+/// (`Grid::sample_banded`): 1.5 × the largest |d_T| on the template's
+/// boundary plus 4 grid cells, and at least the depth below which the
+/// descent truncates d_T. The descent moves the boundary towards the zero
+/// set, so its every position stays within this band, where the grid holds
+/// the dense grid's values (the same bits); beyond it the grid holds
+/// interpolated coarser exact values, beyond the band on the same side, so
+/// that the truncated d_T an interior node reads is the same.
+fn band(target: &Domain, template: &TetMesh, h: f64) -> f64 {
+    let boundary = crate::mesh::topology::extract_boundary(template);
+    let points: Vec<_> = boundary
+        .to_volume
+        .iter()
+        .map(|&v| template.vertices[v])
+        .collect();
+    let far = target
+        .distances(&points)
+        .into_iter()
+        .map(f64::abs)
+        .fold(0.0, f64::max);
+    // At least the descent's truncation depth of J (max(4h, 1.5 × the longest
+    // edge), `Descent::new`): a node deeper inside reads −c from either grid.
+    let edge = template
+        .tets
+        .iter()
+        .flat_map(|t| {
+            [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
+                .map(|(a, b)| (template.vertices[t[a]] - template.vertices[t[b]]).norm())
+        })
+        .fold(0.0, f64::max);
+    (1.5 * far + 4.0 * h).max(1.5 * edge + h)
 }

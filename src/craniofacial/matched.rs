@@ -1,0 +1,71 @@
+//! A matching (seed 001 §3) as a unit of a study's cache: what the study
+//! keeps of it — its summary and the displacement of the start's nodes —
+//! computed once per key (the start, the target and the full matching
+//! options).
+
+use super::cache::{triples, Cache, Key};
+use crate::error::Result;
+use crate::geometry::Domain;
+use crate::matching::{match_onto, OntoOptions, SurfaceMatch};
+use crate::mesh::{TetMesh, TriMesh};
+use nalgebra::Vector3;
+
+/// What a study keeps of a matching.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct MatchInfo {
+    /// Boundary error (L2 of d_T over the loaded boundary), before and after.
+    pub initial_error: f64,
+    pub final_error: f64,
+    pub iterations: usize,
+    pub min_scaled_jacobian: f64,
+    /// The descent and the distance grid.
+    pub seconds: f64,
+}
+
+impl MatchInfo {
+    pub fn of(sm: &SurfaceMatch) -> Self {
+        let r = &sm.matched.report;
+        MatchInfo {
+            initial_error: r.initial_error,
+            final_error: r.final_error,
+            iterations: r.iterations,
+            min_scaled_jacobian: r.min_scaled_jacobian,
+            seconds: r.seconds + sm.grid_seconds,
+        }
+    }
+
+    /// The identity "matching" (the reference onto itself).
+    pub fn identity(min_scaled_jacobian: f64) -> Self {
+        MatchInfo {
+            initial_error: 0.0,
+            final_error: 0.0,
+            iterations: 0,
+            min_scaled_jacobian,
+            seconds: 0.0,
+        }
+    }
+}
+
+/// The matching of `start` onto the domain and boundary surfaces that
+/// `target` gives (read only when the unit must be computed), as cache unit
+/// `name`. `key` names the start and the target; the options `onto` are
+/// added to it here.
+pub fn cached_match(
+    name: &str,
+    key: Key,
+    start: &TetMesh,
+    onto: &OntoOptions,
+    cache: &Cache,
+    target: impl FnOnce() -> Result<(Domain, TriMesh)>,
+) -> Result<(MatchInfo, Vec<Vector3<f64>>)> {
+    let key = key.with(&format!("{onto:?}"));
+    let (info, values) = cache.unit(name, &key, || {
+        let (domain, surfaces) = target()?;
+        let sm = match_onto(start, &domain, &surfaces, onto, &|_| {})?;
+        Ok((
+            MatchInfo::of(&sm),
+            crate::fem::to_dofs(&sm.matched.displacement),
+        ))
+    })?;
+    Ok((info, triples(name, &values, start.vertices.len())?))
+}
