@@ -168,13 +168,10 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
         ..Default::default()
     };
     let cache_dir = a.cache.clone().unwrap_or_else(|| a.out.join("cache"));
-    let folder = masque::io::own_study_folder(
-        &a.out,
-        "reconstruct",
-        a.force,
-        &[&cache_dir],
-        &[&a.db, &a.skull],
-    )?;
+    let mut inputs = members.files();
+    inputs.push(&a.skull);
+    let folder =
+        masque::io::own_study_folder(&a.out, "reconstruct", a.force, &[&cache_dir], &inputs)?;
     let cache = Cache::new(&cache_dir)?;
     let r = reconstruct(&members, &skull, &opts, &cache, &say).map_err(|e| match e {
         masque::Error::InvalidMesh { .. } => e.in_file(&a.skull),

@@ -58,6 +58,18 @@ pub fn points_hash(p: &[nalgebra::Point3<f64>]) -> String {
     hex(&h.finalize())
 }
 
+/// The SHA-256 of a surface: its vertices' coordinates and its triangles.
+pub fn surface_hash(s: &crate::mesh::TriMesh) -> String {
+    let mut h = Sha256::new();
+    h.update(points_hash(&s.vertices).as_bytes());
+    for t in &s.triangles {
+        for v in t {
+            h.update((*v as u64).to_le_bytes());
+        }
+    }
+    hex(&h.finalize())
+}
+
 /// A unit's values read as `n` 3-vectors, refused (naming the unit) when
 /// they are not 3n: a unit stored for another mesh.
 pub fn triples(name: &str, values: &[f64], n: usize) -> Result<Vec<nalgebra::Vector3<f64>>> {

@@ -100,6 +100,18 @@ impl Members {
         })
     }
 
+    /// Every file the database names (and its folder): the inputs a run
+    /// must not delete.
+    pub fn files(&self) -> Vec<&Path> {
+        let mut v: Vec<&Path> = vec![&self.root];
+        for m in &self.list {
+            v.extend(
+                [&m.mask, &m.skull, &m.face, &m.skull_volume, &m.landmarks].map(|p| p.as_path()),
+            );
+        }
+        v
+    }
+
     pub fn ids(&self) -> Vec<String> {
         self.list.iter().map(|m| m.id.clone()).collect()
     }

@@ -4,7 +4,7 @@
 //! connectivity: a vertex average, optionally weighted), with the spread of
 //! the transported faces about it per vertex.
 
-use super::cache::{file_hash, points_hash, triples, Cache, Key};
+use super::cache::{file_hash, points_hash, surface_hash, triples, Cache, Key};
 use super::database::{face_of, Members};
 use super::matched::MatchInfo;
 use super::skull::{match_skull, skull_nodes, SkullNodes, SkullOptions};
@@ -21,7 +21,7 @@ use nalgebra::{Point3, Vector3};
 pub struct Reference {
     pub templates: Templates,
     pub skull_volume: TetMesh,
-    /// The SHA-256 of the reference's mask and skull-volume files.
+    /// The SHA-256 of the reference's mask file and of its skull-volume file.
     pub mask_key: String,
     pub skull_key: String,
     pub skull: SkullNodes,
@@ -377,7 +377,9 @@ pub fn reconstruct(
     check_near(&skull, &ref_skull)?;
     let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
     say("matching the reference skull onto the unknown skull");
-    let skull_hash = points_hash(&skull.vertices);
+    // The skull's vertices and triangles (a scan's holes filled by new
+    // triangles alone is another skull).
+    let skull_hash = surface_hash(&skull);
     let (target, _) = skull_target(
         &r,
         &r.skull_volume,

@@ -14,6 +14,10 @@
 //! interpolation error is ~ D²/(8 d²) ≤ 1/32.
 //! Storage stays dense (a grid of f64): the memory was never the cost, the
 //! exact closest-point queries far from the surfaces were.
+//!
+//! d must be 1-Lipschitz: a signed distance with exact signs (pseudonormals
+//! on a closed surface). With winding-number signs on an open surface the
+//! sign jumps across the holes and a far cell may hold a node near them.
 
 use super::sdf::Grid;
 use crate::error::Result;
@@ -146,15 +150,13 @@ impl Grid {
                             v.abs()
                         });
                     }
-                    // A NaN corner (f gave NaN) counts as near: evaluated exactly.
+                    // A non-finite corner counts as near: its cell is evaluated exactly.
                     !(m - r > band.max(4.0 * r))
                 })
                 .collect();
             let half = level.stride / 2;
             let mut next_nodes = Vec::new();
             let mut next_active = Vec::new();
-            let mut queued = vec![false; 0];
-            queued.resize(n, false);
             for (&c, &is_near) in active.iter().zip(&near) {
                 if !is_near {
                     continue;
@@ -174,8 +176,9 @@ impl Grid {
                     for &j in &ticks[1] {
                         for &i in &ticks[0] {
                             let q = flat(i, j, k);
-                            if exact[q].is_nan() && !queued[q] {
-                                queued[q] = true;
+                            // Queued: +∞ until evaluated (at the end of this level).
+                            if exact[q].is_nan() {
+                                exact[q] = f64::INFINITY;
                                 next_nodes.push([i, j, k]);
                             }
                         }
@@ -201,40 +204,46 @@ impl Grid {
             next_active.dedup();
             active = next_active;
         }
-        // Every node: its exact value, or the interpolant of the far cell
-        // that holds it at the coarsest level where its cell is far.
-        let values: Vec<f64> = (0..n)
-            .into_par_iter()
-            .map(|idx| {
-                if !exact[idx].is_nan() {
-                    return exact[idx];
+        // Every other node: the interpolant of the far cell that holds it
+        // at the coarsest level where its cell is far, written in place in
+        // chunks (its corners are exact nodes, never written here).
+        let interpolate = |idx: usize, exact: &[f64]| -> f64 {
+            let (i, j, k) = (
+                idx % dims[0],
+                (idx / dims[0]) % dims[1],
+                idx / (dims[0] * dims[1]),
+            );
+            for level in &levels {
+                let c = [level.cell(0, i), level.cell(1, j), level.cell(2, k)];
+                if level.near[level.index(c)] {
+                    continue;
                 }
-                let (i, j, k) = (
-                    idx % dims[0],
-                    (idx / dims[0]) % dims[1],
-                    idx / (dims[0] * dims[1]),
-                );
-                for level in &levels {
-                    let c = [level.cell(0, i), level.cell(1, j), level.cell(2, k)];
-                    if level.near[level.index(c)] {
-                        continue;
-                    }
-                    let [(x0, x1), (y0, y1), (z0, z1)] =
-                        [0, 1, 2].map(|a| level.span(a, c[a], dims));
-                    let t = |p: usize, a: usize, b: usize| (p - a) as f64 / (b - a).max(1) as f64;
-                    let (tx, ty, tz) = (t(i, x0, x1), t(j, y0, y1), t(k, z0, z1));
-                    let e = |a: usize, b: usize, c: usize| exact[flat(a, b, c)];
-                    let lerp = |a: f64, b: f64, s: f64| a * (1.0 - s) + b * s;
-                    let c00 = lerp(e(x0, y0, z0), e(x1, y0, z0), tx);
-                    let c10 = lerp(e(x0, y1, z0), e(x1, y1, z0), tx);
-                    let c01 = lerp(e(x0, y0, z1), e(x1, y0, z1), tx);
-                    let c11 = lerp(e(x0, y1, z1), e(x1, y1, z1), tx);
-                    return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
-                }
-                // Unreachable: a node in near cells at every level is exact.
-                f64::NAN
-            })
-            .collect();
+                let [(x0, x1), (y0, y1), (z0, z1)] = [0, 1, 2].map(|a| level.span(a, c[a], dims));
+                let t = |p: usize, a: usize, b: usize| (p - a) as f64 / (b - a).max(1) as f64;
+                let (tx, ty, tz) = (t(i, x0, x1), t(j, y0, y1), t(k, z0, z1));
+                let e = |a: usize, b: usize, c: usize| exact[flat(a, b, c)];
+                let lerp = |a: f64, b: f64, s: f64| a * (1.0 - s) + b * s;
+                let c00 = lerp(e(x0, y0, z0), e(x1, y0, z0), tx);
+                let c10 = lerp(e(x0, y1, z0), e(x1, y1, z0), tx);
+                let c01 = lerp(e(x0, y0, z1), e(x1, y0, z1), tx);
+                let c11 = lerp(e(x0, y1, z1), e(x1, y1, z1), tx);
+                return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
+            }
+            // Unreachable: a node in near cells at every level is exact.
+            f64::NAN
+        };
+        let mut values = exact;
+        const CHUNK: usize = 1 << 20;
+        for start in (0..n).step_by(CHUNK) {
+            let filled: Vec<(usize, f64)> = (start..(start + CHUNK).min(n))
+                .into_par_iter()
+                .filter(|&i| values[i].is_nan())
+                .map(|i| (i, interpolate(i, &values)))
+                .collect();
+            for (i, v) in filled {
+                values[i] = v;
+            }
+        }
         Ok(Grid {
             origin,
             spacing: h,

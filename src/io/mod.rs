@@ -300,9 +300,25 @@ impl Drop for StudyFolder {
     }
 }
 
-/// The path made absolute (against the working folder), for comparisons.
+/// The path as the file system resolves it, for comparisons: absolute,
+/// its deepest existing ancestor canonical (symbolic links and `..`
+/// resolved), the rest appended.
 fn absolute(p: &Path) -> PathBuf {
-    std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf())
+    let a = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let mut base = a.as_path();
+    let mut rest = Vec::new();
+    loop {
+        if let Ok(c) = base.canonicalize() {
+            return rest.iter().rev().fold(c, |acc, part| acc.join(part));
+        }
+        match (base.parent(), base.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                base = parent;
+            }
+            _ => return a,
+        }
+    }
 }
 
 /// Remove the entries of `dir` except those that are or hold a path of
@@ -310,15 +326,23 @@ fn absolute(p: &Path) -> PathBuf {
 /// marker; whether anything was kept.
 fn remove_all_but(dir: &Path, keep: &[PathBuf], only_full: bool) -> Result<bool> {
     let mut kept = false;
+    let ad = absolute(dir);
     for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
-        let p = e.map_err(|e| Error::io(dir, e))?.path();
+        let e = e.map_err(|e| Error::io(dir, e))?;
+        let p = e.path();
         if p.file_name().is_some_and(|n| n == FOLDER_MARKER) {
             continue;
         }
-        let ap = absolute(&p);
+        // The entry itself (a link is not followed).
+        let ap = ad.join(e.file_name());
         let full =
             |k: &PathBuf| !only_full || std::fs::read_dir(k).is_ok_and(|mut d| d.next().is_some());
-        if keep.iter().any(|k| k.starts_with(&ap) && full(k)) {
+        // An entry that holds a kept path, or lies inside one (a cache that is
+        // `dir` itself or holds it keeps everything).
+        if keep
+            .iter()
+            .any(|k| (k.starts_with(&ap) || ap.starts_with(k)) && full(k))
+        {
             kept = true;
             continue;
         }

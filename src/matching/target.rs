@@ -59,12 +59,17 @@ pub fn target_grid(target: &Domain, template: &TetMesh, spacing: GridSpacing) ->
 
 /// How far from the target's surfaces d_T is sampled exactly
 /// (`Grid::sample_banded`): 1.5 × the largest |d_T| on the template's
-/// boundary plus 4 grid cells, and at least the depth below which the
-/// descent truncates d_T. The descent moves the boundary towards the zero
-/// set, so its every position stays within this band, where the grid holds
-/// the dense grid's values (the same bits); beyond it the grid holds
-/// interpolated coarser exact values, beyond the band on the same side, so
-/// that the truncated d_T an interior node reads is the same.
+/// boundary plus 6 grid cells (a line-search trial steps ≤ 0.02 of the
+/// diagonal past an accepted position: a few cells), and at least the
+/// descent's truncation depth c = max(4h, 1.5 × an edge) (`Descent::new`,
+/// default `truncation`) plus a cell's diagonal, so that a node deeper
+/// inside reads −c from either grid. The descent moves the boundary towards
+/// the zero set, so its positions stay within this band, where the grid
+/// holds the dense grid's values (the same bits); beyond it, interpolated
+/// coarser exact values beyond the band on the same side. This is a bound
+/// by construction for the boundary's start and observed (not proven) for
+/// its path: on the demo's and the level-5 phantom's matchings the results
+/// equal the dense grid's to the last bit.
 fn band(target: &Domain, template: &TetMesh, h: f64) -> f64 {
     let boundary = crate::mesh::topology::extract_boundary(template);
     let points: Vec<_> = boundary
@@ -77,8 +82,7 @@ fn band(target: &Domain, template: &TetMesh, h: f64) -> f64 {
         .into_iter()
         .map(f64::abs)
         .fold(0.0, f64::max);
-    // At least the descent's truncation depth of J (max(4h, 1.5 × the longest
-    // edge), `Descent::new`): a node deeper inside reads −c from either grid.
+    // The longest tet edge bounds the descent's edge (a mean of boundary edges).
     let edge = template
         .tets
         .iter()
@@ -87,5 +91,5 @@ fn band(target: &Domain, template: &TetMesh, h: f64) -> f64 {
                 .map(|(a, b)| (template.vertices[t[a]] - template.vertices[t[b]]).norm())
         })
         .fold(0.0, f64::max);
-    (1.5 * far + 4.0 * h).max(1.5 * edge + h)
+    (1.5 * far + 6.0 * h).max(1.5 * edge + 2.0 * h).max(8.0 * h)
 }
