@@ -23,6 +23,7 @@ fn coarse() -> LooOptions {
             divisions: 60.0,
             max_iterations: 60,
             stop_error: 0.02,
+            align: true,
         },
         skull: SkullOptions {
             divisions: 60.0,
@@ -331,4 +332,53 @@ fn a_study_folder_keeps_its_cache_and_a_failed_run_leaves_nothing() {
     own_study_folder(&new, "loo", false, &[&new.join("cache")], &[])
         .expect("the same command resumes in it")
         .done();
+}
+
+/// A cached matching with pre-alignment gives the displacement from the
+/// start's own nodes, the similarity included: a ball matched onto a
+/// sphere 1.15 times larger and elsewhere ends on it.
+#[test]
+fn an_aligned_matching_displaces_the_start_itself() {
+    use masque::craniofacial::cache::Key;
+    use masque::craniofacial::matched::cached_match;
+    use masque::geometry::{Domain, SignMethod, SignedDistance};
+    use masque::matching::{GridSpacing, MatchOptions, OntoOptions};
+    use nalgebra::{Point3, Vector3};
+    let ball = masque::mesh::generate::icosphere(2);
+    let start = masque::mesh::generate::star_volume(
+        &ball.vertices.iter().map(|p| p * 10.0).collect::<Vec<_>>(),
+        2,
+        Point3::origin(),
+    );
+    let centre = Vector3::new(3.0, -1.0, 2.0);
+    let mut target = masque::mesh::generate::icosphere(4);
+    for p in &mut target.vertices {
+        *p = *p * 11.5 + centre;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let cache = Cache::new(dir.path()).unwrap();
+    let onto = OntoOptions {
+        matching: MatchOptions {
+            max_iterations: 60,
+            ..Default::default()
+        },
+        spacing: GridSpacing::Absolute(0.3),
+        align: true,
+    };
+    let (info, u) = cached_match("ball", Key::new("test"), &start, &onto, &cache, || {
+        let sd = SignedDistance::new(&target, SignMethod::Pseudonormal)?;
+        Ok((Domain::inside(sd), target.clone()))
+    })
+    .unwrap();
+    assert!(info.final_error < 0.05, "{info:?}");
+    let boundary = masque::mesh::topology::extract_boundary(&start);
+    let worst = boundary
+        .to_volume
+        .iter()
+        .map(|&v| (((start.vertices[v] + u[v]).coords - centre).norm() - 11.5).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 0.3,
+        "the matched boundary is {worst} off the target sphere"
+    );
 }

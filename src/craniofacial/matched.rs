@@ -49,7 +49,8 @@ impl MatchInfo {
 /// The matching of `start` onto the domain and boundary surfaces that
 /// `target` gives (read only when the unit must be computed), as cache unit
 /// `name`. `key` names the start and the target; the options `onto` are
-/// added to it here.
+/// added to it here. The displacement is from `start`'s own nodes: with
+/// `onto.align` it includes the similarity that pre-aligned them.
 pub fn cached_match(
     name: &str,
     key: Key,
@@ -62,10 +63,17 @@ pub fn cached_match(
     let (info, values) = cache.unit(name, &key, || {
         let (domain, surfaces) = target()?;
         let sm = match_onto(start, &domain, &surfaces, onto, &|_| {})?;
-        Ok((
-            MatchInfo::of(&sm),
-            crate::fem::to_dofs(&sm.matched.displacement),
-        ))
+        let u: Vec<Vector3<f64>> = match &sm.alignment {
+            // x0 ↦ T(x0) + u(T(x0)): the matched position from the start's.
+            Some(a) => start
+                .vertices
+                .iter()
+                .zip(&sm.matched.displacement)
+                .map(|(x0, d)| a.transform.apply(x0) + d - x0)
+                .collect(),
+            None => sm.matched.displacement.clone(),
+        };
+        Ok((MatchInfo::of(&sm), crate::fem::to_dofs(&u)))
     })?;
     Ok((info, triples(name, &values, start.vertices.len())?))
 }

@@ -23,6 +23,11 @@ pub struct TemplateOptions {
     pub max_iterations: usize,
     /// Stop below this fraction of the grid spacing (`MatchOptions::stop_error`).
     pub stop_error: f64,
+    /// Similarity ICP of M0's boundary onto the subject's surfaces first (its
+    /// displacement is part of u_i): subjects of other sizes. Without it the
+    /// 26-subject phantom's S04 (15 % larger than S00, 9.5 mm apart) stopped
+    /// at a 1.36 mm boundary error with flattened tets; with it, 0.009 mm.
+    pub align: bool,
 }
 
 impl Default for TemplateOptions {
@@ -31,6 +36,7 @@ impl Default for TemplateOptions {
             divisions: 150.0,
             max_iterations: 120,
             stop_error: 0.02,
+            align: true,
         }
     }
 }
@@ -203,7 +209,7 @@ fn template_matching(
             ..Default::default()
         },
         spacing: GridSpacing::Divisions(opts.divisions),
-        align: false,
+        align: opts.align,
     };
     let key = Key::new("template matching")
         .with(ref_hash)
