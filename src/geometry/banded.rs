@@ -70,6 +70,89 @@ fn corners(
     (0..8).map(move |c| (x[c & 1], y[(c >> 1) & 1], z[c >> 2]))
 }
 
+/// a, a + step, … up to b, and b itself.
+fn ticks(a: usize, b: usize, step: usize) -> Vec<usize> {
+    let mut t: Vec<usize> = (a..=b).step_by(step).collect();
+    if *t.last().unwrap() != b {
+        t.push(b);
+    }
+    t
+}
+
+/// Every (x, y, z) of three index lists, x fastest.
+fn product(x: &[usize], y: &[usize], z: &[usize]) -> Vec<[usize; 3]> {
+    let mut v = Vec::with_capacity(x.len() * y.len() * z.len());
+    for &k in z {
+        for &j in y {
+            for &i in x {
+                v.push([i, j, k]);
+            }
+        }
+    }
+    v
+}
+
+/// The dense grid's node numbering and the exact values found so far
+/// (NaN: not evaluated; +∞: queued for evaluation).
+struct Nodes {
+    dims: [usize; 3],
+    exact: Vec<f64>,
+}
+
+impl Nodes {
+    fn flat(&self, [i, j, k]: [usize; 3]) -> usize {
+        i + self.dims[0] * (j + self.dims[1] * k)
+    }
+
+    /// Cell `c` of `level` may hold a point within `band` of the zero set,
+    /// or is closer to it than twice its diagonal (a non-finite corner
+    /// counts as near: its cell is evaluated exactly).
+    fn near(&self, level: &Level, c: [usize; 3], h: f64, band: f64) -> bool {
+        let [(x0, x1), (y0, y1), (z0, z1)] = [0, 1, 2].map(|k| level.span(k, c[k], self.dims));
+        let ext = Vector3::new((x1 - x0) as f64, (y1 - y0) as f64, (z1 - z0) as f64);
+        let r = 0.5 * h * ext.norm();
+        let mut m = f64::INFINITY;
+        for (i, j, k) in corners([x0, x1], [y0, y1], [z0, z1]) {
+            let v = self.exact[self.flat([i, j, k])];
+            m = m.min(if v.is_finite() {
+                v.abs()
+            } else {
+                f64::NEG_INFINITY
+            });
+        }
+        !(m - r > band.max(4.0 * r))
+    }
+
+    /// The interpolant at node `idx` of the far cell that holds it at the
+    /// coarsest level where its cell is far (its corners are exact).
+    fn interpolate(&self, levels: &[Level], idx: usize) -> f64 {
+        let dims = self.dims;
+        let (i, j, k) = (
+            idx % dims[0],
+            (idx / dims[0]) % dims[1],
+            idx / (dims[0] * dims[1]),
+        );
+        for level in levels {
+            let c = [level.cell(0, i), level.cell(1, j), level.cell(2, k)];
+            if level.near[level.index(c)] {
+                continue;
+            }
+            let [(x0, x1), (y0, y1), (z0, z1)] = [0, 1, 2].map(|a| level.span(a, c[a], dims));
+            let t = |p: usize, a: usize, b: usize| (p - a) as f64 / (b - a).max(1) as f64;
+            let (tx, ty, tz) = (t(i, x0, x1), t(j, y0, y1), t(k, z0, z1));
+            let e = |a: usize, b: usize, c: usize| self.exact[self.flat([a, b, c])];
+            let lerp = |a: f64, b: f64, s: f64| a * (1.0 - s) + b * s;
+            let c00 = lerp(e(x0, y0, z0), e(x1, y0, z0), tx);
+            let c10 = lerp(e(x0, y1, z0), e(x1, y1, z0), tx);
+            let c01 = lerp(e(x0, y0, z1), e(x1, y0, z1), tx);
+            let c11 = lerp(e(x0, y1, z1), e(x1, y1, z1), tx);
+            return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
+        }
+        // Unreachable: a node in near cells at every level is exact.
+        f64::NAN
+    }
+}
+
 impl Grid {
     /// Sample the signed distance `f` on the grid of [`Grid::sample`]
     /// (same box, spacing and nodes), exactly wherever |f| ≤ `band`, by
@@ -85,170 +168,82 @@ impl Grid {
     ) -> Result<Grid> {
         let (dims, origin) = Self::dims_for(lo, hi, h, margin)?;
         let n = dims[0] * dims[1] * dims[2];
-        let flat = |i: usize, j: usize, k: usize| i + dims[0] * (j + dims[1] * k);
-        let point =
-            |i: usize, j: usize, k: usize| origin + Vector3::new(i as f64, j as f64, k as f64) * h;
-        let mut exact = vec![f64::NAN; n];
-        let evaluate = |nodes: Vec<[usize; 3]>, exact: &mut Vec<f64>| {
-            let v: Vec<f64> = nodes
+        let mut nodes = Nodes {
+            dims,
+            exact: vec![f64::NAN; n],
+        };
+        let evaluate = |list: Vec<[usize; 3]>, nodes: &mut Nodes| {
+            let v: Vec<f64> = list
                 .par_iter()
-                .map(|&[i, j, k]| f(&point(i, j, k)))
+                .map(|&[i, j, k]| f(&(origin + Vector3::new(i as f64, j as f64, k as f64) * h)))
                 .collect();
-            for (&[i, j, k], x) in nodes.iter().zip(v) {
-                exact[flat(i, j, k)] = x;
+            for (&q, x) in list.iter().zip(v) {
+                let at = nodes.flat(q);
+                nodes.exact[at] = x;
             }
         };
         // The coarsest lattice, everywhere.
         let mut levels: Vec<Level> = (1..=TOP).rev().map(|l| Level::new(1 << l, dims)).collect();
-        let lattice = |s: usize, k: usize| -> Vec<usize> {
-            let mut v: Vec<usize> = (0..dims[k]).step_by(s).collect();
-            if *v.last().unwrap() != dims[k] - 1 {
-                v.push(dims[k] - 1);
-            }
-            v
-        };
         let s0 = levels[0].stride;
-        let (lx, ly, lz) = (lattice(s0, 0), lattice(s0, 1), lattice(s0, 2));
-        let mut top = Vec::with_capacity(lx.len() * ly.len() * lz.len());
-        for &k in &lz {
-            for &j in &ly {
-                for &i in &lx {
-                    top.push([i, j, k]);
-                }
-            }
-        }
-        evaluate(top, &mut exact);
+        let top = [0, 1, 2].map(|k| ticks(0, dims[k] - 1, s0));
+        evaluate(product(&top[0], &top[1], &top[2]), &mut nodes);
+        let c = levels[0].cells;
+        let all = |k: usize| (0..c[k]).collect::<Vec<_>>();
+        let mut active = product(&all(0), &all(1), &all(2));
         // Level by level: mark the active cells that may reach the band and
         // evaluate the next lattice inside them.
-        let mut active: Vec<[usize; 3]> = {
-            let c = levels[0].cells;
-            let mut v = Vec::new();
-            for z in 0..c[2] {
-                for y in 0..c[1] {
-                    for x in 0..c[0] {
-                        v.push([x, y, z]);
-                    }
-                }
-            }
-            v
-        };
         for l in 0..levels.len() {
-            let level = &levels[l];
             let near: Vec<bool> = active
                 .par_iter()
-                .map(|&c| {
-                    let [(x0, x1), (y0, y1), (z0, z1)] =
-                        [0, 1, 2].map(|k| level.span(k, c[k], dims));
-                    let ext = Vector3::new((x1 - x0) as f64, (y1 - y0) as f64, (z1 - z0) as f64);
-                    let r = 0.5 * h * ext.norm();
-                    let mut m = f64::INFINITY;
-                    for (i, j, k) in corners([x0, x1], [y0, y1], [z0, z1]) {
-                        let v = exact[flat(i, j, k)];
-                        m = m.min(if v.is_nan() {
-                            f64::NEG_INFINITY
-                        } else {
-                            v.abs()
-                        });
-                    }
-                    // A non-finite corner counts as near: its cell is evaluated exactly.
-                    !(m - r > band.max(4.0 * r))
-                })
+                .map(|&c| nodes.near(&levels[l], c, h, band))
                 .collect();
-            let half = level.stride / 2;
+            let half = levels[l].stride / 2;
             let mut next_nodes = Vec::new();
             let mut next_active = Vec::new();
-            for (&c, &is_near) in active.iter().zip(&near) {
-                if !is_near {
-                    continue;
-                }
+            for (&c, _) in active.iter().zip(&near).filter(|(_, &is)| is) {
                 let at = levels[l].index(c);
                 levels[l].near[at] = true;
-                let level = &levels[l];
-                let spans = [0, 1, 2].map(|k| level.span(k, c[k], dims));
-                let ticks = spans.map(|(a, b)| {
-                    let mut t: Vec<usize> = (a..=b).step_by(half).collect();
-                    if *t.last().unwrap() != b {
-                        t.push(b);
-                    }
-                    t
-                });
-                for &k in &ticks[2] {
-                    for &j in &ticks[1] {
-                        for &i in &ticks[0] {
-                            let q = flat(i, j, k);
-                            // Queued: +∞ until evaluated (at the end of this level).
-                            if exact[q].is_nan() {
-                                exact[q] = f64::INFINITY;
-                                next_nodes.push([i, j, k]);
-                            }
-                        }
+                let spans = [0, 1, 2].map(|k| levels[l].span(k, c[k], dims));
+                let t = spans.map(|(a, b)| ticks(a, b, half));
+                for q in product(&t[0], &t[1], &t[2]) {
+                    let at = nodes.flat(q);
+                    if nodes.exact[at].is_nan() {
+                        nodes.exact[at] = f64::INFINITY; // queued
+                        next_nodes.push(q);
                     }
                 }
-                if l + 1 < levels.len() {
-                    let child = &levels[l + 1];
-                    let lo_c = [0, 1, 2].map(|k| child.cell(k, spans[k].0));
-                    let hi_c = [0, 1, 2]
-                        .map(|k| child.cell(k, spans[k].1.saturating_sub(1).max(spans[k].0)));
-                    for z in lo_c[2]..=hi_c[2] {
-                        for y in lo_c[1]..=hi_c[1] {
-                            for x in lo_c[0]..=hi_c[0] {
-                                next_active.push([x, y, z]);
-                            }
-                        }
-                    }
+                if let Some(child) = levels.get(l + 1) {
+                    let range = |k: usize| -> Vec<usize> {
+                        let (a, b) = spans[k];
+                        (child.cell(k, a)..=child.cell(k, b.saturating_sub(1).max(a))).collect()
+                    };
+                    next_active.extend(product(&range(0), &range(1), &range(2)));
                 }
             }
-            next_nodes.sort_unstable_by_key(|&[i, j, k]| flat(i, j, k));
-            evaluate(next_nodes, &mut exact);
+            next_nodes.sort_unstable_by_key(|&q| nodes.flat(q));
+            evaluate(next_nodes, &mut nodes);
             next_active.sort_unstable();
             next_active.dedup();
             active = next_active;
         }
-        // Every other node: the interpolant of the far cell that holds it
-        // at the coarsest level where its cell is far, written in place in
-        // chunks (its corners are exact nodes, never written here).
-        let interpolate = |idx: usize, exact: &[f64]| -> f64 {
-            let (i, j, k) = (
-                idx % dims[0],
-                (idx / dims[0]) % dims[1],
-                idx / (dims[0] * dims[1]),
-            );
-            for level in &levels {
-                let c = [level.cell(0, i), level.cell(1, j), level.cell(2, k)];
-                if level.near[level.index(c)] {
-                    continue;
-                }
-                let [(x0, x1), (y0, y1), (z0, z1)] = [0, 1, 2].map(|a| level.span(a, c[a], dims));
-                let t = |p: usize, a: usize, b: usize| (p - a) as f64 / (b - a).max(1) as f64;
-                let (tx, ty, tz) = (t(i, x0, x1), t(j, y0, y1), t(k, z0, z1));
-                let e = |a: usize, b: usize, c: usize| exact[flat(a, b, c)];
-                let lerp = |a: f64, b: f64, s: f64| a * (1.0 - s) + b * s;
-                let c00 = lerp(e(x0, y0, z0), e(x1, y0, z0), tx);
-                let c10 = lerp(e(x0, y1, z0), e(x1, y1, z0), tx);
-                let c01 = lerp(e(x0, y0, z1), e(x1, y0, z1), tx);
-                let c11 = lerp(e(x0, y1, z1), e(x1, y1, z1), tx);
-                return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
-            }
-            // Unreachable: a node in near cells at every level is exact.
-            f64::NAN
-        };
-        let mut values = exact;
+        // Every other node, written in place in chunks (its corners are
+        // exact nodes, never written here).
         const CHUNK: usize = 1 << 20;
         for start in (0..n).step_by(CHUNK) {
             let filled: Vec<(usize, f64)> = (start..(start + CHUNK).min(n))
                 .into_par_iter()
-                .filter(|&i| values[i].is_nan())
-                .map(|i| (i, interpolate(i, &values)))
+                .filter(|&i| nodes.exact[i].is_nan())
+                .map(|i| (i, nodes.interpolate(&levels, i)))
                 .collect();
             for (i, v) in filled {
-                values[i] = v;
+                nodes.exact[i] = v;
             }
         }
         Ok(Grid {
             origin,
             spacing: h,
             dims,
-            values,
+            values: nodes.exact,
         })
     }
 }
