@@ -67,6 +67,37 @@ fn closest_point_and_sign_match_brute_force_on_a_sphere() {
 }
 
 #[test]
+fn any_within_and_the_farthest_distance_equal_brute_force() {
+    // A blob (not a sphere: distances vary) and points around and inside it.
+    let s = blob(3);
+    let idx = TriangleIndex::new(&s).unwrap();
+    let pts = random_points(
+        3000,
+        Point3::new(-14.0, -14.0, -14.0),
+        Point3::new(14.0, 14.0, 14.0),
+        7,
+    );
+    let d: Vec<f64> = pts.iter().map(|p| brute_closest(&s, p)).collect();
+    for (p, &dp) in pts.iter().zip(&d) {
+        // Just inside and just outside the ball of the exact distance.
+        assert!(idx.any_within(p, dp * (1.0 + 1e-9) + 1e-12), "{p:?}");
+        assert!(!idx.any_within(p, dp * (1.0 - 1e-6)), "{p:?}");
+    }
+    // Also points on a sphere about the blob: their distances vary
+    // smoothly, so many come within a hair of the maximum.
+    let ring = sphere(20.0, Point3::origin(), 4).vertices;
+    for pts in [pts, ring] {
+        let want = pts.iter().map(|p| brute_closest(&s, p)).fold(0.0, f64::max);
+        let got = idx.farthest_distance(&pts);
+        assert!((got - want).abs() <= 1e-12 * want, "{got} vs {want}");
+        // The maximum is found wherever it lies in the list (chunks of 1024).
+        let mut rev = pts.clone();
+        rev.reverse();
+        assert_eq!(idx.farthest_distance(&rev).to_bits(), got.to_bits());
+    }
+}
+
+#[test]
 fn winding_number_is_robust_and_matches_exact_sum() {
     let s = sphere(1.0, Point3::origin(), 3);
     let idx = TriangleIndex::new(&s).unwrap();

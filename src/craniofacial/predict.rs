@@ -327,6 +327,8 @@ pub struct Reconstruction {
     pub prediction: Prediction,
     /// The predicted face in the reference's frame (the phantom's RAS): what is rendered.
     pub face_in_reference_frame: TriMesh,
+    /// The unknown skull in the reference's frame (wrapped and aligned as asked).
+    pub skull_in_reference_frame: TriMesh,
     pub reference: String,
     pub skull: MatchInfo,
     /// The similarity that took the input skull to the reference's frame (with `align`).
@@ -423,6 +425,7 @@ pub fn reconstruct(
     Ok(Reconstruction {
         prediction,
         face_in_reference_frame,
+        skull_in_reference_frame: skull,
         reference,
         skull: target.info,
         alignment,
@@ -496,7 +499,8 @@ impl Reconstruction {
 
     /// Write `face.vtp` (with `spread`), `face.stl`, `transported/<id>.vtp`,
     /// `face.png` (front and side, in the reference's frame, coloured by the
-    /// spread) and `report.json` into `dir`.
+    /// spread), `overlay.png` (the face on its skull: [`cutaway`]) and
+    /// `report.json` into `dir`.
     pub fn write(&self, dir: &std::path::Path) -> Result<()> {
         let face = &self.prediction.face;
         crate::io::write_surface(&dir.join("face.vtp"), face)?;
@@ -526,8 +530,42 @@ impl Reconstruction {
             &opts,
         )?
         .write_png(&dir.join("face.png"))?;
+        let (both, tone) = cutaway(
+            &self.skull_in_reference_frame,
+            &self.face_in_reference_frame,
+        );
+        crate::report::render_both(&both, Some(crate::report::Field::Tone(&tone)), &opts)?
+            .write_png(&dir.join("overlay.png"))?;
         let text = serde_json::to_string_pretty(&self.report())
             .map_err(|e| Error::Numerical(e.to_string()))?;
         crate::io::write_text(&dir.join("report.json"), &text)
     }
+}
+
+/// The skull whole and the half of the face on the subject's right (x below
+/// the skull's mid-sagittal plane, RAS), one colour each: the front view
+/// shows the face beside its bone, the side view (from the left) the
+/// face's profile against the skull — where the tissue depths can be read.
+pub fn cutaway(skull: &TriMesh, face: &TriMesh) -> (TriMesh, Vec<[u8; 3]>) {
+    const BONE: [u8; 3] = [236, 228, 205];
+    const SKIN: [u8; 3] = [214, 150, 120];
+    let mid = skull
+        .bounds()
+        .map(|(lo, hi)| 0.5 * (lo.x + hi.x))
+        .unwrap_or(0.0);
+    let mut both = TriMesh {
+        vertices: skull.vertices.clone(),
+        triangles: skull.triangles.clone(),
+        ..Default::default()
+    };
+    let mut tone = vec![BONE; skull.triangles.len()];
+    let off = both.vertices.len();
+    both.vertices.extend_from_slice(&face.vertices);
+    for t in &face.triangles {
+        if t.iter().map(|&v| face.vertices[v].x).sum::<f64>() < 3.0 * mid {
+            both.triangles.push(t.map(|v| v + off));
+            tone.push(SKIN);
+        }
+    }
+    (both, tone)
 }

@@ -113,7 +113,18 @@ impl Templates {
                 )
             } else {
                 say(&format!("matching {reference} onto {}", m.id));
-                template_matching(&t.mesh, &ref_hash, m, opts, cache)?
+                let reused = cache.counts().0;
+                let done = template_matching(&t.mesh, &ref_hash, m, opts, cache)?;
+                let g = &done.0.matching;
+                say(&format!(
+                    "  {reference} onto {}: boundary error {:.4} after {} iterations, min scaled Jacobian {:.3}{}",
+                    m.id,
+                    g.final_error,
+                    g.iterations,
+                    g.min_scaled_jacobian,
+                    if cache.counts().0 > reused { " (from the cache)".to_string() } else { format!(", {:.0} s", g.seconds) }
+                ));
+                done
             };
             t.info.push(info);
             t.displacement.push(u);

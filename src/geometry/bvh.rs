@@ -297,6 +297,80 @@ impl TriangleIndex {
         best
     }
 
+    /// Whether some triangle lies within distance `r` of `p` (closed ball):
+    /// the nearest-first descent of [`closest_point`](Self::closest_point)
+    /// that stops at the first triangle found inside the ball, and prunes
+    /// every box farther than `r` — far cheaper than the closest point when
+    /// the answer is yes.
+    pub fn any_within(&self, p: &Point3<f64>, r: f64) -> bool {
+        let r2 = r * r;
+        let mut stack = [0u32; 96];
+        let mut top = 0usize;
+        if Self::box_dist2(&self.nodes[0], p) <= r2 {
+            top = 1;
+        }
+        while top > 0 {
+            top -= 1;
+            let n = &self.nodes[stack[top] as usize];
+            if n.leaf {
+                for k in n.start as usize..(n.start + n.count) as usize {
+                    let (nrm, off) = &self.planes[k];
+                    let h = nrm.dot(&p.coords) - off;
+                    if h * h > r2 {
+                        continue;
+                    }
+                    let [a, b, c] = &self.corners[k];
+                    let (q, _, _) = closest_point_on_triangle(p, a, b, c);
+                    if (q - p).norm_squared() <= r2 {
+                        return true;
+                    }
+                }
+            } else {
+                let (l, rt) = (n.start, n.count);
+                let (dl, dr) = (
+                    Self::box_dist2(&self.nodes[l as usize], p),
+                    Self::box_dist2(&self.nodes[rt as usize], p),
+                );
+                // The nearer child on top, so that it is searched first.
+                let (near, far) = if dl < dr {
+                    ((l, dl), (rt, dr))
+                } else {
+                    ((rt, dr), (l, dl))
+                };
+                for (c, d) in [far, near] {
+                    if d <= r2 {
+                        stack[top] = c;
+                        top += 1;
+                    }
+                }
+            }
+        }
+        false
+    }
+
+    /// max over `points` of their distance to the surface (the directed
+    /// Hausdorff distance at those points), by branch and bound (Taha and
+    /// Hanbury, 2015, "An efficient algorithm for calculating the exact
+    /// Hausdorff distance"): a point within the running maximum of the
+    /// surface cannot raise it, and [`any_within`](Self::any_within) says so
+    /// without its closest point. Exact, and the same value for any thread
+    /// count (each chunk's maximum is exact; so is the maximum of those).
+    pub fn farthest_distance(&self, points: &[Point3<f64>]) -> f64 {
+        use rayon::prelude::*;
+        points
+            .par_chunks(1024)
+            .map(|chunk| {
+                let mut m = 0.0f64;
+                for p in chunk {
+                    if !self.any_within(p, m) {
+                        m = m.max(self.closest_point(p).distance);
+                    }
+                }
+                m
+            })
+            .reduce(|| 0.0, f64::max)
+    }
+
     /// Every intersection of the segment a → b with the surface, sorted by t.
     pub fn segment_hits(&self, a: &Point3<f64>, b: &Point3<f64>) -> Vec<Hit> {
         let mut out = Vec::new();

@@ -124,11 +124,20 @@ fn principal_axes(mesh: &TriMesh) -> (Vector3<f64>, Vector3<f64>) {
 }
 
 /// What colours the surface: one value per vertex (interpolated over each
-/// triangle) or one per triangle (flat).
+/// triangle) or one per triangle (flat), through the colour map; or one
+/// colour per triangle (`Tone`: materials in one picture, no colour bar).
 #[derive(Clone, Copy, Debug)]
 pub enum Field<'a> {
     Point(&'a [f64]),
     Cell(&'a [f64]),
+    Tone(&'a [[u8; 3]]),
+}
+
+impl Field<'_> {
+    /// Whether the picture gets a colour bar (a mapped value).
+    fn mapped(&self) -> bool {
+        !matches!(self, Field::Tone(_))
+    }
 }
 
 /// An RGB image.
@@ -279,7 +288,11 @@ pub fn render(mesh: &TriMesh, field: Option<Field>, opts: &RenderOptions) -> Res
     }
     let (dir, right, up) = camera(opts.view, opts.frame.resolve(mesh)?);
     let n = opts.size.max(16);
-    let bar = if field.is_some() { n / 4 } else { 0 };
+    let bar = if field.is_some_and(|f| f.mapped()) {
+        n / 4
+    } else {
+        0
+    };
     let mut img = Image::new(n + bar, n, [255, 255, 255]);
     let view = Projection::fit(mesh, (dir, right, up), n);
     let (lo, hi) = field_range(opts.range, field);
@@ -297,7 +310,7 @@ pub fn render(mesh: &TriMesh, field: Option<Field>, opts: &RenderOptions) -> Res
     for k in 0..mesh.triangles.len() {
         draw_triangle(&mut img, &mut depth, mesh, k, &view, &shading);
     }
-    if field.is_some() {
+    if bar > 0 {
         draw_colour_bar(&mut img, n, bar, lo, hi, &opts.units);
     }
     Ok(img)
@@ -314,6 +327,7 @@ fn check_input(mesh: &TriMesh, field: Option<Field>) -> Result<()> {
         None => return Ok(()),
         Some(Field::Point(f)) => (f.len(), mesh.vertices.len(), "vertices"),
         Some(Field::Cell(f)) => (f.len(), mesh.triangles.len(), "triangles"),
+        Some(Field::Tone(f)) => (f.len(), mesh.triangles.len(), "triangles"),
     };
     if len != want {
         return Err(Error::input(format!(
@@ -420,6 +434,9 @@ impl Shading<'_> {
         let value = match self.field {
             Some(Field::Point(f)) => Some(w[0] * f[t[0]] + w[1] * f[t[1]] + w[2] * f[t[2]]),
             Some(Field::Cell(f)) => Some(f[k]),
+            Some(Field::Tone(c)) => {
+                return c[k].map(|c| (c as f64 * shade).round().min(255.0) as u8)
+            }
             None => None,
         };
         let base = match value {

@@ -854,16 +854,7 @@ fn gamma_surface(shell: &TetMesh, sphere: &TriMesh) -> TriMesh {
 /// vertices of their distance to Γ): the symmetric Hausdorff distance at
 /// the vertices, cheap enough for every iteration.
 fn vertex_hausdorff(gamma: &TriMesh, ts_index: &TriangleIndex, ts: &TriMesh) -> Result<f64> {
-    let a = gamma
-        .vertices
-        .par_iter()
-        .map(|p| ts_index.closest_point(p).distance)
-        .reduce(|| 0.0, f64::max);
-    let gi = TriangleIndex::new(gamma)?;
-    let b = ts
-        .vertices
-        .par_iter()
-        .map(|p| gi.closest_point(p).distance)
-        .reduce(|| 0.0, f64::max);
+    let a = ts_index.farthest_distance(&gamma.vertices);
+    let b = TriangleIndex::new(gamma)?.farthest_distance(&ts.vertices);
     Ok(a.max(b))
 }
