@@ -96,6 +96,19 @@ pub fn reconstruction_stage(
             &cache,
             &|_| {},
         )?;
+        if b == 25.0 {
+            // The face on its skull (right half cut away from the face).
+            let (both, tone) = crate::craniofacial::predict::cutaway(
+                &r.skull_in_reference_frame,
+                &r.face_in_reference_frame,
+            );
+            let opts = RenderOptions {
+                size: 400,
+                ..Default::default()
+            };
+            render_both(&both, Some(Field::Tone(&tone)), &opts)?
+                .write_png(&dir.join(format!("{}_overlay.png", k.id)))?;
+        }
         let face = r.prediction.face;
         let d = surface_distances(&face, &truth, crate::craniofacial::loo::quadrature_h(&face))?;
         let picture = dir.join(format!("{}_bmi{b:.0}.png", k.id));
