@@ -4,7 +4,7 @@
 
 use masque::craniofacial::cache::Cache;
 use masque::craniofacial::loo::{leave_one_out, LooOptions};
-use masque::craniofacial::predict::Weighting;
+use masque::craniofacial::predict::{reconstruct, ReconstructOptions, Units, Weighting};
 use masque::craniofacial::skull::{skull_nodes, SkullOptions};
 use masque::craniofacial::templates::{average, TemplateOptions, Templates};
 use masque::craniofacial::transport::Transport;
@@ -253,6 +253,26 @@ fn bad_databases_and_inputs_are_refused_before_any_work() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--align"), "{err}");
     assert!(!rec.exists(), "a failed run into a new folder leaves it");
+    // A subject's face that is another subject's.
+    let kept = std::fs::read(&members.list[1].face).unwrap();
+    std::fs::copy(&members.list[0].face, &members.list[1].face).unwrap();
+    let (code, err) = masque(&["loo", "--db", &s(&db), "--out", &s(&out)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("S01") && err.contains("disagree"), "{err}");
+    assert!(!out.exists());
+    std::fs::write(&members.list[1].face, kept).unwrap();
+    // Only the reference's own fold, which the summary leaves out.
+    let (code, err) = masque(&[
+        "loo",
+        "--db",
+        &s(&db),
+        "--out",
+        &s(&out),
+        "--subjects",
+        "S00",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("reference's own"), "{err}");
     // A database inside the output folder (a rerun would delete it).
     let (code, err) = masque(&["loo", "--db", &s(&db), "--out", &s(dir.path())]);
     assert_eq!(code, 2, "{err}");
@@ -381,4 +401,100 @@ fn an_aligned_matching_displaces_the_start_itself() {
         worst < 0.3,
         "the matched boundary is {worst} off the target sphere"
     );
+}
+
+/// `--align` finds a skull's units, not its size: a subject's skull in
+/// centimetres, turned and moved, gives the face of the same skull in
+/// millimetres, mapped back (before: the skull was scaled to the
+/// reference's size and the face scaled back, its tissue with it).
+#[test]
+fn aligned_skulls_keep_their_own_size() {
+    assert_eq!(Units::Auto.resolve(0.944).0, 1.0);
+    assert_eq!(Units::Auto.resolve(9.1).0, 10.0);
+    assert_eq!(Units::Auto.resolve(23.0).0, 25.4);
+    assert_eq!(Units::Auto.resolve(0.00105).0, 0.001);
+    assert_eq!(
+        Units::Auto.resolve(3.0).0,
+        3.0,
+        "no unit: the reference's size"
+    );
+    assert_eq!(Units::Reference.resolve(0.944).0, 0.944);
+    let dir = tempfile::tempdir().unwrap();
+    let members = database(&dir.path().join("db"), 3);
+    let others = members.without("S02").unwrap();
+    let skull = members.get("S02").unwrap().read_skull().unwrap();
+    let cache = Cache::new(&dir.path().join("c")).unwrap();
+    let opts = ReconstructOptions {
+        templates: coarse().templates,
+        skull: coarse().skull,
+        ..Default::default()
+    };
+    let plain = reconstruct(&others, &skull, &opts, &cache, &|_| {}).unwrap();
+    // In cm, turned 30° about z and moved.
+    let (c, sn) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+    let to_cm = |p: &Point3<f64>| {
+        Point3::new(
+            c * p.x - sn * p.y + 40.0,
+            sn * p.x + c * p.y - 7.0,
+            p.z + 3.0,
+        ) * 0.1
+    };
+    let mut cm = skull.clone();
+    cm.vertices = skull.vertices.iter().map(to_cm).collect();
+    let aligned = reconstruct(
+        &others,
+        &cm,
+        &ReconstructOptions {
+            align: true,
+            ..opts.clone()
+        },
+        &cache,
+        &|_| {},
+    )
+    .unwrap();
+    let how = aligned.units.clone().unwrap();
+    assert!(how.starts_with("cm"), "{how}");
+    let scale = aligned.alignment.unwrap().scale;
+    assert!((scale / 10.0 - 1.0).abs() < 1e-9, "{scale}");
+    // Both predictions are as close to the subject's true face (in mm);
+    // scaled to the reference's size, the tissue came back thicker.
+    let truth =
+        masque::craniofacial::database::face_of(&members.get("S02").unwrap().read_mask().unwrap())
+            .surface;
+    let d = |face: &masque::mesh::TriMesh, from_cm: bool| {
+        let mut f = face.clone();
+        if from_cm {
+            // Back from cm, turned and moved, to the database's frame.
+            for p in &mut f.vertices {
+                let q = *p * 10.0 - nalgebra::Vector3::new(40.0, -7.0, 3.0);
+                *p = Point3::new(c * q.x + sn * q.y, -sn * q.x + c * q.y, q.z);
+            }
+        }
+        masque::geometry::surface_distances(&f, &truth, 1.0)
+            .unwrap()
+            .a_to_b
+            .discrepancy
+    };
+    let reference = reconstruct(
+        &others,
+        &cm,
+        &ReconstructOptions {
+            align: true,
+            units: Units::Reference,
+            ..opts
+        },
+        &cache,
+        &|_| {},
+    )
+    .unwrap();
+    let (dp, da, dr) = (
+        d(&plain.prediction.face, false),
+        d(&aligned.prediction.face, true),
+        d(&reference.prediction.face, true),
+    );
+    println!(
+        "D(pred -> true): plain {dp:.4}, aligned {da:.4}, at the reference's size {dr:.4} ({how})"
+    );
+    assert!((da - dp).abs() < 0.1 * dp, "{da} vs {dp}");
+    assert!(dr > da, "{dr} vs {da}");
 }

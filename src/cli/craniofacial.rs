@@ -2,7 +2,7 @@
 
 use masque::craniofacial::cache::Cache;
 use masque::craniofacial::loo::{leave_one_out, LooOptions};
-use masque::craniofacial::predict::{reconstruct, ReconstructOptions, Weighting};
+use masque::craniofacial::predict::{reconstruct, ReconstructOptions, Units, Weighting, UNITS};
 use masque::craniofacial::templates::{
     mean_weights, parse_weights, shape, TemplateOptions, Templates,
 };
@@ -132,6 +132,12 @@ pub struct ReconstructArgs {
     /// pose); the face is written back in the input's frame and units.
     #[arg(long)]
     pub align: bool,
+    /// With --align, the skull's units: `auto` (the similarity's scale
+    /// taken as mm, cm, m, in or um when within 1.25 of one: the skull keeps
+    /// its own size), a unit, or `reference` (scaled to the reference's
+    /// size: its own size, and so the tissue depths, not kept).
+    #[arg(long, default_value = "auto", requires = "align")]
+    pub units: String,
     #[arg(long)]
     pub reference: Option<String>,
     #[arg(long, value_enum, default_value = "mean", conflicts_with = "bmi")]
@@ -165,6 +171,7 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
         },
         wrap: a.wrap,
         align: a.align,
+        units: units_arg(&a.units)?,
         ..Default::default()
     };
     let cache_dir = a.cache.clone().unwrap_or_else(|| a.out.join("cache"));
@@ -183,6 +190,9 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
     if a.json {
         return super::print_json(&rep);
     }
+    if let Some(u) = rep.units {
+        println!("units: {u}");
+    }
     println!(
         "predicted face from {} templates (reference {}); skull matching error {:.4} (reference units); spread (input units) mean {:.4e}, max {:.4e}; wrote {}",
         rep.templates,
@@ -193,6 +203,24 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+/// `--units`: auto, reference, or one of [`UNITS`].
+fn units_arg(s: &str) -> masque::Result<Units> {
+    match s {
+        "auto" => Ok(Units::Auto),
+        "reference" => Ok(Units::Reference),
+        _ => UNITS
+            .iter()
+            .find(|(n, _)| *n == s)
+            .map(|(_, f)| Units::MmPer(*f))
+            .ok_or_else(|| {
+                masque::Error::input(format!(
+                    "--units {s}: give auto, reference or one of {}",
+                    UNITS.map(|u| u.0).join(", ")
+                ))
+            }),
+    }
 }
 
 #[derive(clap::Args, Debug)]

@@ -142,7 +142,8 @@ impl Cache {
         }
         let (meta, values) = compute()?;
         let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
-        let bin = self.dir.join(format!("{name}.bin"));
+        let stem = Self::stem(name, &key);
+        let bin = self.dir.join(format!("{stem}.bin"));
         crate::io::atomic_write(&bin, |w| w.write_all(&bytes))?;
         let stored = Stored {
             key,
@@ -151,19 +152,27 @@ impl Cache {
             bin_sha256: Some(hex(&Sha256::digest(&bytes))),
         };
         let text = serde_json::to_string(&stored).map_err(|e| Error::Numerical(e.to_string()))?;
-        crate::io::write_text(&self.dir.join(format!("{name}.json")), &text)?;
+        crate::io::write_text(&self.dir.join(format!("{stem}.json")), &text)?;
         self.computed.fetch_add(1, Ordering::Relaxed);
         Ok((stored.meta, values))
     }
 
+    /// A unit's file name: its name and its key's first 16 hex digits, so
+    /// that runs on other inputs sharing the folder (another database, other
+    /// options) add their units beside these instead of replacing them.
+    fn stem(name: &str, key: &str) -> String {
+        format!("{name}_{}", &key[..16.min(key.len())])
+    }
+
     /// A stored unit with this key, whole (None for absent, stale or torn).
     fn read<M: DeserializeOwned>(&self, name: &str, key: &str) -> Option<(M, Vec<f64>)> {
-        let text = std::fs::read_to_string(self.dir.join(format!("{name}.json"))).ok()?;
+        let stem = Self::stem(name, key);
+        let text = std::fs::read_to_string(self.dir.join(format!("{stem}.json"))).ok()?;
         let stored: Stored<M> = serde_json::from_str(&text).ok()?;
         if stored.key != key {
             return None;
         }
-        let bytes = std::fs::read(self.dir.join(format!("{name}.bin"))).ok()?;
+        let bytes = std::fs::read(self.dir.join(format!("{stem}.bin"))).ok()?;
         if bytes.len() != 8 * stored.values {
             return None;
         }

@@ -182,6 +182,42 @@ impl Member {
     }
 
     /// The hashes of the files a template matching onto this subject reads.
+    /// Refuse a subject whose files are not one subject's: the mask's
+    /// skull and face patches must lie on its `skull` and `face` surfaces
+    /// (within 1e-4 of the mask's size, at every 50th vertex) — a file
+    /// copied from another subject is millimetres off.
+    pub fn check_consistent(&self, mask: &TetMesh, skull: &TriMesh, face: &TriMesh) -> Result<()> {
+        let b = extract_boundary(mask);
+        let diag = mask
+            .bounds()
+            .map(|(lo, hi)| (hi - lo).norm())
+            .unwrap_or(1.0);
+        for (label, surface, path) in [
+            (labels::SKULL, skull, &self.skull),
+            (labels::FACE, face, &self.face),
+        ] {
+            let index =
+                crate::geometry::TriangleIndex::new(surface).map_err(|e| e.in_file(path))?;
+            let part = b
+                .sub_surface(|t| b.surface.patches.get(t) == Some(&label))
+                .surface;
+            let pts: Vec<_> = part.vertices.iter().step_by(50).copied().collect();
+            let off = index.farthest_distance(&pts);
+            if off > 1e-4 * diag {
+                return Err(Error::input(format!(
+                    "{} and {}: subject {}'s files disagree: the mask's {} patch lies up to {off:.4} from that \
+                     surface — one of them is another subject's, or the mask was remeshed after the surfaces \
+                     were written",
+                    self.mask.display(),
+                    path.display(),
+                    self.id,
+                    if label == labels::SKULL { "skull" } else { "face" },
+                )));
+            }
+        }
+        Ok(())
+    }
+
     pub fn target_hash(&self) -> Result<String> {
         Ok(format!(
             "{}+{}",

@@ -298,6 +298,12 @@ pub fn leave_one_out(
         .clone()
         .unwrap_or_else(|| members.list[0].id.clone());
     let folds = fold_subjects(members, opts)?;
+    if folds.iter().all(|k| *k == reference) {
+        return Err(Error::input(format!(
+            "the only fold asked for is the reference's own ({reference}), which the summary leaves out \
+             (its templates are its own mask): add another subject to --subjects"
+        )));
+    }
     // Every subject's skull and face first: a bad file is found before any work.
     say("reading the subjects' skulls and faces");
     let truth = read_truth(members)?;
@@ -445,7 +451,9 @@ fn read_truth(members: &Members) -> Result<Truth> {
     };
     for m in &members.list {
         let skull = m.read_skull()?;
-        let face = face_of(&m.read_mask()?).surface;
+        let mask = m.read_mask()?;
+        m.check_consistent(&mask, &skull, &m.read_face()?)?;
+        let face = face_of(&mask).surface;
         t.skull_index
             .push(TriangleIndex::new(&skull).map_err(|e| e.in_file(&m.skull))?);
         t.face_index

@@ -284,7 +284,11 @@ impl Weighting {
         let sum: f64 = raw.iter().sum();
         if !(sum > 1e-12) {
             return Err(Error::input(format!(
-                "no template has a weight for {self:?} (the database's BMIs are {:.1}…{:.1})",
+                "no template has a weight for {} (the database's BMIs are {:.1}…{:.1})",
+                match self {
+                    Weighting::Bmi(b) => format!("BMI {b}: it is more than 3 standard deviations (3 × {BMI_SIGMA}) from every subject's"),
+                    other => format!("{other:?}"),
+                },
                 bmi.iter().cloned().fold(f64::INFINITY, f64::min),
                 bmi.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
             )));
@@ -306,6 +310,56 @@ pub struct ReconstructOptions {
     /// Similarity ICP of the unknown skull onto the reference skull first
     /// (unknown units and pose); the face is mapped back.
     pub align: bool,
+    /// With `align`: how the skull's units are found (its size is its own,
+    /// not the reference's: a larger skull carries thicker-looking tissue
+    /// when scaled down and back).
+    pub units: Units,
+}
+
+/// The units of an unknown skull under `--align`: a factor to the
+/// database's millimetres, found from the similarity's scale (`Auto`),
+/// given, or none (`Reference`: the skull scaled to the reference's size,
+/// its own size lost).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Units {
+    Auto,
+    MmPer(f64),
+    Reference,
+}
+
+/// Length units a scan may come in, in millimetres per unit.
+pub const UNITS: [(&str, f64); 5] = [
+    ("mm", 1.0),
+    ("cm", 10.0),
+    ("m", 1000.0),
+    ("in", 25.4),
+    ("um", 0.001),
+];
+
+/// Adult skulls are within this factor of each other's size (the phantom's
+/// database: 0.87–1.15 of its reference): a similarity scale within it of a
+/// unit is that unit.
+pub const SIZE_RANGE: f64 = 1.25;
+
+impl Units {
+    /// Millimetres per unit of a skull that the similarity ICP scaled by
+    /// `s` onto the reference, and how the units were decided.
+    pub fn resolve(self, s: f64) -> (f64, String) {
+        match self {
+            Units::MmPer(f) => (f, format!("{f} mm per unit (given)")),
+            Units::Reference => (s, "scaled to the reference's size (its own size not kept)".into()),
+            Units::Auto => match UNITS.iter().find(|(_, f)| (s / f).ln().abs() < SIZE_RANGE.ln()) {
+                Some((name, f)) => (
+                    *f,
+                    format!("{name} (the similarity's scale {s:.4} is within {SIZE_RANGE} of it; the skull keeps its size, {:.3} of the reference's)", f / s),
+                ),
+                None => (
+                    s,
+                    format!("unknown (the similarity's scale {s:.4} is no length unit within {SIZE_RANGE}): scaled to the reference's size — give --units"),
+                ),
+            },
+        }
+    }
 }
 
 impl Default for ReconstructOptions {
@@ -317,6 +371,7 @@ impl Default for ReconstructOptions {
             weighting: Weighting::Mean,
             wrap: false,
             align: false,
+            units: Units::Auto,
         }
     }
 }
@@ -333,6 +388,8 @@ pub struct Reconstruction {
     pub skull: MatchInfo,
     /// The similarity that took the input skull to the reference's frame (with `align`).
     pub alignment: Option<Similarity>,
+    /// How its units were decided (with `align`).
+    pub units: Option<String>,
     pub skull_discrepancy: Vec<(String, f64)>,
 }
 
@@ -362,19 +419,12 @@ pub fn reconstruct(
             .surface;
     }
     // The unknown skull in the reference's frame.
-    let alignment = if opts.align {
-        let rep = align(
-            &skull,
-            &ref_skull,
-            IcpOptions {
-                scale: true,
-                ..Default::default()
-            },
-        )?;
-        rep.transform.apply_all(&mut skull.vertices);
-        Some(rep.transform)
+    let (alignment, units) = if opts.align {
+        let (a, units) = align_skull(&skull, &ref_skull, opts.units)?;
+        a.apply_all(&mut skull.vertices);
+        (Some(a), Some(units))
     } else {
-        None
+        (None, None)
     };
     check_near(&skull, &ref_skull)?;
     let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
@@ -426,11 +476,65 @@ pub fn reconstruct(
         prediction,
         face_in_reference_frame,
         skull_in_reference_frame: skull,
+        units,
         reference,
         skull: target.info,
         alignment,
         skull_discrepancy: skull_d,
     })
+}
+
+/// The similarity that takes `skull` into the reference's frame: pose by
+/// similarity ICP, then its scale replaced by the units' ([`Units`]) and
+/// the pose refined rigidly at that scale (about the skull's centroid, so
+/// that a changed scale does not move it).
+fn align_skull(skull: &TriMesh, reference: &TriMesh, units: Units) -> Result<(Similarity, String)> {
+    let icp = |moving: &TriMesh, scale: bool| {
+        align(
+            moving,
+            reference,
+            IcpOptions {
+                scale,
+                ..Default::default()
+            },
+        )
+        .map(|r| r.transform)
+    };
+    let first = icp(skull, true)?;
+    let (mm, how) = units.resolve(first.scale);
+    if mm == first.scale {
+        return Ok((first, how));
+    }
+    let n = skull.vertices.len().max(1) as f64;
+    let c = Point3::from(
+        skull
+            .vertices
+            .iter()
+            .map(|p| p.coords)
+            .sum::<Vector3<f64>>()
+            / n,
+    );
+    let r = first.matrix();
+    let t = first.apply(&c).coords - r * c.coords * mm;
+    let sized = Similarity {
+        scale: mm,
+        translation: [t.x, t.y, t.z],
+        ..first
+    };
+    let mut moved = skull.clone();
+    sized.apply_all(&mut moved.vertices);
+    Ok((compose(&sized, &icp(&moved, false)?), how))
+}
+
+/// `a` then `b`: x ↦ b(a(x)).
+pub fn compose(a: &Similarity, b: &Similarity) -> Similarity {
+    let r = b.matrix() * a.matrix();
+    let t = b.matrix() * Vector3::from(a.translation) * b.scale + Vector3::from(b.translation);
+    Similarity {
+        rotation: std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)])),
+        translation: [t.x, t.y, t.z],
+        scale: a.scale * b.scale,
+    }
 }
 
 /// x ↦ s R x + t inverted: x ↦ (1/s) Rᵀ (x − t).
@@ -475,6 +579,7 @@ pub struct ReconstructReport<'a> {
     /// D(S_i → unknown skull) per database skull.
     pub skull_discrepancy: &'a [(String, f64)],
     pub alignment: Option<Similarity>,
+    pub units: Option<&'a str>,
     pub inverted_tets: usize,
     /// Spread of the transported faces about the prediction: mean and max over the vertices.
     pub spread_mean: f64,
@@ -491,6 +596,7 @@ impl Reconstruction {
             skull_matching: &self.skull,
             skull_discrepancy: &self.skull_discrepancy,
             alignment: self.alignment,
+            units: self.units.as_deref(),
             inverted_tets: self.prediction.transported.iter().map(|t| t.inverted).sum(),
             spread_mean: s.iter().sum::<f64>() / s.len().max(1) as f64,
             spread_max: s.iter().cloned().fold(0.0, f64::max),

@@ -233,6 +233,7 @@ fn template_matching(
         cache,
         || {
             let (face, skull) = (m.read_face()?, m.read_skull()?);
+            m.check_consistent(&m.read_mask()?, &skull, &face)?;
             let domain = Domain::between(m.face_distance()?, m.skull_distance()?)
                 .map_err(|e| e.in_file(&m.face))?;
             Ok((domain, concatenate(&[&face, &skull])))

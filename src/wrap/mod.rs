@@ -143,7 +143,28 @@ pub struct WrapReport {
     pub mean_input_to_wrapped: f64,
     pub min_scaled_jacobian: f64,
     pub seconds: f64,
+    /// Where the seconds went, summed over the iterations.
+    pub phases: Phases,
     pub history: Vec<Iteration>,
+}
+
+/// Seconds per phase of the iterations (see the module's steps), and the
+/// trial moves `advance` made (one per halving of the step, and one more
+/// when the step is doubled back up).
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct Phases {
+    /// Assembly, factorisation and back-substitution of eq. (2.1).
+    pub solve_s: f64,
+    /// Of which assembly and numeric factorisation.
+    pub assembly_s: f64,
+    pub factor_s: f64,
+    /// Trial moves, contacts, hole rules and validity (`advance`).
+    pub advance_s: f64,
+    pub trials: usize,
+    /// Ω_{k+1} and the closest approaches (`commit`).
+    pub commit_s: f64,
+    /// Γ_k, its Hausdorff distance and the shell's quality (`record`).
+    pub record_s: f64,
 }
 
 /// The wrapped surface, the final shell, and the report.
@@ -233,21 +254,34 @@ pub fn wrap(
     opts.check()?;
     let mut w = WrapState::new(ts, opts)?;
     let mut stop_reason = String::from("max iterations");
+    let lap = |t: &mut Instant| {
+        let s = t.elapsed().as_secs_f64();
+        *t = Instant::now();
+        s
+    };
     for k in 1..=opts.max_iterations {
         let ti = Instant::now();
+        let mut t = Instant::now();
         let u = w.solve_deflation()?;
         let umax = w.largest_free_move(&u);
+        w.phases.solve_s += lap(&mut t);
+        w.phases.assembly_s += w.fem.timings.assembly_s;
+        w.phases.factor_s += w.fem.timings.factor_s;
         if umax <= 0.0 || !umax.is_finite() {
             stop_reason = "no free node moves".into();
             break;
         }
         let step = w.advance(&u, umax);
+        w.phases.advance_s += lap(&mut t);
+        w.phases.trials += step.trials;
         if step.x == w.shell.vertices {
             stop_reason = "the shell cannot move further without folding".into();
             break;
         }
         let new_contacts = w.commit(step);
+        w.phases.commit_s += lap(&mut t);
         let (rec, gamma) = w.record(k, new_contacts, ti)?;
+        w.phases.record_s += lap(&mut t);
         progress(&rec, &gamma);
         w.history.push(rec);
         if let Some(reason) = w.stopping_rule(new_contacts) {
@@ -290,6 +324,7 @@ struct WrapState<'a> {
     stale: usize,
     min_sj: f64,
     history: Vec<Iteration>,
+    phases: Phases,
 }
 
 /// The free nodes of Γ whose segment hits T_S in a trial move: from the
@@ -306,6 +341,8 @@ struct Step {
     clamp: Vec<usize>,
     stop: Vec<usize>,
     step: f64,
+    /// Trial moves it took.
+    trials: usize,
 }
 
 /// A tet folds when it is inverted or so flat that the assembly would
@@ -371,6 +408,7 @@ impl<'a> WrapState<'a> {
             stale: 0,
             min_sj: quality::tet_quality(&shell).min_scaled_jacobian,
             history: Vec::new(),
+            phases: Phases::default(),
             shell,
             index,
         })
@@ -409,7 +447,9 @@ impl<'a> WrapState<'a> {
         // The step that worked last time, doubled (up to the largest):
         // halving from the largest every iteration costs trials.
         let mut step = (2.0 * self.last_step).min(self.opts.step);
+        let mut trials = 0;
         loop {
+            trials += 1;
             let mut x = self.trial_move(u, step * self.diag / umax);
             let contacts = self.contacts(&mut x);
             let stop = self.hole_rules(&mut x, &contacts);
@@ -421,10 +461,16 @@ impl<'a> WrapState<'a> {
                         clamp,
                         stop,
                         step,
+                        trials,
                     }
                 }
                 Err(_) if step > self.opts.step / 8.0 => step *= 0.5,
-                Err(x) => return self.fold_back(x, clamp, stop, step),
+                Err(x) => {
+                    return Step {
+                        trials,
+                        ..self.fold_back(x, clamp, stop, step)
+                    }
+                }
             }
         }
     }
@@ -573,6 +619,7 @@ impl<'a> WrapState<'a> {
             clamp,
             stop,
             step,
+            trials: 0,
         }
     }
 
@@ -671,6 +718,7 @@ impl<'a> WrapState<'a> {
             mean_input_to_wrapped: d.b_to_a.mean,
             min_scaled_jacobian: self.min_sj,
             seconds: t0.elapsed().as_secs_f64(),
+            phases: self.phases,
             history: self.history,
         };
         Ok(Wrapped {
