@@ -187,6 +187,9 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
     r.write(&a.out)?;
     folder.done();
     let rep = r.report();
+    for w in &rep.warnings {
+        eprintln!("warning: {w}");
+    }
     if a.json {
         return super::print_json(&rep);
     }

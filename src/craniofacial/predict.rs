@@ -581,12 +581,47 @@ pub struct ReconstructReport<'a> {
     pub alignment: Option<Similarity>,
     pub units: Option<&'a str>,
     pub inverted_tets: usize,
+    /// What makes this prediction doubtful (see [`Reconstruction::warnings`]).
+    pub warnings: Vec<String>,
     /// Spread of the transported faces about the prediction: mean and max over the vertices.
     pub spread_mean: f64,
     pub spread_max: f64,
 }
 
 impl Reconstruction {
+    /// Signs that the unknown skull is not a skull like the database's (a
+    /// face given as the skull, a scan far from every subject): the skull
+    /// matching stopped far from it (> 1 mm in the reference's frame; the
+    /// phantom's folds: 0.02–0.05) or flattened its tets (min scaled
+    /// Jacobian < 0.01), or the transports inverted more than 10 tets each.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        let m = &self.skull;
+        if m.final_error > 1.0 {
+            w.push(format!(
+                "the skull matching stopped {:.2} mm (reference frame) from the unknown skull after {} iterations: \
+                 it is far from the reference skull's shape — is it a skull, and whole?",
+                m.final_error, m.iterations
+            ));
+        }
+        if m.min_scaled_jacobian < 0.01 {
+            w.push(format!(
+                "the skull matching flattened tets (min scaled Jacobian {:.4}): the prediction leans on a strained map",
+                m.min_scaled_jacobian
+            ));
+        }
+        // The phantom's level-5 folds invert ~5 tets per transport (of ~170k):
+        // many more says the skull is unlike the database's.
+        let inverted: usize = self.prediction.transported.iter().map(|t| t.inverted).sum();
+        if inverted > 10 * self.prediction.transported.len() {
+            w.push(format!(
+                "{inverted} tets inverted over the {} transports: the skull displacement is large for linear elasticity there",
+                self.prediction.transported.len()
+            ));
+        }
+        w
+    }
+
     pub fn report(&self) -> ReconstructReport<'_> {
         let s = &self.prediction.spread;
         ReconstructReport {
@@ -597,6 +632,7 @@ impl Reconstruction {
             skull_discrepancy: &self.skull_discrepancy,
             alignment: self.alignment,
             units: self.units.as_deref(),
+            warnings: self.warnings(),
             inverted_tets: self.prediction.transported.iter().map(|t| t.inverted).sum(),
             spread_mean: s.iter().sum::<f64>() / s.len().max(1) as f64,
             spread_max: s.iter().cloned().fold(0.0, f64::max),
