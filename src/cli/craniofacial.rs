@@ -49,12 +49,17 @@ pub fn templates(a: TemplatesArgs) -> anyhow::Result<()> {
         .reference
         .clone()
         .unwrap_or_else(|| members.list[0].id.clone());
-    let cache = Cache::new(
-        &a.cache
-            .clone()
-            .unwrap_or_else(|| masque::io::side_file(&a.out, "cache")),
-    )?;
+    // The ids first: a typo must not leave an empty cache folder behind.
+    members.get(&reference)?;
     let only = list(&a.only);
+    for id in only.iter().flatten() {
+        members.get(id)?;
+    }
+    let cache_dir = a
+        .cache
+        .clone()
+        .unwrap_or_else(|| masque::io::side_file(&a.out, "cache"));
+    let cache = Cache::new(&cache_dir)?;
     let t = Templates::build(
         &members,
         &reference,
@@ -62,7 +67,11 @@ pub fn templates(a: TemplatesArgs) -> anyhow::Result<()> {
         &TemplateOptions::default(),
         &cache,
         &say,
-    )?;
+    )
+    .inspect_err(|_| {
+        // Nothing finished: leave no folder (remove_dir fails on a non-empty one).
+        let _ = std::fs::remove_dir(&cache_dir);
+    })?;
     t.write(&a.out)?;
     for i in &t.info {
         eprintln!(
