@@ -42,6 +42,11 @@ pub struct Members {
 impl Members {
     /// Read `dir/db.toml` and check that every file it names exists.
     pub fn read(dir: &Path) -> Result<Self> {
+        // `--db DIR/db.toml` means DIR.
+        let dir = match dir.file_name() {
+            Some(n) if n == "db.toml" && dir.is_file() => dir.parent().unwrap_or(Path::new(".")),
+            _ => dir,
+        };
         let db = Database::read(dir)?;
         if db.subject.len() < 2 {
             return Err(Error::input(format!(
