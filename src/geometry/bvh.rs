@@ -217,6 +217,21 @@ impl TriangleIndex {
         d
     }
 
+    /// An inner node's children, nearer box first, each with its squared
+    /// box distance to `p` (ties: the right child first, as before).
+    fn children_by_distance(&self, n: &Node, p: &Point3<f64>) -> ((u32, f64), (u32, f64)) {
+        let (l, r) = (n.start, n.count);
+        let (dl, dr) = (
+            Self::box_dist2(&self.nodes[l as usize], p),
+            Self::box_dist2(&self.nodes[r as usize], p),
+        );
+        if dl < dr {
+            ((l, dl), (r, dr))
+        } else {
+            ((r, dr), (l, dl))
+        }
+    }
+
     fn tri(&self, t: usize) -> (Point3<f64>, Point3<f64>, Point3<f64>) {
         let [a, b, c] = self.triangles[t];
         (self.vertices[a], self.vertices[b], self.vertices[c])
@@ -273,16 +288,7 @@ impl TriangleIndex {
                     }
                 }
             } else {
-                let (l, r) = (n.start, n.count);
-                let (dl, dr) = (
-                    Self::box_dist2(&self.nodes[l as usize], p),
-                    Self::box_dist2(&self.nodes[r as usize], p),
-                );
-                let (near, far) = if dl < dr {
-                    ((l, dl), (r, dr))
-                } else {
-                    ((r, dr), (l, dl))
-                };
+                let (near, far) = self.children_by_distance(n, p);
                 if far.1 < best2 {
                     stack[top] = far;
                     top += 1;
@@ -326,17 +332,8 @@ impl TriangleIndex {
                     }
                 }
             } else {
-                let (l, rt) = (n.start, n.count);
-                let (dl, dr) = (
-                    Self::box_dist2(&self.nodes[l as usize], p),
-                    Self::box_dist2(&self.nodes[rt as usize], p),
-                );
                 // The nearer child on top, so that it is searched first.
-                let (near, far) = if dl < dr {
-                    ((l, dl), (rt, dr))
-                } else {
-                    ((rt, dr), (l, dl))
-                };
+                let (near, far) = self.children_by_distance(n, p);
                 for (c, d) in [far, near] {
                     if d <= r2 {
                         stack[top] = c;
