@@ -1,6 +1,6 @@
 //! The same inputs give the same outputs, byte for byte, for any thread
 //! count: an elasticity solve and a matching in rayon pools of 1, 2 and 3
-//! threads.
+//! threads, and two solves at once.
 
 use masque::fem::{Dirichlet, Elasticity};
 use masque::geometry::{Domain, Grid, SignMethod, SignedDistance};
@@ -76,4 +76,20 @@ fn a_matching_is_the_same_for_any_thread_count() {
         assert!(one.1 == other.1, "{t} threads: J per iteration differs");
         assert!(one.0 == other.0, "{t} threads: matched positions differ");
     }
+}
+
+/// A study runs two units at once (`craniofacial::units`): two solves at
+/// once must give the bits of one alone (METIS's random state is a process
+/// global: two orderings at once drew from it in turns and got other
+/// permutations, 1e-12 apart downstream).
+#[test]
+fn two_solves_at_once_give_the_bits_of_one_alone() {
+    let alone = in_pool(2, solve);
+    let (a, b) = in_pool(2, || rayon::join(solve, solve));
+    let d = alone
+        .iter()
+        .zip(&a)
+        .map(|(x, y)| (x - y).norm())
+        .fold(0.0, f64::max);
+    assert!(alone == a && alone == b, "max |Δu| = {d:e}");
 }

@@ -68,6 +68,12 @@ pub fn metis_node_nd(pattern: &DofPattern) -> Result<Vec<usize>> {
     let mut options = [0i32; metis_sys::METIS_NOPTIONS as usize];
     let mut perm = vec![0i32; n];
     let mut iperm = vec![0i32; n];
+    // METIS seeds one random state shared by the whole process (GKlib's
+    // generator is a global): two orderings at once interleave its draws,
+    // and each gets another permutation — another factor, other last bits
+    // downstream (tests/determinism.rs). One ordering at a time.
+    static METIS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _one_at_a_time = METIS.lock().unwrap_or_else(|e| e.into_inner());
     // SAFETY: arrays sized as METIS documents (xadj n+1, adjncy 2|E|, perm/iperm n).
     let status = unsafe {
         metis_sys::METIS_SetDefaultOptions(options.as_mut_ptr());
