@@ -74,6 +74,9 @@ pub struct IcpOptions {
     pub tolerance: f64,
     /// At most this many moving vertices are used per iteration.
     pub max_points: usize,
+    /// The initial guesses are screened with at most this many points (each
+    /// side) and only the best is refined with `max_points`.
+    pub screen_points: usize,
     /// Ignore pairs farther than this multiple of the median distance (for
     /// partially overlapping surfaces); None uses every pair.
     pub trim: Option<f64>,
@@ -86,6 +89,7 @@ impl Default for IcpOptions {
             max_iterations: 100,
             tolerance: 1e-6,
             max_points: 20000,
+            screen_points: 2000,
             trim: None,
         }
     }
@@ -260,13 +264,22 @@ fn refine(
     ((r, t, s), iterations)
 }
 
+/// Every `len / max`-th point (all of them when there are at most `max`).
+fn subsample(points: &[Point3<f64>], max: usize) -> Vec<Point3<f64>> {
+    let step = (points.len() / max.max(1)).max(1);
+    points.iter().step_by(step).copied().collect()
+}
+
 /// Align `moving` onto `fixed`: ICP from each initial guess (the identity
 /// and the four proper principal-axis frames, centroids matched, and with
 /// `scale` the ratio of the surfaces' RMS radii, so that unknown units are
 /// found from the shapes), keeping the result with the smallest symmetric
 /// RMS (one-sided, a pose that tucks a part of one surface inside the other
-/// can win over the right one). The identity itself is a candidate, so the
-/// result is never worse than no alignment.
+/// can win over the right one). The guesses are screened by the same ICP on
+/// `screen_points` samples, and the best one is refined again from its
+/// start with `max_points` (multi-start ICP: the full cost is paid once).
+/// The identity itself is a candidate, so the result is never worse than
+/// no alignment.
 pub fn align(moving: &TriMesh, fixed: &TriMesh, opts: IcpOptions) -> Result<IcpReport> {
     if moving.vertices.is_empty() || fixed.triangles.is_empty() {
         return Err(Error::input(
@@ -275,10 +288,8 @@ pub fn align(moving: &TriMesh, fixed: &TriMesh, opts: IcpOptions) -> Result<IcpR
     }
     moving.validate("moving surface")?;
     let index = TriangleIndex::new(fixed)?;
-    let step = (moving.vertices.len() / opts.max_points.max(1)).max(1);
-    let pts: Vec<Point3<f64>> = moving.vertices.iter().step_by(step).copied().collect();
-    let fstep = (fixed.vertices.len() / opts.max_points.max(1)).max(1);
-    let fixed_pts: Vec<Point3<f64>> = fixed.vertices.iter().step_by(fstep).copied().collect();
+    let pts = subsample(&moving.vertices, opts.max_points);
+    let fixed_pts = subsample(&fixed.vertices, opts.max_points);
     let identity = (Matrix3::identity(), Vector3::zeros(), 1.0);
     let rms0 = symmetric_rms(moving, &pts, &fixed_pts, &index, identity);
     let (cm, am, vm) = centroid_and_axes(moving);
@@ -289,10 +300,31 @@ pub fn align(moving: &TriMesh, fixed: &TriMesh, opts: IcpOptions) -> Result<IcpR
         let flip = Matrix3::from_diagonal(&Vector3::new(a, b, a * b));
         candidates.push(af * flip * am.transpose());
     }
+    let starts: Vec<_> = candidates
+        .into_iter()
+        .map(|r| (r, cf.coords - r * cm.coords * s0, s0))
+        .collect();
+    let screen = opts.screen_points.min(opts.max_points);
+    let chosen = if pts.len().max(fixed_pts.len()) > screen {
+        let (few, fixed_few) = (subsample(&pts, screen), subsample(&fixed_pts, screen));
+        let screened = starts.iter().map(|&start| {
+            let (pose, _) = refine(&few, &index, &opts, start);
+            symmetric_rms(moving, &few, &fixed_few, &index, pose)
+        });
+        let first_best = screened
+            .enumerate()
+            .fold(
+                (f64::INFINITY, 0),
+                |b, (i, e)| if e < b.0 { (e, i) } else { b },
+            )
+            .1;
+        vec![starts[first_best]]
+    } else {
+        starts
+    };
     let mut best = (rms0, identity, 0);
-    for r in candidates {
-        let t = cf.coords - r * cm.coords * s0;
-        let (pose, it) = refine(&pts, &index, &opts, (r, t, s0));
+    for start in chosen {
+        let (pose, it) = refine(&pts, &index, &opts, start);
         let e = symmetric_rms(moving, &pts, &fixed_pts, &index, pose);
         if e < best.0 {
             best = (e, pose, it);
