@@ -384,6 +384,7 @@ fn an_aligned_matching_displaces_the_start_itself() {
         },
         spacing: GridSpacing::Absolute(0.3),
         align: true,
+        measure: false,
     };
     let (info, u) = cached_match("ball", Key::new("test"), &start, &onto, &cache, || {
         let sd = SignedDistance::new(&target, SignMethod::Pseudonormal)?;

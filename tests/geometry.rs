@@ -194,6 +194,10 @@ fn discrepancy_between_concentric_spheres_is_the_radius_gap() {
     assert!((d.a_to_b.discrepancy - 2.0).abs() < 0.02, "{d:?}");
     assert!((d.b_to_a.discrepancy - 2.0).abs() < 0.02, "{d:?}");
     assert!(d.hausdorff >= 2.0 - 1e-9 && d.hausdorff < 2.05, "{d:?}");
+    // D alone (what a leave-one-out reads) is the same number, to the bit.
+    let ib = TriangleIndex::new(&b).unwrap();
+    let alone = masque::geometry::distance::discrepancy(&a, &ib, 0.5);
+    assert_eq!(alone.to_bits(), d.a_to_b.discrepancy.to_bits());
     // Identical surfaces: zero.
     let z = surface_distances(&a, &a, 0.5).unwrap();
     assert!(z.hausdorff < 1e-12 && z.a_to_b.discrepancy < 1e-12);
@@ -539,10 +543,13 @@ fn check_unknown_units(name: &str, shape: &TriMesh, s: f64) {
         (shape, &moved, s, rot),
     ] {
         let r = align(moving, fixed, opts).unwrap();
-        let angle = (nalgebra::Rotation3::from_matrix_unchecked(r.transform.matrix())
-            * r_true.inverse())
-        .angle()
-        .to_degrees();
+        // The angle of R·R_true⁻¹ from its trace, clamped: an exact answer's
+        // trace can round past 3 (acos of 1 + 1e-16 is NaN).
+        let off = r.transform.matrix() * r_true.inverse().matrix();
+        let angle = ((off.trace() - 1.0) / 2.0)
+            .clamp(-1.0, 1.0)
+            .acos()
+            .to_degrees();
         let rel = (r.transform.scale / scale - 1.0).abs();
         assert!(
             rel < 1e-6 && angle < 0.1,

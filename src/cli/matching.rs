@@ -109,6 +109,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .spacing
             .map_or(GridSpacing::default(), GridSpacing::Absolute),
         align: a.align,
+        measure: true,
     };
     let quiet = a.json;
     let sm = match_onto(&template, &dom, &target, &opts, &|it| {
@@ -132,7 +133,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         masque::Error::InvalidMesh { .. } => e.in_file(&a.template),
         other => other,
     })?;
-    let (m, spacing, dist) = (&sm.matched, sm.grid_spacing, &sm.boundary_to_target);
+    let dist = (sm.boundary_to_target.as_ref()).expect("measure: true");
+    let (m, spacing) = (&sm.matched, sm.grid_spacing);
     // Everything is computed before anything is written.
     let report_path = super::prepare_output(&a.out, a.report.as_deref())?;
     masque::io::write_tet_mesh(&a.out, &m.labelled_mesh())?;

@@ -16,8 +16,8 @@ use super::database::{face_of, Members};
 use super::predict::{skull_target, transport_faces, Prediction, Reference, SkullTarget};
 use super::skull::SkullOptions;
 use super::templates::TemplateOptions;
+use super::units;
 use crate::error::{Error, Result};
-use crate::geometry::distance::one_sided;
 use crate::geometry::{SignMethod, SignedDistance, TriangleIndex};
 use crate::mesh::{labels, DataArray, TriMesh};
 use nalgebra::Point3;
@@ -42,7 +42,7 @@ pub fn quadrature_h(s: &TriMesh) -> f64 {
 
 /// D(a → b), one-sided, area-weighted, to a surface already indexed.
 fn discrepancy(a: &TriMesh, b: &TriangleIndex) -> f64 {
-    one_sided(a, b, quadrature_h(a)).discrepancy
+    crate::geometry::distance::discrepancy(a, b, quadrature_h(a))
 }
 
 /// Min, mean and max of a row of Table 1.
@@ -290,7 +290,7 @@ pub fn leave_one_out(
     members: &Members,
     opts: &LooOptions,
     cache: &Cache,
-    say: &dyn Fn(&str),
+    say: &(dyn Fn(&str) + Sync),
 ) -> Result<(LooReport, Vec<TriMesh>)> {
     let t0 = Instant::now();
     let reference = opts
@@ -313,17 +313,22 @@ pub fn leave_one_out(
     timings.matchings_s = t.elapsed().as_secs_f64();
     let roi = region_of_interest(&r, &members.get(&reference)?.landmarks)?;
     let t = Instant::now();
-    let (mut skulls, mut starts) = (Vec::new(), Vec::new());
-    for (n, k) in folds.iter().enumerate() {
+    // The reference's own fold last: it starts from another fold's skull
+    // matching, which is then in the cache (not computed twice at once).
+    let mut order: Vec<usize> = (0..folds.len()).collect();
+    order.sort_by_key(|&n| folds[n] == reference);
+    let mut skulls_in_order = units::each(folds.len(), |o| {
+        let n = order[o];
+        let k = &folds[n];
         say(&format!(
             "[{}/{}] skull matching onto {k}",
-            n + 1,
+            o + 1,
             folds.len()
         ));
-        let (target, start_from) = fold_skull(&r, members, &truth, k, &opts.skull, cache)?;
-        skulls.push(target);
-        starts.push(start_from);
-    }
+        Ok((n, fold_skull(&r, members, &truth, k, &opts.skull, cache)?))
+    })?;
+    skulls_in_order.sort_by_key(|x| x.0);
+    let (skulls, starts): (Vec<_>, Vec<_>) = skulls_in_order.into_iter().map(|x| x.1).unzip();
     timings.skull_matchings_s = t.elapsed().as_secs_f64();
     // Transports: every template i ≠ k onto every fold's skull k.
     let t = Instant::now();
@@ -331,9 +336,8 @@ pub fn leave_one_out(
     let transported = transport_faces(&r, &jobs, &skulls, cache, say)?;
     timings.transports_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let mut report_folds = Vec::new();
-    let mut maps = Vec::new();
-    for (s, k) in folds.iter().enumerate() {
+    let (report_folds, maps): (Vec<_>, Vec<_>) = units::each(folds.len(), |s| {
+        let k = &folds[s];
         say(&format!("[{}/{}] measuring fold {k}", s + 1, folds.len()));
         let faces: Vec<_> = jobs
             .iter()
@@ -341,12 +345,12 @@ pub fn leave_one_out(
             .filter(|(j, _)| j.1 == s)
             .map(|(_, t)| t.clone())
             .collect();
-        let (fold, map) = measure_fold(
+        measure_fold(
             members, &roi, &truth, k, &starts[s], &skulls[s], faces, cache,
-        )?;
-        report_folds.push(fold);
-        maps.push(map);
-    }
+        )
+    })?
+    .into_iter()
+    .unzip();
     timings.measures_s = t.elapsed().as_secs_f64();
     timings.total_s = t0.elapsed().as_secs_f64();
     let (reused, computed) = cache.counts();

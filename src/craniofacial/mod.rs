@@ -23,6 +23,7 @@ pub mod predict;
 pub mod skull;
 pub mod templates;
 pub mod transport;
+pub mod units;
 
 pub use database::{Member, Members};
 pub use predict::{reconstruct, Prediction, ReconstructOptions};

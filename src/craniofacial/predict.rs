@@ -36,7 +36,7 @@ impl Reference {
         reference: &str,
         opts: &TemplateOptions,
         cache: &Cache,
-        say: &dyn Fn(&str),
+        say: &(dyn Fn(&str) + Sync),
     ) -> Result<Self> {
         let templates = Templates::build(members, reference, None, opts, cache, say)?;
         let r = members.get(reference)?;
@@ -151,18 +151,16 @@ pub fn transport_faces(
     jobs: &[(usize, usize)],
     skulls: &[SkullTarget],
     cache: &Cache,
-    say: &dyn Fn(&str),
+    say: &(dyn Fn(&str) + Sync),
 ) -> Result<Vec<Transported>> {
-    let mut out: Vec<Option<Transported>> = vec![None; jobs.len()];
     let n_templates = r.templates.info.len();
-    for i in 0..n_templates {
+    // One template's transports per unit (its factor is the unit's memory).
+    let per_template = super::units::each(n_templates, |i| {
         let mine: Vec<usize> = (0..jobs.len()).filter(|&j| jobs[j].0 == i).collect();
-        if mine.is_empty() {
-            continue;
-        }
         let id = &r.templates.info[i].id;
         let tkey = points_hash(&r.template_positions(i));
         let mut transport: Option<Transport> = None;
+        let mut faces = Vec::with_capacity(mine.len());
         for j in mine {
             let s = &skulls[jobs[j].1];
             let key = Key::new("transport")
@@ -190,12 +188,18 @@ pub fn transport_faces(
                 .into_iter()
                 .map(Point3::from)
                 .collect();
-            out[j] = Some(Transported {
+            let t = Transported {
                 template: id.clone(),
                 face,
                 inverted: meta.inverted,
-            });
+            };
+            faces.push((j, t));
         }
+        Ok(faces)
+    })?;
+    let mut out: Vec<Option<Transported>> = vec![None; jobs.len()];
+    for (j, t) in per_template.into_iter().flatten() {
+        out[j] = Some(t);
     }
     Ok(out.into_iter().map(|t| t.unwrap()).collect())
 }
@@ -400,7 +404,7 @@ pub fn reconstruct(
     skull: &TriMesh,
     opts: &ReconstructOptions,
     cache: &Cache,
-    say: &dyn Fn(&str),
+    say: &(dyn Fn(&str) + Sync),
 ) -> Result<Reconstruction> {
     let reference = opts
         .reference

@@ -117,6 +117,7 @@ pub fn match_skull(
         },
         spacing: GridSpacing::Divisions(opts.divisions),
         align: false,
+        measure: false,
     };
     let key = Key::new("skull matching").with(start_key).with(target_hash);
     cached_match(name, key, start, &onto, cache, || {

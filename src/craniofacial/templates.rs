@@ -80,7 +80,7 @@ impl Templates {
         only: Option<&[String]>,
         opts: &TemplateOptions,
         cache: &Cache,
-        say: &dyn Fn(&str),
+        say: &(dyn Fn(&str) + Sync),
     ) -> Result<Self> {
         let r = members.get(reference)?;
         let mesh = r.read_mask()?;
@@ -96,36 +96,36 @@ impl Templates {
             info: Vec::new(),
             displacement: Vec::new(),
         };
-        for m in &members.list {
-            if let Some(only) = only {
-                if !only.contains(&m.id) {
-                    continue;
-                }
+        let chosen: Vec<&Member> = members
+            .list
+            .iter()
+            .filter(|m| only.is_none_or(|o| o.contains(&m.id)))
+            .collect();
+        // The matchings two at a time (`units`); the reference's own is the identity.
+        let done = super::units::each(chosen.len(), |n| {
+            let m = chosen[n];
+            if m.id == reference {
+                let info = TemplateInfo {
+                    id: m.id.clone(),
+                    bmi: m.bmi,
+                    matching: MatchInfo::identity(quality::min_scaled_jacobian(&t.mesh)),
+                };
+                return Ok((info, vec![Vector3::zeros(); t.mesh.vertices.len()]));
             }
-            let (info, u) = if m.id == reference {
-                (
-                    TemplateInfo {
-                        id: m.id.clone(),
-                        bmi: m.bmi,
-                        matching: MatchInfo::identity(quality::min_scaled_jacobian(&t.mesh)),
-                    },
-                    vec![Vector3::zeros(); t.mesh.vertices.len()],
-                )
-            } else {
-                say(&format!("matching {reference} onto {}", m.id));
-                let reused = cache.counts().0;
-                let done = template_matching(&t.mesh, &ref_hash, m, opts, cache)?;
-                let g = &done.0.matching;
-                say(&format!(
-                    "  {reference} onto {}: boundary error {:.4} after {} iterations, min scaled Jacobian {:.3}{}",
-                    m.id,
-                    g.final_error,
-                    g.iterations,
-                    g.min_scaled_jacobian,
-                    if cache.counts().0 > reused { " (from the cache)".to_string() } else { format!(", {:.0} s", g.seconds) }
-                ));
-                done
-            };
+            say(&format!("matching {reference} onto {}", m.id));
+            let (info, u, computed) = template_matching(&t.mesh, &ref_hash, m, opts, cache)?;
+            let g = &info.matching;
+            say(&format!(
+                "  {reference} onto {}: boundary error {:.4} after {} iterations, min scaled Jacobian {:.3}{}",
+                m.id,
+                g.final_error,
+                g.iterations,
+                g.min_scaled_jacobian,
+                if computed { format!(", {:.0} s", g.seconds) } else { " (from the cache)".to_string() }
+            ));
+            Ok((info, u))
+        })?;
+        for (info, u) in done {
             t.info.push(info);
             t.displacement.push(u);
         }
@@ -204,14 +204,16 @@ impl Templates {
     }
 }
 
-/// The matching of `reference` onto member `m`'s mask domain, through the cache.
+/// The matching of `reference` onto member `m`'s mask domain, through the
+/// cache, and whether it was computed (not read back).
 fn template_matching(
     reference: &TetMesh,
     ref_hash: &str,
     m: &Member,
     opts: &TemplateOptions,
     cache: &Cache,
-) -> Result<(TemplateInfo, Vec<Vector3<f64>>)> {
+) -> Result<(TemplateInfo, Vec<Vector3<f64>>, bool)> {
+    let computed = std::sync::atomic::AtomicBool::new(false);
     let onto = OntoOptions {
         matching: MatchOptions {
             exclude_patches: vec![labels::EARS, labels::RIM],
@@ -221,6 +223,7 @@ fn template_matching(
         },
         spacing: GridSpacing::Divisions(opts.divisions),
         align: opts.align,
+        measure: false,
     };
     let key = Key::new("template matching")
         .with(ref_hash)
@@ -232,6 +235,7 @@ fn template_matching(
         &onto,
         cache,
         || {
+            computed.store(true, std::sync::atomic::Ordering::Relaxed);
             let (face, skull) = (m.read_face()?, m.read_skull()?);
             m.check_consistent(&m.read_mask()?, &skull, &face)?;
             let domain = Domain::between(m.face_distance()?, m.skull_distance()?)
@@ -244,7 +248,7 @@ fn template_matching(
         bmi: m.bmi,
         matching,
     };
-    Ok((info, u))
+    Ok((info, u, computed.into_inner()))
 }
 
 /// The convex combination Σ α_i u_i of the templates (seed §4: α_i ∈ [0, 1],

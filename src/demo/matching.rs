@@ -36,7 +36,7 @@ pub fn match_stage(
     out: &Path,
     db: &Database,
     quick: bool,
-    say: &dyn Fn(String),
+    say: &(dyn Fn(String) + Sync),
 ) -> Result<MatchStage> {
     let t0 = Instant::now();
     let (a, b) = (&db.subject[0], &db.subject[1]);

@@ -36,7 +36,7 @@ pub struct Report {
 /// Run every stage into `out` (created): `quick` for the smaller, faster
 /// run (3 coarser subjects). `say` gets a line as each stage starts and
 /// progress within it. Writes `report.json` and `report.md` there.
-pub fn run(out: &Path, quick: bool, say: &dyn Fn(String)) -> Result<Report> {
+pub fn run(out: &Path, quick: bool, say: &(dyn Fn(String) + Sync)) -> Result<Report> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     say("[phantom] generating the subject database".into());
     let phantom = phantom::phantom_stage(out, quick, say)?;

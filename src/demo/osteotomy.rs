@@ -73,7 +73,11 @@ pub struct OsteotomyStage {
     pub seconds: f64,
 }
 
-pub fn osteotomy_stage(out: &Path, db: &Database, say: &dyn Fn(String)) -> Result<OsteotomyStage> {
+pub fn osteotomy_stage(
+    out: &Path,
+    db: &Database,
+    say: &(dyn Fn(String) + Sync),
+) -> Result<OsteotomyStage> {
     let t0 = Instant::now();
     let s = &db.subject[0];
     let mask = crate::io::read_tet_mesh(&db.path(&s.mask))?;

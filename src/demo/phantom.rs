@@ -60,7 +60,11 @@ struct MeshFigures {
     skull_volume_min_scaled_jacobian: f64,
 }
 
-pub fn phantom_stage(out: &Path, quick: bool, say: &dyn Fn(String)) -> Result<PhantomStage> {
+pub fn phantom_stage(
+    out: &Path,
+    quick: bool,
+    say: &(dyn Fn(String) + Sync),
+) -> Result<PhantomStage> {
     let t0 = Instant::now();
     let dir = out.join("phantom_db");
     let n = if quick { 3 } else { 6 };

@@ -40,7 +40,7 @@ pub struct ReconstructionStage {
 pub fn reconstruction_stage(
     out: &Path,
     quick: bool,
-    say: &dyn Fn(String),
+    say: &(dyn Fn(String) + Sync),
 ) -> Result<ReconstructionStage> {
     let t0 = Instant::now();
     let members = Members::read(&out.join("phantom_db"))?;

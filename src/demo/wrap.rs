@@ -62,7 +62,7 @@ pub fn wrap_stage(
     out: &Path,
     db: &Database,
     quick: bool,
-    say: &dyn Fn(String),
+    say: &(dyn Fn(String) + Sync),
 ) -> Result<WrapStage> {
     use crate::report::{render_both, RenderOptions};
     let t0 = Instant::now();

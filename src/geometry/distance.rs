@@ -86,29 +86,7 @@ pub fn one_sided_where(
     h: f64,
     keep: &(dyn Fn(&Point3<f64>) -> bool + Sync),
 ) -> OneSided {
-    // Per triangle: Σw·d², Σw·d, Σw, (max d, where), samples.
-    type Acc = (f64, f64, f64, (f64, Point3<f64>), usize);
-    let per_tri: Vec<Acc> = (0..a.triangles.len())
-        .into_par_iter()
-        .map(|t| {
-            let (mut s2, mut s1, mut w, mut mx, mut n) =
-                (0.0, 0.0, 0.0, (0.0f64, Point3::origin()), 0);
-            for (p, wt) in samples(a, t, h) {
-                if !keep(&p) {
-                    continue;
-                }
-                let d = b.closest_point(&p).distance;
-                s2 += wt * d * d;
-                s1 += wt * d;
-                w += wt;
-                if d > mx.0 {
-                    mx = (d, p);
-                }
-                n += 1;
-            }
-            (s2, s1, w, mx, n)
-        })
-        .collect();
+    let q = quadrature(a, b, h, keep);
     let vmax = a
         .vertices
         .par_iter()
@@ -118,27 +96,78 @@ pub fn one_sided_where(
             || (0.0, Point3::origin()),
             |x, y| if y.0 > x.0 { y } else { x },
         );
-    let (s2, s1, w, mx, n) =
-        per_tri
-            .iter()
-            .fold((0.0, 0.0, 0.0, (0.0f64, Point3::origin()), 0), |acc, x| {
-                (
-                    acc.0 + x.0,
-                    acc.1 + x.1,
-                    acc.2 + x.2,
-                    if x.3 .0 > acc.3 .0 { x.3 } else { acc.3 },
-                    acc.4 + x.4,
-                )
-            });
-    let mx = if vmax.0 > mx.0 { vmax } else { mx };
-    let w = w.max(f64::MIN_POSITIVE);
+    let mx = if vmax.0 > q.max.0 { vmax } else { q.max };
+    let w = q.weight.max(f64::MIN_POSITIVE);
     OneSided {
-        discrepancy: (s2 / w).sqrt(),
-        mean: s1 / w,
+        discrepancy: (q.squares / w).sqrt(),
+        mean: q.sum / w,
         hausdorff: mx.0,
         farthest: [mx.1.x, mx.1.y, mx.1.z],
-        samples: n + a.vertices.iter().filter(|p| keep(p)).count(),
+        samples: q.samples + a.vertices.iter().filter(|p| keep(p)).count(),
     }
+}
+
+/// D(A, B) alone: the `discrepancy` of [`one_sided`] (the same value),
+/// without the vertices' distances that its Hausdorff term adds (a
+/// quarter of the queries on a mesh with twice as many triangles as
+/// vertices).
+pub fn discrepancy(a: &TriMesh, b: &TriangleIndex, h: f64) -> f64 {
+    let q = quadrature(a, b, h, &|_| true);
+    (q.squares / q.weight.max(f64::MIN_POSITIVE)).sqrt()
+}
+
+/// The quadrature's sums over the kept samples of A: Σw·d², Σw·d, Σw, the
+/// largest d and where, the number of samples.
+struct Quadrature {
+    squares: f64,
+    sum: f64,
+    weight: f64,
+    max: (f64, Point3<f64>),
+    samples: usize,
+}
+
+fn quadrature(
+    a: &TriMesh,
+    b: &TriangleIndex,
+    h: f64,
+    keep: &(dyn Fn(&Point3<f64>) -> bool + Sync),
+) -> Quadrature {
+    let empty = || Quadrature {
+        squares: 0.0,
+        sum: 0.0,
+        weight: 0.0,
+        max: (0.0, Point3::origin()),
+        samples: 0,
+    };
+    // Per triangle in parallel, summed in triangle order: the same sums for
+    // any thread count.
+    let per_tri: Vec<Quadrature> = (0..a.triangles.len())
+        .into_par_iter()
+        .map(|t| {
+            let mut q = empty();
+            for (p, wt) in samples(a, t, h) {
+                if !keep(&p) {
+                    continue;
+                }
+                let d = b.closest_point(&p).distance;
+                q.squares += wt * d * d;
+                q.sum += wt * d;
+                q.weight += wt;
+                if d > q.max.0 {
+                    q.max = (d, p);
+                }
+                q.samples += 1;
+            }
+            q
+        })
+        .collect();
+    per_tri.iter().fold(empty(), |acc, x| Quadrature {
+        squares: acc.squares + x.squares,
+        sum: acc.sum + x.sum,
+        weight: acc.weight + x.weight,
+        max: if x.max.0 > acc.max.0 { x.max } else { acc.max },
+        samples: acc.samples + x.samples,
+    })
 }
 
 /// Distances both ways between two surfaces, sampled at resolution `h`.

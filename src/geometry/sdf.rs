@@ -161,6 +161,18 @@ impl Domain {
     }
 
     pub fn distance(&self, p: &Point3<f64>) -> f64 {
+        // `between`: a point outside the outer surface is outside the inner
+        // one it encloses, so −d_inner < 0 ≤ d_outer is never the max — the
+        // same value without the inner surface's closest point (half the
+        // queries of a mask's grid lie there).
+        if let [(outer, true), (inner, false)] = self.parts.as_slice() {
+            let d = outer.distance(p);
+            return if d >= 0.0 {
+                d
+            } else {
+                d.max(-inner.distance(p))
+            };
+        }
         self.parts
             .iter()
             .map(|(s, inside)| {

@@ -19,6 +19,10 @@ pub struct OntoOptions {
     /// Similarity ICP (with scale) of the template's boundary onto the
     /// target's surfaces before matching.
     pub align: bool,
+    /// Measure the matched boundary against the target surfaces (exact,
+    /// area-sampled: a few seconds on a level-5 mask; a study that keeps
+    /// only the boundary error leaves it off).
+    pub measure: bool,
 }
 
 /// A match onto surfaces, with what it took.
@@ -26,8 +30,9 @@ pub struct SurfaceMatch {
     pub matched: Matched,
     /// The pre-alignment (with `align`), applied before matching.
     pub alignment: Option<IcpReport>,
-    /// Exact distances between the matched boundary and the target surfaces.
-    pub boundary_to_target: SurfaceDistances,
+    /// Exact distances between the matched boundary and the target
+    /// surfaces (with `measure`).
+    pub boundary_to_target: Option<SurfaceDistances>,
     pub grid_spacing: f64,
     pub grid_dims: [usize; 3],
     /// Time to sample d_T on the grid (the descent's is in the report).
@@ -61,8 +66,12 @@ pub fn match_onto(
     let grid = target_grid(target, &template, opts.spacing)?;
     let grid_seconds = t.elapsed().as_secs_f64();
     let matched = match_shape(&template, &grid, &opts.matching, progress)?;
-    let boundary = topology::extract_boundary(&matched.mesh).surface;
-    let boundary_to_target = surface_distances(&boundary, surfaces, grid.spacing / 2.0)?;
+    let boundary_to_target = if opts.measure {
+        let boundary = topology::extract_boundary(&matched.mesh).surface;
+        Some(surface_distances(&boundary, surfaces, grid.spacing / 2.0)?)
+    } else {
+        None
+    };
     Ok(SurfaceMatch {
         matched,
         alignment,
