@@ -101,7 +101,14 @@ fn averages_are_convex_combinations() {
     assert_eq!(u, t.displacement[1]);
     let half = average(&back, &[("S00".into(), 0.5), ("S01".into(), 0.5)]).unwrap();
     assert!((half[7] - t.displacement[1][7] * 0.5).norm() < 1e-12);
+    // Rounded halves (a sum of 0.9996) are taken as meant: divided by their sum.
+    let rounded = average(&back, &[("S00".into(), 0.4998), ("S01".into(), 0.4998)]).unwrap();
+    assert!((rounded[7] - half[7]).norm() < 1e-12);
     for (w, want) in [
+        (
+            vec![("S00".to_string(), 0.498), ("S01".to_string(), 0.498)],
+            "within 0.001",
+        ),
         (vec![("S01".to_string(), 0.7)], "sum to 0.7"),
         (
             vec![("S00".to_string(), 1.5), ("S01".to_string(), -0.5)],
@@ -261,6 +268,18 @@ fn bad_databases_and_inputs_are_refused_before_any_work() {
     assert!(err.contains("S01") && err.contains("disagree"), "{err}");
     assert!(!out.exists());
     std::fs::write(&members.list[1].face, kept).unwrap();
+    // The reference's landmarks are another subject's.
+    let lm = members.list[0].landmarks.clone();
+    let kept = std::fs::read(&lm).unwrap();
+    std::fs::copy(&members.list[1].landmarks, &lm).unwrap();
+    let (code, err) = masque(&["loo", "--db", &s(&db), "--out", &s(&out)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("landmarks") && err.contains("another subject's"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    std::fs::write(&lm, kept).unwrap();
     // Only the reference's own fold, which the summary leaves out.
     let (code, err) = masque(&[
         "loo",
@@ -431,6 +450,25 @@ fn aligned_skulls_keep_their_own_size() {
         ..Default::default()
     };
     let plain = reconstruct(&others, &skull, &opts, &cache, &|_| {}).unwrap();
+    // A BMI above the database's is said (the weights cannot extrapolate).
+    let top = others.list.iter().map(|m| m.bmi).fold(0.0, f64::max);
+    let heavy = reconstruct(
+        &others,
+        &skull,
+        &ReconstructOptions {
+            weighting: Weighting::Bmi(top + 2.0),
+            ..opts.clone()
+        },
+        &cache,
+        &|_| {},
+    )
+    .unwrap();
+    let said = |r: &masque::craniofacial::predict::Reconstruction| {
+        r.warnings()
+            .iter()
+            .any(|w| w.contains("outside the database's BMIs"))
+    };
+    assert!(said(&heavy) && !said(&plain), "{:?}", heavy.warnings());
     // In cm, turned 30° about z and moved.
     let (c, sn) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
     let to_cm = |p: &Point3<f64>| {

@@ -85,7 +85,17 @@ fn a_matching_is_the_same_for_any_thread_count() {
 #[test]
 fn two_solves_at_once_give_the_bits_of_one_alone() {
     let alone = in_pool(2, solve);
-    let (a, b) = in_pool(2, || rayon::join(solve, solve));
+    // Two threads that start together (a barrier), each solving: their
+    // orderings overlap in time, as two study units' do.
+    let start = std::sync::Barrier::new(2);
+    let (a, b) = std::thread::scope(|s| {
+        let go = || {
+            start.wait();
+            solve()
+        };
+        let (x, y) = (s.spawn(go), s.spawn(go));
+        (x.join().unwrap(), y.join().unwrap())
+    });
     let d = alone
         .iter()
         .zip(&a)

@@ -75,10 +75,13 @@ pub fn templates(a: TemplatesArgs) -> anyhow::Result<()> {
     t.write(&a.out)?;
     for i in &t.info {
         eprintln!(
-            "  {:4}  error {:.4} → {:.4} in {:3} iterations, min scaled Jacobian {:.3}",
+            "  {:4}  error {:.4} → {:.4} (max {}) in {:3} iterations, min scaled Jacobian {:.3}",
             i.id,
             i.matching.initial_error,
             i.matching.final_error,
+            i.matching
+                .final_max_abs
+                .map_or("?".into(), |m| format!("{m:.2}")),
             i.matching.iterations,
             i.matching.min_scaled_jacobian
         );

@@ -170,8 +170,8 @@ struct Roi {
     neck: f64,
 }
 
-fn region_of_interest(r: &Reference, landmarks: &Path) -> Result<Roi> {
-    let face = &r.face.surface;
+fn region_of_interest(mask: &crate::mesh::TetMesh, landmarks: &Path) -> Result<Roi> {
+    let face = &face_of(mask).surface;
     let lm = crate::io::landmarks::read_csv(landmarks)?;
     let get = |name: &str| {
         lm.iter()
@@ -185,6 +185,20 @@ fn region_of_interest(r: &Reference, landmarks: &Path) -> Result<Roi> {
             })
     };
     let (ol, or, na) = (get("orbitale_l")?, get("orbitale_r")?, get("nasion")?);
+    // They must be this face's: another subject's landmarks (a copied file)
+    // lie millimetres off it and move the regions left out.
+    let index = TriangleIndex::new(face)?;
+    let tolerance = 0.02 * (ol - or).norm();
+    for (name, p) in [("orbitale_l", ol), ("orbitale_r", or), ("nasion", na)] {
+        let d = index.closest_point(&p).distance;
+        if d > tolerance {
+            return Err(Error::input(format!(
+                "{}: face landmark '{name}' lies {d:.2} from the reference's face (more than 2 % of the \
+                 orbitales' distance, {tolerance:.2}): are these another subject's landmarks?",
+                landmarks.display()
+            )));
+        }
+    }
     // The eye's centre lies about as far above orbitale (the lowest point
     // of the orbit's rim) as nasion lies above the orbitales' midpoint.
     let up = na - nalgebra::center(&ol, &or);
@@ -192,7 +206,7 @@ fn region_of_interest(r: &Reference, landmarks: &Path) -> Result<Roi> {
     let eye_radius = 0.3 * (ol - or).norm();
     let neck = 0.4 * (ol - or).norm();
     let rim: Vec<Point3<f64>> = {
-        let m = &r.templates.mesh;
+        let m = mask;
         let mut on = vec![false; m.vertices.len()];
         for (f, &p) in m.faces.iter().zip(&m.face_patches) {
             if p == labels::RIM {
@@ -307,18 +321,19 @@ pub fn leave_one_out(
     // Every subject's skull and face first: a bad file is found before any work.
     say("reading the subjects' skulls and faces");
     let truth = read_truth(members)?;
+    // The reference's landmarks checked before any matching.
+    let ref_member = members.get(&reference)?;
+    let roi = region_of_interest(&ref_member.read_mask()?, &ref_member.landmarks)?;
     let mut timings = Timings::default();
     let t = Instant::now();
     let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
     timings.matchings_s = t.elapsed().as_secs_f64();
-    let roi = region_of_interest(&r, &members.get(&reference)?.landmarks)?;
     let t = Instant::now();
-    // The reference's own fold last: it starts from another fold's skull
-    // matching, which is then in the cache (not computed twice at once).
-    let mut order: Vec<usize> = (0..folds.len()).collect();
-    order.sort_by_key(|&n| folds[n] == reference);
-    let mut skulls_in_order = units::each(folds.len(), |o| {
-        let n = order[o];
+    // The reference's own fold after the others: it starts from another
+    // subject's skull matching, then in the cache (not computed twice at once).
+    let (mine, others): (Vec<usize>, Vec<usize>) =
+        (0..folds.len()).partition(|&n| folds[n] == reference);
+    let skull_fold = |o: usize, n: usize| {
         let k = &folds[n];
         say(&format!(
             "[{}/{}] skull matching onto {k}",
@@ -326,9 +341,13 @@ pub fn leave_one_out(
             folds.len()
         ));
         Ok((n, fold_skull(&r, members, &truth, k, &opts.skull, cache)?))
-    })?;
-    skulls_in_order.sort_by_key(|x| x.0);
-    let (skulls, starts): (Vec<_>, Vec<_>) = skulls_in_order.into_iter().map(|x| x.1).unzip();
+    };
+    let mut by_fold = units::each(others.len(), |o| skull_fold(o, others[o]))?;
+    for n in mine {
+        by_fold.push(skull_fold(by_fold.len(), n)?);
+    }
+    by_fold.sort_by_key(|x| x.0);
+    let (skulls, starts): (Vec<_>, Vec<_>) = by_fold.into_iter().map(|x| x.1).unzip();
     timings.skull_matchings_s = t.elapsed().as_secs_f64();
     // Transports: every template i ≠ k onto every fold's skull k.
     let t = Instant::now();

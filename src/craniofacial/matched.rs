@@ -16,6 +16,11 @@ pub struct MatchInfo {
     /// Boundary error (L2 of d_T over the loaded boundary), before and after.
     pub initial_error: f64,
     pub final_error: f64,
+    /// The largest |d_T| over the loaded boundary's nodes after the
+    /// matching: where it missed most (a nose tip), which the L2 hides.
+    /// None in a templates index written before it was kept.
+    #[serde(default)]
+    pub final_max_abs: Option<f64>,
     pub iterations: usize,
     pub min_scaled_jacobian: f64,
     /// The descent and the distance grid.
@@ -28,6 +33,7 @@ impl MatchInfo {
         MatchInfo {
             initial_error: r.initial_error,
             final_error: r.final_error,
+            final_max_abs: Some(r.final_max_abs),
             iterations: r.iterations,
             min_scaled_jacobian: r.min_scaled_jacobian,
             seconds: r.seconds + sm.grid_seconds,
@@ -39,6 +45,7 @@ impl MatchInfo {
         MatchInfo {
             initial_error: 0.0,
             final_error: 0.0,
+            final_max_abs: Some(0.0),
             iterations: 0,
             min_scaled_jacobian,
             seconds: 0.0,
@@ -59,7 +66,14 @@ pub fn cached_match(
     cache: &Cache,
     target: impl FnOnce() -> Result<(Domain, TriMesh)>,
 ) -> Result<(MatchInfo, Vec<Vector3<f64>>)> {
-    let key = key.with(&format!("{onto:?}"));
+    // What is kept does not use the boundary measure: never computed here,
+    // and not part of the key.
+    let onto = &OntoOptions {
+        measure: false,
+        ..onto.clone()
+    };
+    // The ICP's starts screened on a subsample (`IcpOptions::screen_points`).
+    let key = key.with(&format!("{onto:?}")).with("icp: screened starts");
     let (info, values) = cache.unit(name, &key, || {
         let (domain, surfaces) = target()?;
         let sm = match_onto(start, &domain, &surfaces, onto, &|_| {})?;

@@ -395,6 +395,8 @@ pub struct Reconstruction {
     /// How its units were decided (with `align`).
     pub units: Option<String>,
     pub skull_discrepancy: Vec<(String, f64)>,
+    /// With `--bmi`: the BMI given and the database's least and greatest.
+    pub bmi: Option<(f64, f64, f64)>,
 }
 
 /// Predict the face of `skull` (a closed surface, or a scan with
@@ -450,10 +452,11 @@ pub fn reconstruct(
     let jobs: Vec<(usize, usize)> = (0..n).map(|i| (i, 0)).collect();
     let transported = transport_faces(&r, &jobs, std::slice::from_ref(&target), cache, say)?;
     let mut skull_d = Vec::new();
+    let index = crate::geometry::TriangleIndex::new(&skull)?;
     for m in &members.list {
         let s = m.read_skull()?;
-        let d = crate::geometry::surface_distances(&s, &skull, super::loo::quadrature_h(&s))?;
-        skull_d.push((m.id.clone(), d.a_to_b.discrepancy));
+        let d = crate::geometry::distance::discrepancy(&s, &index, super::loo::quadrature_h(&s));
+        skull_d.push((m.id.clone(), d));
     }
     let bmi: Vec<f64> = r.templates.info.iter().map(|i| i.bmi).collect();
     let d: Vec<f64> = skull_d.iter().map(|x| x.1).collect();
@@ -485,6 +488,14 @@ pub fn reconstruct(
         skull: target.info,
         alignment,
         skull_discrepancy: skull_d,
+        bmi: match opts.weighting {
+            Weighting::Bmi(b) => Some((
+                b,
+                bmi.iter().cloned().fold(f64::INFINITY, f64::min),
+                bmi.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            )),
+            _ => None,
+        },
     })
 }
 
@@ -597,7 +608,8 @@ impl Reconstruction {
     /// face given as the skull, a scan far from every subject): the skull
     /// matching stopped far from it (> 1 mm in the reference's frame; the
     /// phantom's folds: 0.02–0.05) or flattened its tets (min scaled
-    /// Jacobian < 0.01), or the transports inverted more than 10 tets each.
+    /// Jacobian < 0.01), or the transports inverted more than 10 tets each;
+    /// and a BMI outside the database's.
     pub fn warnings(&self) -> Vec<String> {
         let mut w = Vec::new();
         let m = &self.skull;
@@ -622,6 +634,14 @@ impl Reconstruction {
                 "{inverted} tets inverted over the {} transports: the skull displacement is large for linear elasticity there",
                 self.prediction.transported.len()
             ));
+        }
+        if let Some((b, lo, hi)) = self.bmi {
+            if b < lo || b > hi {
+                w.push(format!(
+                    "BMI {b} is outside the database's BMIs ({lo:.1}…{hi:.1}): the weights favour the nearest \
+                     subjects, the prediction does not extrapolate to {b}"
+                ));
+            }
         }
         w
     }

@@ -101,7 +101,7 @@ impl Templates {
             .iter()
             .filter(|m| only.is_none_or(|o| o.contains(&m.id)))
             .collect();
-        // The matchings two at a time (`units`); the reference's own is the identity.
+        // The matchings a few at a time (`units`); the reference's own is the identity.
         let done = super::units::each(chosen.len(), |n| {
             let m = chosen[n];
             if m.id == reference {
@@ -116,9 +116,10 @@ impl Templates {
             let (info, u, computed) = template_matching(&t.mesh, &ref_hash, m, opts, cache)?;
             let g = &info.matching;
             say(&format!(
-                "  {reference} onto {}: boundary error {:.4} after {} iterations, min scaled Jacobian {:.3}{}",
+                "  {reference} onto {}: boundary error {:.4} (max {}) after {} iterations, min scaled Jacobian {:.3}{}",
                 m.id,
                 g.final_error,
+                g.final_max_abs.map_or("?".into(), |m| format!("{m:.2}")),
                 g.iterations,
                 g.min_scaled_jacobian,
                 if computed { format!(", {:.0} s", g.seconds) } else { " (from the cache)".to_string() }
@@ -167,6 +168,13 @@ impl Templates {
     /// Read what [`write`](Self::write) wrote.
     pub fn read(path: &Path) -> Result<Self> {
         let index_path = crate::io::side_file(path, "index.json");
+        if path.is_file() && !index_path.exists() {
+            return Err(Error::input(format!(
+                "{}: not a templates file — `masque templates` writes one with its index {} beside it",
+                path.display(),
+                index_path.display()
+            )));
+        }
         let text = std::fs::read_to_string(&index_path).map_err(|e| Error::io(&index_path, e))?;
         let index: Index = serde_json::from_str(&text)
             .map_err(|e| Error::input(format!("{}: {e}", index_path.display())))?;
@@ -251,8 +259,13 @@ fn template_matching(
     Ok((info, u, computed.into_inner()))
 }
 
+/// How far from 1 the weights of [`average`] may sum (rounded thirds).
+pub const WEIGHT_SUM_TOLERANCE: f64 = 1e-3 * (1.0 + 1e-9);
+
 /// The convex combination Σ α_i u_i of the templates (seed §4: α_i ∈ [0, 1],
-/// Σ α_i = 1): refused otherwise, naming the weights.
+/// Σ α_i = 1): refused otherwise, naming the weights. A sum within
+/// [`WEIGHT_SUM_TOLERANCE`] of 1 (0.333 three times) is taken as meant and
+/// the weights divided by it.
 pub fn average(t: &Templates, weights: &[(String, f64)]) -> Result<Vec<Vector3<f64>>> {
     let sum: f64 = weights.iter().map(|w| w.1).sum();
     if let Some((id, a)) = weights.iter().find(|w| !(w.1 >= 0.0 && w.1 <= 1.0)) {
@@ -265,16 +278,16 @@ pub fn average(t: &Templates, weights: &[(String, f64)]) -> Result<Vec<Vector3<f
             return Err(Error::input(format!("weight {id} is given twice")));
         }
     }
-    if (sum - 1.0).abs() > 1e-6 {
+    if !((sum - 1.0).abs() <= WEIGHT_SUM_TOLERANCE) {
         return Err(Error::input(format!(
-            "the weights sum to {sum}, not 1 (a convex combination)"
+            "the weights sum to {sum}, not 1 within 0.001 (a convex combination)"
         )));
     }
     let mut w = vec![Vector3::zeros(); t.mesh.vertices.len()];
     for (id, a) in weights {
         let u = &t.displacement[t.position(id)?];
         for (x, d) in w.iter_mut().zip(u) {
-            *x += d * *a;
+            *x += d * (*a / sum);
         }
     }
     Ok(w)

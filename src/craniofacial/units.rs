@@ -18,8 +18,9 @@ use std::sync::Mutex;
 pub const MAX_WORKERS: usize = 4;
 
 /// `f(0), …, f(n − 1)` on up to min(threads, MAX_WORKERS) workers; the
-/// results in index order. After a unit fails no new one is started, and
-/// the error of the lowest failed index is returned.
+/// results in index order. After a unit fails (or panics) no new one is
+/// started — those running finish — and the error of the lowest failed
+/// index is returned.
 pub fn each<T: Send>(n: usize, f: impl Fn(usize) -> Result<T> + Sync) -> Result<Vec<T>> {
     let workers = rayon::current_num_threads().clamp(1, MAX_WORKERS).min(n);
     let next = AtomicUsize::new(0);
@@ -28,6 +29,16 @@ pub fn each<T: Send>(n: usize, f: impl Fn(usize) -> Result<T> + Sync) -> Result<
     rayon::scope(|s| {
         for _ in 0..workers {
             s.spawn(|_| {
+                // A unit that panics stops the others taking new units too.
+                struct OnPanic<'a>(&'a AtomicBool);
+                impl Drop for OnPanic<'_> {
+                    fn drop(&mut self) {
+                        if std::thread::panicking() {
+                            self.0.store(true, Ordering::Relaxed);
+                        }
+                    }
+                }
+                let _guard = OnPanic(&failed);
                 while !failed.load(Ordering::Relaxed) {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     if i >= n {

@@ -109,8 +109,8 @@ pub fn one_sided_where(
 
 /// D(A, B) alone: the `discrepancy` of [`one_sided`] (the same value),
 /// without the vertices' distances that its Hausdorff term adds (a
-/// quarter of the queries on a mesh with twice as many triangles as
-/// vertices).
+/// seventh of the queries with three samples per triangle and twice as
+/// many triangles as vertices).
 pub fn discrepancy(a: &TriMesh, b: &TriangleIndex, h: f64) -> f64 {
     let q = quadrature(a, b, h, &|_| true);
     (q.squares / q.weight.max(f64::MIN_POSITIVE)).sqrt()
@@ -126,6 +126,8 @@ struct Quadrature {
     samples: usize,
 }
 
+/// The sums of the degree-2 rule of [`samples`] over A's triangles, with
+/// exact distances to B.
 fn quadrature(
     a: &TriMesh,
     b: &TriangleIndex,

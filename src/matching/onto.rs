@@ -1,8 +1,9 @@
 //! Matching onto a target given by its surfaces — what `masque match` does,
 //! and what a reconstruction's template and skull matchings will do: an
-//! optional similarity pre-alignment, the grid of d_T, the descent, and the
-//! exact distances between the matched boundary and the target surfaces
-//! (DESIGN.md: the nodal error hides the chord error between nodes).
+//! optional similarity pre-alignment, the grid of d_T, the descent, and
+//! (with `measure`) the exact distances between the matched boundary and
+//! the target surfaces (DESIGN.md: the nodal error hides the chord error
+//! between nodes).
 
 use super::{match_shape, target_grid, GridSpacing, MatchIteration, MatchOptions, Matched};
 use crate::error::Result;
