@@ -469,6 +469,20 @@ fn aligned_skulls_keep_their_own_size() {
             .any(|w| w.contains("outside the database's BMIs"))
     };
     assert!(said(&heavy) && !said(&plain), "{:?}", heavy.warnings());
+    // One no subject is near: refused before any work (nothing cached).
+    let empty = Cache::new(&dir.path().join("empty")).unwrap();
+    let far = reconstruct(
+        &others,
+        &skull,
+        &ReconstructOptions {
+            weighting: Weighting::Bmi(top + 30.0),
+            ..opts.clone()
+        },
+        &empty,
+        &|_| {},
+    );
+    assert!(far.is_err_and(|e| e.to_string().contains("no template has a weight")));
+    assert_eq!(empty.counts(), (0, 0));
     // In cm, turned 30° about z and moved.
     let (c, sn) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
     let to_cm = |p: &Point3<f64>| {

@@ -413,6 +413,12 @@ pub fn reconstruct(
         .clone()
         .unwrap_or_else(|| members.list[0].id.clone());
     let ref_skull = members.get(&reference)?.read_skull()?;
+    // A BMI that no subject is near is refused before any work (its weights
+    // need only the BMIs).
+    if let Weighting::Bmi(_) = opts.weighting {
+        let bmi: Vec<f64> = members.list.iter().map(|m| m.bmi).collect();
+        opts.weighting.weights(&vec![1.0; bmi.len()], &bmi)?;
+    }
     let mut skull = skull.clone();
     crate::mesh::topology::merge_duplicate_vertices(&mut skull, 0.0);
     if opts.wrap {
