@@ -452,17 +452,14 @@ fn aligned_skulls_keep_their_own_size() {
     let plain = reconstruct(&others, &skull, &opts, &cache, &|_| {}).unwrap();
     // A BMI above the database's is said (the weights cannot extrapolate).
     let top = others.list.iter().map(|m| m.bmi).fold(0.0, f64::max);
-    let heavy = reconstruct(
-        &others,
-        &skull,
-        &ReconstructOptions {
-            weighting: Weighting::Bmi(top + 2.0),
+    let at_bmi = |b: f64, cache: &Cache| {
+        let o = ReconstructOptions {
+            weighting: Weighting::Bmi(b),
             ..opts.clone()
-        },
-        &cache,
-        &|_| {},
-    )
-    .unwrap();
+        };
+        reconstruct(&others, &skull, &o, cache, &|_| {})
+    };
+    let heavy = at_bmi(top + 2.0, &cache).unwrap();
     let said = |r: &masque::craniofacial::predict::Reconstruction| {
         r.warnings()
             .iter()
@@ -471,16 +468,7 @@ fn aligned_skulls_keep_their_own_size() {
     assert!(said(&heavy) && !said(&plain), "{:?}", heavy.warnings());
     // One no subject is near: refused before any work (nothing cached).
     let empty = Cache::new(&dir.path().join("empty")).unwrap();
-    let far = reconstruct(
-        &others,
-        &skull,
-        &ReconstructOptions {
-            weighting: Weighting::Bmi(top + 30.0),
-            ..opts.clone()
-        },
-        &empty,
-        &|_| {},
-    );
+    let far = at_bmi(top + 30.0, &empty);
     assert!(far.is_err_and(|e| e.to_string().contains("no template has a weight")));
     assert_eq!(empty.counts(), (0, 0));
     // In cm, turned 30° about z and moved.
