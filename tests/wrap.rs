@@ -141,3 +141,48 @@ fn wrapping_a_cube_clamps_onto_its_faces() {
     }
     assert!(r.hausdorff_wrapped_to_input < 0.5, "{r:?}");
 }
+
+/// Coarse to fine (level 2, then 3) on a sphere and a cube: each level
+/// runs, every node ends clamped, and none is left inside the input — the
+/// new nodes at the middles of chords between contacts lie inside convex
+/// input (by the chord's sagitta) and must be put back on it.
+#[test]
+fn coarse_to_fine_ends_on_the_input_and_never_inside_it() {
+    let opts = WrapOptions {
+        resolution: 3,
+        start_level: Some(2),
+        ..Default::default()
+    };
+    let c = Vector3::new(1.0, 2.0, -1.0);
+    let ts = sphere(10.0, c, 4);
+    let w = wrap(&ts, &opts, &|_, _| {}).unwrap();
+    let r = &w.report;
+    let levels: Vec<usize> = r.levels.iter().map(|l| l.level).collect();
+    assert_eq!(levels, [2, 3], "{:?}", r.levels);
+    assert_eq!(r.gamma_vertices, 642);
+    assert!(r.clamped_fraction >= 0.99, "{:?}", r.levels);
+    // The level-4 polyhedron's faces lie beyond 9.99 from the centre (the
+    // middle of a level-2 chord on it: 9.92).
+    for p in &w.surface.vertices {
+        let d = (p.coords - c).norm();
+        assert!(d > 9.99 && d < 10.5, "{d}");
+    }
+    let t = topology::surface_topology(&w.surface);
+    assert!(t.watertight && t.manifold && t.oriented);
+
+    let m = generate::box_tets(
+        Point3::new(-5.0, -4.0, -3.0),
+        Point3::new(5.0, 4.0, 3.0),
+        [5, 4, 3],
+    );
+    let ts = topology::extract_boundary(&m).surface;
+    let w = wrap(&ts, &opts, &|_, _| {}).unwrap();
+    assert!(w.report.clamped_fraction >= 0.99, "{:?}", w.report.levels);
+    for p in &w.surface.vertices {
+        let s = (p.x / 5.0)
+            .abs()
+            .max((p.y / 4.0).abs())
+            .max((p.z / 3.0).abs());
+        assert!(s > 1.0 - 1e-9 && s < 1.2, "{p}");
+    }
+}

@@ -19,6 +19,9 @@ pub struct Args {
     /// Icosphere level of the shell's inner sphere (5: 10,242 nodes; 4 for quick runs).
     #[arg(long, default_value_t = 5)]
     pub resolution: usize,
+    /// Experimental coarse to fine: start on an icosphere of this level and subdivide up to --resolution (from 3: 5x faster on the phantom's scans at level 5, but parts of the wrap up to 17 mm off; see the README). Default: one level.
+    #[arg(long)]
+    pub start_level: Option<usize>,
     /// Largest move of a node per iteration, as a fraction of the input's bounding-box diagonal.
     #[arg(long, default_value_t = 0.015)]
     pub step: f64,
@@ -55,6 +58,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         max_iterations: a.iterations,
         patience: a.patience,
         resolution: a.resolution,
+        start_level: a.start_level,
         step: a.step,
         ..Default::default()
     };
@@ -72,8 +76,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
         if !quiet {
             eprintln!(
-                "  iteration {:>3}: clamped {:>5.1} %  (+{:>5}, stopped {:>4.1} %)  d_H {:>9.3}  min SJ {:.3}  step {:.4}  {:.2} s",
+                "  iteration {:>3} (level {}): clamped {:>5.1} %  (+{:>5}, stopped {:>4.1} %)  d_H {:>9.3}  min SJ {:.3}  step {:.4}  {:.2} s",
                 it.iteration,
+                it.level,
                 100.0 * it.clamped_fraction,
                 it.new_contacts,
                 100.0 * it.stopped_fraction,
@@ -115,6 +120,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         r.stop_reason,
         r.seconds
     );
+    if r.levels.len() > 1 {
+        println!("  {}", wrap::levels_text(&r.levels));
+    }
     println!(
         "  clamped {:.1} % of {} vertices (stopped off the input: {:.1} %); min scaled Jacobian of the shell {:.3}",
         100.0 * r.clamped_fraction,

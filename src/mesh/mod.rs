@@ -9,6 +9,7 @@ pub mod crack;
 mod data;
 pub mod generate;
 pub mod labels;
+pub mod locate;
 pub mod quality;
 pub mod refine;
 pub mod select;

@@ -56,8 +56,17 @@ pub struct WrapOptions {
     pub max_iterations: usize,
     /// Stop after this many iterations without a new contact (seed: N = 5).
     pub patience: usize,
-    /// Icosphere level of Γ0 (level 5: 10,242 nodes).
+    /// Icosphere level of the wrapped surface (level 5: 10,242 nodes).
     pub resolution: usize,
+    /// Coarse to fine: the wrap starts on an icosphere of this level, and
+    /// each time it stops (after two idle iterations at a coarser level) Γ
+    /// is subdivided and the wrap goes on one level finer, up to
+    /// `resolution`. None (or a level ≥ `resolution`): one level.
+    /// Experimental, not the default: on the phantom's scans from level 3
+    /// it is 5× faster at level 5 but parts of the wrap end up to 17 mm
+    /// off the skull (one level: ≤ 2.3 mm); on the real scan it is no
+    /// faster and clamps 93.7 % (README, "Coarse to fine").
+    pub start_level: Option<usize>,
     /// Times the shell's resolution halves outwards (at most `resolution`).
     pub coarsenings: usize,
     /// Largest move of a free node per iteration, as a fraction of the
@@ -73,6 +82,7 @@ impl Default for WrapOptions {
             max_iterations: 200,
             patience: 5,
             resolution: 5,
+            start_level: None,
             coarsenings: 3,
             step: 0.015,
             poisson: 0.1,
@@ -81,6 +91,12 @@ impl Default for WrapOptions {
 }
 
 impl WrapOptions {
+    /// The level the wrap starts at.
+    pub fn first_level(&self) -> usize {
+        self.start_level
+            .map_or(self.resolution, |l| l.min(self.resolution))
+    }
+
     /// Values within their meaning: a step (a fraction of the input's
     /// diagonal per iteration) in (0, 0.1] — the shell starts 5 % beyond
     /// the input, so a larger step jumps through it —, at least one
@@ -111,7 +127,10 @@ impl WrapOptions {
 /// One iteration's figures.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Iteration {
+    /// Counted over all levels.
     pub iteration: usize,
+    /// The icosphere level of Γ_k.
+    pub level: usize,
     pub clamped_fraction: f64,
     pub new_contacts: usize,
     /// Symmetric Hausdorff distance between Γ_k and T_S, over vertices (input units).
@@ -145,7 +164,36 @@ pub struct WrapReport {
     pub seconds: f64,
     /// Where the seconds went, summed over the iterations.
     pub phases: Phases,
+    /// Each level of the coarse-to-fine wrap, coarsest first.
+    pub levels: Vec<LevelReport>,
     pub history: Vec<Iteration>,
+}
+
+/// "levels 3 → 4 → 5: 26 + 8 + 10 iterations (12.3 s, 4.1 s, 33.2 s)".
+pub fn levels_text(levels: &[LevelReport]) -> String {
+    let join = |f: &dyn Fn(&LevelReport) -> String, sep: &str| {
+        levels.iter().map(f).collect::<Vec<_>>().join(sep)
+    };
+    format!(
+        "levels {}: {} iterations ({})",
+        join(&|l| l.level.to_string(), " → "),
+        join(&|l| l.iterations.to_string(), " + "),
+        join(&|l| format!("{:.1} s", l.seconds), ", ")
+    )
+}
+
+/// One level of a coarse-to-fine wrap: where it stopped, and why.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct LevelReport {
+    pub level: usize,
+    pub gamma_vertices: usize,
+    pub shell_tets: usize,
+    pub iterations: usize,
+    pub stop_reason: String,
+    pub clamped_fraction: f64,
+    pub stopped_fraction: f64,
+    /// Its iterations, and the refinement that started it.
+    pub seconds: f64,
 }
 
 /// Seconds per phase of the iterations (see the module's steps), and the
@@ -153,6 +201,9 @@ pub struct WrapReport {
 /// when the step is doubled back up).
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
 pub struct Phases {
+    /// The input's index, each level's shell and its symbolic analysis
+    /// (and the subdivision of the coarser Γ).
+    pub setup_s: f64,
     /// Assembly, factorisation and back-substitution of eq. (2.1).
     pub solve_s: f64,
     /// Of which assembly and numeric factorisation.
@@ -165,6 +216,8 @@ pub struct Phases {
     pub commit_s: f64,
     /// Γ_k, its Hausdorff distance and the shell's quality (`record`).
     pub record_s: f64,
+    /// The final surface distances (`finish`).
+    pub finish_s: f64,
 }
 
 /// The wrapped surface, the final shell, and the report.
@@ -243,7 +296,10 @@ pub fn check_input(ts: &TriMesh) -> Result<()> {
 
 /// Wrap `ts` (any triangle soup: holes, several components, duplicated
 /// vertices are fine). `progress` is called after each iteration with its
-/// figures and Γ_k.
+/// figures and Γ_k. Coarse to fine: the wrap runs at `start_level` until a
+/// stopping rule holds, then Γ is subdivided and the wrap goes on one level
+/// finer, up to `resolution`; most iterations are then cheap, and the fine
+/// levels start next to T_S.
 pub fn wrap(
     ts: &TriMesh,
     opts: &WrapOptions,
@@ -252,56 +308,91 @@ pub fn wrap(
     let t0 = Instant::now();
     check_input(ts)?;
     opts.check()?;
-    let mut w = WrapState::new(ts, opts)?;
-    let mut stop_reason = String::from("max iterations");
-    let lap = |t: &mut Instant| {
-        let s = t.elapsed().as_secs_f64();
-        *t = Instant::now();
-        s
-    };
-    for k in 1..=opts.max_iterations {
-        let ti = Instant::now();
-        let mut t = Instant::now();
-        let u = w.solve_deflation()?;
-        let umax = w.largest_free_move(&u);
-        w.phases.solve_s += lap(&mut t);
-        w.phases.assembly_s += w.fem.timings.assembly_s;
-        w.phases.factor_s += w.fem.timings.factor_s;
-        if umax <= 0.0 || !umax.is_finite() {
-            stop_reason = "no free node moves".into();
+    let target = Target::new(ts, opts)?;
+    let mut w = WrapState::new(&target, opts, opts.first_level(), None)?;
+    w.phases.setup_s += t0.elapsed().as_secs_f64();
+    let mut levels = Vec::new();
+    loop {
+        let tl = Instant::now();
+        let stop_reason = w.iterate(progress)?;
+        levels.push(w.level_report(stop_reason, tl));
+        if w.level >= opts.resolution {
             break;
         }
-        let step = w.advance(&u, umax);
-        w.phases.advance_s += lap(&mut t);
-        w.phases.trials += step.trials;
-        if step.x == w.shell.vertices {
-            stop_reason = "the shell cannot move further without folding".into();
-            break;
-        }
-        let new_contacts = w.commit(step);
-        w.phases.commit_s += lap(&mut t);
-        let (rec, gamma) = w.record(k, new_contacts, ti)?;
-        w.phases.record_s += lap(&mut t);
-        progress(&rec, &gamma);
-        w.history.push(rec);
-        if let Some(reason) = w.stopping_rule(new_contacts) {
-            stop_reason = reason;
-            break;
-        }
+        let t = Instant::now();
+        w = w.refine()?;
+        w.phases.setup_s += t.elapsed().as_secs_f64();
     }
-    w.finish(stop_reason, t0)
+    w.finish(levels, t0)
+}
+
+/// What every level wraps: T_S, for contacts and distances, its outward
+/// normals, the sphere Γ0 that encloses it (5 % beyond its farthest vertex
+/// from the box centre), and the outer sphere Γ̄0 with the level of its
+/// triangles: the same for every level, so that each level's shell lies
+/// in the coarser one's.
+struct Target<'a> {
+    ts: &'a TriMesh,
+    index: TriangleIndex,
+    facing: Vec<Vector3<f64>>,
+    diag: f64,
+    centre: Point3<f64>,
+    r: f64,
+    big_r: f64,
+    outer_level: usize,
+}
+
+impl<'a> Target<'a> {
+    fn new(ts: &'a TriMesh, opts: &WrapOptions) -> Result<Self> {
+        let (lo, hi) = ts.bounds().expect("checked");
+        let centre = nalgebra::center(&lo, &hi);
+        let r = 1.05
+            * ts.vertices
+                .iter()
+                .map(|p| (p - centre).norm())
+                .fold(0.0, f64::max);
+        let first = opts.first_level();
+        let coarsenings = opts.coarsenings.min(first);
+        Ok(Target {
+            ts,
+            big_r: r * (1.0 + generate::graded_shell_thickness(first, coarsenings)),
+            outer_level: first - coarsenings,
+            index: TriangleIndex::new(ts)?,
+            facing: outward_normals(ts),
+            diag: (hi - lo).norm(),
+            centre,
+            r,
+        })
+    }
+}
+
+/// Where a finer level starts: its shell's nodes (Γ subdivided first), and
+/// which nodes of Γ are clamped or stopped.
+struct Start {
+    x: Vec<Point3<f64>>,
+    /// Γ's nodes from here on are new (the middles of the coarser edges) …
+    new_from: usize,
+    /// … and these of them were put on T_S from inside it, from their middle.
+    lifted: Vec<(usize, Point3<f64>)>,
+    clamped: Vec<bool>,
+    stopped: Vec<bool>,
 }
 
 /// The wrap between two iterations: Ω_k (the shell; its first nodes are
 /// Γ_k, in the icosphere's numbering), what is fixed on Γ_k, and the
 /// elastic problem on Ω_k.
 struct WrapState<'a> {
+    target: &'a Target<'a>,
     ts: &'a TriMesh,
     opts: &'a WrapOptions,
     /// T_S, for contacts and distances, and its outward normals.
-    index: TriangleIndex,
-    facing: Vec<Vector3<f64>>,
+    index: &'a TriangleIndex,
+    facing: &'a [Vector3<f64>],
     diag: f64,
+    /// The icosphere level of Γ.
+    level: usize,
+    /// The shell's nodes in Ω0 (before any move).
+    reference: Vec<Point3<f64>>,
     /// Γ's connectivity (outward triangles) and vertex neighbours.
     sphere: TriMesh,
     nbrs: Vec<Vec<usize>>,
@@ -356,39 +447,32 @@ fn count(flags: &[bool]) -> usize {
 }
 
 impl<'a> WrapState<'a> {
-    /// Ω0: the graded shell between Γ0, which encloses T_S (5 % beyond its
-    /// farthest vertex from the box centre), and the clamped outer sphere
-    /// Γ̄0 (seed 001 §2).
-    fn new(ts: &'a TriMesh, opts: &'a WrapOptions) -> Result<Self> {
-        let index = TriangleIndex::new(ts)?;
-        let (lo, hi) = ts.bounds().expect("checked");
-        let centre = nalgebra::center(&lo, &hi);
-        let r = 1.05
-            * ts.vertices
-                .iter()
-                .map(|p| (p - centre).norm())
-                .fold(0.0, f64::max);
-        let coarsenings = opts.coarsenings.min(opts.resolution);
-        let big_r = r * (1.0 + generate::graded_shell_thickness(opts.resolution, coarsenings));
-        let graded = generate::graded_shell(centre, r, big_r, opts.resolution, coarsenings);
+    /// Ω at `level`: the graded shell between Γ and the clamped outer
+    /// sphere Γ̄0 (seed 001 §2). Without a start, Γ is the sphere Γ0 and
+    /// every node is free; from a start (a subdivided coarser Γ), the shell
+    /// behind Γ is put on its columns and made valid.
+    fn new(
+        target: &'a Target<'a>,
+        opts: &'a WrapOptions,
+        level: usize,
+        start: Option<Start>,
+    ) -> Result<Self> {
+        let (big_r, coarsenings) = (target.big_r, level - target.outer_level);
+        let graded = generate::graded_shell(target.centre, target.r, big_r, level, coarsenings);
         let shell = graded.mesh.clone();
-        let sphere = generate::icosphere(opts.resolution);
+        let sphere = generate::icosphere(level);
         let (n_gamma, n) = (sphere.vertices.len(), shell.vertices.len());
-        let layout = Layout::new(&graded, &sphere, centre, big_r);
-        let mut dirichlet = Dirichlet::new(n);
-        for v in graded.offsets[layout.outer_shell]..n {
-            dirichlet.set_node(v, Vector3::zeros());
-        }
+        let layout = Layout::new(&graded, &sphere, target.centre, big_r);
         let lame = Material::new(1.0, opts.poisson)?.lame();
-        let distance = shell.vertices[..n_gamma]
-            .par_iter()
-            .map(|p| index.closest_point(p).distance)
-            .collect();
-        Ok(WrapState {
-            ts,
+        let mut w = WrapState {
+            target,
+            ts: target.ts,
             opts,
-            facing: outward_normals(ts),
-            diag: (hi - lo).norm(),
+            index: &target.index,
+            facing: &target.facing,
+            diag: target.diag,
+            level,
+            reference: graded.mesh.vertices.clone(),
             nbrs: crate::mesh::topology::vertex_neighbours(n_gamma, &sphere.triangles),
             gamma_faces: sphere
                 .triangles
@@ -396,22 +480,205 @@ impl<'a> WrapState<'a> {
                 .map(|t| [t[0], t[2], t[1]])
                 .collect(),
             sphere,
-            layout,
             fem: Elasticity::new(n, &shell.tets)?,
             lame: vec![lame; shell.tets.len()],
             pressure: vec![1.0; n],
-            dirichlet,
+            dirichlet: Dirichlet::new(n),
             clamped: vec![false; n_gamma],
             stopped: vec![false; n_gamma],
-            distance,
+            distance: vec![0.0; n_gamma],
             last_step: opts.step,
             stale: 0,
-            min_sj: quality::tet_quality(&shell).min_scaled_jacobian,
+            min_sj: 0.0,
             history: Vec::new(),
             phases: Phases::default(),
             shell,
-            index,
-        })
+            layout,
+        };
+        if let Some(mut start) = start {
+            w.shell.vertices = w.settle(&mut start)?;
+            w.clamped = start.clamped;
+            w.stopped = start.stopped;
+        }
+        for v in graded.offsets[w.layout.outer_shell]..n {
+            w.dirichlet.set_node(v, Vector3::zeros());
+        }
+        for i in 0..n_gamma {
+            if !w.is_free(i) {
+                w.dirichlet.set_node(i, Vector3::zeros());
+            }
+        }
+        let (index, x) = (w.index, &w.shell.vertices);
+        let (clamped, stopped) = (&w.clamped, &w.stopped);
+        w.distance = (0..n_gamma)
+            .into_par_iter()
+            .map(|i| match clamped[i] || stopped[i] {
+                true => 0.0,
+                false => index.closest_point(&x[i]).distance,
+            })
+            .collect();
+        w.min_sj = quality::tet_quality(&w.shell).min_scaled_jacobian;
+        Ok(w)
+    }
+
+    /// The next level. Its shell's nodes are carried by the coarser
+    /// level's deformation (Ω0 → Ω_k, linear on each tet: every node of the
+    /// finer Ω0 lies in the coarser one); Γ is subdivided (each new node at
+    /// the middle of its edge of the coarser Γ), its clamped nodes kept
+    /// clamped and its stopped ones stopped (a new node is stopped when both
+    /// ends of its edge are: it spans the same hole). A chord between two
+    /// contacts on convex bone passes inside it (by its sagitta), so a new
+    /// node whose outward normal leaves T_S within half its edge is inside:
+    /// it is put where the normal leaves T_S and clamped there.
+    fn refine(mut self) -> Result<WrapState<'a>> {
+        self.smooth_behind_gamma();
+        let level = self.level + 1;
+        let (_, tris) = generate::icosphere_levels(level);
+        let old = &self.shell.vertices[..self.n_gamma()];
+        let edges = subdivided_edges(&tris[level - 1], &tris[level], old.len());
+        let mut gamma = old.to_vec();
+        gamma.extend(
+            edges
+                .iter()
+                .map(|&[a, b]| nalgebra::center(&old[a], &old[b])),
+        );
+        let normal = crate::mesh::vertex_normals(&gamma, &tris[level]);
+        let (index, facing) = (self.index, self.facing);
+        let inside: Vec<Option<Point3<f64>>> = edges
+            .par_iter()
+            .enumerate()
+            .map(|(k, &[a, b])| {
+                let p = gamma[old.len() + k];
+                let n = normal[old.len() + k].try_normalize(0.0)?;
+                let reach = 0.5 * (old[a] - old[b]).norm();
+                let h = index.first_hit(&p, &(p + n * reach))?;
+                (n.dot(&facing[h.triangle]) > 0.0).then_some(h.point)
+            })
+            .collect();
+        let mut clamped = self.clamped.clone();
+        let mut stopped = self.stopped.clone();
+        let mut lifted = Vec::new();
+        for (k, &[a, b]) in edges.iter().enumerate() {
+            let stop = self.stopped[a] && self.stopped[b];
+            let hit = inside[k].filter(|_| !stop);
+            if let Some(p) = hit {
+                lifted.push((old.len() + k, gamma[old.len() + k]));
+                gamma[old.len() + k] = p;
+            }
+            clamped.push(hit.is_some());
+            stopped.push(stop);
+        }
+        let fine = generate::graded_shell(
+            self.target.centre,
+            self.target.r,
+            self.target.big_r,
+            level,
+            level - self.target.outer_level,
+        );
+        let mut x = self.carry(&fine.mesh.vertices)?;
+        x[..gamma.len()].copy_from_slice(&gamma);
+        let start = Start {
+            x,
+            new_from: old.len(),
+            lifted,
+            clamped,
+            stopped,
+        };
+        let mut next = WrapState::new(self.target, self.opts, level, Some(start))?;
+        next.history = self.history;
+        next.phases = self.phases;
+        Ok(next)
+    }
+
+    /// This shell with the nodes behind Γ moved to raise its worst tets'
+    /// quality (the deformation it carries to the finer level is then
+    /// smoother; the elastic problem on Ω_k never read them).
+    fn smooth_behind_gamma(&mut self) {
+        let l = &self.layout;
+        let inner: Vec<bool> = (0..l.shell.len())
+            .map(|v| l.shell[v] > 0 && l.shell[v] < l.outer_shell)
+            .collect();
+        crate::mesh::smooth::improve_quality(&mut self.shell, &inner, 0.3, 30);
+    }
+
+    /// Points of Ω0 where the shell's deformation Ω0 → Ω_k (linear on each
+    /// tet) takes them.
+    fn carry(&self, points: &[Point3<f64>]) -> Result<Vec<Point3<f64>>> {
+        let reference = TetMesh::new(self.reference.clone(), self.shell.tets.clone());
+        let locator = crate::mesh::locate::TetLocator::new(&reference);
+        let x = &self.shell.vertices;
+        points
+            .par_iter()
+            .map(|p| {
+                let (t, l) = locator.locate(p).ok_or_else(|| {
+                    Error::Numerical(format!(
+                        "a node of the level-{} shell lies outside the level-{} one",
+                        self.level + 1,
+                        self.level
+                    ))
+                })?;
+                let t = &self.shell.tets[t];
+                Ok(Point3::from(
+                    (0..4).map(|k| x[t[k]].coords * l[k]).sum::<Vector3<f64>>(),
+                ))
+            })
+            .collect()
+    }
+
+    /// Iterations at this level until a stopping rule holds; the reason.
+    fn iterate(&mut self, progress: &dyn Fn(&Iteration, &TriMesh)) -> Result<String> {
+        let lap = |t: &mut Instant| {
+            let s = t.elapsed().as_secs_f64();
+            *t = Instant::now();
+            s
+        };
+        for _ in 0..self.opts.max_iterations {
+            let ti = Instant::now();
+            let mut t = Instant::now();
+            let u = self.solve_deflation()?;
+            let umax = self.largest_free_move(&u);
+            self.phases.solve_s += lap(&mut t);
+            self.phases.assembly_s += self.fem.timings.assembly_s;
+            self.phases.factor_s += self.fem.timings.factor_s;
+            if umax <= 0.0 || !umax.is_finite() {
+                return Ok("no free node moves".into());
+            }
+            let step = self.advance(&u, umax);
+            self.phases.advance_s += lap(&mut t);
+            self.phases.trials += step.trials;
+            if step.x == self.shell.vertices {
+                return Ok("the shell cannot move further without folding".into());
+            }
+            let new_contacts = self.commit(step);
+            self.phases.commit_s += lap(&mut t);
+            let (rec, gamma) = self.record(self.history.len() + 1, new_contacts, ti)?;
+            self.phases.record_s += lap(&mut t);
+            progress(&rec, &gamma);
+            self.history.push(rec);
+            if let Some(reason) = self.stopping_rule(new_contacts) {
+                return Ok(reason);
+            }
+        }
+        Ok("max iterations".into())
+    }
+
+    /// This level's figures, from `since` (its start).
+    fn level_report(&self, stop_reason: String, since: Instant) -> LevelReport {
+        let n_gamma = self.n_gamma() as f64;
+        LevelReport {
+            level: self.level,
+            gamma_vertices: self.n_gamma(),
+            shell_tets: self.shell.tets.len(),
+            iterations: self
+                .history
+                .iter()
+                .filter(|h| h.level == self.level)
+                .count(),
+            stop_reason,
+            clamped_fraction: count(&self.clamped) as f64 / n_gamma,
+            stopped_fraction: count(&self.stopped) as f64 / n_gamma,
+            seconds: since.elapsed().as_secs_f64(),
+        }
     }
 
     fn n_gamma(&self) -> usize {
@@ -541,6 +808,101 @@ impl<'a> WrapState<'a> {
         contacts.behind.iter().copied().chain(away).collect()
     }
 
+    /// A valid shell for a finer level's start: the carried shell, its
+    /// folding tets untangled by moving the nodes behind Γ and Γ's new
+    /// nodes off T_S; where tets still fold, the first layer is stood on Γ
+    /// along its normals (as every iteration does) and untangled again, a
+    /// few rounds. A lifted node (put on T_S from inside it) whose tets
+    /// still fold then goes back to its middle, free, and it starts again.
+    fn settle(&self, start: &mut Start) -> Result<Vec<Point3<f64>>> {
+        let (n_gamma, l) = (self.n_gamma(), &self.layout);
+        loop {
+            let movable: Vec<bool> = (0..l.shell.len())
+                .map(|v| match v < n_gamma {
+                    true => v >= start.new_from && !start.clamped[v],
+                    false => l.shell[v] < l.outer_shell,
+                })
+                .collect();
+            let mut stood = start.x.clone();
+            respace_columns(&mut stood, &self.nbrs, &self.sphere.triangles, l, false);
+            let (mut x, mut bad) = self.untangle(start.x.clone(), &movable);
+            for _ in 0..4 {
+                if bad.is_empty() {
+                    return Ok(x);
+                }
+                for &t in &bad {
+                    for v in self.shell.tets[t] {
+                        if l.shell[v] == 1 {
+                            x[v] = stood[v];
+                        }
+                    }
+                }
+                (x, bad) = self.untangle(x, &movable);
+            }
+            let mut folding = vec![false; n_gamma];
+            for &v in bad.iter().flat_map(|&t| &self.shell.tets[t]) {
+                if v < n_gamma {
+                    folding[v] = true;
+                }
+            }
+            let before = start.lifted.len();
+            start.lifted.retain(|&(v, middle)| {
+                if folding[v] {
+                    start.x[v] = middle;
+                    start.clamped[v] = false;
+                }
+                !folding[v]
+            });
+            if start.lifted.len() == before {
+                return Err(Error::Numerical(format!(
+                    "the wrap's shell folds when Γ is subdivided to level {} ({} tets); \
+                     start the wrap at a finer level (--start-level)",
+                    self.level,
+                    bad.len()
+                )));
+            }
+        }
+    }
+
+    /// `x` with the movable nodes near its folding tets (two rings of
+    /// tets about them) moved to unfold them (local optimisation of the
+    /// scaled Jacobian); the tets that still fold.
+    fn untangle(&self, x: Vec<Point3<f64>>, movable: &[bool]) -> (Vec<Point3<f64>>, Vec<usize>) {
+        let tets = &self.shell.tets;
+        let folding = |x: &[Point3<f64>]| -> Vec<usize> {
+            (0..tets.len())
+                .into_par_iter()
+                .filter(|&t| folds(x, &tets[t]))
+                .collect()
+        };
+        let bad = folding(&x);
+        if bad.is_empty() {
+            return (x, bad);
+        }
+        let mut near = vec![false; x.len()];
+        for &t in &bad {
+            for v in tets[t] {
+                near[v] = true;
+            }
+        }
+        for _ in 0..2 {
+            let ring: Vec<usize> = tets
+                .iter()
+                .filter(|t| t.iter().any(|&v| near[v]))
+                .flatten()
+                .copied()
+                .collect();
+            for v in ring {
+                near[v] = true;
+            }
+        }
+        let free: Vec<bool> = near.iter().zip(movable).map(|(&a, &b)| a && b).collect();
+        let mut m = TetMesh::new(x, tets.clone());
+        crate::mesh::smooth::improve_quality(&mut m, &free, 0.05, 100);
+        let bad = folding(&m.vertices);
+        (m.vertices, bad)
+    }
+
     /// The shell behind Γ for the moved Γ: put back on its columns where
     /// that keeps the shell valid; else the first layer alone; else left
     /// where the solution took it; else untangled by moving its inner nodes
@@ -663,6 +1025,7 @@ impl<'a> WrapState<'a> {
         let gamma = gamma_surface(&self.shell, &self.sphere);
         let rec = Iteration {
             iteration: k,
+            level: self.level,
             clamped_fraction: count(&self.clamped) as f64 / n_gamma,
             new_contacts,
             hausdorff: vertex_hausdorff(&gamma, &self.index, self.ts)?,
@@ -690,23 +1053,29 @@ impl<'a> WrapState<'a> {
         if n_clamped + count(&self.stopped) == n_gamma {
             return Some("every node of Γ is clamped or stopped".into());
         }
-        if self.stale >= self.opts.patience {
-            return Some(format!(
-                "{} iterations without a new contact",
-                self.opts.patience
-            ));
+        // A coarser level only starts the finer one: two idle iterations do.
+        let patience = match self.level < self.opts.resolution {
+            true => self.opts.patience.min(2),
+            false => self.opts.patience,
+        };
+        if self.stale >= patience {
+            return Some(format!("{patience} iterations without a new contact"));
         }
         None
     }
 
     /// Γ_k as the wrapped surface, with the report.
-    fn finish(self, stop_reason: String, t0: Instant) -> Result<Wrapped> {
+    fn finish(mut self, levels: Vec<LevelReport>, t0: Instant) -> Result<Wrapped> {
+        let t = Instant::now();
         let surface = gamma_surface(&self.shell, &self.sphere);
         let d = surface_distances(&surface, self.ts, self.diag / 400.0)?;
+        self.phases.finish_s = t.elapsed().as_secs_f64();
         let n_gamma = self.n_gamma();
         let report = WrapReport {
             iterations: self.history.len(),
-            stop_reason,
+            stop_reason: levels
+                .last()
+                .map_or(String::new(), |l| l.stop_reason.clone()),
             gamma_vertices: n_gamma,
             shell_tets: self.shell.tets.len(),
             clamped_fraction: count(&self.clamped) as f64 / n_gamma as f64,
@@ -719,6 +1088,7 @@ impl<'a> WrapState<'a> {
             min_scaled_jacobian: self.min_sj,
             seconds: t0.elapsed().as_secs_f64(),
             phases: self.phases,
+            levels,
             history: self.history,
         };
         Ok(Wrapped {
@@ -890,6 +1260,25 @@ fn respace_columns(
     });
 }
 
+/// The edge of the coarser icosphere whose middle each new vertex of the
+/// finer one is (`n_coarse` onwards): triangle i = [a, b, c] of the coarser
+/// level has children 4i = [a, ab, ca] and 4i+1 = [b, bc, ab]
+/// ([`generate::icosphere_levels`]).
+fn subdivided_edges(
+    coarse: &[[usize; 3]],
+    fine: &[[usize; 3]],
+    n_coarse: usize,
+) -> Vec<[usize; 2]> {
+    let mut edges = vec![[0, 0]; fine.len() / 2 + 2 - n_coarse];
+    for (i, &[a, b, c]) in coarse.iter().enumerate() {
+        let (c0, c1) = (fine[4 * i], fine[4 * i + 1]);
+        edges[c0[1] - n_coarse] = [a, b];
+        edges[c0[2] - n_coarse] = [c, a];
+        edges[c1[1] - n_coarse] = [b, c];
+    }
+    edges
+}
+
 /// Γ_k: the shell's inner nodes with the icosphere's (outward) triangles.
 fn gamma_surface(shell: &TetMesh, sphere: &TriMesh) -> TriMesh {
     TriMesh::new(
@@ -905,4 +1294,25 @@ fn vertex_hausdorff(gamma: &TriMesh, ts_index: &TriangleIndex, ts: &TriMesh) -> 
     let a = ts_index.farthest_distance(&gamma.vertices);
     let b = TriangleIndex::new(gamma)?.farthest_distance(&ts.vertices);
     Ok(a.max(b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each new vertex of the finer icosphere is the middle of the edge
+    /// `subdivided_edges` names (its direction: the normalised sum).
+    #[test]
+    fn subdivided_edges_name_the_edge_each_new_vertex_halves() {
+        let (v, tris) = generate::icosphere_levels(3);
+        for level in 1..=3 {
+            let n_coarse = 10 * (1 << (2 * (level - 1))) + 2;
+            let edges = subdivided_edges(&tris[level - 1], &tris[level], n_coarse);
+            assert_eq!(n_coarse + edges.len(), 10 * (1 << (2 * level)) + 2);
+            for (k, [a, b]) in edges.iter().enumerate() {
+                let m = (v[*a].coords + v[*b].coords).normalize();
+                assert!((v[n_coarse + k].coords - m).norm() < 1e-12, "{level} {k}");
+            }
+        }
+    }
 }
