@@ -922,6 +922,30 @@ fn values_outside_their_meaning_are_refused() {
             ],
             "at least 1",
         ),
+        (
+            vec![
+                "wrap",
+                "--input",
+                s(&tet),
+                "--start-level",
+                "0",
+                "--out",
+                s(&wrapped),
+            ],
+            "outside [2, resolution 5]",
+        ),
+        (
+            vec![
+                "wrap",
+                "--input",
+                s(&tet),
+                "--start-level",
+                "9",
+                "--out",
+                s(&wrapped),
+            ],
+            "start level 9",
+        ),
     ] {
         let (code, _, err) = run(&args);
         assert_eq!(code, 2, "{args:?}: {err}");

@@ -149,12 +149,11 @@ fn wrap(s: &mut String, r: &Report, out: &Path) {
     for c in &w.cases {
         let _ = writeln!(
             s,
-            "| {} | {} ({}) | {}{} | {:.1} ({:.1}) | {:.1} | {:.2} → {:.2}, {} | {:.2} | {} | {:.1} |",
+            "| {} | {} ({}) | {} | {:.1} ({:.1}) | {:.1} | {:.2} → {:.2}, {} | {:.2} | {} | {:.1} |",
             c.subject,
             c.resolution,
             c.gamma_vertices,
             c.iterations,
-            c.levels,
             100.0 * c.clamped_fraction,
             100.0 * c.clean.clamped_fraction_outside,
             100.0 * c.stopped_fraction,

@@ -15,8 +15,6 @@ pub struct WrapCase {
     pub gamma_vertices: usize,
     pub shell_tets: usize,
     pub iterations: usize,
-    /// Coarse to fine: " (levels 3 → 4 → 5: …)"; empty for one level.
-    pub levels: String,
     pub stop_reason: String,
     pub clamped_fraction: f64,
     pub stopped_fraction: f64,
@@ -128,10 +126,6 @@ pub fn wrap_stage(
             gamma_vertices: r.gamma_vertices,
             shell_tets: r.shell_tets,
             iterations: r.iterations,
-            levels: match r.levels.len() > 1 {
-                true => format!(" ({})", wrap::levels_text(&r.levels)),
-                false => String::new(),
-            },
             stop_reason: r.stop_reason.clone(),
             clamped_fraction: r.clamped_fraction,
             stopped_fraction: r.stopped_fraction,

@@ -41,6 +41,9 @@
 //! iteration is `solve_deflation` (eq. 2.1 on Ω_k), `advance` (per trial
 //! step: `trial_move`, `contacts`, `hole_rules`, `make_valid`; halvings,
 //! then `fold_back`), `commit` (Ω_{k+1}), `record` and `stopping_rule`.
+//! Coarse to fine (`start_level`, experimental): each level's iterations
+//! are `iterate`; `refine` subdivides Γ and carries the shell to the next
+//! level (`carry`), made valid by `settle`.
 
 use crate::error::{Error, Result};
 use crate::fem::{loads, Dirichlet, Elasticity, Material};
@@ -61,7 +64,9 @@ pub struct WrapOptions {
     /// Coarse to fine: the wrap starts on an icosphere of this level, and
     /// each time it stops (after two idle iterations at a coarser level) Γ
     /// is subdivided and the wrap goes on one level finer, up to
-    /// `resolution`. None (or a level ≥ `resolution`): one level.
+    /// `resolution`. None (or `resolution`): one level; 2 ≤ level ≤
+    /// `resolution` (below 2 the first sphere's faces can cut through the
+    /// input). Each level runs up to `max_iterations`.
     /// Experimental, not the default: on the phantom's scans from level 3
     /// it is 5× faster at level 5 but parts of the wrap end up to 17 mm
     /// off the skull (one level: ≤ 2.3 mm); on the real scan it is no
@@ -113,6 +118,20 @@ impl WrapOptions {
             return Err(Error::input(
                 "iterations and patience must be at least 1 (with 0 the starting sphere is returned unwrapped)",
             ));
+        }
+        if self.resolution == 0 {
+            return Err(Error::input(
+                "resolution 0 (an icosahedron) is too coarse for the shell: use 1 or more (default 5)",
+            ));
+        }
+        if let Some(l) = self.start_level {
+            if l < 2 || l > self.resolution {
+                return Err(Error::input(format!(
+                    "start level {l} is outside [2, resolution {}]: below level 2 the first sphere's \
+                     faces can cut through the input",
+                    self.resolution
+                )));
+            }
         }
         if self.resolution > 7 {
             return Err(Error::input(format!(
@@ -192,11 +211,13 @@ pub struct LevelReport {
     pub stop_reason: String,
     pub clamped_fraction: f64,
     pub stopped_fraction: f64,
-    /// Its iterations, and the refinement that started it.
+    /// Its iterations (the refinement that started it is in
+    /// [`Phases::setup_s`]).
     pub seconds: f64,
 }
 
-/// Seconds per phase of the iterations (see the module's steps), and the
+/// Seconds per phase (see the module's steps): each level's set-up, the
+/// iterations' phases summed over every level, and the final distances; and the
 /// trial moves `advance` made (one per halving of the step, and one more
 /// when the step is doubled back up).
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
@@ -591,8 +612,9 @@ impl<'a> WrapState<'a> {
     }
 
     /// This shell with the nodes behind Γ moved to raise its worst tets'
-    /// quality (the deformation it carries to the finer level is then
-    /// smoother; the elastic problem on Ω_k never read them).
+    /// quality: the deformation it carries to the finer level is then
+    /// smoother (they are not on Γ, so only the stiffness, not the
+    /// configuration, depends on where they are).
     fn smooth_behind_gamma(&mut self) {
         let l = &self.layout;
         let inner: Vec<bool> = (0..l.shell.len())
@@ -826,9 +848,12 @@ impl<'a> WrapState<'a> {
             let mut stood = start.x.clone();
             respace_columns(&mut stood, &self.nbrs, &self.sphere.triangles, l, false);
             let (mut x, mut bad) = self.untangle(start.x.clone(), &movable);
-            for _ in 0..4 {
+            for round in 0..=4 {
                 if bad.is_empty() {
                     return Ok(x);
+                }
+                if round == 4 {
+                    break;
                 }
                 for &t in &bad {
                     for v in self.shell.tets[t] {
