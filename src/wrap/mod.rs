@@ -330,7 +330,7 @@ pub fn wrap(
     check_input(ts)?;
     opts.check()?;
     let target = Target::new(ts, opts)?;
-    let mut w = WrapState::new(&target, opts, opts.first_level(), None)?;
+    let mut w = WrapState::new(&target, opts, target.graded(opts.first_level()), None)?;
     w.phases.setup_s += t0.elapsed().as_secs_f64();
     let mut levels = Vec::new();
     loop {
@@ -364,6 +364,12 @@ struct Target<'a> {
 }
 
 impl<'a> Target<'a> {
+    /// The graded shell of `level` between Γ0 and Γ̄0.
+    fn graded(&self, level: usize) -> generate::GradedShell {
+        let coarsenings = level - self.outer_level;
+        generate::graded_shell(self.centre, self.r, self.big_r, level, coarsenings)
+    }
+
     fn new(ts: &'a TriMesh, opts: &WrapOptions) -> Result<Self> {
         let (lo, hi) = ts.bounds().expect("checked");
         let centre = nalgebra::center(&lo, &hi);
@@ -475,11 +481,10 @@ impl<'a> WrapState<'a> {
     fn new(
         target: &'a Target<'a>,
         opts: &'a WrapOptions,
-        level: usize,
+        graded: generate::GradedShell,
         start: Option<Start>,
     ) -> Result<Self> {
-        let (big_r, coarsenings) = (target.big_r, level - target.outer_level);
-        let graded = generate::graded_shell(target.centre, target.r, big_r, level, coarsenings);
+        let (big_r, level) = (target.big_r, graded.levels[0]);
         let shell = graded.mesh.clone();
         let sphere = generate::icosphere(level);
         let (n_gamma, n) = (sphere.vertices.len(), shell.vertices.len());
@@ -589,13 +594,7 @@ impl<'a> WrapState<'a> {
             clamped.push(hit.is_some());
             stopped.push(stop);
         }
-        let fine = generate::graded_shell(
-            self.target.centre,
-            self.target.r,
-            self.target.big_r,
-            level,
-            level - self.target.outer_level,
-        );
+        let fine = self.target.graded(level);
         let mut x = self.carry(&fine.mesh.vertices)?;
         x[..gamma.len()].copy_from_slice(&gamma);
         let start = Start {
@@ -605,7 +604,7 @@ impl<'a> WrapState<'a> {
             clamped,
             stopped,
         };
-        let mut next = WrapState::new(self.target, self.opts, level, Some(start))?;
+        let mut next = WrapState::new(self.target, self.opts, fine, Some(start))?;
         next.history = self.history;
         next.phases = self.phases;
         Ok(next)
@@ -616,10 +615,7 @@ impl<'a> WrapState<'a> {
     /// smoother (they are not on Γ, so only the stiffness, not the
     /// configuration, depends on where they are).
     fn smooth_behind_gamma(&mut self) {
-        let l = &self.layout;
-        let inner: Vec<bool> = (0..l.shell.len())
-            .map(|v| l.shell[v] > 0 && l.shell[v] < l.outer_shell)
-            .collect();
+        let inner = self.layout.behind_gamma();
         crate::mesh::smooth::improve_quality(&mut self.shell, &inner, 0.3, 30);
     }
 
@@ -956,10 +952,7 @@ impl<'a> WrapState<'a> {
             return Ok(x);
         }
         let mut untangled = TetMesh::new(x, tets.clone());
-        let l = &self.layout;
-        let inner: Vec<bool> = (0..l.shell.len())
-            .map(|v| l.shell[v] > 0 && l.shell[v] < l.outer_shell)
-            .collect();
+        let inner = self.layout.behind_gamma();
         crate::mesh::smooth::improve_quality(&mut untangled, &inner, 0.05, 20);
         if valid(&untangled.vertices) {
             Ok(untangled.vertices)
@@ -1215,6 +1208,14 @@ struct Layout {
 }
 
 impl Layout {
+    /// The nodes behind Γ: neither on Γ nor on the clamped outer sphere.
+    fn behind_gamma(&self) -> Vec<bool> {
+        self.shell
+            .iter()
+            .map(|&j| j > 0 && j < self.outer_shell)
+            .collect()
+    }
+
     fn new(
         graded: &generate::GradedShell,
         sphere: &TriMesh,
