@@ -28,7 +28,7 @@ fn coarse() -> LooOptions {
         skull: SkullOptions {
             divisions: 60.0,
             max_iterations: 60,
-            stop_error: 0.02,
+            ..Default::default()
         },
         ..Default::default()
     }
@@ -201,6 +201,25 @@ fn masque(args: &[&str]) -> (i32, String) {
         o.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&o.stderr).into(),
     )
+}
+
+/// `templates` checks every subject it will match before it matches any:
+/// the last subject's face copied from another is refused with nothing
+/// computed (the matching of the subject before it not started).
+#[test]
+fn templates_check_every_subject_before_matching() {
+    let dir = tempfile::tempdir().unwrap();
+    let members = database(&dir.path().join("db"), 3);
+    std::fs::copy(&members.list[1].face, &members.list[2].face).unwrap();
+    let cache = Cache::new(&dir.path().join("c")).unwrap();
+    let r = Templates::build(&members, "S00", None, &coarse().templates, &cache, &|_| {});
+    let err = r.err().expect("a copied face is refused").to_string();
+    assert!(err.contains("S02") && err.contains("disagree"), "{err}");
+    assert_eq!(
+        cache.counts(),
+        (0, 0),
+        "no matching computed before the refusal"
+    );
 }
 
 /// Bad databases and inputs: a clear error naming the file, exit 2, and no
@@ -493,12 +512,12 @@ fn aligned_skulls_keep_their_own_size() {
         &|_| {},
     )
     .unwrap();
-    let how = aligned.units.clone().unwrap();
+    let how = aligned.alignment.as_ref().unwrap().units.clone();
     assert!(how.starts_with("cm"), "{how}");
-    let scale = aligned.alignment.unwrap().scale;
+    let scale = aligned.alignment.as_ref().unwrap().mm_per_unit();
     assert!((scale / 10.0 - 1.0).abs() < 1e-9, "{scale}");
     // Both predictions are as close to the subject's true face (in mm);
-    // scaled to the reference's size, the tissue came back thicker.
+    // scaled to the reference's size and back, the tissue depths scale with it.
     let truth =
         masque::craniofacial::database::face_of(&members.get("S02").unwrap().read_mask().unwrap())
             .surface;
@@ -536,6 +555,9 @@ fn aligned_skulls_keep_their_own_size() {
     println!(
         "D(pred -> true): plain {dp:.4}, aligned {da:.4}, at the reference's size {dr:.4} ({how})"
     );
-    assert!((da - dp).abs() < 0.1 * dp, "{da} vs {dp}");
-    assert!(dr > da, "{dr} vs {da}");
+    // Matched and transported at the reference's size with the depths kept
+    // (OwnSize), the aligned prediction is no worse than the plain one (which
+    // bridges the 3 % size difference elastically: 0.886 against 0.777).
+    assert!(da < 1.05 * dp, "{da} vs {dp}");
+    assert!(dr > 1.1 * da, "{dr} vs {da}");
 }

@@ -205,8 +205,8 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
     if a.json {
         return super::print_json(&rep);
     }
-    if let Some(u) = rep.units {
-        println!("units: {u}");
+    if let Some(a) = rep.alignment {
+        println!("units: {}", a.units);
     }
     println!(
         "predicted face from {} templates (reference {}); skull matching error {:.4} (reference units); spread (input units) mean {:.4e}, max {:.4e}; wrote {}",

@@ -164,6 +164,12 @@ impl Cache {
         format!("{name}_{}", &key[..16.min(key.len())])
     }
 
+    /// Whether the unit `name` is stored whole with `key` ([`Cache::unit`]
+    /// would read it back).
+    pub fn has(&self, name: &str, key: &Key) -> bool {
+        self.read::<serde_json::Value>(name, &key.hex()).is_some()
+    }
+
     /// A stored unit with this key, whole (None for absent, stale or torn).
     fn read<M: DeserializeOwned>(&self, name: &str, key: &str) -> Option<(M, Vec<f64>)> {
         let stem = Self::stem(name, key);

@@ -53,6 +53,24 @@ impl MatchInfo {
     }
 }
 
+/// The options a cached matching runs with and its full key: `key` with
+/// the options added. What is kept does not use the boundary measure: it is
+/// never computed there, and not part of the key.
+fn unit_key(key: Key, onto: &OntoOptions) -> (OntoOptions, Key) {
+    let onto = OntoOptions {
+        measure: false,
+        ..onto.clone()
+    };
+    // The ICP's starts screened on a subsample (`IcpOptions::screen_points`).
+    let key = key.with(&format!("{onto:?}")).with("icp: screened starts");
+    (onto, key)
+}
+
+/// Whether [`cached_match`] with these arguments would read its unit back.
+pub fn is_cached(name: &str, key: Key, onto: &OntoOptions, cache: &Cache) -> bool {
+    cache.has(name, &unit_key(key, onto).1)
+}
+
 /// The matching of `start` onto the domain and boundary surfaces that
 /// `target` gives (read only when the unit must be computed), as cache unit
 /// `name`. `key` names the start and the target; the options `onto` are
@@ -66,14 +84,8 @@ pub fn cached_match(
     cache: &Cache,
     target: impl FnOnce() -> Result<(Domain, TriMesh)>,
 ) -> Result<(MatchInfo, Vec<Vector3<f64>>)> {
-    // What is kept does not use the boundary measure: never computed here,
-    // and not part of the key.
-    let onto = &OntoOptions {
-        measure: false,
-        ..onto.clone()
-    };
-    // The ICP's starts screened on a subsample (`IcpOptions::screen_points`).
-    let key = key.with(&format!("{onto:?}")).with("icp: screened starts");
+    let (onto, key) = unit_key(key, onto);
+    let onto = &onto;
     let (info, values) = cache.unit(name, &key, || {
         let (domain, surfaces) = target()?;
         let sm = match_onto(start, &domain, &surfaces, onto, &|_| {})?;

@@ -390,10 +390,8 @@ pub struct Reconstruction {
     pub skull_in_reference_frame: TriMesh,
     pub reference: String,
     pub skull: MatchInfo,
-    /// The similarity that took the input skull to the reference's frame (with `align`).
-    pub alignment: Option<Similarity>,
-    /// How its units were decided (with `align`).
-    pub units: Option<String>,
+    /// How the input skull was brought to the reference's frame (with `align`).
+    pub alignment: Option<Alignment>,
     pub skull_discrepancy: Vec<(String, f64)>,
     /// With `--bmi`: the BMI given and the database's least and greatest.
     pub bmi: Option<(f64, f64, f64)>,
@@ -430,13 +428,14 @@ pub fn reconstruct(
             })?
             .surface;
     }
-    // The unknown skull in the reference's frame.
-    let (alignment, units) = if opts.align {
-        let (a, units) = align_skull(&skull, &ref_skull, opts.units)?;
-        a.apply_all(&mut skull.vertices);
-        (Some(a), Some(units))
+    // The unknown skull at the reference's size and pose: where it is
+    // matched and the templates are transported.
+    let alignment = if opts.align {
+        let a = align_skull(&skull, &ref_skull, opts.units)?;
+        a.to_reference.apply_all(&mut skull.vertices);
+        Some(a)
     } else {
-        (None, None)
+        None
     };
     check_near(&skull, &ref_skull)?;
     let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
@@ -456,7 +455,17 @@ pub fn reconstruct(
     )?;
     let n = r.templates.info.len();
     let jobs: Vec<(usize, usize)> = (0..n).map(|i| (i, 0)).collect();
-    let transported = transport_faces(&r, &jobs, std::slice::from_ref(&target), cache, say)?;
+    let mut transported = transport_faces(&r, &jobs, std::slice::from_ref(&target), cache, say)?;
+    // The skull's own size: its tissue depths kept in millimetres.
+    let own_size = match &alignment {
+        Some(a) if a.size != 1.0 => Some(OwnSize::new(&r, &skull, &target.targets, a.size)?),
+        _ => None,
+    };
+    if let Some(o) = &own_size {
+        for t in &mut transported {
+            o.keep_depths(&mut t.face);
+        }
+    }
     let mut skull_d = Vec::new();
     let index = crate::geometry::TriangleIndex::new(&skull)?;
     for m in &members.list {
@@ -468,17 +477,26 @@ pub fn reconstruct(
     let d: Vec<f64> = skull_d.iter().map(|x| x.1).collect();
     let w = opts.weighting.weights(&d, &bmi)?;
     let mut prediction = Prediction::mean(transported, &w);
-    // What is rendered: the face and its spread in the reference's frame and units.
-    let face_in_reference_frame = prediction.face.clone();
+    // What is rendered: the face and its skull in the reference's pose, in
+    // millimetres, at the skull's own size.
+    let mut face_in_reference_frame = prediction.face.clone();
+    if let Some(o) = &own_size {
+        o.to_own_size(&mut face_in_reference_frame.vertices);
+        o.to_own_size(&mut skull.vertices);
+        let spread: Vec<f64> = prediction.spread.iter().map(|s| s * o.size).collect();
+        face_in_reference_frame
+            .data
+            .set_point(DataArray::scalars("spread", spread));
+    }
     if let Some(a) = &alignment {
-        let inv = inverse(a);
+        let inv = inverse(&a.to_reference);
         for f in std::iter::once(&mut prediction.face)
             .chain(prediction.transported.iter_mut().map(|t| &mut t.face))
         {
             inv.apply_all(&mut f.vertices);
         }
         for s in &mut prediction.spread {
-            *s /= a.scale;
+            *s /= a.to_reference.scale;
         }
         prediction
             .face
@@ -489,7 +507,6 @@ pub fn reconstruct(
         prediction,
         face_in_reference_frame,
         skull_in_reference_frame: skull,
-        units,
         reference,
         skull: target.info,
         alignment,
@@ -505,56 +522,117 @@ pub fn reconstruct(
     })
 }
 
-/// The similarity that takes `skull` into the reference's frame: pose by
-/// similarity ICP, then its scale replaced by the units' ([`Units`]) and
-/// the pose refined rigidly at that scale (about the skull's centroid, so
-/// that a changed scale does not move it).
-fn align_skull(skull: &TriMesh, reference: &TriMesh, units: Units) -> Result<(Similarity, String)> {
-    let icp = |moving: &TriMesh, scale: bool| {
-        align(
-            moving,
-            reference,
-            IcpOptions {
-                scale,
-                ..Default::default()
-            },
-        )
-        .map(|r| r.transform)
-    };
-    let first = icp(skull, true)?;
-    let (mm, how) = units.resolve(first.scale);
-    if mm == first.scale {
-        return Ok((first, how));
-    }
-    let n = skull.vertices.len().max(1) as f64;
-    let c = Point3::from(
-        skull
-            .vertices
-            .iter()
-            .map(|p| p.coords)
-            .sum::<Vector3<f64>>()
-            / n,
-    );
-    let r = first.matrix();
-    let t = first.apply(&c).coords - r * c.coords * mm;
-    let sized = Similarity {
-        scale: mm,
-        translation: [t.x, t.y, t.z],
-        ..first
-    };
-    let mut moved = skull.clone();
-    sized.apply_all(&mut moved.vertices);
-    Ok((compose(&sized, &icp(&moved, false)?), how))
+/// How an unknown skull was brought into the reference's frame (`--align`).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Alignment {
+    /// The similarity ICP onto the reference skull: the skull at the
+    /// reference's size and pose, where it is matched and the templates are
+    /// transported (a transport is equivariant under similarities, and the
+    /// skull matching then bridges shape, not size).
+    pub to_reference: Similarity,
+    /// The skull's own size over the reference's, from its units ([`Units`]; 1
+    /// with `Units::Reference`). The prediction keeps the templates' tissue
+    /// depths in millimetres on a skull of this size ([`OwnSize`]).
+    pub size: f64,
+    /// How the units were decided.
+    pub units: String,
 }
 
-/// `a` then `b`: x ↦ b(a(x)).
-pub fn compose(a: &Similarity, b: &Similarity) -> Similarity {
-    let r = b.matrix() * a.matrix();
-    let t = b.matrix() * Vector3::from(a.translation) * b.scale + Vector3::from(b.translation);
-    Similarity {
-        rotation: std::array::from_fn(|i| std::array::from_fn(|j| r[(i, j)])),
-        translation: [t.x, t.y, t.z],
-        scale: a.scale * b.scale,
+impl Alignment {
+    /// Millimetres per unit of the input skull.
+    pub fn mm_per_unit(&self) -> f64 {
+        self.to_reference.scale * self.size
+    }
+}
+
+/// The similarity ICP of `skull` onto the reference skull, and the skull's
+/// own size from its units ([`Units::resolve`]). (The ICP the other way,
+/// the reference onto the skull, inverted, was tried on the real scan: it
+/// pitched the skull 14° further, the skull matching from there came 0.56 mm
+/// close instead of 2.07, but by moving the reference's chin ~30 mm, which
+/// the linear transports could not follow: 18,398 inverted tets against 58,
+/// and a crumpled lower face.)
+fn align_skull(skull: &TriMesh, reference: &TriMesh, units: Units) -> Result<Alignment> {
+    let to_reference = align(
+        skull,
+        reference,
+        IcpOptions {
+            scale: true,
+            ..Default::default()
+        },
+    )?
+    .transform;
+    let (mm, how) = units.resolve(to_reference.scale);
+    Ok(Alignment {
+        size: mm / to_reference.scale,
+        to_reference,
+        units: how,
+    })
+}
+
+/// A skull of its own size k (× the reference's) seen at the reference's
+/// size: its bone scaled by 1/k, but its tissue as deep in millimetres as
+/// the templates'. In that frame a transported face p over the bone is
+/// mapped to the face on the skull scaled by 1/k with depths kept:
+///
+///   T(p) = c + (p + δ(p) − c) / k,
+///
+/// where δ is the dilation (k − 1)(y − c) of the skull nodes y, carried to
+/// the face by the harmonic extension over the mask ([`crate::mesh::harmonic`]:
+/// each face vertex moves as the bone beneath it). On the bone T(p) = p; a
+/// vertex d above it ends d/k above it, which is d at the skull's own size.
+/// The centre c (the skull's centroid) drops out.
+pub struct OwnSize {
+    size: f64,
+    centre: Point3<f64>,
+    /// δ at each face vertex.
+    delta: Vec<Vector3<f64>>,
+}
+
+impl OwnSize {
+    /// From the reference's mask, the unknown skull at the reference's size
+    /// and the mask's skull nodes' targets on it.
+    pub fn new(r: &Reference, skull: &TriMesh, targets: &[Point3<f64>], size: f64) -> Result<Self> {
+        let n = skull.vertices.len().max(1) as f64;
+        let centre = Point3::from(
+            skull
+                .vertices
+                .iter()
+                .map(|p| p.coords)
+                .sum::<Vector3<f64>>()
+                / n,
+        );
+        let dilation: Vec<Vector3<f64>> = targets
+            .iter()
+            .map(|y| (y - centre) * (size - 1.0))
+            .collect();
+        let mesh = &r.templates.mesh;
+        let all = crate::mesh::harmonic::extend(
+            mesh.vertices.len(),
+            &mesh.tets,
+            &r.skull.mask,
+            &dilation,
+        )?;
+        Ok(OwnSize {
+            size,
+            centre,
+            delta: r.face.to_volume.iter().map(|&v| all[v]).collect(),
+        })
+    }
+
+    /// T on a face of the reference's face connectivity.
+    pub fn keep_depths(&self, face: &mut TriMesh) {
+        for (p, d) in face.vertices.iter_mut().zip(&self.delta) {
+            *p = self.centre + (*p + d - self.centre) / self.size;
+        }
+    }
+
+    /// The scaling x ↦ c + k (x − c) from the reference's size to the skull's
+    /// own (lengths, the spread among them, scale by k).
+    pub fn to_own_size(&self, points: &mut [Point3<f64>]) {
+        for p in points {
+            *p = self.centre + (*p - self.centre) * self.size;
+        }
     }
 }
 
@@ -599,8 +677,7 @@ pub struct ReconstructReport<'a> {
     pub skull_matching: &'a MatchInfo,
     /// D(S_i → unknown skull) per database skull.
     pub skull_discrepancy: &'a [(String, f64)],
-    pub alignment: Option<Similarity>,
-    pub units: Option<&'a str>,
+    pub alignment: Option<&'a Alignment>,
     pub inverted_tets: usize,
     /// What makes this prediction doubtful (see [`Reconstruction::warnings`]).
     pub warnings: Vec<String>,
@@ -660,8 +737,7 @@ impl Reconstruction {
             weights: &self.prediction.weights,
             skull_matching: &self.skull,
             skull_discrepancy: &self.skull_discrepancy,
-            alignment: self.alignment,
-            units: self.units.as_deref(),
+            alignment: self.alignment.as_ref(),
             warnings: self.warnings(),
             inverted_tets: self.prediction.transported.iter().map(|t| t.inverted).sum(),
             spread_mean: s.iter().sum::<f64>() / s.len().max(1) as f64,

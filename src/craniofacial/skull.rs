@@ -78,6 +78,12 @@ pub struct SkullOptions {
     pub max_iterations: usize,
     /// Stop below this fraction of the grid spacing (`MatchOptions::stop_error`).
     pub stop_error: f64,
+    /// Refactorise on Ω_k every this many steps (`MatchOptions::refactor_every`;
+    /// 0: the fixed metric). The updated metric reaches the same skull on
+    /// the phantom's pairs (D 0.0613 / 0.0622 both, S00 onto S07, +2.3 s) and
+    /// a scanned skull unlike the reference where the fixed one stalls (the
+    /// real scan: boundary error 1.7 → 0.46 mm, Hausdorff 35 → 23 mm).
+    pub refactor_every: usize,
 }
 
 impl Default for SkullOptions {
@@ -86,6 +92,7 @@ impl Default for SkullOptions {
             divisions: 150.0,
             max_iterations: 120,
             stop_error: 0.02,
+            refactor_every: 10,
         }
     }
 }
@@ -113,6 +120,7 @@ pub fn match_skull(
         matching: MatchOptions {
             max_iterations: opts.max_iterations,
             stop_error: opts.stop_error,
+            refactor_every: opts.refactor_every,
             ..Default::default()
         },
         spacing: GridSpacing::Divisions(opts.divisions),

@@ -6,7 +6,7 @@
 
 use super::cache::{file_hash, Cache, Key};
 use super::database::{Member, Members};
-use super::matched::{cached_match, MatchInfo};
+use super::matched::{cached_match, is_cached, MatchInfo};
 use crate::error::{Error, Result};
 use crate::geometry::Domain;
 use crate::matching::{concatenate, GridSpacing, MatchOptions, OntoOptions};
@@ -101,6 +101,7 @@ impl Templates {
             .iter()
             .filter(|m| only.is_none_or(|o| o.contains(&m.id)))
             .collect();
+        check_uncached(&chosen, reference, &ref_hash, opts, cache)?;
         // The matchings a few at a time (`units`); the reference's own is the identity.
         let done = super::units::each(chosen.len(), |n| {
             let m = chosen[n];
@@ -212,16 +213,32 @@ impl Templates {
     }
 }
 
-/// The matching of `reference` onto member `m`'s mask domain, through the
-/// cache, and whether it was computed (not read back).
-fn template_matching(
-    reference: &TetMesh,
+/// Check every subject whose matching is not in the cache before any is
+/// computed ([`Member::check_consistent`]): a bad file stops the run before
+/// it starts, not after the matchings before it.
+fn check_uncached(
+    chosen: &[&Member],
+    reference: &str,
+    ref_hash: &str,
+    opts: &TemplateOptions,
+    cache: &Cache,
+) -> Result<()> {
+    for m in chosen.iter().filter(|m| m.id != reference) {
+        let (name, key, onto) = template_unit(ref_hash, m, opts)?;
+        if !is_cached(&name, key, &onto, cache) {
+            m.check_consistent(&m.read_mask()?, &m.read_skull()?, &m.read_face()?)?;
+        }
+    }
+    Ok(())
+}
+
+/// The cache unit of the matching of the reference (mask file hash
+/// `ref_hash`) onto member `m`: its name, key and options.
+fn template_unit(
     ref_hash: &str,
     m: &Member,
     opts: &TemplateOptions,
-    cache: &Cache,
-) -> Result<(TemplateInfo, Vec<Vector3<f64>>, bool)> {
-    let computed = std::sync::atomic::AtomicBool::new(false);
+) -> Result<(String, Key, OntoOptions)> {
     let onto = OntoOptions {
         matching: MatchOptions {
             exclude_patches: vec![labels::EARS, labels::RIM],
@@ -236,21 +253,28 @@ fn template_matching(
     let key = Key::new("template matching")
         .with(ref_hash)
         .with(&m.target_hash()?);
-    let (matching, u) = cached_match(
-        &format!("template_{}", m.id),
-        key,
-        reference,
-        &onto,
-        cache,
-        || {
-            computed.store(true, std::sync::atomic::Ordering::Relaxed);
-            let (face, skull) = (m.read_face()?, m.read_skull()?);
-            m.check_consistent(&m.read_mask()?, &skull, &face)?;
-            let domain = Domain::between(m.face_distance()?, m.skull_distance()?)
-                .map_err(|e| e.in_file(&m.face))?;
-            Ok((domain, concatenate(&[&face, &skull])))
-        },
-    )?;
+    Ok((format!("template_{}", m.id), key, onto))
+}
+
+/// The matching of `reference` onto member `m`'s mask domain, through the
+/// cache, and whether it was computed (not read back).
+fn template_matching(
+    reference: &TetMesh,
+    ref_hash: &str,
+    m: &Member,
+    opts: &TemplateOptions,
+    cache: &Cache,
+) -> Result<(TemplateInfo, Vec<Vector3<f64>>, bool)> {
+    let computed = std::sync::atomic::AtomicBool::new(false);
+    let (name, key, onto) = template_unit(ref_hash, m, opts)?;
+    let (matching, u) = cached_match(&name, key, reference, &onto, cache, || {
+        computed.store(true, std::sync::atomic::Ordering::Relaxed);
+        // (`check_uncached` has checked the subject's files.)
+        let (face, skull) = (m.read_face()?, m.read_skull()?);
+        let domain = Domain::between(m.face_distance()?, m.skull_distance()?)
+            .map_err(|e| e.in_file(&m.face))?;
+        Ok((domain, concatenate(&[&face, &skull])))
+    })?;
     let info = TemplateInfo {
         id: m.id.clone(),
         bmi: m.bmi,

@@ -8,6 +8,7 @@
 pub mod crack;
 mod data;
 pub mod generate;
+pub mod harmonic;
 pub mod labels;
 pub mod locate;
 pub mod quality;
