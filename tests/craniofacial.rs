@@ -422,7 +422,7 @@ fn an_aligned_matching_displaces_the_start_itself() {
         },
         spacing: GridSpacing::Absolute(0.3),
         align: true,
-        measure: false,
+        ..Default::default()
     };
     let (info, u) = cached_match("ball", Key::new("test"), &start, &onto, &cache, || {
         let sd = SignedDistance::new(&target, SignMethod::Pseudonormal)?;
@@ -514,7 +514,7 @@ fn aligned_skulls_keep_their_own_size() {
     .unwrap();
     let how = aligned.alignment.as_ref().unwrap().units.clone();
     assert!(how.starts_with("cm"), "{how}");
-    let scale = aligned.alignment.as_ref().unwrap().mm_per_unit();
+    let scale = aligned.alignment.as_ref().unwrap().mm_per_unit;
     assert!((scale / 10.0 - 1.0).abs() < 1e-9, "{scale}");
     // Both predictions are as close to the subject's true face (in mm);
     // scaled to the reference's size and back, the tissue depths scale with it.

@@ -96,7 +96,7 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
     // 2.66 → 2.66, exit 0.
     {
         use masque::geometry::{Domain, SignMethod, SignedDistance};
-        use masque::matching::{match_shape, target_grid, GridSpacing, MatchOptions};
+        use masque::matching::{match_shape, target_grid, GridSpacing, MatchOptions, Reach};
         let s1 = &db.subject[1];
         let surface = |rel: &str| {
             let mut m = masque::io::read_surface(&db.path(rel)).unwrap();
@@ -104,7 +104,7 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
             SignedDistance::new(&m, SignMethod::Pseudonormal).unwrap()
         };
         let dom = Domain::between(surface(&s1.face), surface(&s1.skull)).unwrap();
-        let grid = target_grid(&dom, &mask, GridSpacing::Divisions(150.0)).unwrap();
+        let grid = target_grid(&dom, &mask, GridSpacing::Divisions(150.0), Reach::Local).unwrap();
         let skull_out = MatchOptions {
             exclude_patches: vec![masque::mesh::labels::SKULL],
             max_iterations: 20,

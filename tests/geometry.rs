@@ -1,4 +1,5 @@
 //! Geometry queries against brute force and analytic answers.
+use masque::geometry::banded::Band;
 use masque::geometry::triangle::{closest_point_on_triangle, segment_triangle};
 use masque::geometry::{
     surface_distances, Domain, Grid, SignMethod, SignedDistance, TriangleIndex,
@@ -252,7 +253,7 @@ fn a_banded_grid_is_exact_in_its_band_and_cheaper() {
     let dense = Grid::sample(&f, &lo, &hi, 0.5, 12.0).unwrap();
     let n_dense = count.swap(0, Ordering::Relaxed);
     let band = 2.0;
-    let banded = Grid::sample_banded(&f, &lo, &hi, 0.5, 12.0, band).unwrap();
+    let banded = Grid::sample_banded(&f, &lo, &hi, 0.5, 12.0, &Band::uniform(band)).unwrap();
     let n_banded = count.load(Ordering::Relaxed);
     assert_eq!((banded.dims, banded.origin), (dense.dims, dense.origin));
     let (mut in_band, mut worst_far) = (0, 0.0f64);
@@ -283,7 +284,7 @@ fn a_banded_grid_is_exact_in_its_band_and_cheaper() {
         "{n_banded} exact evaluations of {n_dense}"
     );
     // An infinite band is the dense grid.
-    let all = Grid::sample_banded(&f, &lo, &hi, 0.5, 12.0, f64::INFINITY).unwrap();
+    let all = Grid::sample_banded(&f, &lo, &hi, 0.5, 12.0, &Band::uniform(f64::INFINITY)).unwrap();
     assert_eq!(all.values, dense.values);
 }
 
@@ -641,4 +642,42 @@ fn an_inward_surface_is_taken_turned_outward() {
     assert!(m.orient_outward());
     assert!(!m.orient_outward());
     assert!(m.signed_volume() > 0.0);
+}
+
+/// A band of balls: every node inside a ball is exact (the dense grid's
+/// bits), and `Grid::exact` and `exact_at` say where.
+#[test]
+fn a_banded_grid_is_exact_inside_its_balls() {
+    let s = sphere(10.0, Point3::origin(), 4);
+    let sd = SignedDistance::new(&s, SignMethod::Pseudonormal).unwrap();
+    let (lo, hi) = s.bounds().unwrap();
+    let f = |p: &Point3<f64>| sd.distance(p);
+    let dense = Grid::sample(f, &lo, &hi, 0.5, 12.0).unwrap();
+    let ball = (Point3::new(0.0, 0.0, 16.0), 3.0);
+    let band = Band {
+        width: 1.0,
+        balls: vec![ball],
+    };
+    let g = Grid::sample_banded(f, &lo, &hi, 0.5, 12.0, &band).unwrap();
+    let exact = g.exact.as_ref().unwrap();
+    let [nx, ny, _] = g.dims;
+    let mut inside = 0;
+    for (i, (a, b)) in dense.values.iter().zip(&g.values).enumerate() {
+        let p = g.origin
+            + Vector3::new(
+                (i % nx) as f64,
+                ((i / nx) % ny) as f64,
+                (i / (nx * ny)) as f64,
+            ) * 0.5;
+        if (p - ball.0).norm() <= ball.1 || a.abs() <= 1.0 {
+            assert_eq!(a.to_bits(), b.to_bits(), "{p}: {a} vs {b}");
+            assert!(exact[i], "{p}");
+            inside += 1;
+        }
+        if exact[i] {
+            assert_eq!(a.to_bits(), b.to_bits(), "{p}: marked exact");
+        }
+    }
+    assert!(inside > 1000, "{inside}");
+    assert!(g.exact_at(&Point3::new(0.1, 0.2, 16.3)) && !g.exact_at(&Point3::new(0.1, 0.2, 21.3)));
 }

@@ -277,3 +277,63 @@ fn matching_onto_a_target_in_metres_is_the_match_in_mm_scaled() {
     assert!(mm.matched.report.final_error < 0.05 * mm.matched.report.initial_error);
     assert_eq!(m.matched.report.inverted, 0);
 }
+
+/// The local band of `match_on_grid` (exact near the target and in a ball
+/// about each boundary node as wide as its path) gives the dense grid's
+/// matching to the bit; a band too thin for the descent is caught
+/// (`left_band`) instead of silently read.
+#[test]
+fn the_local_band_matches_as_the_dense_grid_and_a_thin_one_is_caught() {
+    use masque::geometry::banded::Band;
+    use masque::matching::{match_on_grid, target_grid, GridSpacing, Reach};
+    let level = 3;
+    let ball = ellipsoid(Vector3::repeat(10.0), level);
+    let template = generate::star_volume(&ball.vertices, level, Point3::origin());
+    let surface = ellipsoid(Vector3::new(12.0, 9.0, 10.0), 5);
+    let dom = Domain::inside(SignedDistance::new(&surface, SignMethod::Pseudonormal).unwrap());
+    let spacing = GridSpacing::Absolute(0.4);
+    let opts = MatchOptions::default();
+    let local = match_on_grid(&template, &dom, spacing, Reach::Local, &opts, &|_| {}).unwrap();
+    assert_eq!(
+        local.reach,
+        Reach::Local,
+        "{}",
+        local.matched.report.stop_reason
+    );
+    let dense_grid = target_grid(&dom, &template, spacing, Reach::Dense).unwrap();
+    let dense = match_shape(&template, &dense_grid, &opts, &|_| {}).unwrap();
+    let (a, b) = (&local.matched.report, &dense.report);
+    assert_eq!(
+        (a.iterations, a.final_error.to_bits()),
+        (b.iterations, b.final_error.to_bits())
+    );
+    assert_eq!(local.matched.mesh.vertices, dense.mesh.vertices);
+    let exact = local.grid.exact.as_ref().unwrap();
+    let share = exact.iter().filter(|&&e| e).count() as f64 / exact.len() as f64;
+    println!(
+        "local band: {:.1} % of the nodes exact, {} iterations",
+        100.0 * share,
+        a.iterations
+    );
+    assert!(share < 0.6, "{share}");
+    // A band of one cell about a sphere of radius 15: the template's
+    // boundary starts 5 units inside, where the grid is interpolated (it is
+    // exact to ~3.5 units: cells within 4 half-diagonals of the band are
+    // refined), and the descent says so rather than read it.
+    let big = Domain::inside(
+        SignedDistance::new(
+            &ellipsoid(Vector3::repeat(15.0), 4),
+            SignMethod::Pseudonormal,
+        )
+        .unwrap(),
+    );
+    let (lo, hi) = big.bounds();
+    let thin =
+        Grid::sample_banded(|p| big.distance(p), &lo, &hi, 0.4, 2.0, &Band::uniform(0.4)).unwrap();
+    let m = match_shape(&template, &thin, &opts, &|_| {}).unwrap();
+    assert!(
+        m.report.left_band && m.report.stop_reason.contains("exact band"),
+        "{}",
+        m.report.stop_reason
+    );
+}

@@ -2,7 +2,7 @@
 //! target given by its surfaces (seed 001 §3).
 
 use super::geometry::{target, Sign};
-use masque::matching::{match_onto, GridSpacing, MatchOptions, OntoOptions};
+use masque::matching::{match_onto, GridSpacing, MatchOptions, OntoOptions, Reach};
 use std::path::PathBuf;
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -11,6 +11,13 @@ pub enum Metric {
     Fixed,
     /// K(Ω_k) refactorised every `--refactor-every` accepted steps.
     Updated,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum GridReach {
+    Local,
+    Global,
+    Dense,
 }
 
 #[derive(clap::Args, Debug)]
@@ -44,6 +51,11 @@ pub struct Args {
     pub refactor_every: usize,
     #[arg(long, value_enum, default_value = "winding")]
     pub sign: Sign,
+    /// Where the d_T grid is exact at first: `local` (near the target's surfaces and about each
+    /// template boundary node as far as it can move; widened if the descent leaves it), `global`
+    /// (one band wide enough for the farthest node), `dense` (every node: a check).
+    #[arg(long = "grid-reach", value_enum, default_value = "local")]
+    pub grid_reach: GridReach,
     /// Similarity pre-alignment (ICP with scale) of the template's boundary onto the target surface.
     #[arg(long)]
     pub align: bool,
@@ -110,6 +122,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             .map_or(GridSpacing::default(), GridSpacing::Absolute),
         align: a.align,
         measure: true,
+        reach: match a.grid_reach {
+            GridReach::Local => Reach::Local,
+            GridReach::Global => Reach::Global,
+            GridReach::Dense => Reach::Dense,
+        },
     };
     let quiet = a.json;
     let sm = match_onto(&template, &dom, &target, &opts, &|it| {

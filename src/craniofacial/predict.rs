@@ -384,9 +384,10 @@ impl Default for ReconstructOptions {
 /// and what it took.
 pub struct Reconstruction {
     pub prediction: Prediction,
-    /// The predicted face in the reference's frame (the phantom's RAS): what is rendered.
+    /// The predicted face in the reference's frame (the phantom's RAS; with
+    /// `align`, at the skull's own size about `Alignment::centre`): what is rendered.
     pub face_in_reference_frame: TriMesh,
-    /// The unknown skull in the reference's frame (wrapped and aligned as asked).
+    /// The unknown skull in the same frame (wrapped and aligned as asked).
     pub skull_in_reference_frame: TriMesh,
     pub reference: String,
     pub skull: MatchInfo,
@@ -458,7 +459,7 @@ pub fn reconstruct(
     let mut transported = transport_faces(&r, &jobs, std::slice::from_ref(&target), cache, say)?;
     // The skull's own size: its tissue depths kept in millimetres.
     let own_size = match &alignment {
-        Some(a) if a.size != 1.0 => Some(OwnSize::new(&r, &skull, &target.targets, a.size)?),
+        Some(a) if a.size != 1.0 => Some(OwnSize::new(&r, a, &target.targets)?),
         _ => None,
     };
     if let Some(o) = &own_size {
@@ -534,15 +535,14 @@ pub struct Alignment {
     /// with `Units::Reference`). The prediction keeps the templates' tissue
     /// depths in millimetres on a skull of this size ([`OwnSize`]).
     pub size: f64,
+    /// Millimetres per unit of the input skull (`to_reference.scale × size`).
+    pub mm_per_unit: f64,
+    /// The centroid of the skull in the reference's frame: the pictures show
+    /// it scaled by `size` about this point (x ↦ c + size (x − c) after
+    /// `to_reference`).
+    pub centre: [f64; 3],
     /// How the units were decided.
     pub units: String,
-}
-
-impl Alignment {
-    /// Millimetres per unit of the input skull.
-    pub fn mm_per_unit(&self) -> f64 {
-        self.to_reference.scale * self.size
-    }
 }
 
 /// The similarity ICP of `skull` onto the reference skull, and the skull's
@@ -563,8 +563,13 @@ fn align_skull(skull: &TriMesh, reference: &TriMesh, units: Units) -> Result<Ali
     )?
     .transform;
     let (mm, how) = units.resolve(to_reference.scale);
+    let mut moved = skull.vertices.clone();
+    to_reference.apply_all(&mut moved);
+    let c = moved.iter().map(|p| p.coords).sum::<Vector3<f64>>() / moved.len().max(1) as f64;
     Ok(Alignment {
         size: mm / to_reference.scale,
+        mm_per_unit: mm,
+        centre: [c.x, c.y, c.z],
         to_reference,
         units: how,
     })
@@ -590,18 +595,10 @@ pub struct OwnSize {
 }
 
 impl OwnSize {
-    /// From the reference's mask, the unknown skull at the reference's size
-    /// and the mask's skull nodes' targets on it.
-    pub fn new(r: &Reference, skull: &TriMesh, targets: &[Point3<f64>], size: f64) -> Result<Self> {
-        let n = skull.vertices.len().max(1) as f64;
-        let centre = Point3::from(
-            skull
-                .vertices
-                .iter()
-                .map(|p| p.coords)
-                .sum::<Vector3<f64>>()
-                / n,
-        );
+    /// From the reference's mask, the alignment (size and centre) and the
+    /// mask's skull nodes' targets on the unknown skull at the reference's size.
+    pub fn new(r: &Reference, a: &Alignment, targets: &[Point3<f64>]) -> Result<Self> {
+        let (size, centre) = (a.size, Point3::from(a.centre));
         let dilation: Vec<Vector3<f64>> = targets
             .iter()
             .map(|y| (y - centre) * (size - 1.0))
@@ -612,7 +609,13 @@ impl OwnSize {
             &mesh.tets,
             &r.skull.mask,
             &dilation,
-        )?;
+        )
+        .map_err(|e| {
+            Error::input(format!(
+                "the reference mask of {}: {e}",
+                r.templates.reference
+            ))
+        })?;
         Ok(OwnSize {
             size,
             centre,
@@ -675,7 +678,7 @@ pub struct ReconstructReport<'a> {
     pub templates: usize,
     pub weights: &'a [(String, f64)],
     pub skull_matching: &'a MatchInfo,
-    /// D(S_i → unknown skull) per database skull.
+    /// D(S_i → unknown skull) per database skull (with `align`: the skull at the reference's size).
     pub skull_discrepancy: &'a [(String, f64)],
     pub alignment: Option<&'a Alignment>,
     pub inverted_tets: usize,

@@ -82,7 +82,8 @@ pub struct SkullOptions {
     /// 0: the fixed metric). The updated metric reaches the same skull on
     /// the phantom's pairs (D 0.0613 / 0.0622 both, S00 onto S07, +2.3 s) and
     /// a scanned skull unlike the reference where the fixed one stalls (the
-    /// real scan: boundary error 1.7 → 0.46 mm, Hausdorff 35 → 23 mm).
+    /// real scan at the reference's size, `masque match`: boundary error
+    /// 3.12 → 1.86 mm).
     pub refactor_every: usize,
 }
 
@@ -126,6 +127,7 @@ pub fn match_skull(
         spacing: GridSpacing::Divisions(opts.divisions),
         align: false,
         measure: false,
+        reach: Default::default(),
     };
     let key = Key::new("skull matching").with(start_key).with(target_hash);
     cached_match(name, key, start, &onto, cache, || {

@@ -249,6 +249,7 @@ fn template_unit(
         spacing: GridSpacing::Divisions(opts.divisions),
         align: opts.align,
         measure: false,
+        reach: Default::default(),
     };
     let key = Key::new("template matching")
         .with(ref_hash)

@@ -4,7 +4,7 @@
 
 use crate::error::Result;
 use crate::geometry::{Domain, SignMethod, SignedDistance};
-use crate::matching::{match_shape, target_grid, GridSpacing, MatchOptions};
+use crate::matching::{match_on_grid, GridMatch, GridSpacing, MatchOptions, Reach};
 use crate::mesh::labels;
 use crate::phantom::Database;
 use serde::Serialize;
@@ -65,7 +65,6 @@ pub fn match_stage(
     for (what, template, dom, exclude, tag) in jobs {
         say(format!("  {what}"));
         let template = crate::io::read_tet_mesh(&db.path(template))?;
-        let tg = Instant::now();
         // The grid is the larger cost: coarser for --quick (the skull's
         // coarser still: its descent is short at any spacing; the mask's
         // takes longer below 150).
@@ -74,13 +73,22 @@ pub fn match_stage(
             (true, _) => 150.0,
             _ => 250.0,
         };
-        let grid = target_grid(&dom, &template, GridSpacing::Divisions(divisions))?;
-        let grid_seconds = tg.elapsed().as_secs_f64();
         let opts = MatchOptions {
             exclude_patches: exclude,
             ..Default::default()
         };
-        let m = match_shape(&template, &grid, &opts, &|_| {})?;
+        let GridMatch {
+            matched: m,
+            grid_seconds,
+            ..
+        } = match_on_grid(
+            &template,
+            &dom,
+            GridSpacing::Divisions(divisions),
+            Reach::Local,
+            &opts,
+            &|_| {},
+        )?;
         let mesh = m.labelled_mesh();
         let path = out.join(format!("match_{tag}_{}_to_{}.vtu", a.id, b.id));
         crate::io::write_tet_mesh(&path, &mesh)?;

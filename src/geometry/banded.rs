@@ -6,8 +6,13 @@
 //! least 4r away, its nodes are the trilinear interpolation of its corners;
 //! only the other cells are split.
 //!
-//! Guarantee: every node with |d| ≤ `band` holds d exactly (the same bits
-//! as the dense [`Grid::sample`]). Every other node holds the trilinear
+//! The band is a width about the zero set and, optionally, balls (a
+//! template's boundary nodes with the reach of their paths): every cell
+//! that meets a ball is refined to the end.
+//!
+//! Guarantee: every node with |d| ≤ `band.width` or inside a ball holds d
+//! exactly (the same bits as the dense [`Grid::sample`]), and `Grid::exact`
+//! says which nodes do. Every other node holds the trilinear
 //! interpolant of exact values on a cell of side 2^ℓ h lying entirely at
 //! |d| > band and ≥ twice its diagonal D away: where d is smooth (its
 //! level sets have curvature ≤ 1/|d| off the medial axis) the relative
@@ -27,6 +32,24 @@ use rayon::prelude::*;
 /// The coarsest level: cells of 2^TOP nodes' spacing.
 const TOP: u32 = 4;
 
+/// Where a banded grid holds exact values: within `width` of the zero set,
+/// and inside every ball (centre, radius).
+#[derive(Clone, Debug, Default)]
+pub struct Band {
+    pub width: f64,
+    pub balls: Vec<(Point3<f64>, f64)>,
+}
+
+impl Band {
+    /// A width about the zero set alone (∞: the dense grid).
+    pub fn uniform(width: f64) -> Self {
+        Band {
+            width,
+            balls: Vec::new(),
+        }
+    }
+}
+
 /// One level of the hierarchy: cells of `stride` fine spacings along each
 /// axis (the last one truncated at the grid's end), and which are split.
 struct Level {
@@ -34,6 +57,8 @@ struct Level {
     cells: [usize; 3],
     /// Per cell: it may reach the band (its children are refined).
     near: Vec<bool>,
+    /// Per cell: it meets a ball of the band.
+    in_ball: Vec<bool>,
 }
 
 impl Level {
@@ -43,7 +68,54 @@ impl Level {
             stride,
             cells,
             near: vec![false; cells[0] * cells[1] * cells[2]],
+            in_ball: Vec::new(),
         }
+    }
+
+    /// Mark the cells that meet one of `balls` (grid `origin`, spacing `h`):
+    /// the box's nearest point to the centre within the radius.
+    fn mark_balls(
+        &mut self,
+        balls: &[(Point3<f64>, f64)],
+        origin: &Point3<f64>,
+        h: f64,
+        dims: [usize; 3],
+    ) {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let marks: Vec<AtomicBool> = (0..self.near.len())
+            .map(|_| AtomicBool::new(false))
+            .collect();
+        let this = &*self;
+        balls.par_iter().for_each(|(q, rho)| {
+            let range = |k: usize| {
+                let cell = |x: f64| {
+                    let i = ((x - origin[k]) / h)
+                        .floor()
+                        .clamp(0.0, (dims[k] - 1) as f64) as usize;
+                    this.cell(k, i)
+                };
+                cell(q[k] - rho)..=cell(q[k] + rho)
+            };
+            for cz in range(2) {
+                for cy in range(1) {
+                    for cx in range(0) {
+                        let c = [cx, cy, cz];
+                        let gap2: f64 = (0..3)
+                            .map(|k| {
+                                let (a, b) = this.span(k, c[k], dims);
+                                let (a, b) = (origin[k] + a as f64 * h, origin[k] + b as f64 * h);
+                                let g = (a - q[k]).max(q[k] - b).max(0.0);
+                                g * g
+                            })
+                            .sum();
+                        if gap2 <= rho * rho {
+                            marks[this.index(c)].store(true, Ordering::Relaxed);
+                        }
+                    }
+                }
+            }
+        });
+        self.in_ball = marks.into_iter().map(|m| m.into_inner()).collect();
     }
 
     /// The cell holding fine node index `i` along axis `k`.
@@ -108,6 +180,9 @@ impl Nodes {
     /// or is closer to it than twice its diagonal (a non-finite corner
     /// counts as near: its cell is evaluated exactly).
     fn near(&self, level: &Level, c: [usize; 3], h: f64, band: f64) -> bool {
+        if level.in_ball.get(level.index(c)) == Some(&true) {
+            return true;
+        }
         let [(x0, x1), (y0, y1), (z0, z1)] = [0, 1, 2].map(|k| level.span(k, c[k], self.dims));
         let ext = Vector3::new((x1 - x0) as f64, (y1 - y0) as f64, (z1 - z0) as f64);
         let r = 0.5 * h * ext.norm();
@@ -155,17 +230,19 @@ impl Nodes {
 
 impl Grid {
     /// Sample the signed distance `f` on the grid of [`Grid::sample`]
-    /// (same box, spacing and nodes), exactly wherever |f| ≤ `band`, by
-    /// trilinear interpolation of exact coarser values elsewhere (module
-    /// docs). With `band` = ∞ it is the dense grid.
+    /// (same box, spacing and nodes), exactly wherever |f| ≤ `band.width`
+    /// or inside one of its balls, by trilinear interpolation of exact
+    /// coarser values elsewhere (module docs). With a width of ∞ it is the
+    /// dense grid.
     pub fn sample_banded(
         f: impl Fn(&Point3<f64>) -> f64 + Sync,
         lo: &Point3<f64>,
         hi: &Point3<f64>,
         h: f64,
         margin: f64,
-        band: f64,
+        band: &Band,
     ) -> Result<Grid> {
+        let (band, balls) = (band.width, &band.balls);
         let (dims, origin) = Self::dims_for(lo, hi, h, margin)?;
         let n = dims[0] * dims[1] * dims[2];
         let mut nodes = Nodes {
@@ -184,6 +261,11 @@ impl Grid {
         };
         // The coarsest lattice, everywhere.
         let mut levels: Vec<Level> = (1..=TOP).rev().map(|l| Level::new(1 << l, dims)).collect();
+        if !balls.is_empty() {
+            for level in &mut levels {
+                level.mark_balls(balls, &origin, h, dims);
+            }
+        }
         let s0 = levels[0].stride;
         let top = [0, 1, 2].map(|k| ticks(0, dims[k] - 1, s0));
         evaluate(product(&top[0], &top[1], &top[2]), &mut nodes);
@@ -226,6 +308,7 @@ impl Grid {
             next_active.dedup();
             active = next_active;
         }
+        let exact: Vec<bool> = nodes.exact.iter().map(|v| !v.is_nan()).collect();
         // Every other node, written in place in chunks (its corners are
         // exact nodes, never written here).
         const CHUNK: usize = 1 << 20;
@@ -244,6 +327,7 @@ impl Grid {
             spacing: h,
             dims,
             values: nodes.exact,
+            exact: Some(exact),
         })
     }
 }

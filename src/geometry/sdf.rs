@@ -250,6 +250,9 @@ pub struct Grid {
     pub spacing: f64,
     pub dims: [usize; 3],
     pub values: Vec<f64>,
+    /// Which nodes hold the exact value (a banded grid: the others are
+    /// interpolated, `Grid::sample_banded`); None: all of them.
+    pub exact: Option<Vec<bool>>,
 }
 
 /// Memory the machine can give now (MemAvailable), in bytes, if known.
@@ -316,6 +319,28 @@ impl Grid {
             spacing: h,
             dims,
             values,
+            exact: None,
+        })
+    }
+
+    /// Whether the trilinear interpolation at `p` reads exact values only
+    /// (the 8 nodes of its cell).
+    pub fn exact_at(&self, p: &Point3<f64>) -> bool {
+        let Some(exact) = &self.exact else {
+            return true;
+        };
+        let idx = [0, 1, 2].map(|k| {
+            let x = ((p[k] - self.origin[k]) / self.spacing).clamp(0.0, (self.dims[k] - 1) as f64);
+            (x.floor() as usize).min(self.dims[k].saturating_sub(2))
+        });
+        (0..8).all(|c| {
+            let [i, j, k] = [idx[0] + (c & 1), idx[1] + ((c >> 1) & 1), idx[2] + (c >> 2)];
+            let [i, j, k] = [
+                i.min(self.dims[0] - 1),
+                j.min(self.dims[1] - 1),
+                k.min(self.dims[2] - 1),
+            ];
+            exact[i + self.dims[0] * (j + self.dims[1] * k)]
         })
     }
 

@@ -23,6 +23,9 @@ pub(super) enum Step {
     Stop(String),
 }
 
+/// Why a descent stopped when a node left the grid's exact band.
+const LEFT_BAND: &str = "a node left the exact band of the d_T grid";
+
 /// The template, the target, what is set up once, and the current Ω_k.
 pub(super) struct Descent<'a> {
     template: &'a TetMesh,
@@ -52,6 +55,8 @@ pub(super) struct Descent<'a> {
     step: f64,
     factorisations: usize,
     since_factor: usize,
+    /// A node read d_T off the grid's exact nodes where it matters ([`Descent::off_band`]).
+    left_band: bool,
 }
 
 impl<'a> Descent<'a> {
@@ -133,6 +138,7 @@ impl<'a> Descent<'a> {
             step: opts.step,
             factorisations: 0,
             since_factor: usize::MAX,
+            left_band: false,
             all_faces,
             loaded,
         };
@@ -140,7 +146,22 @@ impl<'a> Descent<'a> {
         s.j = measures(&s.x, &template.tets, &s.all_faces, &s.d).0;
         s.initial_error = s.boundary_error(&s.x).0;
         s.error = s.initial_error;
+        s.left_band = s.off_band(&s.x);
         Ok(s)
+    }
+
+    /// Whether a node at `x` reads d_T where the grid is not exact and the
+    /// value matters: a boundary node anywhere, an interior one where the
+    /// truncated value is above −c (deeper, exact and interpolated values
+    /// alike are below −c: a banded grid's far values lie beyond its band,
+    /// which is wider than c).
+    fn off_band(&self, x: &[Point3<f64>]) -> bool {
+        if self.target.exact.is_none() {
+            return false;
+        }
+        x.par_iter().enumerate().any(|(i, p)| {
+            !self.target.exact_at(p) && (!self.inner[i] || self.target.interpolate(p).0 > -self.c)
+        })
     }
 
     /// max(d_T, −c) at the nodes.
@@ -162,6 +183,9 @@ impl<'a> Descent<'a> {
     /// figures (iteration number `done + 1`).
     pub(super) fn iterate(&mut self, done: usize) -> Result<Step> {
         let ti = Instant::now();
+        if self.left_band {
+            return Ok(Step::Stop(LEFT_BAND.into()));
+        }
         let (u, refactorised) = self.direction()?;
         let umax = self
             .all_faces
@@ -173,6 +197,9 @@ impl<'a> Descent<'a> {
             return Ok(Step::Stop("the descent direction vanished".into()));
         }
         let (accepted, rejected) = self.line_search(&u, umax);
+        if self.left_band {
+            return Ok(Step::Stop(LEFT_BAND.into()));
+        }
         let Some((y, dy)) = accepted else {
             if !self.polishing {
                 // Near the optimum the P1 quadrature of J is noisier than its
@@ -253,6 +280,10 @@ impl<'a> Descent<'a> {
             let valid = tets
                 .par_iter()
                 .all(|t| quality::tet_scaled_jacobian(&t.map(|v| y[v])) > 1e-3);
+            if valid && self.off_band(&y) {
+                self.left_band = true;
+                return (None, rejected);
+            }
             if valid {
                 let dy = self.truncated(&y);
                 let better = if self.polishing {
@@ -321,6 +352,7 @@ impl<'a> Descent<'a> {
                 min_scaled_jacobian: q.min_scaled_jacobian,
                 inverted: q.inverted,
                 factorisations: self.factorisations,
+                left_band: self.left_band,
                 seconds: t0.elapsed().as_secs_f64(),
                 history,
             },

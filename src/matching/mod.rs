@@ -24,7 +24,7 @@ mod target;
 use descent::{Descent, Step};
 
 pub use onto::{concatenate, match_onto, OntoOptions, SurfaceMatch};
-pub use target::{target_grid, GridSpacing};
+pub use target::{match_on_grid, target_grid, GridMatch, GridSpacing, Reach};
 
 use crate::error::{Error, Result};
 use crate::geometry::Grid;
@@ -105,6 +105,9 @@ pub struct MatchReport {
     pub min_scaled_jacobian: f64,
     pub inverted: usize,
     pub factorisations: usize,
+    /// The descent read d_T off a banded grid's exact nodes where it
+    /// mattered and stopped there ([`match_on_grid`] then widens the band).
+    pub left_band: bool,
     pub seconds: f64,
     pub history: Vec<MatchIteration>,
 }
@@ -226,9 +229,10 @@ pub fn match_shape(
     let matched = descent.finish(history, stop_reason, t0);
     // A descent that could take no step from a template that is not on the
     // target returned it unchanged as "matched" (a mask with its skull left
-    // out of the load: the face's pull alone lowers no J).
+    // out of the load: the face's pull alone lowers no J). (One that left a
+    // banded grid's exact nodes says so in its report instead.)
     let r = &matched.report;
-    if r.iterations == 0 && r.initial_error > target.spacing {
+    if r.iterations == 0 && r.initial_error > target.spacing && !r.left_band {
         return Err(Error::input(format!(
             "no step lowered J from the start ({}); the template's boundary error stays {:.4}: \
              the load does not move it towards the target — are the faces that must reach the target \

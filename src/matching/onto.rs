@@ -5,12 +5,11 @@
 //! the target surfaces (DESIGN.md: the nodal error hides the chord error
 //! between nodes).
 
-use super::{match_shape, target_grid, GridSpacing, MatchIteration, MatchOptions, Matched};
+use super::{match_on_grid, GridMatch, GridSpacing, MatchIteration, MatchOptions, Matched, Reach};
 use crate::error::Result;
 use crate::geometry::icp::{align, IcpOptions, IcpReport};
 use crate::geometry::{surface_distances, Domain, SurfaceDistances};
 use crate::mesh::{topology, TetMesh, TriMesh};
-use std::time::Instant;
 
 /// How to match onto surfaces.
 #[derive(Clone, Debug, Default)]
@@ -24,6 +23,9 @@ pub struct OntoOptions {
     /// area-sampled: a few seconds on a level-5 mask; a study that keeps
     /// only the boundary error leaves it off).
     pub measure: bool,
+    /// The grid's exact band to start from ([`match_on_grid`]); `Dense`
+    /// checks a banded result against the dense grid.
+    pub reach: Reach,
 }
 
 /// A match onto surfaces, with what it took.
@@ -38,6 +40,8 @@ pub struct SurfaceMatch {
     pub grid_dims: [usize; 3],
     /// Time to sample d_T on the grid (the descent's is in the report).
     pub grid_seconds: f64,
+    /// How far the grid's exact values reached ([`match_on_grid`]).
+    pub grid_reach: Reach,
 }
 
 /// Match `template` onto the domain `target` whose boundary is `surfaces`
@@ -63,10 +67,19 @@ pub fn match_onto(
     } else {
         None
     };
-    let t = Instant::now();
-    let grid = target_grid(target, &template, opts.spacing)?;
-    let grid_seconds = t.elapsed().as_secs_f64();
-    let matched = match_shape(&template, &grid, &opts.matching, progress)?;
+    let GridMatch {
+        matched,
+        grid,
+        reach,
+        grid_seconds,
+    } = match_on_grid(
+        &template,
+        target,
+        opts.spacing,
+        opts.reach,
+        &opts.matching,
+        progress,
+    )?;
     let boundary_to_target = if opts.measure {
         let boundary = topology::extract_boundary(&matched.mesh).surface;
         Some(surface_distances(&boundary, surfaces, grid.spacing / 2.0)?)
@@ -80,6 +93,7 @@ pub fn match_onto(
         grid_spacing: grid.spacing,
         grid_dims: grid.dims,
         grid_seconds,
+        grid_reach: reach,
     })
 }
 

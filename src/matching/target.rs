@@ -2,9 +2,12 @@
 //! d_T of the target domain sampled on a box grid (trilinear), over the
 //! template and the target with a margin.
 
+use super::{match_shape, MatchIteration, MatchOptions, Matched};
 use crate::error::{Error, Result};
+use crate::geometry::banded::Band;
 use crate::geometry::{Domain, Grid};
 use crate::mesh::TetMesh;
+use std::time::Instant;
 
 /// How fine the grid of d_T is.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -23,13 +26,34 @@ impl Default for GridSpacing {
     }
 }
 
+/// How far a grid's exact values reach ([`target_grid`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Reach {
+    #[default]
+    /// Within the descent's truncation depth of the target's surfaces, and
+    /// in a ball about each boundary node of the template as wide as its
+    /// path can reach (1.5 |d_T| + 6 cells): what the descent reads.
+    Local,
+    /// Within 1.5 × the largest |d_T| on the template's boundary + 6 cells
+    /// of the target's surfaces, everywhere.
+    Global,
+    /// Every node.
+    Dense,
+}
+
 /// The grid of d_T over the template's and the target's bounding boxes,
 /// with a margin of a tenth of the target's diagonal (so that a boundary
-/// that overshoots still reads d_T). The template and the target must
-/// overlap — matching deforms locally: a template whose centre is farther
-/// than a quarter of the target's diagonal from the target's is refused
-/// (align it first).
-pub fn target_grid(target: &Domain, template: &TetMesh, spacing: GridSpacing) -> Result<Grid> {
+/// that overshoots still reads d_T), exact as far as `reach` says. The
+/// template and the target must overlap — matching deforms locally: a
+/// template whose centre is farther than a quarter of the target's
+/// diagonal from the target's is refused (align it first).
+pub fn target_grid(
+    target: &Domain,
+    template: &TetMesh,
+    spacing: GridSpacing,
+    reach: Reach,
+) -> Result<Grid> {
     let (lo, hi) = target.bounds();
     let (tlo, thi) = template
         .bounds()
@@ -53,43 +77,95 @@ pub fn target_grid(target: &Domain, template: &TetMesh, spacing: GridSpacing) ->
         &hi.sup(&thi),
         h,
         0.1 * diag,
-        band(target, template, h),
+        &band(target, template, h, reach),
     )
 }
 
-/// How far from the target's surfaces d_T is sampled exactly
-/// (`Grid::sample_banded`): 1.5 × the largest |d_T| on the template's
-/// boundary plus 6 grid cells (a line-search trial steps ≤ 0.02 of the
-/// diagonal past an accepted position: a few cells), and at least the
-/// descent's truncation depth c = max(4h, 1.5 × an edge) (`Descent::new`,
-/// default `truncation`) plus a cell's diagonal, so that a node deeper
-/// inside reads −c from either grid. The descent moves the boundary towards
-/// the zero set, so its positions stay within this band, where the grid
-/// holds the dense grid's values (the same bits); beyond it, interpolated
-/// coarser exact values beyond the band on the same side. This is a bound
-/// by construction for the boundary's start and observed (not proven) for
-/// its path: on the demo's and the level-5 phantom's matchings the results
-/// equal the dense grid's to the last bit.
-fn band(target: &Domain, template: &TetMesh, h: f64) -> f64 {
+/// A matching on a grid of d_T and what the grid took.
+pub struct GridMatch {
+    pub matched: Matched,
+    pub grid: Grid,
+    /// The reach of the grid the matching ran on.
+    pub reach: Reach,
+    /// Seconds spent sampling grids (every reach tried).
+    pub grid_seconds: f64,
+}
+
+/// Match `template` onto `target` on a grid of d_T exact wherever the
+/// descent reads it: the band `start` (`Local`: the default) first; if a node read d_T off its
+/// exact nodes where it mattered (`MatchReport::left_band`), the matching
+/// is run again on the global band, then on the dense grid. The result is
+/// the dense grid's wherever the local band holds (the same bits).
+pub fn match_on_grid(
+    template: &TetMesh,
+    target: &Domain,
+    spacing: GridSpacing,
+    start: Reach,
+    opts: &MatchOptions,
+    progress: &dyn Fn(&MatchIteration),
+) -> Result<GridMatch> {
+    let mut grid_seconds = 0.0;
+    let reaches = [Reach::Local, Reach::Global, Reach::Dense];
+    for reach in reaches.into_iter().skip_while(|&r| r != start) {
+        let t = Instant::now();
+        let grid = target_grid(target, template, spacing, reach)?;
+        grid_seconds += t.elapsed().as_secs_f64();
+        let matched = match_shape(template, &grid, opts, progress)?;
+        if !matched.report.left_band || reach == Reach::Dense {
+            return Ok(GridMatch {
+                matched,
+                grid,
+                reach,
+                grid_seconds,
+            });
+        }
+    }
+    unreachable!("the dense grid is always exact")
+}
+
+/// Where d_T is sampled exactly (`Grid::sample_banded`). `Local`: within
+/// the descent's truncation depth c = max(4h, 1.5 × the mean boundary edge)
+/// (`Descent::new`, default `truncation`) plus a cell's diagonal of the zero
+/// set — so that a node deeper inside reads −c from either grid — and in a
+/// ball of radius 1.5 |d_T(x_i)| + 6h about each boundary node x_i: the
+/// descent moves a boundary node towards the zero set, so its path stays
+/// in its ball (a line-search trial steps ≤ 0.02 of the diagonal past an
+/// accepted position: a few cells) or near the zero set. That is observed,
+/// not proven: the descent checks every position it reads
+/// (`MatchReport::left_band`) and [`match_on_grid`] widens the band when
+/// one is off it. `Global`: the width 1.5 × the largest |d_T(x_i)| + 6h
+/// (and at least the local width, and 8h) everywhere, no balls.
+fn band(target: &Domain, template: &TetMesh, h: f64, reach: Reach) -> Band {
+    if reach == Reach::Dense {
+        return Band::uniform(f64::INFINITY);
+    }
     let boundary = crate::mesh::topology::extract_boundary(template);
     let points: Vec<_> = boundary
         .to_volume
         .iter()
         .map(|&v| template.vertices[v])
         .collect();
-    let far = target
-        .distances(&points)
-        .into_iter()
-        .map(f64::abs)
-        .fold(0.0, f64::max);
-    // The longest tet edge bounds the descent's edge (a mean of boundary edges).
-    let edge = template
-        .tets
+    let d = target.distances(&points);
+    let faces = &boundary.surface.triangles;
+    let edge = faces
         .iter()
-        .flat_map(|t| {
-            [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
-                .map(|(a, b)| (template.vertices[t[a]] - template.vertices[t[b]]).norm())
-        })
-        .fold(0.0, f64::max);
-    (1.5 * far + 6.0 * h).max(1.5 * edge + 2.0 * h).max(8.0 * h)
+        .map(|f| (points[f[0]] - points[f[1]]).norm())
+        .sum::<f64>()
+        / faces.len().max(1) as f64;
+    let c = (MatchOptions::default().truncation * h).max(1.5 * edge);
+    let width = c + 3f64.sqrt() * h * 1.01;
+    match reach {
+        Reach::Local => Band {
+            width,
+            balls: points
+                .iter()
+                .zip(&d)
+                .map(|(p, d)| (*p, 1.5 * d.abs() + 6.0 * h))
+                .collect(),
+        },
+        _ => {
+            let far = d.iter().map(|d| d.abs()).fold(0.0, f64::max);
+            Band::uniform((1.5 * far + 6.0 * h).max(width).max(8.0 * h))
+        }
+    }
 }

@@ -60,10 +60,12 @@ pub fn extend(
         x[v] = u;
     }
     let free: Vec<usize> = (0..n).filter(|&i| !given[i]).collect();
-    if free.iter().any(|&i| nb[i].is_empty()) || (!free.is_empty() && fixed.is_empty()) {
-        return Err(Error::input(
-            "a harmonic extension needs every node connected to a given one",
-        ));
+    let cut_off = unreached(&nb, &given);
+    if cut_off > 0 {
+        return Err(Error::input(format!(
+            "{cut_off} of {n} nodes are not connected by tet edges to a node of given value: \
+             their harmonic extension is undetermined"
+        )));
     }
     // L_ff y = b, b_i = Σ_{j given} x_j (the given neighbours moved right).
     let b: Vec<Vector3<f64>> = free
@@ -75,6 +77,23 @@ pub fn extend(
         x[i] = v;
     }
     Ok(x)
+}
+
+/// How many nodes no path of edges joins to a given node (breadth first
+/// from the given ones).
+fn unreached(nb: &[Vec<usize>], given: &[bool]) -> usize {
+    let mut seen = given.to_vec();
+    let mut queue: std::collections::VecDeque<usize> =
+        (0..nb.len()).filter(|&i| given[i]).collect();
+    while let Some(i) = queue.pop_front() {
+        for &j in &nb[i] {
+            if !seen[j] {
+                seen[j] = true;
+                queue.push_back(j);
+            }
+        }
+    }
+    seen.iter().filter(|&&s| !s).count()
 }
 
 /// (L_ff y)_i = deg_i y_i − Σ_{j free} y_j, with y stored on all nodes.
@@ -192,7 +211,17 @@ mod tests {
     #[test]
     fn nodes_cut_off_from_the_given_ones_are_refused() {
         let m = generate::box_tets(Point3::origin(), Point3::new(1.0, 1.0, 1.0), [1, 1, 1]);
-        assert!(extend(m.vertices.len() + 1, &m.tets, &[0], &[Vector3::zeros()]).is_err());
-        assert!(extend(m.vertices.len(), &m.tets, &[], &[]).is_err());
+        let n = m.vertices.len();
+        assert!(extend(n + 1, &m.tets, &[0], &[Vector3::zeros()]).is_err());
+        assert!(extend(n, &m.tets, &[], &[]).is_err());
+        // A second box beside the first, no node of it given: refused (CG
+        // alone would return zeros there).
+        let mut tets = m.tets.clone();
+        tets.extend(m.tets.iter().map(|t| t.map(|v| v + n)));
+        let e = extend(2 * n, &tets, &[0], &[Vector3::x()]).unwrap_err();
+        assert!(
+            e.to_string().contains(&format!("{n} of {} nodes", 2 * n)),
+            "{e}"
+        );
     }
 }
