@@ -88,6 +88,9 @@ struct Report<'a> {
     grid_spacing: f64,
     /// Seconds to sample d_T on the grid (the descent's are `seconds`).
     grid_seconds: f64,
+    /// How far the grid the matching ended on was exact (`local` unless the
+    /// descent left that band and the matching was run again).
+    grid_reach: Reach,
     convergence_plot: String,
 }
 
@@ -163,6 +166,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         boundary_to_target: dist.clone(),
         grid_spacing: spacing,
         grid_seconds: sm.grid_seconds,
+        grid_reach: sm.grid_reach,
         convergence_plot: plot.display().to_string(),
     };
     let json = serde_json::to_string_pretty(&report)?;
@@ -173,7 +177,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let r = &m.report;
     println!(
-        "matched {} in {} iterations ({}), {:.1} s (+ {:.1} s for the grid {}×{}×{} at spacing {:.4})",
+        "matched {} in {} iterations ({}), {:.1} s (+ {:.1} s for the grid {}×{}×{} at spacing {:.4}, exact {:?})",
         a.template.display(),
         r.iterations,
         r.stop_reason,
@@ -182,7 +186,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         sm.grid_dims[0],
         sm.grid_dims[1],
         sm.grid_dims[2],
-        spacing
+        spacing,
+        sm.grid_reach
     );
     println!(
         "  boundary error (L2 of d_T over the boundary / area) {:.4} → {:.4}; max |d_T| {:.4}; min scaled Jacobian {:.3}, inverted {}; {} factorisations",

@@ -6,7 +6,7 @@
 use super::cache::{triples, Cache, Key};
 use crate::error::Result;
 use crate::geometry::Domain;
-use crate::matching::{match_onto, OntoOptions, SurfaceMatch};
+use crate::matching::{match_onto, OntoOptions, Reach, SurfaceMatch};
 use crate::mesh::{TetMesh, TriMesh};
 use nalgebra::Vector3;
 
@@ -25,6 +25,11 @@ pub struct MatchInfo {
     pub min_scaled_jacobian: f64,
     /// The descent and the distance grid.
     pub seconds: f64,
+    /// How far the d_T grid the matching ended on was exact (`Local` unless
+    /// the descent left that band: `matching::match_on_grid`). None in a
+    /// unit written before it was kept.
+    #[serde(default)]
+    pub grid: Option<Reach>,
 }
 
 impl MatchInfo {
@@ -37,6 +42,7 @@ impl MatchInfo {
             iterations: r.iterations,
             min_scaled_jacobian: r.min_scaled_jacobian,
             seconds: r.seconds + sm.grid_seconds,
+            grid: Some(sm.grid_reach),
         }
     }
 
@@ -49,6 +55,7 @@ impl MatchInfo {
             iterations: 0,
             min_scaled_jacobian,
             seconds: 0.0,
+            grid: None,
         }
     }
 }

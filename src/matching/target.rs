@@ -27,7 +27,7 @@ impl Default for GridSpacing {
 }
 
 /// How far a grid's exact values reach ([`target_grid`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Reach {
     #[default]
