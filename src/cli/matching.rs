@@ -49,7 +49,7 @@ pub struct Args {
     pub metric: Metric,
     #[arg(long = "refactor-every", default_value_t = 10)]
     pub refactor_every: usize,
-    #[arg(long, value_enum, default_value = "winding")]
+    #[arg(long, value_enum, default_value = "auto")]
     pub sign: Sign,
     /// Where the d_T grid is exact at first: `local` (near the target's surfaces and about each
     /// template boundary node as far as it can move; widened if the descent leaves it), `global`
