@@ -512,6 +512,25 @@ fn aligned_skulls_keep_their_own_size() {
         &|_| {},
     )
     .unwrap();
+    // Units that make it 9× the reference's are refused (a cm skull read as mm).
+    let wrong = reconstruct(
+        &others,
+        &cm,
+        &ReconstructOptions {
+            align: true,
+            units: Units::MmPer(1.0),
+            ..opts.clone()
+        },
+        &cache,
+        &|_| {},
+    );
+    assert!(
+        wrong
+            .as_ref()
+            .is_err_and(|e| e.to_string().contains("check --units")),
+        "{:?}",
+        wrong.err()
+    );
     let how = aligned.alignment.as_ref().unwrap().units.clone();
     assert!(how.starts_with("cm"), "{how}");
     let scale = aligned.alignment.as_ref().unwrap().mm_per_unit;

@@ -467,8 +467,15 @@ pub fn reconstruct(
             o.keep_depths(&mut t.face);
         }
     }
+    // The database's skulls against the unknown one at its own size (in the
+    // reference's pose): at the reference's size every skull but the
+    // reference's would differ from it by their sizes too.
+    let mut own = skull.clone();
+    if let Some(o) = &own_size {
+        o.to_own_size(&mut own.vertices);
+    }
     let mut skull_d = Vec::new();
-    let index = crate::geometry::TriangleIndex::new(&skull)?;
+    let index = crate::geometry::TriangleIndex::new(&own)?;
     for m in &members.list {
         let s = m.read_skull()?;
         let d = crate::geometry::distance::discrepancy(&s, &index, super::loo::quadrature_h(&s));
@@ -563,11 +570,19 @@ fn align_skull(skull: &TriMesh, reference: &TriMesh, units: Units) -> Result<Ali
     )?
     .transform;
     let (mm, how) = units.resolve(to_reference.scale);
+    let size = mm / to_reference.scale;
+    if (size.ln()).abs() > 2f64.ln() {
+        return Err(Error::input(format!(
+            "the units {how} make the skull {size:.3} times the reference's (the similarity's scale is {:.4}): \
+             adult skulls are within {SIZE_RANGE} of each other — check --units (auto finds them)",
+            to_reference.scale
+        )));
+    }
     let mut moved = skull.vertices.clone();
     to_reference.apply_all(&mut moved);
     let c = moved.iter().map(|p| p.coords).sum::<Vector3<f64>>() / moved.len().max(1) as f64;
     Ok(Alignment {
-        size: mm / to_reference.scale,
+        size,
         mm_per_unit: mm,
         centre: [c.x, c.y, c.z],
         to_reference,
@@ -719,6 +734,17 @@ impl Reconstruction {
             w.push(format!(
                 "{inverted} tets inverted over the {} transports: the skull displacement is large for linear elasticity there",
                 self.prediction.transported.len()
+            ));
+        }
+        if let Some(a) = self
+            .alignment
+            .as_ref()
+            .filter(|a| a.size.ln().abs() > SIZE_RANGE.ln())
+        {
+            w.push(format!(
+                "the units ({}) make the skull {:.3} times the reference's, beyond the {SIZE_RANGE} adult skulls \
+                 differ by: are they right?",
+                a.units, a.size
             ));
         }
         if let Some((b, lo, hi)) = self.bmi {
