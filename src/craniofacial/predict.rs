@@ -418,27 +418,7 @@ pub fn reconstruct(
         let bmi: Vec<f64> = members.list.iter().map(|m| m.bmi).collect();
         opts.weighting.weights(&vec![1.0; bmi.len()], &bmi)?;
     }
-    let mut skull = skull.clone();
-    crate::mesh::topology::merge_duplicate_vertices(&mut skull, 0.0);
-    if opts.wrap {
-        say("wrapping the unknown skull");
-        skull = crate::wrap::wrap(&skull, &Default::default(), &|_, _| {})
-            .map_err(|e| match e {
-                Error::InvalidInput(m) => Error::InvalidInput(format!("the unknown skull: {m}")),
-                e => e,
-            })?
-            .surface;
-    }
-    // The unknown skull at the reference's size and pose: where it is
-    // matched and the templates are transported.
-    let alignment = if opts.align {
-        let a = align_skull(&skull, &ref_skull, opts.units)?;
-        a.to_reference.apply_all(&mut skull.vertices);
-        Some(a)
-    } else {
-        None
-    };
-    check_near(&skull, &ref_skull)?;
+    let (skull, alignment) = prepare_skull(skull, &ref_skull, opts, say)?;
     let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
     say("matching the reference skull onto the unknown skull");
     // The skull's vertices and triangles (a scan's holes filled by new
@@ -467,54 +447,34 @@ pub fn reconstruct(
             o.keep_depths(&mut t.face);
         }
     }
-    // The database's skulls against the unknown one at its own size (in the
-    // reference's pose): at the reference's size every skull but the
-    // reference's would differ from it by their sizes too.
-    let mut own = skull.clone();
+    // What is rendered, and what the database's skulls are measured
+    // against: the skull in the reference's pose, in millimetres, at its own
+    // size (at the reference's size every skull but the reference's would
+    // differ from it by their sizes too).
+    let mut own = skull;
     if let Some(o) = &own_size {
         o.to_own_size(&mut own.vertices);
     }
-    let mut skull_d = Vec::new();
-    let index = crate::geometry::TriangleIndex::new(&own)?;
-    for m in &members.list {
-        let s = m.read_skull()?;
-        let d = crate::geometry::distance::discrepancy(&s, &index, super::loo::quadrature_h(&s));
-        skull_d.push((m.id.clone(), d));
-    }
+    let skull_d = skull_discrepancies(members, &own)?;
     let bmi: Vec<f64> = r.templates.info.iter().map(|i| i.bmi).collect();
     let d: Vec<f64> = skull_d.iter().map(|x| x.1).collect();
     let w = opts.weighting.weights(&d, &bmi)?;
     let mut prediction = Prediction::mean(transported, &w);
-    // What is rendered: the face and its skull in the reference's pose, in
-    // millimetres, at the skull's own size.
     let mut face_in_reference_frame = prediction.face.clone();
     if let Some(o) = &own_size {
         o.to_own_size(&mut face_in_reference_frame.vertices);
-        o.to_own_size(&mut skull.vertices);
         let spread: Vec<f64> = prediction.spread.iter().map(|s| s * o.size).collect();
         face_in_reference_frame
             .data
             .set_point(DataArray::scalars("spread", spread));
     }
     if let Some(a) = &alignment {
-        let inv = inverse(&a.to_reference);
-        for f in std::iter::once(&mut prediction.face)
-            .chain(prediction.transported.iter_mut().map(|t| &mut t.face))
-        {
-            inv.apply_all(&mut f.vertices);
-        }
-        for s in &mut prediction.spread {
-            *s /= a.to_reference.scale;
-        }
-        prediction
-            .face
-            .data
-            .set_point(DataArray::scalars("spread", prediction.spread.clone()));
+        to_input_frame(&mut prediction, a);
     }
     Ok(Reconstruction {
         prediction,
         face_in_reference_frame,
-        skull_in_reference_frame: skull,
+        skull_in_reference_frame: own,
         reference,
         skull: target.info,
         alignment,
@@ -528,6 +488,71 @@ pub fn reconstruct(
             _ => None,
         },
     })
+}
+
+/// The unknown skull as it is matched: duplicate vertices merged, wrapped
+/// (`opts.wrap`), brought to the reference's size and pose (`opts.align`),
+/// and near the reference skull (else refused).
+fn prepare_skull(
+    skull: &TriMesh,
+    ref_skull: &TriMesh,
+    opts: &ReconstructOptions,
+    say: &(dyn Fn(&str) + Sync),
+) -> Result<(TriMesh, Option<Alignment>)> {
+    let mut skull = skull.clone();
+    crate::mesh::topology::merge_duplicate_vertices(&mut skull, 0.0);
+    if opts.wrap {
+        say("wrapping the unknown skull");
+        skull = crate::wrap::wrap(&skull, &Default::default(), &|_, _| {})
+            .map_err(|e| match e {
+                Error::InvalidInput(m) => Error::InvalidInput(format!("the unknown skull: {m}")),
+                e => e,
+            })?
+            .surface;
+    }
+    let alignment = if opts.align {
+        let a = align_skull(&skull, ref_skull, opts.units)?;
+        a.to_reference.apply_all(&mut skull.vertices);
+        Some(a)
+    } else {
+        None
+    };
+    check_near(&skull, ref_skull)?;
+    Ok((skull, alignment))
+}
+
+/// D(S_i → `skull`) for every database skull S_i.
+fn skull_discrepancies(members: &Members, skull: &TriMesh) -> Result<Vec<(String, f64)>> {
+    let index = crate::geometry::TriangleIndex::new(skull)?;
+    members
+        .list
+        .iter()
+        .map(|m| {
+            let s = m.read_skull()?;
+            let d =
+                crate::geometry::distance::discrepancy(&s, &index, super::loo::quadrature_h(&s));
+            Ok((m.id.clone(), d))
+        })
+        .collect()
+}
+
+/// The prediction and its transported faces mapped back to the input
+/// skull's frame and units by the inverse of the alignment, the spread in
+/// input units.
+fn to_input_frame(prediction: &mut Prediction, a: &Alignment) {
+    let inv = inverse(&a.to_reference);
+    for f in std::iter::once(&mut prediction.face)
+        .chain(prediction.transported.iter_mut().map(|t| &mut t.face))
+    {
+        inv.apply_all(&mut f.vertices);
+    }
+    for s in &mut prediction.spread {
+        *s /= a.to_reference.scale;
+    }
+    prediction
+        .face
+        .data
+        .set_point(DataArray::scalars("spread", prediction.spread.clone()));
 }
 
 /// How an unknown skull was brought into the reference's frame (`--align`).
