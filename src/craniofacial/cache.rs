@@ -164,10 +164,16 @@ impl Cache {
         format!("{name}_{}", &key[..16.min(key.len())])
     }
 
-    /// Whether the unit `name` is stored whole with `key` ([`Cache::unit`]
-    /// would read it back).
+    /// Whether the unit `name` is stored with `key` and a binary part of its
+    /// length (without reading and hashing it: [`Cache::unit`] does, and
+    /// computes a unit that does not read back whole).
     pub fn has(&self, name: &str, key: &Key) -> bool {
-        self.read::<serde_json::Value>(name, &key.hex()).is_some()
+        let (key, stem) = (key.hex(), Self::stem(name, &key.hex()));
+        let stored = std::fs::read_to_string(self.dir.join(format!("{stem}.json")))
+            .ok()
+            .and_then(|t| serde_json::from_str::<Stored<serde_json::Value>>(&t).ok());
+        let len = std::fs::metadata(self.dir.join(format!("{stem}.bin"))).map(|m| m.len());
+        matches!((stored, len), (Some(st), Ok(n)) if st.key == key && n == 8 * st.values as u64)
     }
 
     /// A stored unit with this key, whole (None for absent, stale or torn).
