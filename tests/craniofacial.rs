@@ -485,6 +485,40 @@ fn aligned_skulls_keep_their_own_size() {
             .any(|w| w.contains("outside the database's BMIs"))
     };
     assert!(said(&heavy) && !said(&plain), "{:?}", heavy.warnings());
+    // In place, a subject's skull is within a degree of the reference's pose;
+    // turned 15° about its centroid (in mm, without --align) it is warned of.
+    let pose = |r: &masque::craniofacial::predict::Reconstruction| {
+        r.warnings()
+            .iter()
+            .any(|w| w.contains("from the reference skull's pose"))
+    };
+    let p0 = plain.pose.unwrap();
+    assert!(
+        p0.degrees < 2.0 && p0.shift < 5.0 && !pose(&plain),
+        "{p0:?}"
+    );
+    let mut turned = skull.clone();
+    let n = turned.vertices.len() as f64;
+    let g = turned
+        .vertices
+        .iter()
+        .map(|p| p.coords)
+        .sum::<nalgebra::Vector3<f64>>()
+        / n;
+    let (c15, s15) = (15f64.to_radians().cos(), 15f64.to_radians().sin());
+    for p in &mut turned.vertices {
+        let q = p.coords - g;
+        *p = Point3::from(
+            g + nalgebra::Vector3::new(c15 * q.x - s15 * q.y, s15 * q.x + c15 * q.y, q.z),
+        );
+    }
+    let t = reconstruct(&others, &turned, &opts, &cache, &|_| {}).unwrap();
+    let pt = t.pose.unwrap();
+    assert!(
+        (pt.degrees - 15.0).abs() < 2.0 && pose(&t),
+        "{pt:?} {:?}",
+        t.warnings()
+    );
     // One no subject is near: refused before any work (nothing cached).
     let empty = Cache::new(&dir.path().join("empty")).unwrap();
     let far = at_bmi(top + 30.0, &empty);

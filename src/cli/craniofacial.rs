@@ -191,6 +191,7 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
     inputs.push(&a.skull);
     let folder =
         masque::io::own_study_folder(&a.out, "reconstruct", a.force, &[&cache_dir], &inputs)?;
+    super::say_replaced(&a.out, folder.replaced());
     let cache = Cache::new(&cache_dir)?;
     let r = reconstruct(&members, &skull, &opts, &cache, &say).map_err(|e| match e {
         masque::Error::InvalidMesh { .. } => e.in_file(&a.skull),
@@ -269,6 +270,7 @@ pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
     };
     let cache_dir = a.cache.clone().unwrap_or_else(|| a.out.join("cache"));
     let folder = masque::io::own_study_folder(&a.out, "loo", a.force, &[&cache_dir], &[&a.db])?;
+    super::say_replaced(&a.out, folder.replaced());
     let cache = Cache::new(&cache_dir)?;
     let (report, maps) = leave_one_out(&members, &opts, &cache, &say)?;
     report.write(&a.out, &maps)?;

@@ -27,7 +27,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             eprintln!("{s}");
         }
     };
-    masque::io::own_folder(&a.out, "demo", a.force)?;
+    super::say_replaced(&a.out, masque::io::own_folder(&a.out, "demo", a.force)?);
     let report = masque::demo::run(&a.out, a.quick, &say)?;
     if a.json {
         println!("{}", report.json()?);

@@ -114,3 +114,13 @@ pub fn print_json<T: serde::Serialize>(v: &T) -> anyhow::Result<()> {
     println!("{}", serde_json::to_string_pretty(v)?);
     Ok(())
 }
+
+/// Say on stderr that a run replaced an earlier run's outputs in `dir`.
+pub fn say_replaced(dir: &std::path::Path, replaced: bool) {
+    if replaced {
+        eprintln!(
+            "note: {} held an earlier run's outputs: replaced",
+            dir.display()
+        );
+    }
+}

@@ -55,7 +55,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     let mask_source = a.mask.display().to_string();
     let mut outcome = predict(&mask, &mask_source, &plan, &lms, sweep.as_ref(), &say)?;
-    masque::io::own_folder(&a.out, "osteotomy", a.force)?;
+    super::say_replaced(
+        &a.out,
+        masque::io::own_folder(&a.out, "osteotomy", a.force)?,
+    );
     outcome.write(&a.out, !a.no_render)?;
     if a.json {
         println!("{}", outcome.report_json()?);

@@ -34,7 +34,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if a.subjects == 0 {
         anyhow::bail!(masque::Error::input("--subjects must be at least 1"));
     }
-    masque::io::own_folder(&a.out, "phantom", a.force)?;
+    super::say_replaced(&a.out, masque::io::own_folder(&a.out, "phantom", a.force)?);
     let bar = (!a.json).then(|| {
         let b = indicatif::ProgressBar::new(a.subjects as u64);
         b.set_style(

@@ -64,7 +64,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     let quiet = a.json;
     if let Some(dir) = &a.series {
-        masque::io::own_folder(dir, "wrap --series", a.force)?;
+        super::say_replaced(dir, masque::io::own_folder(dir, "wrap --series", a.force)?);
     }
     let series_error = std::sync::Mutex::new(None);
     let w = wrap::wrap(&ts, &opts, &|it, gamma| {

@@ -396,6 +396,8 @@ pub struct Reconstruction {
     pub skull_discrepancy: Vec<(String, f64)>,
     /// With `--bmi`: the BMI given and the database's least and greatest.
     pub bmi: Option<(f64, f64, f64)>,
+    /// Without `align`: how far the skull is from the reference skull's pose.
+    pub pose: Option<PoseOffset>,
 }
 
 /// Predict the face of `skull` (a closed surface, or a scan with
@@ -418,7 +420,7 @@ pub fn reconstruct(
         let bmi: Vec<f64> = members.list.iter().map(|m| m.bmi).collect();
         opts.weighting.weights(&vec![1.0; bmi.len()], &bmi)?;
     }
-    let (skull, alignment) = prepare_skull(skull, &ref_skull, opts, say)?;
+    let (skull, alignment, pose) = prepare_skull(skull, &ref_skull, opts, say)?;
     let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
     say("matching the reference skull onto the unknown skull");
     // The skull's vertices and triangles (a scan's holes filled by new
@@ -487,6 +489,7 @@ pub fn reconstruct(
             )),
             _ => None,
         },
+        pose,
     })
 }
 
@@ -498,7 +501,7 @@ fn prepare_skull(
     ref_skull: &TriMesh,
     opts: &ReconstructOptions,
     say: &(dyn Fn(&str) + Sync),
-) -> Result<(TriMesh, Option<Alignment>)> {
+) -> Result<(TriMesh, Option<Alignment>, Option<PoseOffset>)> {
     let mut skull = skull.clone();
     crate::mesh::topology::merge_duplicate_vertices(&mut skull, 0.0);
     if opts.wrap {
@@ -518,7 +521,58 @@ fn prepare_skull(
         None
     };
     check_near(&skull, ref_skull)?;
-    Ok((skull, alignment))
+    let pose = match alignment {
+        None => Some(PoseOffset::measure(&skull, ref_skull)?),
+        Some(_) => None,
+    };
+    Ok((skull, alignment, pose))
+}
+
+/// How far an unknown skull given without `--align` is from the reference
+/// skull's pose: the rigid ICP of it onto the reference skull, as the angle
+/// of its rotation and the distance it moves the skull's centroid. The
+/// transports take the skull as it lies, in the database's frame; a skull a
+/// little turned is matched (the skull matching bridges it) but its face is
+/// predicted worse (the phantom, 15°: D 1.39 mm against 0.56 in place).
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct PoseOffset {
+    pub degrees: f64,
+    pub shift: f64,
+}
+
+impl PoseOffset {
+    /// Beyond these the skull is warned about. The phantom's 26 skulls, each
+    /// aligned rigidly onto S00's, turn by ≤ 1.3°; their centroids move a few mm
+    /// (shapes differ: ICP slides one along the other).
+    const DEGREES: f64 = 5.0;
+    const SHIFT: f64 = 10.0;
+
+    fn measure(skull: &TriMesh, reference: &TriMesh) -> Result<Self> {
+        let opts = IcpOptions {
+            max_points: 5000,
+            ..Default::default()
+        };
+        let a = align(skull, reference, opts)?.transform;
+        let r = a.matrix();
+        let cos = ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0);
+        let n = skull.vertices.len().max(1) as f64;
+        let c = Point3::from(
+            skull
+                .vertices
+                .iter()
+                .map(|p| p.coords)
+                .sum::<Vector3<f64>>()
+                / n,
+        );
+        Ok(PoseOffset {
+            degrees: cos.acos().to_degrees(),
+            shift: (a.apply(&c) - c).norm(),
+        })
+    }
+
+    fn is_far(&self) -> bool {
+        self.degrees > Self::DEGREES || self.shift > Self::SHIFT
+    }
 }
 
 /// D(S_i → `skull`) for every database skull S_i.
@@ -721,6 +775,8 @@ pub struct ReconstructReport<'a> {
     /// D(S_i → unknown skull) per database skull (with `align`: the skull at the reference's size).
     pub skull_discrepancy: &'a [(String, f64)],
     pub alignment: Option<&'a Alignment>,
+    /// Without `align`: the skull's rigid offset from the reference skull's pose.
+    pub pose: Option<&'a PoseOffset>,
     pub inverted_tets: usize,
     /// What makes this prediction doubtful (see [`Reconstruction::warnings`]).
     pub warnings: Vec<String>,
@@ -772,6 +828,16 @@ impl Reconstruction {
                 a.units, a.size
             ));
         }
+        if let Some(p) = self.pose.filter(PoseOffset::is_far) {
+            w.push(format!(
+                "the skull lies {:.1}° and {:.1} mm from the reference skull's pose (rigid ICP; warned beyond \
+                 {}° or {} mm): the prediction takes it as it lies — if its pose is its own, add --align",
+                p.degrees,
+                p.shift,
+                PoseOffset::DEGREES,
+                PoseOffset::SHIFT
+            ));
+        }
         if let Some((b, lo, hi)) = self.bmi {
             if b < lo || b > hi {
                 w.push(format!(
@@ -792,6 +858,7 @@ impl Reconstruction {
             skull_matching: &self.skull,
             skull_discrepancy: &self.skull_discrepancy,
             alignment: self.alignment.as_ref(),
+            pose: self.pose.as_ref(),
             warnings: self.warnings(),
             inverted_tets: self.prediction.transported.iter().map(|t| t.inverted).sum(),
             spread_mean: s.iter().sum::<f64>() / s.len().max(1) as f64,

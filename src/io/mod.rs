@@ -258,13 +258,16 @@ pub const FOLDER_MARKER: &str = ".masque";
 /// stays beside the new ones and looks current; any other folder that is
 /// not empty is refused unless `force`. A path that is a file is refused.
 /// [`check_folder`] makes the same checks without touching anything, for
-/// before the work.
-pub fn own_folder(dir: &Path, command: &str, force: bool) -> Result<()> {
-    if check_folder(dir, command, force)? {
+/// before the work. Returns whether it replaced what was there (the CLI
+/// says so).
+pub fn own_folder(dir: &Path, command: &str, force: bool) -> Result<bool> {
+    let existing = check_folder(dir, command, force)?;
+    if existing {
         std::fs::remove_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    write_text(&dir.join(FOLDER_MARKER), &format!("{command}\n"))
+    write_text(&dir.join(FOLDER_MARKER), &format!("{command}\n"))?;
+    Ok(existing)
 }
 
 /// A study's output folder, owned for one run ([`own_study_folder`]).
@@ -283,6 +286,10 @@ pub struct StudyFolder {
 }
 
 impl StudyFolder {
+    /// The folder held an earlier run's outputs, now removed (but the kept paths).
+    pub fn replaced(&self) -> bool {
+        !self.fresh
+    }
     /// The run finished: its outputs stay.
     pub fn done(mut self) {
         self.done = true;
