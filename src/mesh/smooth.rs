@@ -63,14 +63,25 @@ pub fn improve_quality_with(
             .map(|&t| tet_sj(mesh, t, v, at))
             .fold(f64::INFINITY, f64::min)
     };
+    // A visit to node v is a function of the positions of the nodes of its
+    // tets alone: once visited, v is visited again only when one of them
+    // has moved since (`stale`); skipping the others changes nothing (the
+    // same moves, in the same order), only the cost (the wrap's untangling
+    // visited every node of a 128k-tet shell each sweep). At the start a
+    // node is stale when one of its tets scores below the target.
+    let mut stale: Vec<bool> = node_tets
+        .iter()
+        .map(|ts| ts.iter().any(|&t| sj[t] < target))
+        .collect();
     let (mut done, mut moves) = (0, 0);
     for _ in 0..sweeps {
         done += 1;
         let mut moved = 0;
         for v in 0..n {
-            if node_tets[v].is_empty() || !movable(v) {
+            if !stale[v] || !movable(v) {
                 continue;
             }
+            stale[v] = false;
             let p = mesh.vertices[v];
             let q0 = worst_at(mesh, v, &p);
             if q0 >= target {
@@ -126,6 +137,11 @@ pub fn improve_quality_with(
             if best.1 > q0 + 1e-9 {
                 mesh.vertices[v] = best.0;
                 moved += 1;
+                for &t in &node_tets[v] {
+                    for &w in &mesh.tets[t] {
+                        stale[w] = true;
+                    }
+                }
             }
         }
         moves += moved;
