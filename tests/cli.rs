@@ -979,11 +979,17 @@ fn output_folders_and_extensions_mean_what_they_say() {
     };
     let (code, _, err) = phantom("2", &[]);
     assert_eq!(code, 0);
-    assert!(db.join("S01").is_dir() && !err.contains("replaced"), "{err}");
+    assert!(
+        db.join("S01").is_dir() && !err.contains("replaced"),
+        "{err}"
+    );
     let (code, _, err) = phantom("1", &[]);
     assert_eq!(code, 0, "{err}");
     // The rerun says it replaced the earlier outputs.
-    assert!(err.contains("held an earlier run's outputs: replaced"), "{err}");
+    assert!(
+        err.contains("held an earlier run's outputs: replaced"),
+        "{err}"
+    );
     assert!(
         db.join("S00").is_dir() && !db.join("S01").exists(),
         "a stale subject stayed"

@@ -186,3 +186,70 @@ fn coarse_to_fine_ends_on_the_input_and_never_inside_it() {
         assert!(s > 1.0 - 1e-9 && s < 1.2, "{p}");
     }
 }
+
+/// Two spheres side by side (the shell wraps the waist between them over
+/// many iterations): the lagged factor (default: refreshed every 20
+/// iterations or when 2 % of Γ's nodes have been fixed since) factorises
+/// far less than once per iteration, and the wrap is the same as with a
+/// factorisation every iteration (the seed's method) to a small fraction
+/// of the spheres' radius.
+#[test]
+fn a_lagged_factor_wraps_as_a_factor_per_iteration() {
+    let mut ts = sphere(6.0, Vector3::new(-7.0, 0.0, 0.0), 3);
+    let b = sphere(6.0, Vector3::new(7.0, 0.0, 0.0), 3);
+    let n = ts.vertices.len();
+    ts.vertices.extend(b.vertices);
+    ts.triangles
+        .extend(b.triangles.iter().map(|t| t.map(|v| v + n)));
+    let (_, w) = wrap_at_level_3(&ts);
+    let r = &w.report;
+    // The lagged factor (default: refreshed every 20 iterations or on 2 % of
+    // Γ newly fixed) factorises less than once per iteration; factorised
+    // every iteration (the seed's method) the wrap is the same to within a
+    // small fraction of the sphere's radius.
+    let seed = wrap(
+        &ts,
+        &WrapOptions {
+            resolution: 3,
+            refactor: masque::wrap::Refactor {
+                every: 1,
+                contacts: 0.0,
+            },
+            ..Default::default()
+        },
+        &|_, _| {},
+    )
+    .unwrap();
+    let s = &seed.report;
+    println!(
+        "lagged: {} iterations, {} factorisations, d_H {:.4}/{:.4}; seed's: {} iterations, {} factorisations, d_H {:.4}/{:.4}",
+        r.iterations,
+        r.phases.factorisations,
+        r.hausdorff_wrapped_to_input,
+        r.hausdorff_input_to_wrapped,
+        s.iterations,
+        s.phases.factorisations,
+        s.hausdorff_wrapped_to_input,
+        s.hausdorff_input_to_wrapped
+    );
+    println!(
+        "clamped {:.4} / {:.4}",
+        r.clamped_fraction, s.clamped_fraction
+    );
+    assert_eq!(s.phases.factorisations, s.iterations);
+    assert!(
+        (r.phases.factorisations as f64) < 0.6 * s.phases.factorisations as f64,
+        "{} factorisations",
+        r.phases.factorisations
+    );
+    assert!((r.clamped_fraction - s.clamped_fraction).abs() < 0.02);
+    assert!(
+        (r.hausdorff_wrapped_to_input - s.hausdorff_wrapped_to_input).abs() < 0.1
+            && r.hausdorff_input_to_wrapped < s.hausdorff_input_to_wrapped + 0.1,
+        "d_H lagged {:.4}/{:.4}, seed's {:.4}/{:.4}",
+        r.hausdorff_wrapped_to_input,
+        r.hausdorff_input_to_wrapped,
+        s.hausdorff_wrapped_to_input,
+        s.hausdorff_input_to_wrapped
+    );
+}

@@ -25,6 +25,10 @@ pub struct Args {
     /// Largest move of a node per iteration, as a fraction of the input's bounding-box diagonal.
     #[arg(long, default_value_t = 0.015)]
     pub step: f64,
+    /// Refactorise eq. (2.1)'s stiffness at least every N iterations (and whenever 2 % of Γ's nodes have been
+    /// clamped or stopped since); in between its factor is reused (a lagged metric). 1: every iteration, the seed's method.
+    #[arg(long, default_value_t = 20)]
+    pub refactor_every: usize,
     /// Write report.json here (default: beside the output, `<out>.report.json`).
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -60,6 +64,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         resolution: a.resolution,
         start_level: a.start_level,
         step: a.step,
+        refactor: wrap::Refactor {
+            every: a.refactor_every,
+            ..Default::default()
+        },
         ..Default::default()
     };
     let quiet = a.json;

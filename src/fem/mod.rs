@@ -173,6 +173,47 @@ impl Elasticity {
     }
 }
 
+impl Elasticity {
+    /// A solve with the factor of an earlier matrix (a lagged metric: the
+    /// geometry and the constrained set of that factorisation, the loads of
+    /// now), for a Dirichlet set whose values are all zero: the loads on the
+    /// constrained dofs are dropped and their displacements set to zero.
+    /// Dofs constrained since that factorisation are free in it: they are
+    /// zeroed after the back-substitution (the free dofs about them move as
+    /// if they had not been fixed; the caller refactorises when too many
+    /// have been). Refuses nonzero prescribed values, and a solver with no
+    /// factor yet.
+    pub fn solve_lagged(
+        &mut self,
+        mut rhs: Vec<f64>,
+        dirichlet: &Dirichlet,
+    ) -> Result<Vec<Vector3<f64>>> {
+        if !self.chol.is_factored() {
+            return Err(Error::Numerical(
+                "a lagged solve before any factorisation".into(),
+            ));
+        }
+        let constrained: Vec<usize> = (0..rhs.len())
+            .filter(|&j| dirichlet.is_constrained(j))
+            .collect();
+        if constrained.iter().any(|&j| dirichlet.value(j) != Some(0.0)) {
+            return Err(Error::Numerical(
+                "a lagged solve needs zero prescribed values".into(),
+            ));
+        }
+        for &j in &constrained {
+            rhs[j] = 0.0;
+        }
+        self.back_substitute(&mut rhs);
+        for &j in &constrained {
+            rhs[j] = 0.0;
+        }
+        self.timings.assembly_s = 0.0;
+        self.timings.factor_s = 0.0;
+        Ok(to_vectors(&rhs))
+    }
+}
+
 /// Dof vector (3n) → node vectors.
 pub fn to_vectors(x: &[f64]) -> Vec<Vector3<f64>> {
     x.chunks_exact(3)

@@ -180,6 +180,11 @@ impl Cholesky {
         })
     }
 
+    /// Whether a factor is there to solve with.
+    pub fn is_factored(&self) -> bool {
+        self.factored
+    }
+
     /// Number of stored entries of the factor L (fill).
     pub fn factor_nnz(&self) -> usize {
         self.symbolic.len_val()

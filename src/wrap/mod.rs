@@ -79,6 +79,34 @@ pub struct WrapOptions {
     pub step: f64,
     /// Poisson ratio of the (very soft, compressible) shell material.
     pub poisson: f64,
+    /// When eq. (2.1)'s stiffness is refactorised (a lagged metric).
+    pub refactor: Refactor,
+}
+
+/// The stiffness of Ω_j is factorised and its factor solves the following
+/// iterations' eq. (2.1) (pressure on Γ_k, the nodes fixed since then set
+/// to zero: [`Elasticity::solve_lagged`]) until `every` iterations have
+/// passed or the clamped and stopped nodes of Γ have grown by more than
+/// `contacts` of Γ's nodes since Ω_j: contacts are what change the solution
+/// most (free nodes beside a new contact move as if it were free). The
+/// seed's method factorises every iteration (`every` = 1). Measured on the
+/// real scan at level 5 (README, "Performance"): every 20 / 2 % took 21
+/// factorisations for 62 iterations against 61 for 61, the same figures;
+/// every 10 without the contact rule took 93 iterations and d_H 0.80 mm
+/// (against 0.62).
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct Refactor {
+    pub every: usize,
+    pub contacts: f64,
+}
+
+impl Default for Refactor {
+    fn default() -> Self {
+        Refactor {
+            every: 20,
+            contacts: 0.02,
+        }
+    }
 }
 
 impl Default for WrapOptions {
@@ -91,6 +119,7 @@ impl Default for WrapOptions {
             coarsenings: 3,
             step: 0.015,
             poisson: 0.1,
+            refactor: Refactor::default(),
         }
     }
 }
@@ -132,6 +161,13 @@ impl WrapOptions {
                     self.resolution
                 )));
             }
+        }
+        if self.refactor.every == 0 || !(self.refactor.contacts >= 0.0) {
+            return Err(Error::input(format!(
+                "refactor every {} (contacts {}): refactorise at least every iteration (1: the seed's method), \
+                 on a contact fraction ≥ 0",
+                self.refactor.every, self.refactor.contacts
+            )));
         }
         if self.resolution > 7 {
             return Err(Error::input(format!(
@@ -230,6 +266,8 @@ pub struct Phases {
     /// Of which assembly and numeric factorisation.
     pub assembly_s: f64,
     pub factor_s: f64,
+    /// Numeric factorisations (one per iteration unless `WrapOptions::refactor` lags them).
+    pub factorisations: usize,
     /// Trial moves, contacts, hole rules and validity (`advance`).
     pub advance_s: f64,
     pub trials: usize,
@@ -443,6 +481,9 @@ struct WrapState<'a> {
     min_sj: f64,
     history: Vec<Iteration>,
     phases: Phases,
+    /// Iterations since the last factorisation, and the clamped and stopped
+    /// nodes of Γ then (None: nothing factorised yet at this level).
+    factored: Option<(usize, usize)>,
 }
 
 /// The free nodes of Γ whose segment hits T_S in a trial move: from the
@@ -518,6 +559,7 @@ impl<'a> WrapState<'a> {
             min_sj: 0.0,
             history: Vec::new(),
             phases: Phases::default(),
+            factored: None,
             shell,
             layout,
         };
@@ -713,7 +755,22 @@ impl<'a> WrapState<'a> {
         let x = &self.shell.vertices;
         let mut rhs = vec![0.0; 3 * x.len()];
         loads::add_pressure(x, &self.gamma_faces, &self.pressure, &mut rhs);
-        self.fem.solve(x, &self.lame, 0.0, rhs, &self.dirichlet)
+        let fixed = count(&self.clamped) + count(&self.stopped);
+        let r = &self.opts.refactor;
+        let allowed = r.contacts * self.n_gamma() as f64;
+        match &mut self.factored {
+            Some((since, at))
+                if *since + 1 < r.every && fixed.saturating_sub(*at) as f64 <= allowed =>
+            {
+                *since += 1;
+                self.fem.solve_lagged(rhs, &self.dirichlet)
+            }
+            _ => {
+                self.factored = Some((0, fixed));
+                self.phases.factorisations += 1;
+                self.fem.solve(x, &self.lame, 0.0, rhs, &self.dirichlet)
+            }
+        }
     }
 
     /// The largest displacement of a free node of Γ_k.
