@@ -188,10 +188,10 @@ fn coarse_to_fine_ends_on_the_input_and_never_inside_it() {
 }
 
 /// Two spheres side by side (the shell wraps the waist between them over
-/// many iterations): the lagged factor (default: refreshed every 20
-/// iterations or when 2 % of Γ's nodes have been fixed since) factorises
+/// many iterations): a lagged factor (refreshed every 20 iterations or
+/// when 2 % of Γ's nodes have been fixed since) factorises
 /// far less than once per iteration, and the wrap is the same as with a
-/// factorisation every iteration (the seed's method) to a small fraction
+/// factorisation every iteration (the seed's method, the default) to a small fraction
 /// of the spheres' radius.
 #[test]
 fn a_lagged_factor_wraps_as_a_factor_per_iteration() {
@@ -201,7 +201,15 @@ fn a_lagged_factor_wraps_as_a_factor_per_iteration() {
     ts.vertices.extend(b.vertices);
     ts.triangles
         .extend(b.triangles.iter().map(|t| t.map(|v| v + n)));
-    let (_, w) = wrap_at_level_3(&ts);
+    let lagged = WrapOptions {
+        resolution: 3,
+        refactor: masque::wrap::Refactor {
+            every: 20,
+            contacts: 0.02,
+        },
+        ..Default::default()
+    };
+    let w = wrap(&ts, &lagged, &|_, _| {}).unwrap();
     let r = &w.report;
     // The lagged factor (default: refreshed every 20 iterations or on 2 % of
     // Γ newly fixed) factorises less than once per iteration; factorised
@@ -211,10 +219,6 @@ fn a_lagged_factor_wraps_as_a_factor_per_iteration() {
         &ts,
         &WrapOptions {
             resolution: 3,
-            refactor: masque::wrap::Refactor {
-                every: 1,
-                contacts: 0.0,
-            },
             ..Default::default()
         },
         &|_, _| {},

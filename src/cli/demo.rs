@@ -36,6 +36,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     print_phantom(&report);
     print_wrap(&report);
     print_matching(&report);
+    print_reconstruction(&report);
     print_osteotomy(&report);
     print_fem(&report);
     print_geometry(&report);
@@ -114,6 +115,46 @@ fn print_matching(report: &Report) {
             c.min_scaled_jacobian, c.inverted, c.seconds, c.grid_seconds
         );
     }
+}
+
+fn print_reconstruction(report: &Report) {
+    let r = &report.reconstruction;
+    let s = &r.loo.summary;
+    println!(
+        "Face reconstruction, leave-one-out (seed 001 §4–5): {} folds, reference {}",
+        s.folds, r.loo.reference
+    );
+    println!(
+        "  D(predicted → true) {:.3} mean ({:.3}–{:.3}) mm; transported faces {:.3}, database faces {:.3} mean",
+        s.predicted_to_true.mean,
+        s.predicted_to_true.min,
+        s.predicted_to_true.max,
+        s.transported.mean,
+        s.faces.mean
+    );
+    println!(
+        "  true face ranked first {}/{}, every face closer {}/{}, closer than every database face {}/{}; \
+         region of interest mean |e| {:.3} mm, {:.1} % within ±2.5 mm",
+        s.rank_one,
+        s.folds,
+        s.every_face_closer,
+        s.folds,
+        s.closer_than_every_database_face,
+        s.folds,
+        s.region_of_interest_mean_abs.mean,
+        100.0 * s.region_of_interest_within_2_5mm.mean
+    );
+    println!(
+        "  {} at BMI {}: predictions at the extremes {:.2} mm apart ({:.1} s)",
+        r.bmi_subject,
+        r.bmi
+            .iter()
+            .map(|b| format!("{}", b.bmi))
+            .collect::<Vec<_>>()
+            .join(", "),
+        r.bmi_extremes_apart,
+        r.seconds
+    );
 }
 
 fn print_osteotomy(report: &Report) {

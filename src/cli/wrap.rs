@@ -25,9 +25,11 @@ pub struct Args {
     /// Largest move of a node per iteration, as a fraction of the input's bounding-box diagonal.
     #[arg(long, default_value_t = 0.015)]
     pub step: f64,
-    /// Refactorise eq. (2.1)'s stiffness at least every N iterations (and whenever 2 % of Γ's nodes have been
-    /// clamped or stopped since); in between its factor is reused (a lagged metric). 1: every iteration, the seed's method.
-    #[arg(long, default_value_t = 20)]
+    /// Refactorise eq. (2.1)'s stiffness every N iterations (and whenever 2 % of Γ's nodes have been clamped or
+    /// stopped since); in between its factor is reused (a lagged metric). 1 (default): every iteration, the seed's
+    /// method. 20: the real scan twice as fast with the same figures, the phantom's scans 2.4x faster but parts of the
+    /// wrap up to 4 mm further off (README).
+    #[arg(long, default_value_t = 1)]
     pub refactor_every: usize,
     /// Write report.json here (default: beside the output, `<out>.report.json`).
     #[arg(long)]

@@ -89,11 +89,13 @@ pub struct WrapOptions {
 /// passed or the clamped and stopped nodes of Γ have grown by more than
 /// `contacts` of Γ's nodes since Ω_j: contacts are what change the solution
 /// most (free nodes beside a new contact move as if it were free). The
-/// seed's method factorises every iteration (`every` = 1). Measured on the
-/// real scan at level 5 (README, "Performance"): every 20 / 2 % took 21
-/// factorisations for 62 iterations against 61 for 61, the same figures;
-/// every 10 without the contact rule took 93 iterations and d_H 0.80 mm
-/// (against 0.62).
+/// default, `every` = 1, is the seed's method (a factorisation per
+/// iteration). Measured at level 5 (README, "Cost"): every 20 / 2 % took the
+/// real scan's wrap from 178 to 90 s with the same figures, and the
+/// phantom's from 145 to 60 s (S00) but with parts up to 4.1 mm off the
+/// clean skull outside the pockets where one factorisation per iteration
+/// stays within 0.6–2.3 mm; refactorising on any new contact kept the
+/// figures and saved nothing.
 #[derive(Clone, Copy, Debug, serde::Serialize)]
 pub struct Refactor {
     pub every: usize,
@@ -103,7 +105,7 @@ pub struct Refactor {
 impl Default for Refactor {
     fn default() -> Self {
         Refactor {
-            every: 20,
+            every: 1,
             contacts: 0.02,
         }
     }
