@@ -96,6 +96,36 @@ fn quality_smoothing_raises_the_minimum_and_keeps_fixed_nodes() {
     assert!(r.moves > 0);
 }
 
+/// A visit to a node depends only on its tets' nodes, so skipping the nodes
+/// none of whose tets' nodes moved since their last visit changes nothing:
+/// one call of 20 sweeps ends on the same bits as 20 calls of one sweep
+/// (each of which starts by visiting every node below the target).
+#[test]
+fn quality_smoothing_skips_only_visits_that_would_change_nothing() {
+    let mut m = generate::box_tets(Point3::origin(), Point3::new(1.0, 1.0, 1.0), [6, 6, 6]);
+    let free = smooth::interior_nodes(&m);
+    let mut rng = masque::rng::SplitMix(7);
+    for (p, &f) in m.vertices.iter_mut().zip(&free) {
+        if f {
+            *p += Vector3::new(
+                rng.next_f64() - 0.5,
+                rng.next_f64() - 0.5,
+                rng.next_f64() - 0.5,
+            ) * 0.12;
+        }
+    }
+    let mut once = m.clone();
+    let r = smooth::improve_quality(&mut once, &free, 0.5, 20);
+    let mut each = m.clone();
+    let mut moves = 0;
+    for _ in 0..r.sweeps {
+        moves += smooth::improve_quality(&mut each, &free, 0.5, 1).moves;
+    }
+    assert!(r.sweeps > 2 && r.moves > 0, "{r:?}");
+    assert_eq!(moves, r.moves);
+    assert!(once.vertices == each.vertices);
+}
+
 #[test]
 fn graded_shell_fills_the_space_between_two_icospheres() {
     let c = Point3::new(1.0, -2.0, 0.5);
