@@ -63,20 +63,27 @@ fn folded_prism_columns_show_up_as_inverted_tets() {
     assert!(quality::tet_quality(&m).inverted >= 3);
 }
 
-#[test]
-fn quality_smoothing_raises_the_minimum_and_keeps_fixed_nodes() {
+/// A 6³ box of tets with its interior nodes jittered by up to `amplitude`/2
+/// per axis (seeded), and which nodes are interior.
+fn jittered_box(seed: u64, amplitude: f64) -> (masque::mesh::TetMesh, Vec<bool>) {
     let mut m = generate::box_tets(Point3::origin(), Point3::new(1.0, 1.0, 1.0), [6, 6, 6]);
     let free = smooth::interior_nodes(&m);
-    let mut rng = masque::rng::SplitMix(3);
+    let mut rng = masque::rng::SplitMix(seed);
     for (p, &f) in m.vertices.iter_mut().zip(&free) {
         if f {
             *p += Vector3::new(
                 rng.next_f64() - 0.5,
                 rng.next_f64() - 0.5,
                 rng.next_f64() - 0.5,
-            ) * 0.09;
+            ) * amplitude;
         }
     }
+    (m, free)
+}
+
+#[test]
+fn quality_smoothing_raises_the_minimum_and_keeps_fixed_nodes() {
+    let (mut m, free) = jittered_box(3, 0.09);
     let before = m.vertices.clone();
     let q0 = quality::tet_quality(&m);
     let r = smooth::improve_quality(&mut m, &free, 0.5, 20);
@@ -102,18 +109,7 @@ fn quality_smoothing_raises_the_minimum_and_keeps_fixed_nodes() {
 /// (each of which starts by visiting every node below the target).
 #[test]
 fn quality_smoothing_skips_only_visits_that_would_change_nothing() {
-    let mut m = generate::box_tets(Point3::origin(), Point3::new(1.0, 1.0, 1.0), [6, 6, 6]);
-    let free = smooth::interior_nodes(&m);
-    let mut rng = masque::rng::SplitMix(7);
-    for (p, &f) in m.vertices.iter_mut().zip(&free) {
-        if f {
-            *p += Vector3::new(
-                rng.next_f64() - 0.5,
-                rng.next_f64() - 0.5,
-                rng.next_f64() - 0.5,
-            ) * 0.12;
-        }
-    }
+    let (m, free) = jittered_box(7, 0.12);
     let mut once = m.clone();
     let r = smooth::improve_quality(&mut once, &free, 0.5, 20);
     let mut each = m.clone();

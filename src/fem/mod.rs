@@ -171,9 +171,7 @@ impl Elasticity {
         }
         Ok(to_vectors(&rhs))
     }
-}
 
-impl Elasticity {
     /// A solve with the factor of an earlier matrix (a lagged metric: the
     /// geometry and the constrained set of that factorisation, the loads of
     /// now), for a Dirichlet set whose values are all zero: the loads on the
