@@ -67,17 +67,23 @@ fn closest_point_and_sign_match_brute_force_on_a_sphere() {
     }
 }
 
-#[test]
-fn any_within_and_the_farthest_distance_equal_brute_force() {
-    // A blob (not a sphere: distances vary) and points around and inside it.
+/// A blob (not a sphere: distances vary), its index, and 3000 points around
+/// and inside it.
+fn blob_and_points(seed: u64) -> (TriMesh, TriangleIndex, Vec<Point3<f64>>) {
     let s = blob(3);
     let idx = TriangleIndex::new(&s).unwrap();
     let pts = random_points(
         3000,
         Point3::new(-14.0, -14.0, -14.0),
         Point3::new(14.0, 14.0, 14.0),
-        7,
+        seed,
     );
+    (s, idx, pts)
+}
+
+#[test]
+fn any_within_and_the_farthest_distance_equal_brute_force() {
+    let (s, idx, pts) = blob_and_points(7);
     let d: Vec<f64> = pts.iter().map(|p| brute_closest(&s, p)).collect();
     for (p, &dp) in pts.iter().zip(&d) {
         // Just inside and just outside the ball of the exact distance.
@@ -236,25 +242,52 @@ fn grid_interpolates_value_and_gradient() {
     assert!((gr - Vector3::new(2.0, -1.0, 0.5)).norm() < 1e-12);
 }
 
+/// The signed distance to a sphere of radius 10 that counts its
+/// evaluations, and the sphere's bounds.
+struct CountedSphere {
+    sd: SignedDistance,
+    lo: Point3<f64>,
+    hi: Point3<f64>,
+    count: std::sync::atomic::AtomicUsize,
+}
+
+impl CountedSphere {
+    fn new() -> Self {
+        let s = sphere(10.0, Point3::origin(), 4);
+        let (lo, hi) = s.bounds().unwrap();
+        CountedSphere {
+            sd: SignedDistance::new(&s, SignMethod::Pseudonormal).unwrap(),
+            lo,
+            hi,
+            count: Default::default(),
+        }
+    }
+
+    fn distance(&self, p: &Point3<f64>) -> f64 {
+        self.count
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.sd.distance(p)
+    }
+
+    /// Evaluations since the last call.
+    fn take(&self) -> usize {
+        self.count.swap(0, std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
 /// The banded grid (geometry::banded) holds the dense grid's bits at every
 /// node within the band, the interpolant of exact values elsewhere (close
 /// to d far from the surfaces), and evaluates d at far fewer nodes.
 #[test]
 fn a_banded_grid_is_exact_in_its_band_and_cheaper() {
-    use std::sync::atomic::{AtomicUsize, Ordering};
-    let s = sphere(10.0, Point3::origin(), 4);
-    let sd = SignedDistance::new(&s, SignMethod::Pseudonormal).unwrap();
-    let (lo, hi) = s.bounds().unwrap();
-    let count = AtomicUsize::new(0);
-    let f = |p: &Point3<f64>| {
-        count.fetch_add(1, Ordering::Relaxed);
-        sd.distance(p)
-    };
+    let s = CountedSphere::new();
+    let (lo, hi) = (s.lo, s.hi);
+    let f = |p: &Point3<f64>| s.distance(p);
     let dense = Grid::sample(&f, &lo, &hi, 0.5, 12.0).unwrap();
-    let n_dense = count.swap(0, Ordering::Relaxed);
+    let n_dense = s.take();
     let band = 2.0;
     let banded = Grid::sample_banded(&f, &lo, &hi, 0.5, 12.0, &Band::uniform(band)).unwrap();
-    let n_banded = count.load(Ordering::Relaxed);
+    let n_banded = s.take();
     assert_eq!((banded.dims, banded.origin), (dense.dims, dense.origin));
     let (mut in_band, mut worst_far) = (0, 0.0f64);
     for (a, b) in dense.values.iter().zip(&banded.values) {
@@ -286,6 +319,40 @@ fn a_banded_grid_is_exact_in_its_band_and_cheaper() {
     // An infinite band is the dense grid.
     let all = Grid::sample_banded(&f, &lo, &hi, 0.5, 12.0, &Band::uniform(f64::INFINITY)).unwrap();
     assert_eq!(all.values, dense.values);
+}
+
+/// A checked one-sided band: exact from −inside to outside (the dense
+/// grid's bits), every other node beyond the band on its own side, and
+/// fewer evaluations than the unchecked band of the same widths (no far
+/// cells held back for their interpolants' accuracy).
+#[test]
+fn a_checked_band_is_exact_on_its_two_sides_and_cheaper() {
+    let s = CountedSphere::new();
+    let (lo, hi) = (s.lo, s.hi);
+    let f = |p: &Point3<f64>| s.distance(p);
+    let dense = Grid::sample(&f, &lo, &hi, 0.5, 12.0).unwrap();
+    let (inside, outside) = (2.0, 0.9);
+    let mut runs = vec![];
+    for checked in [false, true] {
+        s.take();
+        let band = Band {
+            inside,
+            outside,
+            checked,
+            ..Band::default()
+        };
+        let g = Grid::sample_banded(&f, &lo, &hi, 0.5, 12.0, &band).unwrap();
+        for (a, b) in dense.values.iter().zip(&g.values) {
+            if (-inside..=outside).contains(a) {
+                assert_eq!(a.to_bits(), b.to_bits(), "{a} vs {b} in the band");
+            } else {
+                assert!(*b > outside || *b < -inside, "{a} vs {b}");
+                assert_eq!(a.signum(), b.signum(), "{a} vs {b}");
+            }
+        }
+        runs.push(s.take());
+    }
+    assert!(runs[1] * 2 < runs[0], "{runs:?} evaluations");
 }
 
 #[test]
@@ -431,6 +498,76 @@ fn closest_point_and_signed_distance_equal_brute_force_on_real_surfaces() {
         "closest_point_and_signed_distance_equal_brute_force_on_real_surfaces",
         &missing,
     );
+}
+
+/// A bounded closest-point query is the unbounded one when the surface lies
+/// within its radius (same triangle, same bits) and None when it does not.
+#[test]
+fn a_bounded_closest_point_is_the_closest_point_or_none() {
+    let (_, idx, pts) = blob_and_points(11);
+    let (mut found, mut missed) = (0, 0);
+    for (k, p) in pts.iter().enumerate() {
+        let c = idx.closest_point(p);
+        // Radii about the exact distance: at it, a little above and below.
+        let r = c.distance * [1.0, 1.0 + 1e-12, 1.5, 1.0 - 1e-6, 0.5][k % 5];
+        match idx.closest_point_within(p, r) {
+            Some(b) => {
+                assert!(r >= c.distance, "{p:?}: found beyond {r}");
+                assert_eq!(
+                    (b.triangle, b.distance.to_bits()),
+                    (c.triangle, c.distance.to_bits())
+                );
+                found += 1;
+            }
+            None => {
+                assert!(r < c.distance, "{p:?}: missed within {r} ≥ {}", c.distance);
+                missed += 1;
+            }
+        }
+    }
+    assert!(
+        found > 1500 && missed > 1000,
+        "{found} found, {missed} missed"
+    );
+}
+
+/// The mask domain's distance from one index of both closed surfaces is
+/// max(d_outer, −d_inner) bit for bit, at points everywhere (inside the
+/// inner surface, between, outside), with the surfaces off-centre; with
+/// winding-number signs (two queries) too.
+#[test]
+fn a_mask_domain_is_the_max_of_its_two_signed_distances() {
+    let outer_mesh = blob(3);
+    let inner_mesh = sphere(5.0, Point3::new(1.5, -0.5, 0.3), 3);
+    let pts = random_points(
+        4000,
+        Point3::new(-16.0, -14.0, -12.0),
+        Point3::new(16.0, 14.0, 12.0),
+        5,
+    );
+    for method in [SignMethod::Pseudonormal, SignMethod::WindingNumber] {
+        let sd = |m: &TriMesh| SignedDistance::new(m, method).unwrap();
+        let (o, i) = (sd(&outer_mesh), sd(&inner_mesh));
+        let mask = Domain::between(sd(&outer_mesh), sd(&inner_mesh)).unwrap();
+        let mut sides = [0; 3];
+        for p in &pts {
+            let (dout, din) = (o.distance(p), i.distance(p));
+            let want = dout.max(-din);
+            assert_eq!(
+                mask.distance(p).to_bits(),
+                want.to_bits(),
+                "{method:?} {p:?}"
+            );
+            sides[if din < 0.0 {
+                0
+            } else if dout < 0.0 {
+                1
+            } else {
+                2
+            }] += 1;
+        }
+        assert!(sides.iter().all(|&n| n > 50), "{sides:?}");
+    }
 }
 
 /// An asymmetric closed blob (no symmetry for the alignment to confuse).
@@ -655,8 +792,8 @@ fn a_banded_grid_is_exact_inside_its_balls() {
     let dense = Grid::sample(f, &lo, &hi, 0.5, 12.0).unwrap();
     let ball = (Point3::new(0.0, 0.0, 16.0), 3.0);
     let band = Band {
-        width: 1.0,
         balls: vec![ball],
+        ..Band::uniform(1.0)
     };
     let g = Grid::sample_banded(f, &lo, &hi, 0.5, 12.0, &band).unwrap();
     let exact = g.exact.as_ref().unwrap();

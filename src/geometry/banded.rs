@@ -6,16 +6,20 @@
 //! least 4r away, its nodes are the trilinear interpolation of its corners;
 //! only the other cells are split.
 //!
-//! The band is a width about the zero set and, optionally, balls (a
-//! template's boundary nodes with the reach of their paths): every cell
-//! that meets a ball is refined to the end.
+//! The band is a width on each side of the zero set and, optionally, balls
+//! (a template's boundary nodes with the reach of their paths): every cell
+//! that meets a ball is refined to the end. A reader that takes d only
+//! where it is exact and, elsewhere, at most whether it lies beyond the band
+//! (a descent on max(d, −c) that checks its reads, `Band::checked`) needs no
+//! accurate far values: its far cells are only beyond the band, not 4r.
 //!
-//! Guarantee: every node with |d| ≤ `band.width` or inside a ball holds d
-//! exactly (the same bits as the dense [`Grid::sample`]), and `Grid::exact`
-//! says which nodes do. Every other node holds the trilinear
-//! interpolant of exact values on a cell of side 2^ℓ h lying entirely at
-//! |d| > band and ≥ twice its diagonal D away: where d is smooth (its
-//! level sets have curvature ≤ 1/|d| off the medial axis) the relative
+//! Guarantee: every node with −`band.inside` ≤ d ≤ `band.outside` or inside
+//! a ball holds d exactly (the same bits as the dense [`Grid::sample`]), and
+//! `Grid::exact` says which nodes do. Every other node holds the trilinear
+//! interpolant of exact values on a cell of side 2^ℓ h lying entirely
+//! beyond the band on one side, so beyond it too. Unless `checked`, that
+//! cell is also ≥ twice its diagonal D away: where d is smooth (its level
+//! sets have curvature ≤ 1/|d| off the medial axis) the relative
 //! interpolation error is ~ D²/(8 d²) ≤ 1/32.
 //! Storage stays dense (a grid of f64): the memory was never the cost, the
 //! exact closest-point queries far from the surfaces were.
@@ -32,20 +36,27 @@ use rayon::prelude::*;
 /// The coarsest level: cells of 2^TOP nodes' spacing.
 const TOP: u32 = 4;
 
-/// Where a banded grid holds exact values: within `width` of the zero set,
-/// and inside every ball (centre, radius).
+/// Where a banded grid holds exact values: from −`inside` to `outside`
+/// about the zero set, and inside every ball (centre, radius).
 #[derive(Clone, Debug, Default)]
 pub struct Band {
-    pub width: f64,
+    pub inside: f64,
+    pub outside: f64,
     pub balls: Vec<(Point3<f64>, f64)>,
+    /// The grid is read only where it is exact, or where it is beyond the
+    /// band, and every read is checked (`Grid::exact_at`): far values need
+    /// only lie beyond the band, not approximate d (module docs).
+    pub checked: bool,
 }
 
 impl Band {
-    /// A width about the zero set alone (∞: the dense grid).
+    /// A width on both sides of the zero set alone (∞: the dense grid).
     pub fn uniform(width: f64) -> Self {
         Band {
-            width,
+            inside: width,
+            outside: width,
             balls: Vec::new(),
+            checked: false,
         }
     }
 }
@@ -72,8 +83,10 @@ impl Level {
         }
     }
 
-    /// Mark the cells that meet one of `balls` (grid `origin`, spacing `h`):
-    /// the box's nearest point to the centre within the radius.
+    /// Mark the cells that meet one of `balls` (grid `origin`, spacing `h`),
+    /// row by row: in a row of cells along x, the ball's chord at the row's
+    /// nearest (y, z) to its centre spans the cells it meets (widened by
+    /// 10⁻⁶ h against rounding: an extra cell only costs exact values).
     fn mark_balls(
         &mut self,
         balls: &[(Point3<f64>, f64)],
@@ -86,31 +99,31 @@ impl Level {
             .map(|_| AtomicBool::new(false))
             .collect();
         let this = &*self;
+        let cell_at = |k: usize, x: f64| {
+            let i = ((x - origin[k]) / h)
+                .floor()
+                .clamp(0.0, (dims[k] - 1) as f64) as usize;
+            this.cell(k, i)
+        };
+        // The gap from centre coordinate q to cell c's span along axis k.
+        let gap = |k: usize, c: usize, q: f64| {
+            let (a, b) = this.span(k, c, dims);
+            let (a, b) = (origin[k] + a as f64 * h, origin[k] + b as f64 * h);
+            (a - q).max(q - b).max(0.0)
+        };
         balls.par_iter().for_each(|(q, rho)| {
-            let range = |k: usize| {
-                let cell = |x: f64| {
-                    let i = ((x - origin[k]) / h)
-                        .floor()
-                        .clamp(0.0, (dims[k] - 1) as f64) as usize;
-                    this.cell(k, i)
-                };
-                cell(q[k] - rho)..=cell(q[k] + rho)
-            };
-            for cz in range(2) {
-                for cy in range(1) {
-                    for cx in range(0) {
-                        let c = [cx, cy, cz];
-                        let gap2: f64 = (0..3)
-                            .map(|k| {
-                                let (a, b) = this.span(k, c[k], dims);
-                                let (a, b) = (origin[k] + a as f64 * h, origin[k] + b as f64 * h);
-                                let g = (a - q[k]).max(q[k] - b).max(0.0);
-                                g * g
-                            })
-                            .sum();
-                        if gap2 <= rho * rho {
-                            marks[this.index(c)].store(true, Ordering::Relaxed);
-                        }
+            for cz in cell_at(2, q[2] - rho)..=cell_at(2, q[2] + rho) {
+                let gz = gap(2, cz, q[2]);
+                for cy in cell_at(1, q[1] - rho)..=cell_at(1, q[1] + rho) {
+                    let gy = gap(1, cy, q[1]);
+                    let rest = rho * rho - gy * gy - gz * gz;
+                    if rest < 0.0 {
+                        continue;
+                    }
+                    let w = rest.sqrt() + 1e-6 * h;
+                    let (x0, x1) = (cell_at(0, q[0] - w), cell_at(0, q[0] + w));
+                    for cx in x0..=x1 {
+                        marks[this.index([cx, cy, cz])].store(true, Ordering::Relaxed);
                     }
                 }
             }
@@ -177,25 +190,28 @@ impl Nodes {
     }
 
     /// Cell `c` of `level` may hold a point within `band` of the zero set,
-    /// or is closer to it than twice its diagonal (a non-finite corner
-    /// counts as near: its cell is evaluated exactly).
-    fn near(&self, level: &Level, c: [usize; 3], h: f64, band: f64) -> bool {
+    /// or (unless the band is `checked`) is closer to it than twice its
+    /// diagonal. A non-finite corner, or corners on both sides, count as
+    /// near: the cell is evaluated exactly.
+    fn near(&self, level: &Level, c: [usize; 3], h: f64, band: &Band) -> bool {
         if level.in_ball.get(level.index(c)) == Some(&true) {
             return true;
         }
         let [(x0, x1), (y0, y1), (z0, z1)] = [0, 1, 2].map(|k| level.span(k, c[k], self.dims));
         let ext = Vector3::new((x1 - x0) as f64, (y1 - y0) as f64, (z1 - z0) as f64);
         let r = 0.5 * h * ext.norm();
-        let mut m = f64::INFINITY;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for (i, j, k) in corners([x0, x1], [y0, y1], [z0, z1]) {
             let v = self.exact[self.flat([i, j, k])];
-            m = m.min(if v.is_finite() {
-                v.abs()
-            } else {
-                f64::NEG_INFINITY
-            });
+            if !v.is_finite() {
+                return true;
+            }
+            (lo, hi) = (lo.min(v), hi.max(v));
         }
-        !(m - r > band.max(4.0 * r))
+        let far = if band.checked { 0.0 } else { 4.0 * r };
+        let beyond_outside = lo - r > band.outside.max(far);
+        let beyond_inside = -hi - r > band.inside.max(far);
+        !(beyond_outside || beyond_inside)
     }
 
     /// The interpolant at node `idx` of the far cell that holds it at the
@@ -230,8 +246,8 @@ impl Nodes {
 
 impl Grid {
     /// Sample the signed distance `f` on the grid of [`Grid::sample`]
-    /// (same box, spacing and nodes), exactly wherever |f| ≤ `band.width`
-    /// or inside one of its balls, by trilinear interpolation of exact
+    /// (same box, spacing and nodes), exactly wherever −`band.inside` ≤ f ≤
+    /// `band.outside` or inside one of its balls, by trilinear interpolation of exact
     /// coarser values elsewhere (module docs). With a width of ∞ it is the
     /// dense grid.
     pub fn sample_banded(
@@ -242,7 +258,7 @@ impl Grid {
         margin: f64,
         band: &Band,
     ) -> Result<Grid> {
-        let (band, balls) = (band.width, &band.balls);
+        let balls = &band.balls;
         let (dims, origin) = Self::dims_for(lo, hi, h, margin)?;
         let n = dims[0] * dims[1] * dims[2];
         let mut nodes = Nodes {

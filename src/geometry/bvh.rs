@@ -244,6 +244,27 @@ impl TriangleIndex {
 
     /// Exact closest point of the surface to `p`.
     pub fn closest_point(&self, p: &Point3<f64>) -> Closest {
+        self.closest_within2(p, f64::INFINITY)
+    }
+
+    /// The closest point of the surface to `p` if it lies within distance
+    /// `r` (closed ball), else None: the descent of
+    /// [`closest_point`](Self::closest_point) with every box farther than
+    /// `r` pruned from the start — the same answer when there is one, and
+    /// far cheaper when there is none. The radius is widened by 10⁻⁹ (relative)
+    /// so that a triangle at r is found whatever the rounding of the
+    /// plane-distance test; a surface within that hair beyond r may be
+    /// returned too.
+    pub fn closest_point_within(&self, p: &Point3<f64>, r: f64) -> Option<Closest> {
+        let r = r * (1.0 + 1e-9);
+        let c = self.closest_within2(p, r * r);
+        (c.triangle != usize::MAX).then_some(c)
+    }
+
+    /// The closest triangle nearer than sqrt(bound2) (`triangle` usize::MAX
+    /// and `distance` its bound's root when there is none — or when `p` is
+    /// not finite).
+    fn closest_within2(&self, p: &Point3<f64>, bound2: f64) -> Closest {
         let mut best = Closest {
             point: *p,
             distance: f64::INFINITY,
@@ -251,7 +272,7 @@ impl TriangleIndex {
             feature: Feature::Face,
             barycentric: [0.0; 3],
         };
-        let mut best2 = f64::INFINITY;
+        let mut best2 = bound2;
         // Depth-first, nearer child first; entries carry their box distance.
         let mut stack = [(0u32, 0.0f64); 96];
         let mut top = 1usize;

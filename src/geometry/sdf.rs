@@ -2,6 +2,7 @@
 //! bounded by several surfaces, and its sampling on a regular grid with
 //! trilinear interpolation of value and gradient.
 
+use super::bvh::Closest;
 use super::bvh::TriangleIndex;
 use super::triangle::Feature;
 use crate::error::{Error, Result};
@@ -97,7 +98,19 @@ impl SignedDistance {
 
     /// Signed distance at p: negative inside.
     pub fn distance(&self, p: &Point3<f64>) -> f64 {
-        let c = self.index.closest_point(p);
+        self.signed(p, &self.index.closest_point(p))
+    }
+
+    /// The signed distance at p if the surface lies within `r` of it (closed
+    /// ball), else None — cheaper than [`distance`](Self::distance) when it
+    /// does not.
+    pub fn distance_within(&self, p: &Point3<f64>, r: f64) -> Option<f64> {
+        let c = self.index.closest_point_within(p, r)?;
+        Some(self.signed(p, &c))
+    }
+
+    /// The distance of closest point `c` to p with p's side of the surface.
+    fn signed(&self, p: &Point3<f64>, c: &Closest) -> f64 {
         let inside = match &self.normals {
             Some(n) => {
                 let t = self.index.triangles[c.triangle];
@@ -131,12 +144,17 @@ impl SignedDistance {
 /// near the boundary, a lower bound of the distance far outside.
 pub struct Domain {
     parts: Vec<(SignedDistance, bool)>,
+    /// `between` two closed surfaces: one index of both (the outer's
+    /// triangles first), whose closest triangle says which surface's
+    /// signed distance is the domain's ([`Domain::distance`]).
+    nearest: Option<TriangleIndex>,
 }
 
 impl Domain {
     pub fn inside(surface: SignedDistance) -> Self {
         Domain {
             parts: vec![(surface, true)],
+            nearest: None,
         }
     }
 
@@ -155,22 +173,77 @@ impl Domain {
                 inner.index.vertices.len()
             )));
         }
+        let nearest = Self::joint_index(&outer, &inner)?;
         Ok(Domain {
             parts: vec![(outer, true), (inner, false)],
+            nearest,
         })
     }
 
+    /// One index of both surfaces when both are closed (pseudonormal signs)
+    /// and no vertex of the outer one lies inside the inner one (with the
+    /// nesting checked above: they do not cross, at their vertices).
+    fn joint_index(
+        outer: &SignedDistance,
+        inner: &SignedDistance,
+    ) -> Result<Option<TriangleIndex>> {
+        let closed = |s: &SignedDistance| s.method == SignMethod::Pseudonormal;
+        if !(closed(outer) && closed(inner)) {
+            return Ok(None);
+        }
+        if outer.index.vertices.par_iter().any(|p| inner.is_inside(p)) {
+            return Ok(None);
+        }
+        let (o, i) = (&outer.index, &inner.index);
+        let n = o.vertices.len();
+        let mut both = TriMesh::new(
+            o.vertices.iter().chain(&i.vertices).copied().collect(),
+            o.triangles.clone(),
+        );
+        both.triangles
+            .extend(i.triangles.iter().map(|t| t.map(|v| v + n)));
+        Ok(Some(TriangleIndex::new(&both)?))
+    }
+
+    /// Signed distance at p: negative inside the domain.
     pub fn distance(&self, p: &Point3<f64>) -> f64 {
+        // `between` two closed surfaces that do not cross: the distance to
+        // the nearer surface, with its side. If the inner surface is the
+        // nearer, −d_inner is the max: a point inside it is inside the
+        // outer one (d_outer < 0); one outside it is inside the outer one
+        // too (else the segment to its closest inner point would cross the
+        // outer surface, nearer). If the outer is the nearer, d_outer is: a
+        // point inside the inner surface would reach the outer surface
+        // through it, nearer; so −d_inner < 0, and |d_inner| ≥ |d_outer|.
+        // One closest-point query instead of two (deep inside the inner
+        // surface the outer one is far, and its query slow).
+        if let (Some(both), [(outer, true), (inner, false)]) =
+            (&self.nearest, self.parts.as_slice())
+        {
+            let mut c = both.closest_point(p);
+            let n = outer.index.triangles.len();
+            return if c.triangle < n {
+                outer.signed(p, &c)
+            } else {
+                c.triangle -= n;
+                -inner.signed(p, &c)
+            };
+        }
         // `between`: a point outside the outer surface is outside the inner
         // one it encloses, so −d_inner < 0 ≤ d_outer is never the max — the
         // same value without the inner surface's closest point (half the
-        // queries of a mask's grid lie there).
+        // queries of a mask's grid lie there). Inside the outer surface,
+        // −d_inner is the max only if the inner surface is nearer than
+        // |d_outer|: a point inside the inner surface is (the segment to its
+        // closest outer point, which lies outside the inner surface, crosses
+        // it), and one outside it farther than |d_outer| has −d_inner < d_outer.
+        // So the inner query is bounded by |d_outer| — the same value.
         if let [(outer, true), (inner, false)] = self.parts.as_slice() {
             let d = outer.distance(p);
             return if d >= 0.0 {
                 d
             } else {
-                d.max(-inner.distance(p))
+                inner.distance_within(p, -d).map_or(d, |di| d.max(-di))
             };
         }
         self.parts

@@ -141,7 +141,8 @@ pub struct Matched {
     pub mesh: TetMesh,
     /// Ω0 → Ω_k, per node.
     pub displacement: Vec<Vector3<f64>>,
-    /// d_T (from the grid) at each node of the matched mesh.
+    /// d_T at each node of the matched mesh: the grid's interpolant from
+    /// [`match_shape`], the exact value from [`match_on_grid`].
     pub distance: Vec<f64>,
     pub report: MatchReport,
 }

@@ -110,8 +110,11 @@ pub fn match_on_grid(
         let t = Instant::now();
         let grid = target_grid(target, template, spacing, reach)?;
         grid_seconds += t.elapsed().as_secs_f64();
-        let matched = match_shape(template, &grid, opts, progress)?;
+        let mut matched = match_shape(template, &grid, opts, progress)?;
         if !matched.report.left_band || reach == Reach::Dense {
+            // The exact d_T at the matched nodes, not the grid's interpolant
+            // (far inside, a banded grid's is only "beyond the band").
+            matched.distance = target.distances(&matched.mesh.vertices);
             return Ok(GridMatch {
                 matched,
                 grid,
@@ -123,18 +126,21 @@ pub fn match_on_grid(
     unreachable!("the dense grid is always exact")
 }
 
-/// Where d_T is sampled exactly (`Grid::sample_banded`). `Local`: within
-/// the descent's truncation depth c = max(4h, 1.5 × the mean boundary edge)
-/// (`Descent::new`, default `truncation`) plus a cell's diagonal of the zero
-/// set — so that a node deeper inside reads −c from either grid — and in a
-/// ball of radius 1.5 |d_T(x_i)| + 6h about each boundary node x_i: the
-/// descent moves a boundary node towards the zero set, so its path stays
-/// in its ball (a line-search trial steps ≤ 0.02 of the diagonal past an
-/// accepted position: a few cells) or near the zero set. That is observed,
-/// not proven: the descent checks every position it reads
+/// Where d_T is sampled exactly (`Grid::sample_banded`). `Local`: inside
+/// the target, within the descent's truncation depth c = max(4h, 1.5 × the
+/// mean boundary edge) (`Descent::new`, default `truncation`) plus a cell's
+/// diagonal of the zero set — so that a node deeper inside reads −c from
+/// either grid —; outside it, within a cell's diagonal (a cell holding a
+/// node farther out lies wholly outside, above −c: reading it is checked);
+/// and in a ball of radius 1.5 |d_T(x_i)| + 6h about each boundary node
+/// x_i: the descent moves a boundary node towards the zero set, so its path
+/// stays in its ball (a line-search trial steps ≤ 0.02 of the diagonal past
+/// an accepted position: a few cells) or near the zero set. That is
+/// observed, not proven: the descent checks every position it reads
 /// (`MatchReport::left_band`) and [`match_on_grid`] widens the band when
-/// one is off it. `Global`: the width 1.5 × the largest |d_T(x_i)| + 6h
-/// (and at least the local width, and 8h) everywhere, no balls.
+/// one is off it — which is also why the far values need not approximate
+/// d (`Band::checked`). `Global`: the width 1.5 × the largest |d_T(x_i)| +
+/// 6h (and at least the local width, and 8h) on both sides, no balls.
 fn band(target: &Domain, template: &TetMesh, h: f64, reach: Reach) -> Band {
     if reach == Reach::Dense {
         return Band::uniform(f64::INFINITY);
@@ -153,19 +159,25 @@ fn band(target: &Domain, template: &TetMesh, h: f64, reach: Reach) -> Band {
         .sum::<f64>()
         / faces.len().max(1) as f64;
     let c = (MatchOptions::default().truncation * h).max(1.5 * edge);
-    let width = c + 3f64.sqrt() * h * 1.01;
+    let cell = 3f64.sqrt() * h * 1.01;
+    let width = c + cell;
     match reach {
         Reach::Local => Band {
-            width,
+            inside: width,
+            outside: cell,
             balls: points
                 .iter()
                 .zip(&d)
                 .map(|(p, d)| (*p, 1.5 * d.abs() + 6.0 * h))
                 .collect(),
+            checked: true,
         },
         _ => {
             let far = d.iter().map(|d| d.abs()).fold(0.0, f64::max);
-            Band::uniform((1.5 * far + 6.0 * h).max(width).max(8.0 * h))
+            Band {
+                checked: true,
+                ..Band::uniform((1.5 * far + 6.0 * h).max(width).max(8.0 * h))
+            }
         }
     }
 }
