@@ -13,6 +13,7 @@
 //! - [`geometry`]: BVH closest point and ray queries, winding numbers, signed distance and grids, surface distances, ICP;
 //! - [`wrap`]: sphere wrapping of defective skull scans (seed 001 §2);
 //! - [`matching`]: elastic shape matching by signed-distance gradient descent (seed 001 §3);
+//! - [`morph`]: landmark and surface morphing (thin-plate splines, seed 000 §2.2) for the methods measured beside matching;
 //! - [`osteotomy`]: surgical plans (bone segments, rigid motions, sliding regions) and the soft-tissue prediction;
 //! - [`phantom`]: synthetic craniofacial subjects, the embedded default data; [`report`]: PNG renders and plots;
 //! - [`demo`]: `masque demo`'s stages, each returning its figures;
@@ -26,6 +27,7 @@ pub mod geometry;
 pub mod io;
 pub mod matching;
 pub mod mesh;
+pub mod morph;
 pub mod osteotomy;
 pub mod phantom;
 pub mod report;

@@ -1131,3 +1131,89 @@ fn sdf_and_convert_take_what_users_give() {
         assert!(err.contains("positive length"), "{err}");
     }
 }
+
+/// `masque tps`: a bar warped by 8 corner landmarks moved affinely is that
+/// affine map at every vertex (JSON residuals 0); a landmark file naming a
+/// landmark twice, or sharing fewer than 4 names, exits 2 with no output.
+#[test]
+fn tps_warps_by_named_landmarks_and_refuses_bad_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let bar = d.join("bar.vtu");
+    bar_mesh(&bar, ["2", "2", "4"]);
+    let corners: Vec<[f64; 3]> = (0..8)
+        .map(|c| {
+            [
+                10.0 * (c & 1) as f64,
+                10.0 * ((c >> 1) & 1) as f64,
+                20.0 * (c >> 2) as f64,
+            ]
+        })
+        .collect();
+    let moved = |p: &[f64; 3]| {
+        [
+            1.1 * p[0] + 0.1 * p[2] + 3.0,
+            0.9 * p[1] - 1.0,
+            p[2] + 0.05 * p[0],
+        ]
+    };
+    let csv = |name: &str, pts: &[[f64; 3]]| {
+        let mut t = String::from("name,x,y,z\n");
+        for (i, p) in pts.iter().enumerate() {
+            t += &format!("c{i},{},{},{}\n", p[0], p[1], p[2]);
+        }
+        let path = d.join(name);
+        std::fs::write(&path, t).unwrap();
+        path
+    };
+    let from = csv("from.csv", &corners);
+    let to = csv("to.csv", &corners.iter().map(moved).collect::<Vec<_>>());
+    let tps = |to: &Path, out: &Path, more: &[&str]| {
+        let mut args = vec![
+            "tps",
+            "--mesh",
+            s(&bar),
+            "--from",
+            s(&from),
+            "--to",
+            s(to),
+            "--out",
+            s(out),
+        ];
+        args.extend_from_slice(more);
+        run(&args)
+    };
+    let out = d.join("warped.vtu");
+    let (c, o, e) = tps(&to, &out, &["--json"]);
+    assert_eq!(c, 0, "{e}");
+    let r: serde_json::Value = serde_json::from_str(&o).unwrap();
+    assert!(
+        r["max_residual"].as_f64().unwrap() < 1e-9 && r["inverted"] == 0,
+        "{o}"
+    );
+    let (before, after) = (
+        masque::io::read_tet_mesh(&bar).unwrap(),
+        masque::io::read_tet_mesh(&out).unwrap(),
+    );
+    for (p, q) in before.vertices.iter().zip(&after.vertices) {
+        let want = moved(&[p.x, p.y, p.z]);
+        assert!(
+            (q - nalgebra::Point3::from(want)).norm() < 1e-6,
+            "{p} → {q}"
+        );
+    }
+    let twice = d.join("twice.csv");
+    std::fs::write(
+        &twice,
+        "name,x,y,z\nc0,0,0,0\nc0,1,0,0\nc1,0,1,0\nc2,0,0,1\nc3,1,1,1\n",
+    )
+    .unwrap();
+    let few = csv("few.csv", &corners[..3]);
+    for bad in [&twice, &few] {
+        let out2 = d.join("no.vtu");
+        let (c, _, e) = tps(bad, &out2, &[]);
+        assert_eq!(c, 2, "{e}");
+        assert!(e.contains("twice") || e.contains("in common"), "{e}");
+        assert!(!out2.exists());
+    }
+}

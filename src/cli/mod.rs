@@ -7,6 +7,7 @@ mod generate;
 mod geometry;
 mod info;
 mod matching;
+mod morph;
 mod osteotomy;
 mod phantom;
 mod render;
@@ -42,6 +43,8 @@ pub enum Command {
     Distance(geometry::DistanceArgs),
     /// Rigid or similarity alignment (point-to-plane ICP) of one surface onto another.
     Align(geometry::AlignArgs),
+    /// Thin-plate spline warp of a surface or tet mesh by named landmarks (seed 000 eqs. 1–3), smoothed by γ.
+    Tps(morph::TpsArgs),
     /// Render a surface or a tet mesh's boundary to PNG (front, side or both), optionally coloured by a field.
     Render(render::Args),
     /// Generate a database of synthetic craniofacial subjects (skull, scanned skull, face, mask, skull volume, landmarks).
@@ -83,6 +86,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Sdf(a) => geometry::sdf(a),
         Command::Distance(a) => geometry::distance_cmd(a),
         Command::Align(a) => geometry::align_cmd(a),
+        Command::Tps(a) => morph::tps(a),
     }
 }
 
