@@ -1209,6 +1209,11 @@ fn tps_warps_by_named_landmarks_and_refuses_bad_ones() {
     )
     .unwrap();
     let few = csv("few.csv", &corners[..3]);
+    // The output over the input: refused, the input untouched.
+    let before_bytes = std::fs::read(&bar).unwrap();
+    let (c, _, e) = tps(&to, &bar, &[]);
+    assert!(c == 2 && e.contains("input mesh"), "{e}");
+    assert_eq!(std::fs::read(&bar).unwrap(), before_bytes);
     for bad in [&twice, &few] {
         let out2 = d.join("no.vtu");
         let (c, _, e) = tps(bad, &out2, &[]);

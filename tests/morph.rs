@@ -149,12 +149,110 @@ fn bad_landmarks_are_refused() {
     twice[7] = twice[2];
     let mut y2 = y.clone();
     y2[7] = y2[2] + Vector3::new(1.0, 0.0, 0.0);
-    assert!(msg(Tps::fit(&twice, &y2, 0.0, k)).contains("singular"));
+    assert!(msg(Tps::fit(&twice, &y2, 0.0, k)).contains("coincide"));
     assert!(
         Tps::fit(&twice, &y2, 0.1, k).is_ok(),
         "smoothing resolves repeated landmarks"
     );
     assert!(msg(Tps::fit(&x, &y, -1.0, k)).contains("≥ 0"));
+    // A micrometre off a plane is still a plane (the affine part is round-off).
+    let thin: Vec<_> = x
+        .iter()
+        .enumerate()
+        .map(|(i, p)| Point3::new(p.x, p.y, 1e-3 * (i % 2) as f64))
+        .collect();
+    assert!(msg(Tps::fit(&thin, &y, 0.1, k)).contains("plane"));
+    // Nearly repeated landmarks with γ = 0: the spline cannot pass through both.
+    let mut near = x.clone();
+    near[7] = near[2] + Vector3::new(1e-9, 0.0, 0.0);
+    assert!(msg(Tps::fit(&near, &y2, 0.0, k)).contains("coincide"));
+    // Left and right swapped: a reflection, refused (it turns the mesh inside out).
+    let mirror: Vec<_> = y.iter().map(|p| Point3::new(-p.x, p.y, p.z)).collect();
+    assert!(msg(Tps::fit(&x, &mirror, 0.1, k)).contains("reflection"));
+}
+
+/// Named landmarks: pairs by name and surface, says what was left out on
+/// either side and when the target spreads at another scale (units), and
+/// finds a source landmark far from the mesh it should warp.
+#[test]
+fn named_landmarks_say_what_was_left_out_and_when_units_differ() {
+    use masque::io::landmarks::Landmark;
+    use masque::morph::{far_from_surface, fit_landmarks};
+    let x = landmarks(8, 8);
+    let named = |pts: &[Point3<f64>], names: &[&str], surface: Option<&str>| -> Vec<Landmark> {
+        pts.iter()
+            .zip(names)
+            .map(|(p, n)| Landmark {
+                name: n.to_string(),
+                surface: surface.map(String::from),
+                point: *p,
+            })
+            .collect()
+    };
+    let names = ["a", "b", "c", "d", "e", "f", "g", "h"];
+    let mut typo = names;
+    typo[3] = "dd";
+    let y: Vec<_> = x.iter().map(warp).collect();
+    let (_, fit) = fit_landmarks(
+        &named(&x, &names, Some("face")),
+        &named(&y, &typo, Some("face")),
+        0.1,
+        Kernel::ThinPlate,
+    )
+    .unwrap();
+    assert_eq!(
+        (
+            fit.names.len(),
+            fit.unmatched.clone(),
+            fit.unmatched_target.clone()
+        ),
+        (
+            7,
+            vec!["d (face)".to_string()],
+            vec!["dd (face)".to_string()]
+        )
+    );
+    assert_eq!(fit.warnings().len(), 2, "{:?}", fit.warnings());
+    // The same names on another surface are other landmarks.
+    assert!(fit_landmarks(
+        &named(&x, &names, Some("face")),
+        &named(&y, &names, Some("skull")),
+        0.1,
+        Kernel::ThinPlate
+    )
+    .is_err());
+    // Targets in metres for sources in mm.
+    let metres: Vec<_> = y.iter().map(|p| Point3::from(p.coords * 1e-3)).collect();
+    let (_, fit) = fit_landmarks(
+        &named(&x, &names, None),
+        &named(&metres, &names, None),
+        0.1,
+        Kernel::ThinPlate,
+    )
+    .unwrap();
+    assert!(
+        (fit.spread_ratio - 1e-3).abs() < 2e-4 && fit.warnings()[0].contains("units"),
+        "{:?}",
+        fit.warnings()
+    );
+    // A landmark 500 mm off a 20 mm sphere.
+    let mut ball = masque::mesh::generate::icosphere(3);
+    ball.vertices
+        .iter_mut()
+        .for_each(|p| *p = Point3::from(p.coords * 10.0));
+    let on = named(
+        &[Point3::new(10.0, 0.0, 0.0), Point3::new(0.0, 9.0, 0.0)],
+        &names[..2],
+        None,
+    );
+    assert!(far_from_surface(&ball, &on).unwrap().is_none());
+    let off = named(
+        &[Point3::new(10.0, 0.0, 0.0), Point3::new(500.0, 0.0, 0.0)],
+        &names[..2],
+        None,
+    );
+    let (name, d, _) = far_from_surface(&ball, &off).unwrap().unwrap();
+    assert!(name == "b" && (d - 490.0).abs() < 1.0, "{name} {d}");
 }
 
 /// A peer's answer: scipy 1.17's `RBFInterpolator(x, y, kernel, degree=1,

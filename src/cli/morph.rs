@@ -1,6 +1,6 @@
 use masque::io::{self, landmarks, Output, VtkMesh};
 use masque::mesh::quality;
-use masque::morph::{fit_landmarks, Kernel, LandmarkFit};
+use masque::morph::{far_from_surface, fit_landmarks, Kernel, LandmarkFit};
 use std::path::PathBuf;
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -60,6 +60,13 @@ pub fn tps(a: TpsArgs) -> anyhow::Result<()> {
             Output::Surface
         },
     )?;
+    if same_file(&a.mesh, &a.out) {
+        return Err(masque::Error::input(format!(
+            "--out {} is the input mesh: write the warped mesh elsewhere (a rerun would warp it twice)",
+            a.out.display()
+        ))
+        .into());
+    }
     let kernel = match a.kernel {
         KernelArg::ThinPlate => Kernel::ThinPlate,
         KernelArg::Biharmonic => Kernel::Biharmonic,
@@ -67,25 +74,34 @@ pub fn tps(a: TpsArgs) -> anyhow::Result<()> {
     let from = landmarks::read_csv(&a.from)?;
     let to = landmarks::read_csv(&a.to)?;
     let (f, fit) = fit_landmarks(&from, &to, a.gamma, kernel)?;
+    let far = |surface: &masque::mesh::TriMesh| -> anyhow::Result<()> {
+        if let Some((name, d, diag)) = far_from_surface(surface, &from)? {
+            return Err(masque::Error::input(format!(
+                "{}: landmark {name} lies {d:.4} from {} (whose size is {diag:.4}): the landmarks are not in \
+                 the mesh's frame or units",
+                a.from.display(),
+                a.mesh.display()
+            ))
+            .into());
+        }
+        Ok(())
+    };
     let (vertices, inverted) = if volume {
         let mut m = io::read_tet_mesh(&a.mesh)?;
+        far(&masque::mesh::topology::extract_boundary(&m).surface)?;
         m.vertices = f.apply_all(&m.vertices);
         let inv = quality::tet_quality(&m).inverted;
         io::write_tet_mesh(&a.out, &m)?;
         (m.vertices.len(), Some(inv))
     } else {
         let mut m = io::read_surface(&a.mesh)?;
+        far(&m)?;
         m.vertices = f.apply_all(&m.vertices);
         io::write_surface(&a.out, &m)?;
         (m.vertices.len(), None)
     };
-    if !fit.unmatched.is_empty() {
-        eprintln!(
-            "warning: {} source landmarks have no namesake in {} and were left out: {}",
-            fit.unmatched.len(),
-            a.to.display(),
-            fit.unmatched.join(", ")
-        );
+    for w in fit.warnings() {
+        eprintln!("warning: {w}");
     }
     if let Some(n) = inverted.filter(|&n| n > 0) {
         eprintln!("warning: the warp inverted {n} tets (try a larger --gamma, or fewer conflicting landmarks)");
@@ -98,10 +114,11 @@ pub fn tps(a: TpsArgs) -> anyhow::Result<()> {
     if a.json {
         return super::print_json(&r);
     }
+    let g = r.fit.gamma;
     println!(
-        "{} landmarks, γ {}: residual RMS {:.4}, max {:.4}, bending {:.4e}; {} vertices warped{}; wrote {}",
+        "{} landmarks, γ {}: residual RMS {:.4}, max {:.4} (mesh units), bending {:.4e}; {} vertices warped{}; wrote {}",
         r.fit.names.len(),
-        r.fit.gamma,
+        if g == 0.0 || (1e-4..1e4).contains(&g) { format!("{}", g.abs()) } else { format!("{g:.3e}") },
         r.fit.rms_residual,
         r.fit.max_residual,
         r.fit.bending_energy,
@@ -110,4 +127,12 @@ pub fn tps(a: TpsArgs) -> anyhow::Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+/// Whether two paths name one existing file.
+fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
 }

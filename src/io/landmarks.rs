@@ -47,6 +47,8 @@ pub fn read_csv(path: &Path) -> Result<Vec<Landmark>> {
 }
 
 pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
+    // Spreadsheets write a UTF-8 byte-order mark first: invisible, not a column.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut out = Vec::new();
     let mut lines = text
         .lines()

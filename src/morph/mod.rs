@@ -7,4 +7,4 @@
 
 pub mod tps;
 
-pub use tps::{fit_landmarks, Kernel, LandmarkFit, Tps};
+pub use tps::{far_from_surface, fit_landmarks, Kernel, LandmarkFit, Tps};

@@ -85,6 +85,13 @@ impl Tps {
         let weights = (0..n).map(row).collect();
         // d's rows: the coefficients of x, y, z and 1 (f = dᵀ [x 1]).
         let linear = Matrix3::from_columns(&[row(n), row(n + 1), row(n + 2)]);
+        let det = linear.determinant();
+        if !(det > 0.0) {
+            return Err(Error::input(format!(
+                "the landmarks' affine part is a reflection (determinant {det:.3}): it would turn the mesh \
+                 inside out — left and right are swapped between the two files, or one is mirrored"
+            )));
+        }
         Ok(Tps {
             kernel,
             centres: from.to_vec(),
@@ -161,12 +168,32 @@ fn check_landmarks(from: &[Point3<f64>], to: &[Point3<f64>], gamma: f64) -> Resu
         .iter()
         .map(|p| (p.coords - c) * (p.coords - c).transpose())
         .sum();
+    // Thinner than 1/1000 of their spread, the affine part is fitted to
+    // round-off and the spline throws the mesh far off (13 midline landmarks
+    // 1 µm off the plane stretched a skull to ±100 m).
     let s = cov.symmetric_eigenvalues();
-    let (lo, hi) = (s.min(), s.max());
-    if !(lo > 1e-12 * hi) {
-        return Err(Error::input(
-            "the source landmarks lie in a plane or on a line: the affine part of the thin-plate spline is undetermined",
-        ));
+    let (lo, hi) = (s.min().max(0.0).sqrt(), s.max().sqrt());
+    if !(lo > 1e-3 * hi) {
+        return Err(Error::input(format!(
+            "the source landmarks lie in a plane or on a line (their thinnest extent is {:.1e} of their widest): \
+             the affine part of the thin-plate spline is undetermined; add landmarks off that plane",
+            lo / hi
+        )));
+    }
+    if gamma == 0.0 {
+        let spread = (s.iter().sum::<f64>()).sqrt();
+        for i in 0..from.len() {
+            for j in 0..i {
+                if (from[i] - from[j]).norm() <= 1e-6 * spread {
+                    return Err(Error::input(format!(
+                        "source landmarks {} and {} coincide (within 1e-6 of their spread): with smoothing 0 \
+                         the spline must pass through both targets; use a smoothing γ > 0",
+                        j + 1,
+                        i + 1
+                    )));
+                }
+            }
+        }
     }
     Ok(())
 }
@@ -217,6 +244,54 @@ pub struct LandmarkFit {
     pub bending_energy: f64,
     /// Source landmarks the target file does not name (left out).
     pub unmatched: Vec<String>,
+    /// Target landmarks the source file does not name (left out: a typo?).
+    pub unmatched_target: Vec<String>,
+    /// The target landmarks' RMS spread about their centroid over the
+    /// source's: far from 1, the files are in different units.
+    pub spread_ratio: f64,
+}
+
+impl LandmarkFit {
+    /// What a user should hear: landmarks left out, units that differ.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        for (list, only, other) in [
+            (&self.unmatched, "source", "target"),
+            (&self.unmatched_target, "target", "source"),
+        ] {
+            if !list.is_empty() {
+                w.push(format!(
+                    "{} {only} landmarks have no namesake among the {other} ones and were left out: {}",
+                    list.len(),
+                    list.join(", ")
+                ));
+            }
+        }
+        if !(1.0 / 3.0..=3.0).contains(&self.spread_ratio) {
+            w.push(format!(
+                "the target landmarks spread {:.3}× as wide as the source ones: are the two files in the same units?",
+                self.spread_ratio
+            ));
+        }
+        w
+    }
+}
+
+/// The first landmark farther from `surface` than a tenth of its bounding
+/// box's diagonal, with its distance and the diagonal: landmarks in another
+/// frame or unit than the mesh they should warp (skull landmarks a tissue
+/// depth under a face are well within).
+pub fn far_from_surface(
+    surface: &crate::mesh::TriMesh,
+    landmarks: &[Landmark],
+) -> Result<Option<(String, f64, f64)>> {
+    let index = crate::geometry::TriangleIndex::new(surface)?;
+    let (lo, hi) = index.bounding_box();
+    let diag = (hi - lo).norm();
+    Ok(landmarks.iter().find_map(|l| {
+        let d = index.closest_point(&l.point).distance;
+        (d > 0.1 * diag).then(|| (l.name.clone(), d, diag))
+    }))
 }
 
 /// Fit a spline from the landmarks of `from` to those of `to` with the same
@@ -229,8 +304,12 @@ pub fn fit_landmarks(
     gamma: f64,
     kernel: Kernel,
 ) -> Result<(Tps, LandmarkFit)> {
-    let (names, x, y, unmatched) = pair_by_name(from, to)?;
+    let (names, x, y, unmatched, unmatched_target) = pair_by_name(from, to)?;
     let f = Tps::fit(&x, &y, gamma, kernel)?;
+    let spread = |p: &[Point3<f64>]| {
+        let c = p.iter().map(|q| q.coords).sum::<Vector3<f64>>() / p.len() as f64;
+        (p.iter().map(|q| (q.coords - c).norm_squared()).sum::<f64>() / p.len() as f64).sqrt()
+    };
     let residuals: Vec<f64> = x
         .iter()
         .zip(&y)
@@ -244,13 +323,21 @@ pub fn fit_landmarks(
         rms_residual: (residuals.iter().map(|r| r * r).sum::<f64>() / n).sqrt(),
         max_residual: residuals.iter().copied().fold(0.0, f64::max),
         residuals,
-        bending_energy: f.bending_energy(),
+        bending_energy: f.bending_energy().max(0.0),
         unmatched,
+        unmatched_target,
+        spread_ratio: spread(&y) / spread(&x),
     };
     Ok((f, fit))
 }
 
-type Pairs = (Vec<String>, Vec<Point3<f64>>, Vec<Point3<f64>>, Vec<String>);
+type Pairs = (
+    Vec<String>,
+    Vec<Point3<f64>>,
+    Vec<Point3<f64>>,
+    Vec<String>,
+    Vec<String>,
+);
 
 /// Corresponding positions of the names both lists hold; the names only
 /// `from` holds.
@@ -273,7 +360,7 @@ fn pair_by_name(from: &[Landmark], to: &[Landmark]) -> Result<Pairs> {
         Ok(m)
     };
     let target = index(to, "target")?;
-    index(from, "source")?;
+    let source = index(from, "source")?;
     let (mut names, mut x, mut y, mut unmatched) = (vec![], vec![], vec![], vec![]);
     for l in from {
         match target.get(&key(l)) {
@@ -287,10 +374,20 @@ fn pair_by_name(from: &[Landmark], to: &[Landmark]) -> Result<Pairs> {
     }
     if names.len() < 4 {
         return Err(Error::input(format!(
-            "the source and target landmarks have {} names in common: a thin-plate spline needs at least 4{}",
+            "the source and target landmarks have {} names in common: a thin-plate spline needs at least 4 \
+             (names are matched with their surface column, when a file has one){}{}",
             names.len(),
-            if unmatched.is_empty() { String::new() } else { format!(" (only in the source: {})", unmatched.join(", ")) }
+            if unmatched.is_empty() { String::new() } else { format!("; only in the source: {}", unmatched.join(", ")) },
+            {
+                let t: Vec<String> = to.iter().map(key).filter(|k| !source.contains_key(k)).collect();
+                if t.is_empty() { String::new() } else { format!("; only in the target: {}", t.join(", ")) }
+            }
         )));
     }
-    Ok((names, x, y, unmatched))
+    let unmatched_target = to
+        .iter()
+        .map(key)
+        .filter(|k| !source.contains_key(k))
+        .collect();
+    Ok((names, x, y, unmatched, unmatched_target))
 }
