@@ -1222,3 +1222,131 @@ fn tps_warps_by_named_landmarks_and_refuses_bad_ones() {
         assert!(!out2.exists());
     }
 }
+
+/// `masque eface` on a level-3 phantom: a patient-specific mesh with
+/// scores; refused with exit 2 and no output: landmark files with too few
+/// names in common, a resolution coarser than the template, coincident
+/// landmarks with γ 0, landmarks in other units.
+#[test]
+fn eface_makes_a_patient_mesh_and_refuses_bad_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let db = d.join("db");
+    let (c, _, e) = run(&[
+        "phantom",
+        "--out",
+        s(&db),
+        "--subjects",
+        "2",
+        "--level",
+        "3",
+    ]);
+    assert_eq!(c, 0, "{e}");
+    let subjects: Vec<String> = std::fs::read_dir(&db)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let (a, b) = (db.join(&subjects[0]), db.join(&subjects[1]));
+    let lt = a.join("landmarks.csv");
+    let eface = |lp: &Path, out: &Path, more: &[&str]| {
+        let mut args = vec![
+            "eface".to_string(),
+            "--template".into(),
+            s(&a.join("mask.vtu")).into(),
+            "--patient-skin".into(),
+            s(&b.join("face.stl")).into(),
+            "--patient-skull".into(),
+            s(&b.join("skull.stl")).into(),
+            "--landmarks-template".into(),
+            s(&lt).into(),
+            "--landmarks-patient".into(),
+            s(lp).into(),
+            "--out".into(),
+            s(out).into(),
+        ];
+        args.extend(more.iter().map(|x| x.to_string()));
+        let refs: Vec<&str> = args.iter().map(|x| x.as_str()).collect();
+        run(&refs)
+    };
+    let out = d.join("p.vtu");
+    let lp = b.join("landmarks.csv");
+    let mask = b.join("mask.vtu");
+    let (c, o, e) = eface(&lp, &out, &["--patient-mask", s(&mask), "--json"]);
+    assert_eq!(c, 0, "{e}");
+    let r: serde_json::Value = serde_json::from_str(&o).unwrap();
+    let sc = &r["scores"];
+    assert!(sc["skin"]["rms"].as_f64().unwrap() < 0.5, "{sc}");
+    assert_eq!(sc["quality"]["inverted"], 0, "{sc}");
+    assert!(sc["mean_recall"].as_f64().unwrap() > 0.5, "{sc}");
+    let m = masque::io::read_tet_mesh(&out).unwrap();
+    assert!(m.data.point("displacement").is_some() && m.data.cell("muscle").is_some());
+    // Bad inputs.
+    let text = std::fs::read_to_string(&lp).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let renamed: String = std::iter::once(header.to_string())
+        .chain(lines.clone().map(|l| format!("x{l}")))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let few = d.join("renamed.csv");
+    std::fs::write(&few, renamed).unwrap();
+    let metres: String = std::iter::once(header.to_string())
+        .chain(lines.clone().map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let n = f.len();
+            let scaled: Vec<String> = f[n - 3..]
+                .iter()
+                .map(|v| format!("{}", v.parse::<f64>().unwrap() / 1000.0))
+                .collect();
+            format!("{},{}", f[..n - 3].join(","), scaled.join(","))
+        }))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let m_csv = d.join("metres.csv");
+    std::fs::write(&m_csv, metres).unwrap();
+    let ttext = std::fs::read_to_string(&lt).unwrap();
+    let mut tl: Vec<String> = ttext.lines().map(String::from).collect();
+    tl[2] = {
+        let first: Vec<&str> = tl[1].split(',').collect();
+        let second: Vec<&str> = tl[2].split(',').collect();
+        format!("{},{},{}", second[0], second[1], first[2..].join(","))
+    };
+    let coincident = d.join("coincident.csv");
+    std::fs::write(&coincident, tl.join("\n")).unwrap();
+    for (lp, more, says) in [
+        (&few, vec![], "in common"),
+        (&lp, vec!["--resolution", "500"], "resolution"),
+        (&m_csv, vec![], "units"),
+    ] {
+        let no = d.join("no.vtu");
+        let (c, _, e) = eface(lp, &no, &more);
+        assert!(c == 2 && e.contains(says), "{says}: {c} {e}");
+        assert!(!no.exists());
+    }
+    // Two template landmarks at one point, no smoothing: a singular spline.
+    let no = d.join("no.vtu");
+    let (ma, fb, kb) = (a.join("mask.vtu"), b.join("face.stl"), b.join("skull.stl"));
+    let (c, _, e) = run(&[
+        "eface",
+        "--template",
+        s(&ma),
+        "--patient-skin",
+        s(&fb),
+        "--patient-skull",
+        s(&kb),
+        "--landmarks-template",
+        s(&coincident),
+        "--landmarks-patient",
+        s(&lp),
+        "--gamma",
+        "0",
+        "--out",
+        s(&no),
+    ]);
+    assert!(c == 2 && e.contains("coincide"), "{c} {e}");
+    assert!(!no.exists());
+}

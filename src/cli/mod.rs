@@ -45,6 +45,8 @@ pub enum Command {
     Align(geometry::AlignArgs),
     /// Thin-plate spline warp of a surface or tet mesh by named landmarks (seed 000 eqs. 1–3), smoothed by γ.
     Tps(morph::TpsArgs),
+    /// The eFace-template method (seed 000): landmark spline, dense surface registration, volume spline of a template mesh onto a patient.
+    Eface(morph::EfaceArgs),
     /// Render a surface or a tet mesh's boundary to PNG (front, side or both), optionally coloured by a field.
     Render(render::Args),
     /// Generate a database of synthetic craniofacial subjects (skull, scanned skull, face, mask, skull volume, landmarks).
@@ -87,6 +89,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Distance(a) => geometry::distance_cmd(a),
         Command::Align(a) => geometry::align_cmd(a),
         Command::Tps(a) => morph::tps(a),
+        Command::Eface(a) => morph::eface(a),
     }
 }
 

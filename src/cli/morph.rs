@@ -136,3 +136,193 @@ fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
         _ => false,
     }
 }
+
+#[derive(clap::Args, Debug)]
+pub struct EfaceArgs {
+    /// The template tet mesh (vtu, vtk) with `face`/`ears` and `skull` boundary patches (a phantom mask).
+    #[arg(long)]
+    pub template: PathBuf,
+    /// The patient's skin surface.
+    #[arg(long)]
+    pub patient_skin: PathBuf,
+    /// The patient's skull surface.
+    #[arg(long)]
+    pub patient_skull: PathBuf,
+    /// Landmarks on the template (CSV name,surface,x,y,z; surface `face` or `skull`).
+    #[arg(long)]
+    pub landmarks_template: PathBuf,
+    /// The same landmarks on the patient (paired by name and surface).
+    #[arg(long)]
+    pub landmarks_patient: PathBuf,
+    /// Side of the cells the registered surfaces are sampled in for the volume spline (mm; seed: 3).
+    #[arg(long, default_value_t = 3.0)]
+    pub resolution: f64,
+    /// Smoothing γ of the landmark and volume splines (seed: 0.1).
+    #[arg(long, default_value_t = 0.1)]
+    pub gamma: f64,
+    /// Weight α of the dense registration's smoothing term (seed: 1).
+    #[arg(long, default_value_t = 1.0)]
+    pub alpha: f64,
+    /// Most rounds of projection and smoothing per surface (seed: 10–15; they stop earlier when the mean update is below 1e-3 mm).
+    #[arg(long, default_value_t = 15)]
+    pub max_rounds: usize,
+    /// The patient's own tet mesh with `muscle` labels: scores each muscle's recall and precision.
+    #[arg(long)]
+    pub patient_mask: Option<PathBuf>,
+    /// The patient-specific mesh (vtu, vtk): the template's cells and data, its nodes moved.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(serde::Serialize)]
+struct EfaceOutput {
+    #[serde(flatten)]
+    report: masque::morph::eface::EfaceReport,
+    scores: masque::morph::score::Scores,
+}
+
+pub fn eface(a: EfaceArgs) -> anyhow::Result<()> {
+    use masque::morph::eface::{self, EfaceOptions, Patient};
+    io::check_output(&a.out, Output::TetMesh)?;
+    if same_file(&a.template, &a.out) {
+        return Err(masque::Error::input(format!(
+            "--out {} is the template: write the patient's mesh elsewhere",
+            a.out.display()
+        ))
+        .into());
+    }
+    let template = io::read_tet_mesh(&a.template)?;
+    let skin = io::read_surface(&a.patient_skin)?;
+    let skull = io::read_surface(&a.patient_skull)?;
+    let tl = landmarks::read_csv(&a.landmarks_template)?;
+    let pl = landmarks::read_csv(&a.landmarks_patient)?;
+    let patient_mask = a
+        .patient_mask
+        .as_deref()
+        .map(io::read_tet_mesh)
+        .transpose()?;
+    let boundary = masque::mesh::topology::extract_boundary(&template).surface;
+    let both = merged(&skin, &skull);
+    for (lms, surface, file, mesh) in [
+        (&tl, &boundary, &a.landmarks_template, &a.template),
+        (&pl, &both, &a.landmarks_patient, &a.patient_skin),
+    ] {
+        if let Some((name, d, diag)) = far_from_surface(surface, lms)? {
+            return Err(masque::Error::input(format!(
+                "{}: landmark {name} lies {d:.4} from {} and its skull (size {diag:.4}): the landmarks are not \
+                 in the surfaces' frame or units",
+                file.display(),
+                mesh.display()
+            ))
+            .into());
+        }
+    }
+    let mut opts = EfaceOptions {
+        gamma: a.gamma,
+        resolution: a.resolution,
+        ..Default::default()
+    };
+    opts.dense.alpha = a.alpha;
+    opts.dense.max_rounds = a.max_rounds;
+    let patient = Patient {
+        skin: &skin,
+        skull: &skull,
+        landmarks: &pl,
+    };
+    let (mut mesh, report) = eface::eface(&template, &tl, &patient, &opts)?;
+    let scores =
+        masque::morph::score::score(&template, &mesh, &tl, &patient, patient_mask.as_ref())?;
+    let displacement: Vec<nalgebra::Vector3<f64>> = mesh
+        .vertices
+        .iter()
+        .zip(&template.vertices)
+        .map(|(p, q)| p - q)
+        .collect();
+    mesh.data.set_point(masque::mesh::DataArray::vectors(
+        "displacement",
+        &displacement,
+    ));
+    io::write_tet_mesh(&a.out, &mesh)?;
+    for w in report.landmarks.warnings() {
+        eprintln!("warning: {w}");
+    }
+    if scores.quality.inverted > 0 {
+        eprintln!(
+            "warning: {} tets ({:.2} %) are inverted in {} (the seed reports < 0.3 %)",
+            scores.quality.inverted,
+            scores.quality.inverted_percent,
+            a.out.display()
+        );
+    }
+    let out = EfaceOutput { report, scores };
+    if a.json {
+        return super::print_json(&out);
+    }
+    print_eface(&out, &a.out);
+    Ok(())
+}
+
+fn print_eface(o: &EfaceOutput, path: &std::path::Path) {
+    let (r, s) = (&o.report, &o.scores);
+    println!(
+        "landmark spline: {} landmarks, residual RMS {:.3} mm ({:.2} s)",
+        r.landmarks.names.len(),
+        r.landmarks.rms_residual,
+        r.seconds.landmark_spline
+    );
+    for (what, st) in [("skin", &r.skin), ("skull", &r.skull)] {
+        println!(
+            "dense registration of the {what}: {} vertices, {} landmarks, {} rounds{}",
+            st.vertices,
+            st.landmarks,
+            st.rounds,
+            if st.converged {
+                String::new()
+            } else {
+                format!(" (not converged: last update {:.2e} mm)", st.last_update)
+            }
+        );
+    }
+    println!(
+        "volume spline: {} samples at {} mm ({} bad triangles left {} vertices out), {:.2} s",
+        r.samples.count,
+        r.options.resolution,
+        r.samples.bad_triangles,
+        r.samples.excluded_vertices,
+        r.seconds.volume
+    );
+    println!(
+        "RE skin {:.3} mm, skull {:.3} mm (RMS); CE {:.3} mm (RMS of {} landmarks)",
+        s.skin.rms,
+        s.skull.rms,
+        s.landmarks.rms,
+        r.landmarks.names.len()
+    );
+    println!(
+        "quality: scaled Jacobian mean {:.3} min {:.3}, shape mean {:.3}, {} inverted ({:.2} %)",
+        s.quality.mean_scaled_jacobian,
+        s.quality.min_scaled_jacobian,
+        s.quality.mean_shape,
+        s.quality.inverted,
+        s.quality.inverted_percent
+    );
+    for m in &s.muscles {
+        println!(
+            "  {:<18} recall {:.3} precision {:.3}",
+            m.muscle, m.recall, m.precision
+        );
+    }
+    println!("wrote {}", path.display());
+}
+
+/// Two surfaces as one (for a distance to either).
+fn merged(a: &masque::mesh::TriMesh, b: &masque::mesh::TriMesh) -> masque::mesh::TriMesh {
+    let off = a.vertices.len();
+    let mut vertices = a.vertices.clone();
+    vertices.extend_from_slice(&b.vertices);
+    let mut triangles = a.triangles.clone();
+    triangles.extend(b.triangles.iter().map(|t| t.map(|v| v + off)));
+    masque::mesh::TriMesh::new(vertices, triangles)
+}

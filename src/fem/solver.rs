@@ -170,14 +170,18 @@ impl Cholesky {
         let symbolic =
             factorize_symbolic_cholesky(sym, Side::Upper, ord, CholeskySymbolicParams::default())
                 .map_err(|e| Error::Numerical(format!("symbolic Cholesky failed: {e:?}")))?;
-        let l_values = vec![0.0; symbolic.len_val()];
-        Ok(Cholesky {
+        Ok(Self::with_symbolic(symbolic))
+    }
+
+    /// A factorisation of this analysis, not yet computed.
+    fn with_symbolic(symbolic: SymbolicCholesky<usize>) -> Self {
+        Cholesky {
+            l_values: vec![0.0; symbolic.len_val()],
             symbolic,
-            l_values,
             factored: false,
             par: Par::rayon(FACTOR_TASKS),
             scratch: Scratch::new(),
-        })
+        }
     }
 
     /// Whether a factor is there to solve with.
@@ -190,11 +194,37 @@ impl Cholesky {
         self.symbolic.len_val()
     }
 
+    /// Symbolic analysis of any sparse SPD matrix given by the pattern of its
+    /// upper triangle (CSC, rows sorted in each column), with faer's AMD
+    /// ordering: for the scalar systems beside elasticity (a surface's
+    /// normal equations).
+    pub fn analyse_upper(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Self> {
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
+        let symbolic = factorize_symbolic_cholesky(
+            sym,
+            Side::Upper,
+            SymmetricOrdering::Amd,
+            CholeskySymbolicParams::default(),
+        )
+        .map_err(|e| Error::Numerical(format!("symbolic Cholesky failed: {e:?}")))?;
+        Ok(Self::with_symbolic(symbolic))
+    }
+
     /// Numeric factorisation of the matrix with upper-triangle `values`.
     pub fn factorize(&mut self, pattern: &DofPattern, values: &[f64]) -> Result<()> {
-        let n = pattern.n_dofs();
-        let sym =
-            SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
+        self.factorize_upper(&pattern.col_ptr, &pattern.row_idx, values)
+    }
+
+    /// Numeric factorisation of the matrix whose upper triangle has this
+    /// pattern (the one analysed) and `values`.
+    pub fn factorize_upper(
+        &mut self,
+        col_ptr: &[usize],
+        row_idx: &[usize],
+        values: &[f64],
+    ) -> Result<()> {
+        let n = col_ptr.len() - 1;
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
         let a = SparseColMatRef::new(sym, values);
         // Room for a one-column solve too, so that it allocates nothing.
         let req = self

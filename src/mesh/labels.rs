@@ -12,7 +12,31 @@
 //! | 4     | `rim`     | where a scan or a cut plane ends the tissue (the neck) |
 //! | 5     | `fissure` | the walls of a slit opened in the tissue (free)        |
 
+//!
+//! The phantom's masks also carry a cell array `muscle` (0: none), the
+//! facial muscles whose overlap seed 000 scores (§2.4: recall, precision):
+//!
+//! | muscle | name                 |
+//! |--------|----------------------|
+//! | 1      | `masseter`           |
+//! | 2      | `zygomaticus_major`  |
+//! | 3      | `buccinator`         |
+//! | 4      | `orbicularis_oris`   |
+//! | 5      | `mentalis`           |
+
 use super::TetMesh;
+
+/// The cell array of muscle labels.
+pub const MUSCLE_ARRAY: &str = "muscle";
+
+/// Every muscle label, in number order (left and right share a label).
+pub const MUSCLES: [(&str, i32); 5] = [
+    ("masseter", 1),
+    ("zygomaticus_major", 2),
+    ("buccinator", 3),
+    ("orbicularis_oris", 4),
+    ("mentalis", 5),
+];
 
 pub const SKULL: i32 = 1;
 pub const FACE: i32 = 2;

@@ -44,33 +44,64 @@ pub fn tet_scaled_jacobian(p: &[Point3<f64>; 4]) -> f64 {
     (jac * std::f64::consts::SQRT_2 / lambda.sqrt()).clamp(-1.0, 1.0)
 }
 
+/// Shape of a tet (Verdict's, Knupp's algebraic shape metric): 3 (√2 J)^⅔
+/// over half the sum of its six squared edge lengths, J = 6 × volume — 1 for
+/// a regular tet, towards 0 as it flattens or becomes a needle or a cap, 0
+/// for an inverted or flat one. The tet counterpart of the seed 000's
+/// "shape skew" of hexes (skew = 1 − shape).
+pub fn tet_shape(p: &[Point3<f64>; 4]) -> f64 {
+    let jac = 6.0 * tet_signed_volume(&p[0], &p[1], &p[2], &p[3]);
+    if jac <= 0.0 {
+        return 0.0;
+    }
+    let mut sum = 0.0;
+    for i in 0..4 {
+        for j in i + 1..4 {
+            sum += (p[i] - p[j]).norm_squared();
+        }
+    }
+    if sum <= 0.0 {
+        return 0.0;
+    }
+    (3.0 * (std::f64::consts::SQRT_2 * jac).powf(2.0 / 3.0) / (0.5 * sum)).min(1.0)
+}
+
 /// Summary of the quality of a tet mesh.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct TetQuality {
     pub min_scaled_jacobian: f64,
     pub mean_scaled_jacobian: f64,
-    /// Tets with volume ≤ 0 (inverted or flat).
+    /// Mean and smallest [`tet_shape`].
+    pub mean_shape: f64,
+    pub min_shape: f64,
+    /// Tets with volume ≤ 0 (inverted or flat), and their share of all (%).
     pub inverted: usize,
+    pub inverted_percent: f64,
     pub min_volume: f64,
     pub max_volume: f64,
 }
 
 pub fn tet_quality(mesh: &TetMesh) -> TetQuality {
-    let per: Vec<(f64, f64)> = (0..mesh.tets.len())
+    let per: Vec<(f64, f64, f64)> = (0..mesh.tets.len())
         .into_par_iter()
         .map(|t| {
             let p = mesh.tet(t);
             (
                 tet_scaled_jacobian(&p),
                 tet_signed_volume(&p[0], &p[1], &p[2], &p[3]),
+                tet_shape(&p),
             )
         })
         .collect();
     let n = per.len().max(1) as f64;
+    let inverted = per.iter().filter(|x| x.1 <= 0.0).count();
     TetQuality {
         min_scaled_jacobian: per.iter().map(|x| x.0).fold(f64::INFINITY, f64::min),
         mean_scaled_jacobian: per.iter().map(|x| x.0).sum::<f64>() / n,
-        inverted: per.iter().filter(|x| x.1 <= 0.0).count(),
+        mean_shape: per.iter().map(|x| x.2).sum::<f64>() / n,
+        min_shape: per.iter().map(|x| x.2).fold(f64::INFINITY, f64::min),
+        inverted,
+        inverted_percent: 100.0 * inverted as f64 / n,
         min_volume: per.iter().map(|x| x.1).fold(f64::INFINITY, f64::min),
         max_volume: per.iter().map(|x| x.1).fold(f64::NEG_INFINITY, f64::max),
     }

@@ -4,7 +4,18 @@
 //!
 //! - [`tps`]: thin-plate spline deformation from corresponding points
 //!   (seed 000 §2.2.1, eqs. 1–3), smoothed or interpolating.
+//! - [`volume`]: the volume spline of sampled surface vertices, bad
+//!   triangles left out (seed 000 §2.2.3).
+//! - [`eface`]: the eFace-template method, steps 1–6 of seed 000 §2.2.
+//! - [`score`]: RE, CE, element quality, muscle recall and precision (seed
+//!   000 §2.3–2.4).
+//! - [`dense`]: smoothness-constrained dense surface registration (seed 000
+//!   §2.2.2, eqs. 4–8).
 
+pub mod dense;
+pub mod eface;
+pub mod score;
 pub mod tps;
+pub mod volume;
 
 pub use tps::{far_from_surface, fit_landmarks, Kernel, LandmarkFit, Tps};

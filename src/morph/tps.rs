@@ -16,13 +16,19 @@
 //! whose last rows (PᵀW = 0) keep the affine part out of the kernels'
 //! span. γ = 0 interpolates; γ > 0 trades landmark residuals for
 //! smoothness (seed: γ = 0.1 mm, landmark residuals ≤ 0.02 mm). The system
-//! is solved by LU with partial pivoting (nalgebra: sequential, so the same
-//! bits for any thread count).
+//! is solved on the null space of Pᵀ by a dense Cholesky (`solve_null_space`),
+//! so the same code fits 40 landmarks and the ~7,000 surface samples of a
+//! volumetric interpolation (seed §2.2.3).
 
 use crate::error::{Error, Result};
+use crate::fem::solver::FACTOR_TASKS;
 use crate::io::landmarks::Landmark;
-use nalgebra::{DMatrix, Matrix3, Point3, Vector3};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt;
+use faer::{Conj, Mat};
+use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
+use wide::{f64x4, u64x4, CmpGt};
 
 /// The radial kernel φ of eq. 2.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -44,6 +50,96 @@ impl Kernel {
             Kernel::Biharmonic => -r,
         }
     }
+
+    /// φ as a function of r², four at a time (r² log r = ½ r² ln r²; at
+    /// r² = 0, ln gives a finite −744 and φ is 0).
+    fn phi4(self, r2: f64x4) -> f64x4 {
+        match self {
+            Kernel::ThinPlate => f64x4::splat(0.5) * r2 * ln4(r2),
+            Kernel::Biharmonic => -r2.sqrt(),
+        }
+    }
+}
+
+/// A spline's centres and weights in blocks of four (x, y, z of the
+/// centres, then of the weights), padded with weight-0 copies of the first
+/// centre, so that a point's radial sum runs four kernels at a time
+/// (`wide`'s f64x4: SSE2 or AVX as the build allows) in one fixed order.
+#[derive(Clone, Debug, Default)]
+struct Soa {
+    blocks: Vec<[f64x4; 6]>,
+}
+
+impl Soa {
+    fn new(centres: &[Point3<f64>], weights: &[Vector3<f64>]) -> Self {
+        let blocks = (0..centres.len().div_ceil(4))
+            .map(|b| {
+                let lane = |k: usize, w: bool| {
+                    f64x4::from([0, 1, 2, 3].map(|l| {
+                        let i = 4 * b + l;
+                        match (w, centres.get(i)) {
+                            (false, Some(c)) => c[k],
+                            (false, None) => centres[0][k],
+                            (true, _) => weights.get(i).map_or(0.0, |v| v[k]),
+                        }
+                    }))
+                };
+                [
+                    lane(0, false),
+                    lane(1, false),
+                    lane(2, false),
+                    lane(0, true),
+                    lane(1, true),
+                    lane(2, true),
+                ]
+            })
+            .collect();
+        Soa { blocks }
+    }
+
+    /// Σ_i w_i φ(‖p − x_i‖).
+    fn radial(&self, kernel: Kernel, p: &Point3<f64>) -> Vector3<f64> {
+        let (px, py, pz) = (f64x4::splat(p.x), f64x4::splat(p.y), f64x4::splat(p.z));
+        let (mut ax, mut ay, mut az) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
+        for [cx, cy, cz, wx, wy, wz] in &self.blocks {
+            let (dx, dy, dz) = (px - *cx, py - *cy, pz - *cz);
+            let phi = kernel.phi4(dx * dx + dy * dy + dz * dz);
+            ax += *wx * phi;
+            ay += *wy * phi;
+            az += *wz * phi;
+        }
+        Vector3::new(ax.reduce_add(), ay.reduce_add(), az.reduce_add())
+    }
+}
+
+/// ln x for x ≥ 0, four at a time, to 3e-16 relative (`wide`'s own ln is NaN
+/// below 1e-30 and 1e-13 off): x = 2^e m with m in [√½, √2), ln m =
+/// 2 atanh s = 2 (s + s³/3 + s⁵/5 + …), s = (m − 1)/(m + 1), |s| ≤ 0.172,
+/// through s¹⁹ (the next term is below 1e-17). The exponent is read from
+/// the bits with the 2⁵² trick, so no integer-to-float conversion is needed.
+fn ln4(x: f64x4) -> f64x4 {
+    let c = f64x4::splat;
+    let bits: u64x4 = bytemuck::cast(x);
+    let two52: u64x4 = u64x4::splat(0x4330_0000_0000_0000) | (bits >> 52);
+    let exponent = bytemuck::cast::<u64x4, f64x4>(two52) - c(4503599627370496.0 + 1023.0);
+    let mantissa: f64x4 = bytemuck::cast(
+        (bits & u64x4::splat(0x000f_ffff_ffff_ffff)) | u64x4::splat(0x3ff0_0000_0000_0000),
+    );
+    let big = mantissa.cmp_gt(c(std::f64::consts::SQRT_2));
+    let m = big.blend(mantissa * c(0.5), mantissa);
+    let e = big.blend(exponent + c(1.0), exponent);
+    let s = (m - c(1.0)) / (m + c(1.0));
+    let z = s * s;
+    let series = c(1.0)
+        + z * (c(1.0 / 3.0)
+            + z * (c(1.0 / 5.0)
+                + z * (c(1.0 / 7.0)
+                    + z * (c(1.0 / 9.0)
+                        + z * (c(1.0 / 11.0)
+                            + z * (c(1.0 / 13.0)
+                                + z * (c(1.0 / 15.0)
+                                    + z * (c(1.0 / 17.0) + z * c(1.0 / 19.0)))))))));
+    e * c(std::f64::consts::LN_2) + c(2.0) * s * series
 }
 
 /// A fitted thin-plate spline f(x) = A x + b + Σ w_i φ(‖x − x_i‖).
@@ -54,7 +150,13 @@ pub struct Tps {
     pub weights: Vec<Vector3<f64>>,
     pub linear: Matrix3<f64>,
     pub translation: Vector3<f64>,
+    /// The centres and weights as padded columns, for [`Tps::apply_all`].
+    soa: Soa,
 }
+
+/// The most centres [`Tps::fit`] takes: its dense system of 20,000 centres
+/// holds 3.2 GB.
+pub const MAX_CENTRES: usize = 20_000;
 
 impl Tps {
     /// Fit f to landmarks `from` ↦ `to` with smoothing `gamma` (≥ 0; 0:
@@ -69,22 +171,25 @@ impl Tps {
     ) -> Result<Tps> {
         check_landmarks(from, to, gamma)?;
         let n = from.len();
-        let (a, rhs) = bordered_system(from, to, gamma, kernel);
-        let sol = a.lu().solve(&rhs).ok_or_else(|| {
-            Error::input(format!(
-                "the thin-plate spline system of {n} landmarks is singular: \
-                 landmarks repeated with smoothing 0 (use a smoothing γ > 0)"
-            ))
-        })?;
-        if sol.iter().any(|v| !v.is_finite()) {
+        if n > MAX_CENTRES {
+            return Err(Error::input(format!(
+                "{n} centres: a thin-plate spline holds a dense {n} × {n} system ({:.1} GB); \
+                 at most {MAX_CENTRES} (sample the surface more coarsely)",
+                (n * n * 8) as f64 / 1e9
+            )));
+        }
+        let (weights, d) = solve_null_space(from, to, gamma, kernel)?;
+        if weights
+            .iter()
+            .chain(&d)
+            .any(|v| !v.iter().all(|x| x.is_finite()))
+        {
             return Err(Error::input(format!(
                 "the thin-plate spline system of {n} landmarks is singular"
             )));
         }
-        let row = |i: usize| Vector3::new(sol[(i, 0)], sol[(i, 1)], sol[(i, 2)]);
-        let weights = (0..n).map(row).collect();
         // d's rows: the coefficients of x, y, z and 1 (f = dᵀ [x 1]).
-        let linear = Matrix3::from_columns(&[row(n), row(n + 1), row(n + 2)]);
+        let linear = Matrix3::from_columns(&[d[0], d[1], d[2]]);
         let det = linear.determinant();
         if !(det > 0.0) {
             return Err(Error::input(format!(
@@ -92,28 +197,26 @@ impl Tps {
                  inside out — left and right are swapped between the two files, or one is mirrored"
             )));
         }
-        Ok(Tps {
+        let mut tps = Tps {
             kernel,
             centres: from.to_vec(),
             weights,
             linear,
-            translation: row(n + 3),
-        })
+            translation: d[3],
+            soa: Soa::default(),
+        };
+        tps.soa = Soa::new(&tps.centres, &tps.weights);
+        Ok(tps)
     }
 
     /// f(p) (eq. 2).
     pub fn apply(&self, p: &Point3<f64>) -> Point3<f64> {
-        let radial: Vector3<f64> = self
-            .centres
-            .iter()
-            .zip(&self.weights)
-            .map(|(c, w)| w * self.kernel.phi((p - c).norm()))
-            .sum();
+        let radial = self.soa.radial(self.kernel, p);
         Point3::from(self.linear * p.coords + self.translation + radial)
     }
 
-    /// f at every point, in parallel (each point's sum in landmark order:
-    /// the same bits for any thread count).
+    /// f at every point, in parallel (each point's sum in the same order
+    /// whatever the thread count: the same bits for any).
     pub fn apply_all(&self, points: &[Point3<f64>]) -> Vec<Point3<f64>> {
         points.par_iter().map(|p| self.apply(p)).collect()
     }
@@ -198,35 +301,185 @@ fn check_landmarks(from: &[Point3<f64>], to: &[Point3<f64>], gamma: f64) -> Resu
     Ok(())
 }
 
-/// The bordered system of eq. 3's minimiser (module docs) and its right-hand
-/// side [Y; 0].
-fn bordered_system(
+/// Solve eq. 3's bordered system (module docs) on the null space of Pᵀ:
+/// with P = H [R; 0] (Householder QR, four reflectors) and Q the last
+/// N − 4 columns of H, W = Q z where (Qᵀ(Φ + γI)Q) z = QᵀY, and R d =
+/// [Hᵀ(Y − (Φ + γI)W)]_{1..4}. Qᵀ(Φ + γI)Q is positive definite for
+/// distinct centres (both kernels are conditionally positive definite of an
+/// order the affine part covers: Wahba 1990, ch. 2), so it takes a dense
+/// Cholesky (faer, the fixed split of [`FACTOR_TASKS`]: the same bits for
+/// any thread count) — half the work of an LU of the bordered system.
+/// Returns W and the rows of d (coefficients of x, y, z, 1).
+fn solve_null_space(
     from: &[Point3<f64>],
     to: &[Point3<f64>],
     gamma: f64,
     kernel: Kernel,
-) -> (DMatrix<f64>, DMatrix<f64>) {
+) -> Result<(Vec<Vector3<f64>>, Affine)> {
     let n = from.len();
-    let mut a = DMatrix::zeros(n + 4, n + 4);
-    for i in 0..n {
-        for j in 0..n {
-            a[(i, j)] = kernel.phi((from[i] - from[j]).norm());
-        }
-        a[(i, i)] += gamma;
-        for k in 0..3 {
-            a[(i, n + k)] = from[i][k];
-            a[(n + k, i)] = from[i][k];
-        }
-        a[(i, n + 3)] = 1.0;
-        a[(n + 3, i)] = 1.0;
+    let phi = |i: usize, j: usize| {
+        kernel.phi((from[i] - from[j]).norm()) + if i == j { gamma } else { 0.0 }
+    };
+    let (reflectors, r) = householder_qr(from);
+    let mut a = Mat::<f64>::zeros(n, n);
+    a.par_col_chunks_mut(64)
+        .enumerate()
+        .for_each(|(c, mut cols)| {
+            for jj in 0..cols.ncols() {
+                for i in 0..n {
+                    cols[(i, jj)] = phi(i, c * 64 + jj);
+                }
+            }
+        });
+    for h in &reflectors {
+        h.apply_two_sided(&mut a);
     }
-    let mut rhs = DMatrix::zeros(n + 4, 3);
-    for (i, y) in to.iter().enumerate() {
+    let singular = || {
+        Error::input(format!(
+            "the thin-plate spline system of {n} points is singular: points repeated or \
+             nearly so (use a smoothing γ > 0, or fewer points)"
+        ))
+    };
+    let par = faer::Par::rayon(FACTOR_TASKS);
+    let mut block = a.as_mut().submatrix_mut(4, 4, n - 4, n - 4);
+    let mut mem = MemBuffer::new(llt::factor::cholesky_in_place_scratch::<f64>(
+        n - 4,
+        par,
+        Default::default(),
+    ));
+    llt::factor::cholesky_in_place(
+        block.as_mut(),
+        Default::default(),
+        par,
+        MemStack::new(&mut mem),
+        Default::default(),
+    )
+    .map_err(|_| singular())?;
+    // z = (QᵀΦ̃Q)⁻¹ QᵀY, W = H [0; z].
+    let mut c = Mat::<f64>::from_fn(n, 3, |i, k| to[i][k]);
+    for h in &reflectors {
+        h.apply_left(&mut c);
+    }
+    let mut z = c.as_mut().submatrix_mut(4, 0, n - 4, 3);
+    llt::solve::solve_in_place_with_conj(
+        block.as_ref(),
+        Conj::No,
+        z.as_mut(),
+        par,
+        MemStack::new(&mut MemBuffer::new(StackReq::EMPTY)),
+    );
+    for i in 0..4 {
         for k in 0..3 {
-            rhs[(i, k)] = y[k];
+            c[(i, k)] = 0.0;
         }
     }
-    (a, rhs)
+    for h in reflectors.iter().rev() {
+        h.apply_left(&mut c);
+    }
+    let weights: Vec<Vector3<f64>> = (0..n)
+        .map(|i| Vector3::new(c[(i, 0)], c[(i, 1)], c[(i, 2)]))
+        .collect();
+    // The affine part from the residual Y − Φ̃W (Φ̃ again, not stored).
+    let residual: Vec<Vector3<f64>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let fw: Vector3<f64> = (0..n).map(|j| weights[j] * phi(i, j)).sum();
+            to[i].coords - fw
+        })
+        .collect();
+    let mut top = Mat::<f64>::from_fn(n, 3, |i, k| residual[i][k]);
+    for h in &reflectors {
+        h.apply_left(&mut top);
+    }
+    let mut d = [Vector3::zeros(); 4];
+    for row in (0..4).rev() {
+        let mut v = Vector3::new(top[(row, 0)], top[(row, 1)], top[(row, 2)]);
+        for col in row + 1..4 {
+            v -= d[col] * r[row][col];
+        }
+        if r[row][row].abs() < 1e-300 {
+            return Err(singular());
+        }
+        d[row] = v / r[row][row];
+    }
+    Ok((weights, d))
+}
+
+/// The rows of d: the coefficients of x, y, z and 1.
+type Affine = [Vector3<f64>; 4];
+
+/// A Householder reflector H = I − τ v vᵀ, v zero above `start`.
+struct Reflector {
+    start: usize,
+    v: Vec<f64>,
+    tau: f64,
+}
+
+impl Reflector {
+    /// M ← H M.
+    fn apply_left(&self, m: &mut Mat<f64>) {
+        for k in 0..m.ncols() {
+            let s: f64 = (self.start..m.nrows()).map(|i| self.v[i] * m[(i, k)]).sum();
+            for i in self.start..m.nrows() {
+                m[(i, k)] -= self.tau * s * self.v[i];
+            }
+        }
+    }
+
+    /// A ← H A H for a symmetric A: A − v wᵀ − w vᵀ with u = τ A v and
+    /// w = u − (τ vᵀu / 2) v (Golub & Van Loan §5.1.4), column by column
+    /// in parallel.
+    fn apply_two_sided(&self, a: &mut Mat<f64>) {
+        let (n, s) = (a.nrows(), self.start);
+        let u: Vec<f64> = (0..n)
+            .into_par_iter()
+            .map(|i| self.tau * (s..n).map(|j| a[(i, j)] * self.v[j]).sum::<f64>())
+            .collect();
+        let vu: f64 = (s..n).map(|i| self.v[i] * u[i]).sum();
+        let w: Vec<f64> = (0..n)
+            .map(|i| u[i] - 0.5 * self.tau * vu * self.v[i])
+            .collect();
+        let v = &self.v;
+        a.par_col_chunks_mut(64)
+            .enumerate()
+            .for_each(|(c, mut cols)| {
+                for jj in 0..cols.ncols() {
+                    let j = c * 64 + jj;
+                    for i in 0..n {
+                        cols[(i, jj)] -= v[i] * w[j] + w[i] * v[j];
+                    }
+                }
+            });
+    }
+}
+
+/// Householder QR of P = [x_i 1] (N × 4): the four reflectors and R (4 × 4,
+/// upper triangular), P = H₁H₂H₃H₄ [R; 0].
+fn householder_qr(from: &[Point3<f64>]) -> (Vec<Reflector>, [[f64; 4]; 4]) {
+    let n = from.len();
+    let mut p: Vec<[f64; 4]> = from.iter().map(|x| [x.x, x.y, x.z, 1.0]).collect();
+    let mut reflectors = Vec::with_capacity(4);
+    let mut r = [[0.0; 4]; 4];
+    for k in 0..4 {
+        let norm = (k..n).map(|i| p[i][k] * p[i][k]).sum::<f64>().sqrt();
+        let alpha = if p[k][k] > 0.0 { -norm } else { norm };
+        let mut v = vec![0.0; n];
+        for i in k..n {
+            v[i] = p[i][k];
+        }
+        v[k] -= alpha;
+        let vv: f64 = v[k..].iter().map(|x| x * x).sum();
+        let tau = if vv > 0.0 { 2.0 / vv } else { 0.0 };
+        for col in k..4 {
+            let s: f64 = (k..n).map(|i| v[i] * p[i][col]).sum();
+            for i in k..n {
+                p[i][col] -= tau * s * v[i];
+            }
+        }
+        r[k][k..4].copy_from_slice(&p[k][k..4]);
+        reflectors.push(Reflector { start: k, v, tau });
+    }
+    (reflectors, r)
 }
 
 /// How a spline fitted to named landmarks meets them.
@@ -390,4 +643,26 @@ fn pair_by_name(from: &[Landmark], to: &[Landmark]) -> Result<Pairs> {
         .filter(|k| !source.contains_key(k))
         .collect();
     Ok((names, x, y, unmatched, unmatched_target))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The four-wide ln against std's, from 0 through round-off-small,
+    /// subnormal-adjacent, ordinary and huge arguments.
+    #[test]
+    fn ln4_is_std_ln_to_round_off() {
+        let mut worst: f64 = 0.0;
+        for i in 0..20_000 {
+            let x = 1e-300 * 1.04f64.powi(i);
+            if !x.is_finite() {
+                break;
+            }
+            let got = ln4(f64x4::splat(x)).to_array()[0];
+            worst = worst.max((got - x.ln()).abs() / x.ln().abs().max(1.0));
+        }
+        assert!(worst < 1e-15, "{worst:e}");
+        assert!(ln4(f64x4::splat(0.0)).to_array()[0].is_finite());
+    }
 }

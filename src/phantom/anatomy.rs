@@ -179,6 +179,7 @@ pub struct Anatomy {
     pub ear_centres: [V; 2],
     pub ear_radius: f64,
     landmarks: Vec<(&'static str, V)>,
+    muscles: Vec<Muscle>,
     /// The neck cut (unit normal n, offset d at unit scale): the mask keeps n·x > d.
     neck: (V, f64),
     /// The orbits' balls (centre, radius at unit scale).
@@ -239,6 +240,7 @@ impl Anatomy {
             ear_radius: 18.0,
             cranial_stretch: v(d.cw / 70.0, d.cl / 92.0, d.ch / 82.0),
             landmarks: landmarks(&d),
+            muscles: muscles(&d),
             scale: 1.0,
         };
         a.place_on_bone();
@@ -437,6 +439,22 @@ impl Anatomy {
             return Some("scan holes (foramen magnum, mental foramina)");
         }
         None
+    }
+
+    /// The muscle label (numbers of [`crate::mesh::labels::MUSCLES`]; 0 for
+    /// none) at direction `u` from the origin and `depth` through the soft
+    /// tissue (0 on the bone, 1 at the skin).
+    pub fn muscle_at(&self, u: &V, depth: f64) -> i32 {
+        let u = u.normalize();
+        self.muscles
+            .iter()
+            .find(|m| {
+                (m.depth.0..=m.depth.1).contains(&depth)
+                    && m.segments
+                        .iter()
+                        .any(|&(a, b)| arc_distance(&u, &a, &b) < m.radius)
+            })
+            .map_or(0, |m| m.label)
     }
 
     /// Landmark names with their direction from the origin.
@@ -731,6 +749,91 @@ fn landmarks(d: &Dims) -> Vec<(&'static str, V)> {
         ("subnasale", v(0.0, 94.0, -25.0 - 0.2 * d.dz)),
         ("labrale_superius", v(0.0, 92.0, -40.0 - 0.6 * d.dz)),
         ("labrale_inferius", v(0.0, 93.0, -54.0 - 0.9 * d.dz)),
+    ]
+}
+
+/// A muscle of the phantom: the directions within `radius` (radians) of any
+/// of its arcs (great-circle arcs between the directions of their two ends,
+/// its origin and insertion), at depths through the tissue in `depth`.
+struct Muscle {
+    label: i32,
+    segments: Vec<(V, V)>,
+    radius: f64,
+    depth: (f64, f64),
+}
+
+/// The angle between direction `u` and the great-circle arc from `a` to `b`
+/// (all unit after normalising `a`, `b`).
+fn arc_distance(u: &V, a: &V, b: &V) -> f64 {
+    let (a, b) = (a.normalize(), b.normalize());
+    let angle = |x: &V, y: &V| x.dot(y).clamp(-1.0, 1.0).acos();
+    let n = a.cross(&b);
+    if n.norm() < 1e-12 {
+        return angle(u, &a);
+    }
+    let n = n.normalize();
+    // The foot of u on the arc's great circle, and whether it lies between a and b.
+    let foot = u - n * u.dot(&n);
+    let inside = a.cross(&foot).dot(&n) >= 0.0 && foot.cross(&b).dot(&n) >= 0.0;
+    if inside && foot.norm() > 1e-12 {
+        u.dot(&n).clamp(-1.0, 1.0).asin().abs()
+    } else {
+        angle(u, &a).min(angle(u, &b))
+    }
+}
+
+/// The muscles, placed between the bony and soft-tissue points they run
+/// between (unit scale, x to the subject's left), both sides (Standring,
+/// Gray's Anatomy, ch. 29): the masseter from the zygomatic arch to the
+/// mandible's angle, on the bone; zygomaticus major from the zygomatic body
+/// to the corner of the mouth, mid-depth; the buccinator from the molar
+/// alveoli to the corner of the mouth, deep in the cheek; orbicularis oris
+/// in both lips, under the skin; the mentalis from the incisive fossa down
+/// the chin, on the bone. The mouth follows the face height as the lip
+/// landmarks do.
+fn muscles(d: &Dims) -> Vec<Muscle> {
+    let both = |a: [f64; 3], b: [f64; 3]| {
+        vec![
+            (v(a[0], a[1], a[2]), v(b[0], b[1], b[2])),
+            (v(-a[0], a[1], a[2]), v(-b[0], b[1], b[2])),
+        ]
+    };
+    let (upper, lower, corner) = (-42.0 - 0.6 * d.dz, -55.0 - 0.9 * d.dz, -48.0 - 0.75 * d.dz);
+    let deg = |x: f64| x.to_radians();
+    vec![
+        Muscle {
+            label: 1,
+            segments: both([56.0, 40.0, -20.0], [48.0, 16.0, -72.0]),
+            radius: deg(8.0),
+            depth: (0.0, 0.6),
+        },
+        Muscle {
+            label: 2,
+            segments: both([46.0, 70.0, -18.0], [26.0, 86.0, corner]),
+            radius: deg(3.5),
+            depth: (0.3, 0.8),
+        },
+        Muscle {
+            label: 3,
+            segments: both([42.0, 58.0, corner], [26.0, 84.0, corner]),
+            radius: deg(4.5),
+            depth: (0.0, 0.45),
+        },
+        Muscle {
+            label: 4,
+            segments: vec![
+                (v(-24.0, 88.0, upper), v(24.0, 88.0, upper)),
+                (v(-24.0, 88.0, lower), v(24.0, 88.0, lower)),
+            ],
+            radius: deg(4.0),
+            depth: (0.35, 1.0),
+        },
+        Muscle {
+            label: 5,
+            segments: both([7.0, 92.0, -62.0 - d.dz], [4.0, 90.0, -78.0 - d.dz]),
+            radius: deg(4.0),
+            depth: (0.0, 0.6),
+        },
     ]
 }
 

@@ -373,6 +373,7 @@ fn mask_between(
     let mut mask = generate::prisms_on_layers(nodes, n, &keep, None);
     improve_mask(&mut mask, triangles, &keep, (skull_pts, face_pts), layers);
     label_mask(&mut mask, ear, n, layers);
+    label_muscles(&mut mask, anatomy, &sphere.dirs, layers);
     crate::mesh::topology::remove_unreferenced_tet_vertices(&mut mask);
     mask
 }
@@ -518,6 +519,25 @@ fn label_mask(mask: &mut TetMesh, ear: &[bool], n: usize, layers: usize) {
     // Point data: which layer a node is on (0 = skull) for users who select by label.
     let layer: Vec<i32> = (0..mask.vertices.len()).map(|i| (i / n) as i32).collect();
     mask.data.set_point(DataArray::labels("layer", layer));
+}
+
+/// The cell array `muscle`: each tet's label at its column's direction (the
+/// mean of its nodes' sphere directions; node l·n + i lies on column i,
+/// layer l) and its centroid's depth through the layers — the same tets on
+/// every subject of a level, wherever its anatomy puts them.
+fn label_muscles(mask: &mut TetMesh, anatomy: &Anatomy, dirs: &[Point3<f64>], layers: usize) {
+    let n = dirs.len();
+    let labels: Vec<i32> = mask
+        .tets
+        .iter()
+        .map(|t| {
+            let u: Vector3<f64> = t.iter().map(|&v| dirs[v % n].coords).sum();
+            let depth = t.iter().map(|&v| (v / n) as f64).sum::<f64>() / (4.0 * layers as f64);
+            anatomy.muscle_at(&u, depth)
+        })
+        .collect();
+    mask.data
+        .set_cell(DataArray::labels(crate::mesh::labels::MUSCLE_ARRAY, labels));
 }
 
 /// The neurocranium as a star volume over a uniform icosphere of `level`

@@ -1,0 +1,266 @@
+//! The eFace-template method (seed 000 §2.2, its algorithm's steps 1–6): a
+//! template soft-tissue mesh made patient-specific by a landmark spline,
+//! dense registration of its skin and bone surfaces, and a volume spline.
+//!
+//! - Steps 1–2: landmarks on the template's skin and skull and the
+//!   patient's, paired by name and surface; one landmark spline (γ: seed
+//!   0.1) of all of them moves both template surfaces — one map for both,
+//!   so the tissue between them keeps its sides (the seed does not say
+//!   whether it fits one or two).
+//! - Steps 3–5: each surface is registered onto the patient's
+//!   ([`super::dense`]), its landmarks held on the patient's.
+//! - Step 6: the volume nodes follow a spline of the surfaces' vertices
+//!   sampled at a resolution (seed: 3 mm), bad triangles left out
+//!   ([`super::volume`]).
+
+use super::dense::{self, Anchor, DenseOptions};
+use super::tps::{fit_landmarks, Kernel, LandmarkFit};
+use super::volume::{self, MovedSurface, Samples};
+use crate::error::{Error, Result};
+use crate::geometry::TriangleIndex;
+use crate::io::landmarks::Landmark;
+use crate::mesh::labels::{EARS, FACE, SKULL};
+use crate::mesh::topology::{extract_boundary, SubSurface};
+use crate::mesh::{TetMesh, TriMesh};
+use nalgebra::Point3;
+use std::time::Instant;
+
+/// Settings (the seed's by default).
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct EfaceOptions {
+    /// Smoothing of the landmark spline and of the volume spline (seed: 0.1).
+    pub gamma: f64,
+    pub kernel: Kernel,
+    pub dense: DenseOptions,
+    /// Side of the cells the surfaces are sampled in for the volume spline
+    /// (mm; seed: 3).
+    pub resolution: f64,
+    /// Triangles with an angle below this (degrees) are bad (seed: 10).
+    pub min_angle_deg: f64,
+}
+
+impl Default for EfaceOptions {
+    fn default() -> Self {
+        EfaceOptions {
+            gamma: 0.1,
+            kernel: Kernel::ThinPlate,
+            dense: DenseOptions::default(),
+            resolution: 3.0,
+            min_angle_deg: 10.0,
+        }
+    }
+}
+
+/// The patient: skin and skull surfaces and their landmarks.
+pub struct Patient<'a> {
+    pub skin: &'a TriMesh,
+    pub skull: &'a TriMesh,
+    pub landmarks: &'a [Landmark],
+}
+
+/// How one surface's dense registration went.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SurfaceStage {
+    pub vertices: usize,
+    pub landmarks: usize,
+    pub rounds: usize,
+    pub converged: bool,
+    /// Mean vertex update of the last round (mm).
+    pub last_update: f64,
+    /// Mean vertex update of every round (mm).
+    pub updates: Vec<f64>,
+}
+
+/// Seconds each step took.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Seconds {
+    pub landmark_spline: f64,
+    pub surfaces: f64,
+    pub volume: f64,
+}
+
+/// What [`eface`] did.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct EfaceReport {
+    pub options: EfaceOptions,
+    pub landmarks: LandmarkFit,
+    pub skin: SurfaceStage,
+    pub skull: SurfaceStage,
+    pub samples: Samples,
+    pub seconds: Seconds,
+}
+
+/// The template's skin (patches `face` and `ears`) and skull boundary.
+pub struct TemplateSurfaces {
+    pub skin: SubSurface,
+    pub skull: SubSurface,
+}
+
+impl TemplateSurfaces {
+    pub fn of(template: &TetMesh) -> Result<Self> {
+        let b = extract_boundary(template);
+        let skin = b.sub_surface(|t| matches!(b.surface.patches.get(t), Some(&FACE) | Some(&EARS)));
+        let skull = b.patch(SKULL);
+        for (s, what) in [(&skin, "face"), (&skull, "skull")] {
+            if s.surface.triangles.is_empty() {
+                return Err(Error::input(format!(
+                    "the template has no boundary faces labelled `{what}`: the eFace method moves its skin \
+                     (patches face, ears) and its skull surface"
+                )));
+            }
+        }
+        Ok(TemplateSurfaces { skin, skull })
+    }
+}
+
+/// Make `template` (a tet mesh with `face`/`ears` and `skull` patches and
+/// landmarks on them) patient-specific (module docs). The result has the
+/// template's connectivity and data, its nodes moved.
+pub fn eface(
+    template: &TetMesh,
+    template_landmarks: &[Landmark],
+    patient: &Patient,
+    opts: &EfaceOptions,
+) -> Result<(TetMesh, EfaceReport)> {
+    let surfaces = TemplateSurfaces::of(template)?;
+    check_resolution(template, opts.resolution)?;
+    let mut seconds = Seconds::default();
+
+    // Steps 1–2: the landmark spline, applied to both surfaces.
+    let clock = Instant::now();
+    let (spline, fit) = fit_landmarks(
+        template_landmarks,
+        patient.landmarks,
+        opts.gamma,
+        opts.kernel,
+    )?;
+    let warped_skin = spline.apply_all(&surfaces.skin.surface.vertices);
+    let warped_skull = spline.apply_all(&surfaces.skull.surface.vertices);
+    seconds.landmark_spline = clock.elapsed().as_secs_f64();
+
+    // Steps 3–5: dense registration of each surface.
+    let clock = Instant::now();
+    let (skin_to, skin) = register_surface(
+        &surfaces.skin.surface,
+        warped_skin,
+        patient.skin,
+        &anchors(
+            &surfaces.skin.surface,
+            template_landmarks,
+            patient.landmarks,
+            "face",
+        )?,
+        &opts.dense,
+    )?;
+    let (skull_to, skull) = register_surface(
+        &surfaces.skull.surface,
+        warped_skull,
+        patient.skull,
+        &anchors(
+            &surfaces.skull.surface,
+            template_landmarks,
+            patient.landmarks,
+            "skull",
+        )?,
+        &opts.dense,
+    )?;
+    seconds.surfaces = clock.elapsed().as_secs_f64();
+
+    // Step 6: the volume spline.
+    let clock = Instant::now();
+    let samples = volume::samples(
+        &[
+            MovedSurface {
+                from: &surfaces.skin.surface,
+                to: &skin_to,
+            },
+            MovedSurface {
+                from: &surfaces.skull.surface,
+                to: &skull_to,
+            },
+        ],
+        opts.resolution,
+        opts.min_angle_deg,
+    )?;
+    let nodes = volume::interpolate(&samples, &template.vertices, opts.gamma, opts.kernel)?;
+    seconds.volume = clock.elapsed().as_secs_f64();
+
+    let mut mesh = template.clone();
+    mesh.vertices = nodes;
+    Ok((
+        mesh,
+        EfaceReport {
+            options: *opts,
+            landmarks: fit,
+            skin,
+            skull,
+            samples,
+            seconds,
+        },
+    ))
+}
+
+/// A resolution the mesh can be sampled at: finite, > 0, and at most a
+/// quarter of the template's extent (coarser leaves a handful of samples).
+fn check_resolution(template: &TetMesh, h: f64) -> Result<()> {
+    let diag = template.bounds().map_or(0.0, |(lo, hi)| (hi - lo).norm());
+    if !(h > 0.0 && h.is_finite()) || h > 0.25 * diag {
+        return Err(Error::input(format!(
+            "resolution {h} mm: it must be > 0 and at most a quarter of the template's extent ({:.1} mm); \
+             the seed uses 1–5 mm",
+            0.25 * diag
+        )));
+    }
+    Ok(())
+}
+
+/// Register one template surface (moved to `start`) onto the patient's.
+fn register_surface(
+    surface: &TriMesh,
+    start: Vec<Point3<f64>>,
+    target: &TriMesh,
+    anchors: &[Anchor],
+    opts: &DenseOptions,
+) -> Result<(Vec<Point3<f64>>, SurfaceStage)> {
+    let index = TriangleIndex::new(target)?;
+    let mut moved = surface.clone();
+    moved.vertices = start;
+    let fit = dense::register(&moved, &index, anchors, opts)?;
+    let stage = SurfaceStage {
+        vertices: surface.vertices.len(),
+        landmarks: anchors.len(),
+        rounds: fit.updates.len(),
+        converged: fit.converged,
+        last_update: fit.updates.last().copied().unwrap_or(0.0),
+        updates: fit.updates,
+    };
+    Ok((fit.vertices, stage))
+}
+
+/// The template landmarks on `surface` (named `which`, or with no surface
+/// column) that the patient names too, as anchors: the closest point of the
+/// template surface, held on the patient's landmark.
+pub fn anchors(
+    surface: &TriMesh,
+    template: &[Landmark],
+    patient: &[Landmark],
+    which: &str,
+) -> Result<Vec<Anchor>> {
+    let index = TriangleIndex::new(surface)?;
+    let on = |l: &Landmark| l.surface.as_deref().is_none_or(|s| s == which);
+    Ok(template
+        .iter()
+        .filter(|l| on(l))
+        .filter_map(|l| {
+            let q = patient
+                .iter()
+                .find(|p| p.name == l.name && p.surface == l.surface)?;
+            let c = index.closest_point(&l.point);
+            Some(Anchor {
+                triangle: c.triangle,
+                barycentric: c.barycentric,
+                target: q.point,
+            })
+        })
+        .collect())
+}
