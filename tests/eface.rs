@@ -295,3 +295,75 @@ fn eface_fits_a_phantom_subject_better_than_its_landmarks_alone() {
     let (r, p) = (e.mean_recall.unwrap(), e.mean_precision.unwrap());
     assert!(r > 0.5 && p > 0.5, "recall {r} precision {p}");
 }
+
+/// Both baselines recover an affine motion of the template itself: the
+/// patient is the template's own skin, skull and landmarks moved by one
+/// affine map, so LbT's spline lands on it exactly and M-M's registrations
+/// on its surfaces (sliding along them: it has no landmarks).
+#[test]
+fn the_baselines_recover_an_affine_motion_of_the_template() {
+    let params = masque::phantom::subject_params(1, 5);
+    let s = masque::phantom::generate_subject(
+        &params[0],
+        masque::phantom::GenOptions {
+            level: 3,
+            layers: 2,
+        },
+        1,
+    );
+    let a = Matrix3::new(1.06, 0.03, 0.0, -0.02, 0.97, 0.04, 0.0, 0.02, 1.03);
+    let map = |p: &Point3<f64>| Point3::from(a * p.coords + Vector3::new(3.0, -2.0, 1.0));
+    let moved = |m: &TriMesh| {
+        let mut m = m.clone();
+        m.vertices = m.vertices.iter().map(map).collect();
+        m
+    };
+    let (skin, skull) = (moved(&s.face), moved(&s.skull));
+    let landmarks: Vec<_> = s
+        .landmarks
+        .iter()
+        .map(|l| masque::io::landmarks::Landmark {
+            point: map(&l.point),
+            ..l.clone()
+        })
+        .collect();
+    let patient = Patient {
+        skin: &skin,
+        skull: &skull,
+        landmarks: &landmarks,
+    };
+    let want: Vec<Point3<f64>> = s.mask.vertices.iter().map(map).collect();
+    let worst = |m: &masque::mesh::TetMesh| {
+        m.vertices
+            .iter()
+            .zip(&want)
+            .map(|(p, q)| (p - q).norm())
+            .fold(0.0, f64::max)
+    };
+    let mm = masque::morph::baselines::mm(&s.mask, &patient, 0.1).unwrap();
+    let sc = score(&s.mask, &mm, &s.landmarks, &patient, None).unwrap();
+    assert!(
+        sc.skin.rms < 0.05 && sc.skull.rms < 0.05,
+        "M-M RE {} {}",
+        sc.skin.rms,
+        sc.skull.rms
+    );
+    // Surfaces only, no landmarks: on a near-ellipsoidal head M-M's nodes
+    // slide along the surfaces (3.4 mm on average here), while LbT's
+    // landmarks pin them.
+    let mean = mm
+        .vertices
+        .iter()
+        .zip(&want)
+        .map(|(p, q)| (p - q).norm())
+        .sum::<f64>()
+        / want.len() as f64;
+    assert!(
+        mean < 6.0,
+        "M-M nodes {mean} mm off on average, {} at worst",
+        worst(&mm)
+    );
+    let lbt =
+        masque::morph::baselines::landmark_tps(&s.mask, &s.landmarks, &patient, 0.0, None).unwrap();
+    assert!(worst(&lbt) < 1e-6, "LbT nodes {} mm off", worst(&lbt));
+}

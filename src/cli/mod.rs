@@ -47,6 +47,8 @@ pub enum Command {
     Tps(morph::TpsArgs),
     /// The eFace-template method (seed 000): landmark spline, dense surface registration, volume spline of a template mesh onto a patient.
     Eface(morph::EfaceArgs),
+    /// eFace, its baselines (LbT, M-M) and elastic matching from one template onto phantom patients, in one table.
+    EfaceCompare(morph::EfaceCompareArgs),
     /// Render a surface or a tet mesh's boundary to PNG (front, side or both), optionally coloured by a field.
     Render(render::Args),
     /// Generate a database of synthetic craniofacial subjects (skull, scanned skull, face, mask, skull volume, landmarks).
@@ -90,6 +92,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Align(a) => geometry::align_cmd(a),
         Command::Tps(a) => morph::tps(a),
         Command::Eface(a) => morph::eface(a),
+        Command::EfaceCompare(a) => morph::eface_compare(a),
     }
 }
 

@@ -326,3 +326,78 @@ fn merged(a: &masque::mesh::TriMesh, b: &masque::mesh::TriMesh) -> masque::mesh:
     triangles.extend(b.triangles.iter().map(|t| t.map(|v| v + off)));
     masque::mesh::TriMesh::new(vertices, triangles)
 }
+
+#[derive(clap::Args, Debug)]
+pub struct EfaceCompareArgs {
+    /// A phantom database (`masque phantom`): its masks carry muscle labels.
+    #[arg(long)]
+    pub database: PathBuf,
+    /// The template subject (default: the first).
+    #[arg(long)]
+    pub template: Option<String>,
+    /// How many patients: the subjects after the template, in database order.
+    #[arg(long, default_value_t = 10)]
+    pub patients: usize,
+    /// Methods, comma-separated: eface, mm, lbt, lbt10, lbt3, elastic.
+    #[arg(long, default_value = "eface,mm,lbt,lbt10,lbt3,elastic")]
+    pub methods: String,
+    /// Sample resolution of eFace's volume spline (mm).
+    #[arg(long, default_value_t = 3.0)]
+    pub resolution: f64,
+    /// Also write the table (markdown) here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn eface_compare(a: EfaceCompareArgs) -> anyhow::Result<()> {
+    use masque::morph::compare::{compare, table, Method};
+    let methods = a
+        .methods
+        .split(',')
+        .map(|m| Method::parse(m.trim()))
+        .collect::<masque::Result<Vec<_>>>()?;
+    let db = masque::phantom::Database::read(&a.database)?;
+    let template = a
+        .template
+        .clone()
+        .unwrap_or_else(|| db.subject[0].id.clone());
+    let at = db
+        .subject
+        .iter()
+        .position(|s| s.id == template)
+        .ok_or_else(|| {
+            masque::Error::input(format!("{}: no subject {template}", a.database.display()))
+        })?;
+    let patients: Vec<String> = db
+        .subject
+        .iter()
+        .cycle()
+        .skip(at + 1)
+        .take(a.patients.min(db.subject.len() - 1))
+        .map(|s| s.id.clone())
+        .collect();
+    if patients.is_empty() {
+        return Err(masque::Error::input(format!(
+            "{}: one subject; a comparison needs a template and at least one patient",
+            a.database.display()
+        ))
+        .into());
+    }
+    let opts = masque::morph::eface::EfaceOptions {
+        resolution: a.resolution,
+        ..Default::default()
+    };
+    let say = |s: String| eprintln!("{s}");
+    let rows = compare(&db, &template, &patients, &methods, &opts, &say)?;
+    let t = table(&rows);
+    if let Some(p) = &a.out {
+        io::write_text(p, &t)?;
+    }
+    if a.json {
+        return super::print_json(&rows);
+    }
+    print!("{t}");
+    Ok(())
+}

@@ -9,9 +9,14 @@
 //! - [`eface`]: the eFace-template method, steps 1–6 of seed 000 §2.2.
 //! - [`score`]: RE, CE, element quality, muscle recall and precision (seed
 //!   000 §2.3–2.4).
+//! - [`baselines`]: seed 000's LbT and M-M.
+//! - [`compare`]: eFace, its baselines and elastic matching on the same
+//!   patients, in one table.
 //! - [`dense`]: smoothness-constrained dense surface registration (seed 000
 //!   §2.2.2, eqs. 4–8).
 
+pub mod baselines;
+pub mod compare;
 pub mod dense;
 pub mod eface;
 pub mod score;
