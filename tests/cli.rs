@@ -1349,4 +1349,56 @@ fn eface_makes_a_patient_mesh_and_refuses_bad_inputs() {
     ]);
     assert!(c == 2 && e.contains("coincide"), "{c} {e}");
     assert!(!no.exists());
+    // Skin and skull swapped: the mesh would come out inside out.
+    let (c, _, e) = run(&[
+        "eface",
+        "--template",
+        s(&ma),
+        "--patient-skin",
+        s(&kb),
+        "--patient-skull",
+        s(&fb),
+        "--landmarks-template",
+        s(&lt),
+        "--landmarks-patient",
+        s(&lp),
+        "--out",
+        s(&no),
+    ]);
+    assert!(c == 2 && e.contains("enclose"), "{c} {e}");
+    assert!(!no.exists());
+    // The output over the patient's own mask: refused, the mask untouched.
+    let before = std::fs::read(&mask).unwrap();
+    let (c, _, e) = eface(&lp, &mask, &["--patient-mask", s(&mask)]);
+    assert!(c == 2 && e.contains("--patient-mask"), "{c} {e}");
+    assert_eq!(std::fs::read(&mask).unwrap(), before);
+}
+
+/// `masque quality` reports what `mesh::quality` computes, and counts an
+/// inverted tet instead of refusing the mesh.
+#[test]
+fn quality_reports_shape_and_counts_inverted_tets() {
+    let dir = tempfile::tempdir().unwrap();
+    let bar = dir.path().join("bar.vtu");
+    bar_mesh(&bar, ["2", "2", "4"]);
+    let (c, o, e) = run(&["quality", s(&bar), "--json"]);
+    assert_eq!(c, 0, "{e}");
+    let r: serde_json::Value = serde_json::from_str(&o).unwrap();
+    let m = masque::io::read_tet_mesh(&bar).unwrap();
+    let q = masque::mesh::quality::tet_quality(&m);
+    assert_eq!(r["inverted"], 0);
+    assert!(
+        (r["mean_shape"].as_f64().unwrap() - q.mean_shape).abs() < 1e-12,
+        "{o}"
+    );
+    let mut bad = m.clone();
+    bad.tets[0].swap(0, 1);
+    let flipped = dir.path().join("flipped.vtu");
+    masque::io::write_tet_mesh(&flipped, &bad).unwrap();
+    let (c, o, e) = run(&["quality", s(&flipped), "--json"]);
+    assert_eq!(c, 0, "{e}");
+    let r: serde_json::Value = serde_json::from_str(&o).unwrap();
+    assert_eq!(r["inverted"], 1, "{o}");
+    let (c, _, e) = run(&["quality", s(&dir.path().join("missing.vtu"))]);
+    assert!(c == 2 && e.contains("missing.vtu"), "{c} {e}");
 }

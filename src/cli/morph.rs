@@ -181,19 +181,34 @@ struct EfaceOutput {
     #[serde(flatten)]
     report: masque::morph::eface::EfaceReport,
     scores: masque::morph::score::Scores,
+    warnings: Vec<String>,
 }
 
 pub fn eface(a: EfaceArgs) -> anyhow::Result<()> {
     use masque::morph::eface::{self, EfaceOptions, Patient};
     io::check_output(&a.out, Output::TetMesh)?;
-    if same_file(&a.template, &a.out) {
-        return Err(masque::Error::input(format!(
-            "--out {} is the template: write the patient's mesh elsewhere",
-            a.out.display()
-        ))
-        .into());
+    let inputs = [
+        (&a.template, "--template"),
+        (&a.patient_skin, "--patient-skin"),
+        (&a.patient_skull, "--patient-skull"),
+        (&a.landmarks_template, "--landmarks-template"),
+        (&a.landmarks_patient, "--landmarks-patient"),
+    ];
+    for (p, what) in inputs
+        .iter()
+        .copied()
+        .chain(a.patient_mask.as_ref().map(|p| (p, "--patient-mask")))
+    {
+        if same_file(p, &a.out) {
+            return Err(masque::Error::input(format!(
+                "--out {} is the {what} file: write the patient's mesh elsewhere",
+                a.out.display()
+            ))
+            .into());
+        }
     }
     let template = io::read_tet_mesh(&a.template)?;
+    eface::TemplateSurfaces::of(&template).map_err(|e| e.in_file(&a.template))?;
     let skin = io::read_surface(&a.patient_skin)?;
     let skull = io::read_surface(&a.patient_skull)?;
     let tl = landmarks::read_csv(&a.landmarks_template)?;
@@ -203,16 +218,41 @@ pub fn eface(a: EfaceArgs) -> anyhow::Result<()> {
         .as_deref()
         .map(io::read_tet_mesh)
         .transpose()?;
+    let mut warnings = Vec::new();
+    if let (Some(m), Some(p)) = (&patient_mask, &a.patient_mask) {
+        if m.data.cell(masque::mesh::labels::MUSCLE_ARRAY).is_none() {
+            warnings.push(format!(
+                "{} has no `muscle` cell array: no recall or precision is scored",
+                p.display()
+            ));
+        }
+    }
     let boundary = masque::mesh::topology::extract_boundary(&template).surface;
-    let both = merged(&skin, &skull);
+    let on = |l: &[landmarks::Landmark], surface: &str| -> Vec<landmarks::Landmark> {
+        l.iter()
+            .filter(|x| x.surface.as_deref() == Some(surface))
+            .cloned()
+            .collect()
+    };
     for (lms, surface, file, mesh) in [
-        (&tl, &boundary, &a.landmarks_template, &a.template),
-        (&pl, &both, &a.landmarks_patient, &a.patient_skin),
+        (tl.clone(), &boundary, &a.landmarks_template, &a.template),
+        (
+            on(&pl, "face"),
+            &skin,
+            &a.landmarks_patient,
+            &a.patient_skin,
+        ),
+        (
+            on(&pl, "skull"),
+            &skull,
+            &a.landmarks_patient,
+            &a.patient_skull,
+        ),
     ] {
-        if let Some((name, d, diag)) = far_from_surface(surface, lms)? {
+        if let Some((name, d, diag)) = far_from_surface(surface, &lms)? {
             return Err(masque::Error::input(format!(
-                "{}: landmark {name} lies {d:.4} from {} and its skull (size {diag:.4}): the landmarks are not \
-                 in the surfaces' frame or units",
+                "{}: landmark {name} lies {d:.4} from {} (size {diag:.4}): the landmarks are not in the \
+                 surface's frame or units, or on another surface",
                 file.display(),
                 mesh.display()
             ))
@@ -232,6 +272,7 @@ pub fn eface(a: EfaceArgs) -> anyhow::Result<()> {
         landmarks: &pl,
     };
     let (mut mesh, report) = eface::eface(&template, &tl, &patient, &opts)?;
+    warnings.extend(report.landmarks.warnings());
     let scores =
         masque::morph::score::score(&template, &mesh, &tl, &patient, patient_mask.as_ref())?;
     let displacement: Vec<nalgebra::Vector3<f64>> = mesh
@@ -245,18 +286,22 @@ pub fn eface(a: EfaceArgs) -> anyhow::Result<()> {
         &displacement,
     ));
     io::write_tet_mesh(&a.out, &mesh)?;
-    for w in report.landmarks.warnings() {
-        eprintln!("warning: {w}");
-    }
     if scores.quality.inverted > 0 {
-        eprintln!(
-            "warning: {} tets ({:.2} %) are inverted in {} (the seed reports < 0.3 %)",
+        warnings.push(format!(
+            "{} tets ({:.2} %) are inverted in {} (the seed reports < 0.3 %)",
             scores.quality.inverted,
             scores.quality.inverted_percent,
             a.out.display()
-        );
+        ));
     }
-    let out = EfaceOutput { report, scores };
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
+    let out = EfaceOutput {
+        report,
+        scores,
+        warnings,
+    };
     if a.json {
         return super::print_json(&out);
     }
@@ -358,6 +403,13 @@ pub fn eface_compare(a: EfaceCompareArgs) -> anyhow::Result<()> {
         .split(',')
         .map(|m| Method::parse(m.trim()))
         .collect::<masque::Result<Vec<_>>>()?;
+    if let Some(m) = methods
+        .iter()
+        .enumerate()
+        .find(|(i, m)| methods[..*i].contains(m))
+    {
+        return Err(masque::Error::input(format!("--methods names {} twice", m.1.name())).into());
+    }
     let db = masque::phantom::Database::read(&a.database)?;
     let template = a
         .template
@@ -370,28 +422,31 @@ pub fn eface_compare(a: EfaceCompareArgs) -> anyhow::Result<()> {
         .ok_or_else(|| {
             masque::Error::input(format!("{}: no subject {template}", a.database.display()))
         })?;
+    if a.patients == 0 || a.patients > db.subject.len() - 1 {
+        return Err(masque::Error::input(format!(
+            "--patients {}: {} has {} subjects besides the template {template}; give 1 to {}",
+            a.patients,
+            a.database.display(),
+            db.subject.len() - 1,
+            db.subject.len() - 1
+        ))
+        .into());
+    }
     let patients: Vec<String> = db
         .subject
         .iter()
         .cycle()
         .skip(at + 1)
-        .take(a.patients.min(db.subject.len() - 1))
+        .take(a.patients)
         .map(|s| s.id.clone())
         .collect();
-    if patients.is_empty() {
-        return Err(masque::Error::input(format!(
-            "{}: one subject; a comparison needs a template and at least one patient",
-            a.database.display()
-        ))
-        .into());
-    }
     let opts = masque::morph::eface::EfaceOptions {
         resolution: a.resolution,
         ..Default::default()
     };
     let say = |s: String| eprintln!("{s}");
     let rows = compare(&db, &template, &patients, &methods, &opts, &say)?;
-    let t = table(&rows);
+    let t = table(&rows, &methods);
     if let Some(p) = &a.out {
         io::write_text(p, &t)?;
     }
@@ -399,5 +454,36 @@ pub fn eface_compare(a: EfaceCompareArgs) -> anyhow::Result<()> {
         return super::print_json(&rows);
     }
     print!("{t}");
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct QualityArgs {
+    /// A tet mesh (vtu, vtk).
+    pub mesh: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `masque quality`: seed 000's element metrics of a tet mesh.
+pub fn quality(a: QualityArgs) -> anyhow::Result<()> {
+    let m = io::read_tet_mesh_unchecked(&a.mesh)?;
+    let q = quality::tet_quality(&m);
+    if a.json {
+        return super::print_json(&q);
+    }
+    println!(
+        "{}: {} tets; scaled Jacobian mean {:.4} min {:.4}; shape mean {:.4} min {:.4}; {} inverted or flat ({:.3} %); volume min {:.3e} max {:.3e}",
+        a.mesh.display(),
+        m.tets.len(),
+        q.mean_scaled_jacobian,
+        q.min_scaled_jacobian,
+        q.mean_shape,
+        q.min_shape,
+        q.inverted,
+        q.inverted_percent,
+        q.min_volume,
+        q.max_volume
+    );
     Ok(())
 }

@@ -79,10 +79,10 @@ fn affine(m: &Matrix4<f64>, p: &Point3<f64>) -> Point3<f64> {
     Point3::new(q.x, q.y, q.z)
 }
 
-/// The most affine ICP steps (it stops when the map changes by < 10⁻⁹).
-const AFFINE_STEPS: usize = 100;
+/// Affine ICP steps (the comparison's figures were made with 20).
+const AFFINE_STEPS: usize = 20;
 
-/// Register `surface` onto `target`: rigid ICP, affine ICP steps (each
+/// Register `surface` onto `target`: rigid ICP, 20 affine ICP steps (each
 /// the least-squares affine map of the vertices to their closest points),
 /// and a spline (γ) of vertices on `cells`-mm cells to their closest points.
 fn register(surface: &TriMesh, target: &TriMesh, gamma: f64, cells: f64) -> Result<Registration> {
@@ -98,7 +98,7 @@ fn register(surface: &TriMesh, target: &TriMesh, gamma: f64, cells: f64) -> Resu
     }
     m.fixed_view_mut::<3, 1>(0, 3).copy_from(&o.coords);
     let index = TriangleIndex::new(target)?;
-    for _ in 0..20 {
+    for _ in 0..AFFINE_STEPS {
         let moved: Vec<Point3<f64>> = surface.vertices.iter().map(|p| affine(&m, p)).collect();
         let goal: Vec<Point3<f64>> = moved
             .par_iter()
@@ -130,7 +130,7 @@ fn least_squares_affine(x: &[Point3<f64>], y: &[Point3<f64>]) -> Option<Matrix4<
     }
     let sol = xtx.lu().solve(&xty)?;
     let mut m = Matrix4::identity();
-    let lin: Matrix3<f64> = sol.fixed_view::<3, 3>(0, 0).transpose().into();
+    let lin: Matrix3<f64> = sol.fixed_view::<3, 3>(0, 0).transpose();
     m.fixed_view_mut::<3, 3>(0, 0).copy_from(&lin);
     for k in 0..3 {
         m[(k, 3)] = sol[(3, k)];

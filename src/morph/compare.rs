@@ -162,13 +162,14 @@ fn elastic(mask: &TetMesh, patient: &Patient) -> Result<TetMesh> {
     Ok(m.matched.mesh)
 }
 
-/// The rows' means per method, as a markdown table.
-pub fn table(rows: &[Row]) -> String {
+/// The rows' means per method (in the order of `methods`), as a markdown
+/// table.
+pub fn table(rows: &[Row], methods: &[Method]) -> String {
     let mut out = String::from(
         "| method | patients | RE skin (mm) | RE skull (mm) | CE (mm) | mean SJ | min SJ | shape | invalid (%) | recall | precision | seconds |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    for m in Method::ALL {
+    for &m in methods {
         let r: Vec<&Row> = rows.iter().filter(|r| r.method == m).collect();
         if r.is_empty() {
             continue;

@@ -124,6 +124,14 @@ pub fn eface(
 ) -> Result<(TetMesh, EfaceReport)> {
     let surfaces = TemplateSurfaces::of(template)?;
     check_resolution(template, opts.resolution)?;
+    check_surface_columns(template_landmarks, "template")?;
+    check_surface_columns(patient.landmarks, "patient")?;
+    check_skin_outside_skull(patient)?;
+    if opts.dense.max_rounds == 0 {
+        return Err(Error::input(
+            "--max-rounds 0 would skip the dense registration (eFace is then the landmark spline alone)",
+        ));
+    }
     let mut seconds = Seconds::default();
 
     // Steps 1–2: the landmark spline, applied to both surfaces.
@@ -187,6 +195,15 @@ pub fn eface(
 
     let mut mesh = template.clone();
     mesh.vertices = nodes;
+    let q = crate::mesh::quality::tet_quality(&mesh);
+    if q.inverted_percent > MAX_INVERTED_PERCENT {
+        return Err(Error::input(format!(
+            "the patient-specific mesh has {} inverted tets ({:.2} %; the seed reports < 0.3 %): the inputs \
+             disagree — skin and skull swapped, a left/right landmark pair swapped, landmarks on the wrong \
+             surface, or a smoothing α far too large",
+            q.inverted, q.inverted_percent
+        )));
+    }
     Ok((
         mesh,
         EfaceReport {
@@ -198,6 +215,45 @@ pub fn eface(
             seconds,
         },
     ))
+}
+
+/// More inverted tets than this (%) and the result is refused: on
+/// consistent inputs eFace inverts none on the phantom (seed: < 0.3 %).
+pub const MAX_INVERTED_PERCENT: f64 = 1.0;
+
+/// Every landmark names its surface, `face` or `skull`: the two surfaces
+/// are registered with their own landmarks.
+fn check_surface_columns(landmarks: &[Landmark], which: &str) -> Result<()> {
+    if let Some(l) = landmarks
+        .iter()
+        .find(|l| !matches!(l.surface.as_deref(), Some("face") | Some("skull")))
+    {
+        return Err(Error::input(format!(
+            "the {which} landmark {} has surface {}: eFace needs each landmark's surface, `face` or `skull` \
+             (a CSV name,surface,x,y,z)",
+            l.name,
+            l.surface.as_deref().map_or("(none)".to_string(), |s| format!("`{s}`"))
+        )));
+    }
+    Ok(())
+}
+
+/// The patient's skin must lie outside its skull: refused when the two are
+/// one surface, swapped (the skull's box holds the skin's), or the skin's
+/// box is not larger than the skull's (other units or a cropped skin).
+fn check_skin_outside_skull(patient: &Patient) -> Result<()> {
+    let (Some((slo, shi)), Some((klo, khi))) = (patient.skin.bounds(), patient.skull.bounds())
+    else {
+        return Err(Error::input("an empty patient surface"));
+    };
+    let (skin, skull) = ((shi - slo).norm(), (khi - klo).norm());
+    if !(skin > skull) {
+        return Err(Error::input(format!(
+            "the patient skin's extent ({skin:.4}) is not larger than the skull's ({skull:.4}): the skin must \
+             enclose the skull — are --patient-skin and --patient-skull swapped, the same file, or in different units?"
+        )));
+    }
+    Ok(())
 }
 
 /// A resolution the mesh can be sampled at: finite, > 0, and at most a
@@ -237,8 +293,8 @@ fn register_surface(
     Ok((fit.vertices, stage))
 }
 
-/// The template landmarks on `surface` (named `which`, or with no surface
-/// column) that the patient names too, as anchors: the closest point of the
+/// The template landmarks on `surface` (named `which`) that the patient
+/// names too, as anchors: the closest point of the
 /// template surface, held on the patient's landmark.
 pub fn anchors(
     surface: &TriMesh,
@@ -247,7 +303,7 @@ pub fn anchors(
     which: &str,
 ) -> Result<Vec<Anchor>> {
     let index = TriangleIndex::new(surface)?;
-    let on = |l: &Landmark| l.surface.as_deref().is_none_or(|s| s == which);
+    let on = |l: &Landmark| l.surface.as_deref() == Some(which);
     Ok(template
         .iter()
         .filter(|l| on(l))

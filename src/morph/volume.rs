@@ -144,6 +144,11 @@ pub fn interpolate(
     gamma: f64,
     kernel: Kernel,
 ) -> Result<Vec<Point3<f64>>> {
-    let tps = Tps::fit(&samples.from, &samples.to, gamma, kernel)?;
+    let tps = Tps::fit(&samples.from, &samples.to, gamma, kernel).map_err(|e| {
+        Error::input(format!(
+            "the volume spline of the registered surfaces failed ({e}): the registration folded the \
+             surfaces (a smoothing α far too large, or a patient surface cut short?)"
+        ))
+    })?;
     Ok(tps.apply_all(nodes))
 }
