@@ -37,7 +37,7 @@ def main():
         with open(OUT / f"{name}.csv", "w") as f:
             f.write("name,x,y,z\n")
             for i, p in enumerate(pts):
-                f.write(f"c{i},{p[0]!r},{p[1]!r},{p[2]!r}\n")
+                f.write(f"c{i},{float(p[0])!r},{float(p[1])!r},{float(p[2])!r}\n")
     # The nodes as the vertices of a surface (triangles over consecutive
     # triples: masque tps warps every vertex of its --mesh).
     tri = np.arange(nodes - nodes % 3).reshape(-1, 3)
@@ -54,11 +54,11 @@ def main():
     ref = np.concatenate([f(q[i:i + 20000]) for i in range(0, nodes, 20000)])
     t_eval = time.perf_counter() - t
     diff = np.abs(warped - ref).max()
-    print(table(["", "centres", "nodes", "seconds", "ratio to masque"], [
+    table(["", "centres", "nodes", "seconds", "ratio to masque"], [
         ["masque tps (fit, evaluate, files)", centres, nodes, f"{t_masque:.1f}", "1.00"],
         ["scipy RBFInterpolator (fit + evaluate)", centres, nodes, f"{t_fit + t_eval:.1f}",
          f"{(t_fit + t_eval) / t_masque:.2f}"],
-    ]))
+    ])
     print(f"scipy fit {t_fit:.1f} s, evaluate {t_eval:.1f} s; largest difference {diff:.2e} mm")
     return 0 if diff < 1e-6 else 1
 
