@@ -187,26 +187,7 @@ struct EfaceOutput {
 pub fn eface(a: EfaceArgs) -> anyhow::Result<()> {
     use masque::morph::eface::{self, EfaceOptions, Patient};
     io::check_output(&a.out, Output::TetMesh)?;
-    let inputs = [
-        (&a.template, "--template"),
-        (&a.patient_skin, "--patient-skin"),
-        (&a.patient_skull, "--patient-skull"),
-        (&a.landmarks_template, "--landmarks-template"),
-        (&a.landmarks_patient, "--landmarks-patient"),
-    ];
-    for (p, what) in inputs
-        .iter()
-        .copied()
-        .chain(a.patient_mask.as_ref().map(|p| (p, "--patient-mask")))
-    {
-        if same_file(p, &a.out) {
-            return Err(masque::Error::input(format!(
-                "--out {} is the {what} file: write the patient's mesh elsewhere",
-                a.out.display()
-            ))
-            .into());
-        }
-    }
+    refuse_out_over_inputs(&a)?;
     let template = io::read_tet_mesh(&a.template)?;
     eface::TemplateSurfaces::of(&template).map_err(|e| e.in_file(&a.template))?;
     let skin = io::read_surface(&a.patient_skin)?;
@@ -227,38 +208,7 @@ pub fn eface(a: EfaceArgs) -> anyhow::Result<()> {
             ));
         }
     }
-    let boundary = masque::mesh::topology::extract_boundary(&template).surface;
-    let on = |l: &[landmarks::Landmark], surface: &str| -> Vec<landmarks::Landmark> {
-        l.iter()
-            .filter(|x| x.surface.as_deref() == Some(surface))
-            .cloned()
-            .collect()
-    };
-    for (lms, surface, file, mesh) in [
-        (tl.clone(), &boundary, &a.landmarks_template, &a.template),
-        (
-            on(&pl, "face"),
-            &skin,
-            &a.landmarks_patient,
-            &a.patient_skin,
-        ),
-        (
-            on(&pl, "skull"),
-            &skull,
-            &a.landmarks_patient,
-            &a.patient_skull,
-        ),
-    ] {
-        if let Some((name, d, diag)) = far_from_surface(surface, &lms)? {
-            return Err(masque::Error::input(format!(
-                "{}: landmark {name} lies {d:.4} from {} (size {diag:.4}): the landmarks are not in the \
-                 surface's frame or units, or on another surface",
-                file.display(),
-                mesh.display()
-            ))
-            .into());
-        }
-    }
+    check_frames(&a, &template, &skin, &skull, &tl, &pl)?;
     let mut opts = EfaceOptions {
         gamma: a.gamma,
         resolution: a.resolution,
@@ -306,6 +256,73 @@ pub fn eface(a: EfaceArgs) -> anyhow::Result<()> {
         return super::print_json(&out);
     }
     print_eface(&out, &a.out);
+    Ok(())
+}
+
+/// `--out` must not be any input (a rerun into the patient's mask would
+/// overwrite the ground truth).
+fn refuse_out_over_inputs(a: &EfaceArgs) -> anyhow::Result<()> {
+    let inputs = [
+        (&a.template, "--template"),
+        (&a.patient_skin, "--patient-skin"),
+        (&a.patient_skull, "--patient-skull"),
+        (&a.landmarks_template, "--landmarks-template"),
+        (&a.landmarks_patient, "--landmarks-patient"),
+    ];
+    for (p, what) in inputs
+        .iter()
+        .copied()
+        .chain(a.patient_mask.as_ref().map(|p| (p, "--patient-mask")))
+    {
+        if same_file(p, &a.out) {
+            return Err(masque::Error::input(format!(
+                "--out {} is the {what} file: write the patient's mesh elsewhere",
+                a.out.display()
+            ))
+            .into());
+        }
+    }
+    Ok(())
+}
+
+/// Each landmark file in its surface's frame and units: the template's
+/// against its boundary, the patient's `face` and `skull` landmarks against
+/// the skin and the skull.
+fn check_frames(
+    a: &EfaceArgs,
+    template: &masque::mesh::TetMesh,
+    skin: &masque::mesh::TriMesh,
+    skull: &masque::mesh::TriMesh,
+    tl: &[landmarks::Landmark],
+    pl: &[landmarks::Landmark],
+) -> anyhow::Result<()> {
+    let boundary = masque::mesh::topology::extract_boundary(template).surface;
+    let on = |l: &[landmarks::Landmark], surface: &str| -> Vec<landmarks::Landmark> {
+        l.iter()
+            .filter(|x| x.surface.as_deref() == Some(surface))
+            .cloned()
+            .collect()
+    };
+    for (lms, surface, file, mesh) in [
+        (tl.to_vec(), &boundary, &a.landmarks_template, &a.template),
+        (on(pl, "face"), skin, &a.landmarks_patient, &a.patient_skin),
+        (
+            on(pl, "skull"),
+            skull,
+            &a.landmarks_patient,
+            &a.patient_skull,
+        ),
+    ] {
+        if let Some((name, d, diag)) = far_from_surface(surface, &lms)? {
+            return Err(masque::Error::input(format!(
+                "{}: landmark {name} lies {d:.4} from {} (size {diag:.4}): the landmarks are not in the \
+                 surface's frame or units, or on another surface",
+                file.display(),
+                mesh.display()
+            ))
+            .into());
+        }
+    }
     Ok(())
 }
 
@@ -360,16 +377,6 @@ fn print_eface(o: &EfaceOutput, path: &std::path::Path) {
         );
     }
     println!("wrote {}", path.display());
-}
-
-/// Two surfaces as one (for a distance to either).
-fn merged(a: &masque::mesh::TriMesh, b: &masque::mesh::TriMesh) -> masque::mesh::TriMesh {
-    let off = a.vertices.len();
-    let mut vertices = a.vertices.clone();
-    vertices.extend_from_slice(&b.vertices);
-    let mut triangles = a.triangles.clone();
-    triangles.extend(b.triangles.iter().map(|t| t.map(|v| v + off)));
-    masque::mesh::TriMesh::new(vertices, triangles)
 }
 
 #[derive(clap::Args, Debug)]

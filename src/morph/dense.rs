@@ -93,7 +93,7 @@ pub fn register(
     }
     let n = surface.vertices.len();
     let in_b = projected_vertices(n, surface, anchors)?;
-    let system = NormalEquations::new(surface, &in_b, anchors, opts.alpha)?;
+    let mut system = NormalEquations::new(surface, &in_b, anchors, opts.alpha)?;
     let mut v = surface.vertices.clone();
     let mut updates = Vec::new();
     for _ in 0..opts.max_rounds {
@@ -156,7 +156,7 @@ fn projected_vertices(n: usize, surface: &TriMesh, anchors: &[Anchor]) -> Result
 
 /// AᵀA of eq. 6, factored once, and what its right-hand side needs.
 struct NormalEquations {
-    factor: std::sync::Mutex<Cholesky>,
+    factor: Cholesky,
     /// Each anchor's triangle vertices and weights (its row of F_C).
     anchor_rows: Vec<[(usize, f64); 3]>,
     /// Vertices on no triangle: held where they are (a row of their own).
@@ -216,7 +216,7 @@ impl NormalEquations {
                 Error::input("the surface registration's normal equations are singular".to_string())
             })?;
         Ok(NormalEquations {
-            factor: std::sync::Mutex::new(factor),
+            factor,
             anchor_rows,
             loose,
         })
@@ -224,7 +224,7 @@ impl NormalEquations {
 
     /// V′ = (AᵀA)⁻¹ Aᵀ b for the projected points and the anchors' targets.
     fn solve(
-        &self,
+        &mut self,
         projected: &[Point3<f64>],
         in_b: &[bool],
         anchors: &[Anchor],
@@ -249,8 +249,7 @@ impl NormalEquations {
         for (i, p) in &self.loose {
             add(*i, 1.0, p);
         }
-        let mut factor = self.factor.lock().expect("factor lock");
-        factor.solve_in_place(&mut rhs);
+        self.factor.solve_in_place(&mut rhs);
         (0..n)
             .map(|i| Point3::new(rhs[i], rhs[n + i], rhs[2 * n + i]))
             .collect()
