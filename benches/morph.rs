@@ -48,7 +48,12 @@ fn main() {
         })
         .collect();
     let t = Instant::now();
-    let f = Tps::fit(&x, &y, 0.1, Kernel::ThinPlate).expect("fit");
+    let kernel = if std::env::var("KERNEL").as_deref() == Ok("biharmonic") {
+        Kernel::Biharmonic
+    } else {
+        Kernel::ThinPlate
+    };
+    let f = Tps::fit(&x, &y, 0.1, kernel).expect("fit");
     let fit = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let out = f.apply_all(&q);

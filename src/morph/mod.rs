@@ -19,6 +19,7 @@ pub mod baselines;
 pub mod compare;
 pub mod dense;
 pub mod eface;
+mod lanes;
 pub mod score;
 pub mod tps;
 pub mod volume;

@@ -20,6 +20,7 @@
 //! so the same code fits 40 landmarks and the ~7,000 surface samples of a
 //! volumetric interpolation (seed §2.2.3).
 
+use super::lanes::{Coordinates, Path, Soa};
 use crate::error::{Error, Result};
 use crate::fem::solver::FACTOR_TASKS;
 use crate::io::landmarks::Landmark;
@@ -28,7 +29,6 @@ use faer::linalg::cholesky::llt;
 use faer::{Conj, Mat};
 use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
-use wide::{f64x4, u64x4, CmpGt};
 
 /// The radial kernel φ of eq. 2.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -50,96 +50,6 @@ impl Kernel {
             Kernel::Biharmonic => -r,
         }
     }
-
-    /// φ as a function of r², four at a time (r² log r = ½ r² ln r²; at
-    /// r² = 0, ln gives a finite −744 and φ is 0).
-    fn phi4(self, r2: f64x4) -> f64x4 {
-        match self {
-            Kernel::ThinPlate => f64x4::splat(0.5) * r2 * ln4(r2),
-            Kernel::Biharmonic => -r2.sqrt(),
-        }
-    }
-}
-
-/// A spline's centres and weights in blocks of four (x, y, z of the
-/// centres, then of the weights), padded with weight-0 copies of the first
-/// centre, so that a point's radial sum runs four kernels at a time
-/// (`wide`'s f64x4: SSE2 or AVX as the build allows) in one fixed order.
-#[derive(Clone, Debug, Default)]
-struct Soa {
-    blocks: Vec<[f64x4; 6]>,
-}
-
-impl Soa {
-    fn new(centres: &[Point3<f64>], weights: &[Vector3<f64>]) -> Self {
-        let blocks = (0..centres.len().div_ceil(4))
-            .map(|b| {
-                let lane = |k: usize, w: bool| {
-                    f64x4::from([0, 1, 2, 3].map(|l| {
-                        let i = 4 * b + l;
-                        match (w, centres.get(i)) {
-                            (false, Some(c)) => c[k],
-                            (false, None) => centres[0][k],
-                            (true, _) => weights.get(i).map_or(0.0, |v| v[k]),
-                        }
-                    }))
-                };
-                [
-                    lane(0, false),
-                    lane(1, false),
-                    lane(2, false),
-                    lane(0, true),
-                    lane(1, true),
-                    lane(2, true),
-                ]
-            })
-            .collect();
-        Soa { blocks }
-    }
-
-    /// Σ_i w_i φ(‖p − x_i‖).
-    fn radial(&self, kernel: Kernel, p: &Point3<f64>) -> Vector3<f64> {
-        let (px, py, pz) = (f64x4::splat(p.x), f64x4::splat(p.y), f64x4::splat(p.z));
-        let (mut ax, mut ay, mut az) = (f64x4::ZERO, f64x4::ZERO, f64x4::ZERO);
-        for [cx, cy, cz, wx, wy, wz] in &self.blocks {
-            let (dx, dy, dz) = (px - *cx, py - *cy, pz - *cz);
-            let phi = kernel.phi4(dx * dx + dy * dy + dz * dz);
-            ax += *wx * phi;
-            ay += *wy * phi;
-            az += *wz * phi;
-        }
-        Vector3::new(ax.reduce_add(), ay.reduce_add(), az.reduce_add())
-    }
-}
-
-/// ln x for x ≥ 0, four at a time, to 3e-16 relative (`wide`'s own ln is NaN
-/// below 1e-30 and 1e-13 off): x = 2^e m with m in [√½, √2), ln m =
-/// 2 atanh s = 2 (s + s³/3 + s⁵/5 + …), s = (m − 1)/(m + 1), |s| ≤ 0.172,
-/// through s¹⁹ (the next term is below 1e-17). The exponent is read from
-/// the bits with the 2⁵² trick, so no integer-to-float conversion is needed.
-fn ln4(x: f64x4) -> f64x4 {
-    let c = f64x4::splat;
-    let bits: u64x4 = bytemuck::cast(x);
-    let two52: u64x4 = u64x4::splat(0x4330_0000_0000_0000) | (bits >> 52);
-    let exponent = bytemuck::cast::<u64x4, f64x4>(two52) - c(4503599627370496.0 + 1023.0);
-    let mantissa: f64x4 = bytemuck::cast(
-        (bits & u64x4::splat(0x000f_ffff_ffff_ffff)) | u64x4::splat(0x3ff0_0000_0000_0000),
-    );
-    let big = mantissa.cmp_gt(c(std::f64::consts::SQRT_2));
-    let m = big.blend(mantissa * c(0.5), mantissa);
-    let e = big.blend(exponent + c(1.0), exponent);
-    let s = (m - c(1.0)) / (m + c(1.0));
-    let z = s * s;
-    let series = c(1.0)
-        + z * (c(1.0 / 3.0)
-            + z * (c(1.0 / 5.0)
-                + z * (c(1.0 / 7.0)
-                    + z * (c(1.0 / 9.0)
-                        + z * (c(1.0 / 11.0)
-                            + z * (c(1.0 / 13.0)
-                                + z * (c(1.0 / 15.0)
-                                    + z * (c(1.0 / 17.0) + z * c(1.0 / 19.0)))))))));
-    e * c(std::f64::consts::LN_2) + c(2.0) * s * series
 }
 
 /// A fitted thin-plate spline f(x) = A x + b + Σ w_i φ(‖x − x_i‖).
@@ -211,14 +121,21 @@ impl Tps {
 
     /// f(p) (eq. 2).
     pub fn apply(&self, p: &Point3<f64>) -> Point3<f64> {
-        let radial = self.soa.radial(self.kernel, p);
+        let radial = self.soa.radial(Path::best(), self.kernel, p);
         Point3::from(self.linear * p.coords + self.translation + radial)
     }
 
     /// f at every point, in parallel (each point's sum in the same order
     /// whatever the thread count: the same bits for any).
     pub fn apply_all(&self, points: &[Point3<f64>]) -> Vec<Point3<f64>> {
-        points.par_iter().map(|p| self.apply(p)).collect()
+        let path = Path::best();
+        points
+            .par_iter()
+            .map(|p| {
+                let radial = self.soa.radial(path, self.kernel, p);
+                Point3::from(self.linear * p.coords + self.translation + radial)
+            })
+            .collect()
     }
 
     /// The bending term tr(WᵀΦW) of eq. 3 (≥ 0 for both kernels, since
@@ -317,18 +234,20 @@ fn solve_null_space(
     kernel: Kernel,
 ) -> Result<(Vec<Vector3<f64>>, Affine)> {
     let n = from.len();
-    let phi = |i: usize, j: usize| {
-        kernel.phi((from[i] - from[j]).norm()) + if i == j { gamma } else { 0.0 }
-    };
     let (reflectors, r) = householder_qr(from);
+    // Φ + γI, a column at a time (the kernels four at a time).
+    let path = Path::best();
+    let coordinates = Coordinates::new(from);
     let mut a = Mat::<f64>::zeros(n, n);
     a.par_col_chunks_mut(64)
         .enumerate()
         .for_each(|(c, mut cols)| {
             for jj in 0..cols.ncols() {
-                for i in 0..n {
-                    cols[(i, jj)] = phi(i, c * 64 + jj);
-                }
+                let j = c * 64 + jj;
+                let out = cols.as_mut().col_mut(jj).try_as_col_major_mut().unwrap();
+                let out = out.as_slice_mut();
+                coordinates.column(path, kernel, &from[j], out);
+                out[j] += gamma;
             }
         });
     for h in &reflectors {
@@ -379,13 +298,11 @@ fn solve_null_space(
     let weights: Vec<Vector3<f64>> = (0..n)
         .map(|i| Vector3::new(c[(i, 0)], c[(i, 1)], c[(i, 2)]))
         .collect();
-    // The affine part from the residual Y − Φ̃W (Φ̃ again, not stored).
+    // The affine part from the residual Y − (Φ + γI)W (Φ again, not stored).
+    let soa = Soa::new(from, &weights);
     let residual: Vec<Vector3<f64>> = (0..n)
         .into_par_iter()
-        .map(|i| {
-            let fw: Vector3<f64> = (0..n).map(|j| weights[j] * phi(i, j)).sum();
-            to[i].coords - fw
-        })
+        .map(|i| to[i].coords - soa.radial(path, kernel, &from[i]) - weights[i] * gamma)
         .collect();
     let mut top = Mat::<f64>::from_fn(n, 3, |i, k| residual[i][k]);
     for h in &reflectors {
@@ -431,9 +348,18 @@ impl Reflector {
     /// in parallel.
     fn apply_two_sided(&self, a: &mut Mat<f64>) {
         let (n, s) = (a.nrows(), self.start);
+        // u_i = τ Σ_j A_ij v_j, read down column i (A is symmetric).
         let u: Vec<f64> = (0..n)
             .into_par_iter()
-            .map(|i| self.tau * (s..n).map(|j| a[(i, j)] * self.v[j]).sum::<f64>())
+            .map(|i| {
+                let column = &a.col_as_slice(i)[s..];
+                self.tau
+                    * column
+                        .iter()
+                        .zip(&self.v[s..])
+                        .map(|(a, v)| a * v)
+                        .sum::<f64>()
+            })
             .collect();
         let vu: f64 = (s..n).map(|i| self.v[i] * u[i]).sum();
         let w: Vec<f64> = (0..n)
@@ -445,8 +371,9 @@ impl Reflector {
             .for_each(|(c, mut cols)| {
                 for jj in 0..cols.ncols() {
                     let j = c * 64 + jj;
-                    for i in 0..n {
-                        cols[(i, jj)] -= v[i] * w[j] + w[i] * v[j];
+                    let column = cols.as_mut().col_mut(jj).try_as_col_major_mut().unwrap();
+                    for ((a, vi), wi) in column.as_slice_mut().iter_mut().zip(v).zip(&w) {
+                        *a -= vi * w[j] + wi * v[j];
                     }
                 }
             });
@@ -643,26 +570,4 @@ fn pair_by_name(from: &[Landmark], to: &[Landmark]) -> Result<Pairs> {
         .filter(|k| !source.contains_key(k))
         .collect();
     Ok((names, x, y, unmatched, unmatched_target))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The four-wide ln against std's, from 0 through round-off-small,
-    /// subnormal-adjacent, ordinary and huge arguments.
-    #[test]
-    fn ln4_is_std_ln_to_round_off() {
-        let mut worst: f64 = 0.0;
-        for i in 0..20_000 {
-            let x = 1e-300 * 1.04f64.powi(i);
-            if !x.is_finite() {
-                break;
-            }
-            let got = ln4(f64x4::splat(x)).to_array()[0];
-            worst = worst.max((got - x.ln()).abs() / x.ln().abs().max(1.0));
-        }
-        assert!(worst < 1e-15, "{worst:e}");
-        assert!(ln4(f64x4::splat(0.0)).to_array()[0].is_finite());
-    }
 }
