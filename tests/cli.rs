@@ -1372,6 +1372,51 @@ fn eface_makes_a_patient_mesh_and_refuses_bad_inputs() {
     let (c, _, e) = eface(&lp, &mask, &["--patient-mask", s(&mask)]);
     assert!(c == 2 && e.contains("--patient-mask"), "{c} {e}");
     assert_eq!(std::fs::read(&mask).unwrap(), before);
+    // The resolution study (seed 000 Fig. 6): a table with a row per
+    // resolution, JSON that says so; a typo in the list is refused.
+    let table = d.join("res.md");
+    let (c, o, e) = run(&[
+        "eface-resolution",
+        "--database",
+        s(&db),
+        "--resolutions",
+        "3,20",
+        "--out",
+        s(&table),
+        "--json",
+    ]);
+    assert_eq!(c, 0, "{e}");
+    let r: serde_json::Value = serde_json::from_str(&o).unwrap();
+    assert_eq!(r["rows"].as_array().unwrap().len(), 2, "{r}");
+    assert!(
+        r["rows"][1]["samples"].as_u64() < r["rows"][0]["samples"].as_u64(),
+        "{r}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&table)
+            .unwrap()
+            .matches("\n| ")
+            .count(),
+        3
+    );
+    for (list, says) in [("3,x", "not a number"), ("3,3", "twice"), ("0", "> 0")] {
+        let (c, _, e) = run(&[
+            "eface-resolution",
+            "--database",
+            s(&db),
+            "--resolutions",
+            list,
+        ]);
+        assert!(c == 2 && e.contains(says), "{list}: {c} {e}");
+    }
+    let (c, _, e) = run(&[
+        "eface-resolution",
+        "--database",
+        s(&db),
+        "--patient",
+        &subjects[0],
+    ]);
+    assert!(c == 2 && e.contains("template"), "{c} {e}");
 }
 
 /// `masque quality` reports what `mesh::quality` computes, and counts an

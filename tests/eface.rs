@@ -9,6 +9,7 @@ use masque::mesh::topology::extract_boundary;
 use masque::mesh::{DataArray, TriMesh};
 use masque::morph::dense::{register, Anchor, DenseOptions};
 use masque::morph::eface::{eface, EfaceOptions, Patient};
+use masque::morph::resolution::resolution_study;
 use masque::morph::score::{muscle_overlap, score};
 use masque::morph::volume::{bad_triangles, interpolate, samples, MovedSurface};
 use masque::morph::{Kernel, Tps};
@@ -294,6 +295,50 @@ fn eface_fits_a_phantom_subject_better_than_its_landmarks_alone() {
     assert!(!e.muscles.is_empty());
     let (r, p) = (e.mean_recall.unwrap(), e.mean_precision.unwrap());
     assert!(r > 0.5 && p > 0.5, "recall {r} precision {p}");
+
+    // Seed 000 Fig. 6's study on the same pair: at 3 mm it is the run above
+    // to the bit; coarser cells keep fewer samples and land the surfaces
+    // less closely; a resolution past a quarter of the template is refused
+    // in its row, the others still scored.
+    let study = resolution_study(
+        &s[0].mask,
+        &s[0].landmarks,
+        &patient,
+        Some(&s[1].mask),
+        &[3.0, 20.0, 1e6],
+        &EfaceOptions::default(),
+        &|_| {},
+    )
+    .unwrap();
+    let rows = &study.rows;
+    let at3 = rows[0].scores.as_ref().unwrap();
+    assert_eq!(rows[0].samples, report.samples.count);
+    assert_eq!(at3.skin.rms.to_bits(), e.skin.rms.to_bits());
+    assert_eq!(at3.skull.rms.to_bits(), e.skull.rms.to_bits());
+    let at20 = rows[1].scores.as_ref().unwrap();
+    assert!(
+        rows[1].samples < rows[0].samples * 3 / 4,
+        "{} vs {}",
+        rows[1].samples,
+        rows[0].samples
+    );
+    assert!(
+        at20.skin.rms > at3.skin.rms,
+        "{} vs {}",
+        at20.skin.rms,
+        at3.skin.rms
+    );
+    assert!(rows[2].scores.is_none());
+    assert!(
+        rows[2].refused.as_deref().unwrap().contains("quarter"),
+        "{:?}",
+        rows[2].refused
+    );
+    assert!(
+        study.mean_edge > 1.0 && study.mean_edge < 20.0,
+        "{}",
+        study.mean_edge
+    );
 }
 
 /// Both baselines recover an affine motion of the template itself: the

@@ -49,6 +49,8 @@ pub enum Command {
     Eface(morph::EfaceArgs),
     /// eFace, its baselines (LbT, M-M) and elastic matching from one template onto phantom patients, in one table.
     EfaceCompare(morph::EfaceCompareArgs),
+    /// Seed 000 Fig. 6: eFace's volume spline at several sample resolutions, scored.
+    EfaceResolution(morph::EfaceResolutionArgs),
     /// Element quality of a tet mesh (seed 000's metrics): scaled Jacobian, shape, inverted elements.
     Quality(morph::QualityArgs),
     /// Render a surface or a tet mesh's boundary to PNG (front, side or both), optionally coloured by a field.
@@ -95,6 +97,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Tps(a) => morph::tps(a),
         Command::Eface(a) => morph::eface(a),
         Command::EfaceCompare(a) => morph::eface_compare(a),
+        Command::EfaceResolution(a) => morph::eface_resolution(a),
         Command::Quality(a) => morph::quality(a),
     }
 }

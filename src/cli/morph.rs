@@ -403,8 +403,91 @@ pub struct EfaceCompareArgs {
     pub json: bool,
 }
 
+#[derive(clap::Args, Debug)]
+pub struct EfaceResolutionArgs {
+    /// A phantom database (`masque phantom`).
+    #[arg(long)]
+    pub database: PathBuf,
+    /// The template subject (default: the first).
+    #[arg(long)]
+    pub template: Option<String>,
+    /// The patient subject (default: the one after the template).
+    #[arg(long)]
+    pub patient: Option<String>,
+    /// Resolutions of the volume spline's samples (mm), comma-separated.
+    #[arg(long, default_value = "1,2,3,4,5")]
+    pub resolutions: String,
+    /// Also write the table (markdown) here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Seed 000 Fig. 6 on a phantom pair: step 6 of eFace at each resolution.
+pub fn eface_resolution(a: EfaceResolutionArgs) -> anyhow::Result<()> {
+    use masque::morph::compare::{patients_after, Subject};
+    use masque::morph::resolution::{resolution_study, table};
+    let resolutions = parse_lengths(&a.resolutions, "--resolutions")?;
+    let db = masque::phantom::Database::read(&a.database)?;
+    let (template, after) = patients_after(&db, a.template.as_deref(), 1)?;
+    let patient = a.patient.clone().unwrap_or_else(|| after[0].clone());
+    if patient == template {
+        return Err(masque::Error::input(format!(
+            "--patient {patient} is the template: give another subject"
+        ))
+        .into());
+    }
+    let (t, p) = (
+        Subject::load(&db, &template)?,
+        Subject::load(&db, &patient)?,
+    );
+    let say = |s: String| eprintln!("{s}");
+    eprintln!("{template} → {patient}");
+    let rows = resolution_study(
+        &t.mask,
+        &t.landmarks,
+        &p.patient(),
+        Some(&p.mask),
+        &resolutions,
+        &Default::default(),
+        &say,
+    )?;
+    let out = table(&rows);
+    if let Some(path) = &a.out {
+        io::write_text(path, &out)?;
+    }
+    if a.json {
+        return super::print_json(&rows);
+    }
+    print!("{out}");
+    Ok(())
+}
+
+/// Comma-separated lengths (mm), each finite and > 0, none repeated.
+fn parse_lengths(s: &str, flag: &str) -> masque::Result<Vec<f64>> {
+    let mut out = Vec::new();
+    for part in s.split(',') {
+        let v: f64 = part.trim().parse().map_err(|_| {
+            masque::Error::input(format!("{flag} {s}: `{}` is not a number", part.trim()))
+        })?;
+        if !(v.is_finite() && v > 0.0) {
+            return Err(masque::Error::input(format!(
+                "{flag} {s}: {v} is not a length > 0"
+            )));
+        }
+        if out.contains(&v) {
+            return Err(masque::Error::input(format!(
+                "{flag} {s}: {v} is given twice"
+            )));
+        }
+        out.push(v);
+    }
+    Ok(out)
+}
+
 pub fn eface_compare(a: EfaceCompareArgs) -> anyhow::Result<()> {
-    use masque::morph::compare::{compare, table, Method};
+    use masque::morph::compare::{compare, patients_after, table, Method};
     let methods = a
         .methods
         .split(',')
@@ -418,35 +501,7 @@ pub fn eface_compare(a: EfaceCompareArgs) -> anyhow::Result<()> {
         return Err(masque::Error::input(format!("--methods names {} twice", m.1.name())).into());
     }
     let db = masque::phantom::Database::read(&a.database)?;
-    let template = a
-        .template
-        .clone()
-        .unwrap_or_else(|| db.subject[0].id.clone());
-    let at = db
-        .subject
-        .iter()
-        .position(|s| s.id == template)
-        .ok_or_else(|| {
-            masque::Error::input(format!("{}: no subject {template}", a.database.display()))
-        })?;
-    if a.patients == 0 || a.patients > db.subject.len() - 1 {
-        return Err(masque::Error::input(format!(
-            "--patients {}: {} has {} subjects besides the template {template}; give 1 to {}",
-            a.patients,
-            a.database.display(),
-            db.subject.len() - 1,
-            db.subject.len() - 1
-        ))
-        .into());
-    }
-    let patients: Vec<String> = db
-        .subject
-        .iter()
-        .cycle()
-        .skip(at + 1)
-        .take(a.patients)
-        .map(|s| s.id.clone())
-        .collect();
+    let (template, patients) = patients_after(&db, a.template.as_deref(), a.patients)?;
     let opts = masque::morph::eface::EfaceOptions {
         resolution: a.resolution,
         ..Default::default()

@@ -9,7 +9,8 @@ use super::eface::{eface, EfaceOptions, Patient};
 use super::score::{score, Scores};
 use crate::error::{Error, Result};
 use crate::geometry::{Domain, SignMethod, SignedDistance};
-use crate::mesh::{labels, topology, TetMesh};
+use crate::io::landmarks::Landmark;
+use crate::mesh::{labels, topology, TetMesh, TriMesh};
 use crate::phantom::Database;
 use std::time::Instant;
 
@@ -62,6 +63,67 @@ impl Method {
     }
 }
 
+/// A subject of a phantom database, read: its mask (the template, or the
+/// truth a patient's result is scored against), surfaces and landmarks.
+pub struct Subject {
+    pub mask: TetMesh,
+    pub skin: TriMesh,
+    pub skull: TriMesh,
+    pub landmarks: Vec<Landmark>,
+}
+
+impl Subject {
+    pub fn load(db: &Database, id: &str) -> Result<Subject> {
+        let s = db.subject.iter().find(|s| s.id == id).ok_or_else(|| {
+            Error::input(format!(
+                "the database {} has no subject {id}",
+                db.root.display()
+            ))
+        })?;
+        Ok(Subject {
+            mask: crate::io::read_tet_mesh(&db.path(&s.mask))?,
+            skin: crate::io::read_surface(&db.path(&s.face))?,
+            skull: crate::io::read_surface(&db.path(&s.skull))?,
+            landmarks: crate::io::landmarks::read_csv(&db.path(&s.landmarks))?,
+        })
+    }
+
+    /// The subject as a patient: its skin, skull and landmarks.
+    pub fn patient(&self) -> Patient<'_> {
+        Patient {
+            skin: &self.skin,
+            skull: &self.skull,
+            landmarks: &self.landmarks,
+        }
+    }
+}
+
+/// The template (`template`, or the database's first subject) and the `n`
+/// subjects after it in database order (wrapping round).
+pub fn patients_after(
+    db: &Database,
+    template: Option<&str>,
+    n: usize,
+) -> Result<(String, Vec<String>)> {
+    let template = template.map_or_else(|| db.subject[0].id.clone(), str::to_string);
+    let at = db
+        .subject
+        .iter()
+        .position(|s| s.id == template)
+        .ok_or_else(|| Error::input(format!("{}: no subject {template}", db.root.display())))?;
+    let others = db.subject.len() - 1;
+    if n == 0 || n > others {
+        return Err(Error::input(format!(
+            "--patients {n}: {} has {others} subjects besides the template {template}; give 1 to {others}",
+            db.root.display()
+        )));
+    }
+    let patients = (1..=n)
+        .map(|k| db.subject[(at + k) % db.subject.len()].id.clone())
+        .collect();
+    Ok((template, patients))
+}
+
 /// One method on one patient.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Row {
@@ -81,38 +143,21 @@ pub fn compare(
     opts: &EfaceOptions,
     say: &(dyn Fn(String) + Sync),
 ) -> Result<Vec<Row>> {
-    let entry = |id: &str| {
-        db.subject.iter().find(|s| s.id == id).ok_or_else(|| {
-            Error::input(format!(
-                "the database {} has no subject {id}",
-                db.root.display()
-            ))
-        })
-    };
-    let t = entry(template)?;
-    let mask = crate::io::read_tet_mesh(&db.path(&t.mask))?;
-    let tl = crate::io::landmarks::read_csv(&db.path(&t.landmarks))?;
+    let t = Subject::load(db, template)?;
     let mut rows = Vec::new();
     for id in patients {
-        let p = entry(id)?;
-        let skin = crate::io::read_surface(&db.path(&p.face))?;
-        let skull = crate::io::read_surface(&db.path(&p.skull))?;
-        let pl = crate::io::landmarks::read_csv(&db.path(&p.landmarks))?;
-        let truth = crate::io::read_tet_mesh(&db.path(&p.mask))?;
-        let patient = Patient {
-            skin: &skin,
-            skull: &skull,
-            landmarks: &pl,
-        };
+        let p = Subject::load(db, id)?;
+        let patient = p.patient();
+        let (mask, tl) = (&t.mask, &t.landmarks);
         for &m in methods {
-            say(format!("  {} → {id}: {}", t.id, m.name()));
+            say(format!("  {template} → {id}: {}", m.name()));
             let clock = Instant::now();
-            let moved = run(m, &mask, &tl, &patient, opts)?;
+            let moved = run(m, mask, tl, &patient, opts)?;
             let seconds = clock.elapsed().as_secs_f64();
             rows.push(Row {
                 method: m,
                 patient: id.clone(),
-                scores: score(&mask, &moved, &tl, &patient, Some(&truth))?,
+                scores: score(mask, &moved, tl, &patient, Some(&p.mask))?,
                 seconds,
             });
         }
@@ -123,7 +168,7 @@ pub fn compare(
 fn run(
     m: Method,
     mask: &TetMesh,
-    tl: &[crate::io::landmarks::Landmark],
+    tl: &[Landmark],
     patient: &Patient,
     opts: &EfaceOptions,
 ) -> Result<TetMesh> {

@@ -122,8 +122,46 @@ pub fn eface(
     patient: &Patient,
     opts: &EfaceOptions,
 ) -> Result<(TetMesh, EfaceReport)> {
-    let surfaces = TemplateSurfaces::of(template)?;
     check_resolution(template, opts.resolution)?;
+    let surfaces = TemplateSurfaces::of(template)?;
+    let registered = register_surfaces(&surfaces, template_landmarks, patient, opts)?;
+    let volume = volume_spline(template, &surfaces, &registered, opts.resolution, opts)?;
+    Ok((
+        volume.mesh,
+        EfaceReport {
+            options: *opts,
+            landmarks: registered.landmarks,
+            skin: registered.skin,
+            skull: registered.skull,
+            samples: volume.samples,
+            seconds: Seconds {
+                volume: volume.seconds,
+                ..registered.seconds
+            },
+        },
+    ))
+}
+
+/// Steps 1–5: the template's surfaces on the patient's.
+pub struct Registered {
+    /// The skin's and the skull's vertices, moved.
+    pub skin_to: Vec<Point3<f64>>,
+    pub skull_to: Vec<Point3<f64>>,
+    pub landmarks: LandmarkFit,
+    pub skin: SurfaceStage,
+    pub skull: SurfaceStage,
+    /// The landmark spline's and the surfaces' (volume: 0).
+    pub seconds: Seconds,
+}
+
+/// Steps 1–5 (module docs): one landmark spline of all the landmarks moves
+/// both surfaces, then each is registered densely onto the patient's.
+pub fn register_surfaces(
+    surfaces: &TemplateSurfaces,
+    template_landmarks: &[Landmark],
+    patient: &Patient,
+    opts: &EfaceOptions,
+) -> Result<Registered> {
     check_surface_columns(template_landmarks, "template")?;
     check_surface_columns(patient.landmarks, "patient")?;
     check_skin_outside_skull(patient)?;
@@ -136,7 +174,7 @@ pub fn eface(
 
     // Steps 1–2: the landmark spline, applied to both surfaces.
     let clock = Instant::now();
-    let (spline, fit) = fit_landmarks(
+    let (spline, landmarks) = fit_landmarks(
         template_landmarks,
         patient.landmarks,
         opts.gamma,
@@ -173,25 +211,52 @@ pub fn eface(
         &opts.dense,
     )?;
     seconds.surfaces = clock.elapsed().as_secs_f64();
+    Ok(Registered {
+        skin_to,
+        skull_to,
+        landmarks,
+        skin,
+        skull,
+        seconds,
+    })
+}
 
-    // Step 6: the volume spline.
+/// Step 6's result.
+pub struct VolumeSpline {
+    pub mesh: TetMesh,
+    pub samples: Samples,
+    pub seconds: f64,
+}
+
+/// Step 6: every node of `template` follows the spline of the registered
+/// surfaces' vertices sampled in cells of side `resolution` (mm), bad
+/// triangles left out. Refuses a result with more than
+/// [`MAX_INVERTED_PERCENT`] inverted tets.
+pub fn volume_spline(
+    template: &TetMesh,
+    surfaces: &TemplateSurfaces,
+    registered: &Registered,
+    resolution: f64,
+    opts: &EfaceOptions,
+) -> Result<VolumeSpline> {
+    check_resolution(template, resolution)?;
     let clock = Instant::now();
     let samples = volume::samples(
         &[
             MovedSurface {
                 from: &surfaces.skin.surface,
-                to: &skin_to,
+                to: &registered.skin_to,
             },
             MovedSurface {
                 from: &surfaces.skull.surface,
-                to: &skull_to,
+                to: &registered.skull_to,
             },
         ],
-        opts.resolution,
+        resolution,
         opts.min_angle_deg,
     )?;
     let nodes = volume::interpolate(&samples, &template.vertices, opts.gamma, opts.kernel)?;
-    seconds.volume = clock.elapsed().as_secs_f64();
+    let seconds = clock.elapsed().as_secs_f64();
 
     let mut mesh = template.clone();
     mesh.vertices = nodes;
@@ -204,17 +269,11 @@ pub fn eface(
             q.inverted, q.inverted_percent
         )));
     }
-    Ok((
+    Ok(VolumeSpline {
         mesh,
-        EfaceReport {
-            options: *opts,
-            landmarks: fit,
-            skin,
-            skull,
-            samples,
-            seconds,
-        },
-    ))
+        samples,
+        seconds,
+    })
 }
 
 /// More inverted tets than this (%) and the result is refused: on

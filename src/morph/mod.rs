@@ -12,6 +12,8 @@
 //! - [`baselines`]: seed 000's LbT and M-M.
 //! - [`compare`]: eFace, its baselines and elastic matching on the same
 //!   patients, in one table.
+//! - [`resolution`]: seed 000 Fig. 6, the volume spline's sample
+//!   resolution against RE, quality and time.
 //! - [`dense`]: smoothness-constrained dense surface registration (seed 000
 //!   §2.2.2, eqs. 4–8).
 
@@ -20,6 +22,7 @@ pub mod compare;
 pub mod dense;
 pub mod eface;
 mod lanes;
+pub mod resolution;
 pub mod score;
 pub mod tps;
 pub mod volume;
