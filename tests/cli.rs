@@ -1372,6 +1372,34 @@ fn eface_makes_a_patient_mesh_and_refuses_bad_inputs() {
     let (c, _, e) = eface(&lp, &mask, &["--patient-mask", s(&mask)]);
     assert!(c == 2 && e.contains("--patient-mask"), "{c} {e}");
     assert_eq!(std::fs::read(&mask).unwrap(), before);
+    // One patient landmark 15 mm off its surface: run, and said.
+    let shifted: String = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i != 1 {
+                return l.to_string();
+            }
+            let mut f: Vec<String> = l.split(',').map(String::from).collect();
+            let n = f.len();
+            f[n - 3] = format!("{}", f[n - 3].parse::<f64>().unwrap() + 15.0);
+            f.join(",")
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let off = d.join("off.csv");
+    std::fs::write(&off, shifted).unwrap();
+    let (c, o, e) = eface(&off, &d.join("off.vtu"), &["--json"]);
+    assert_eq!(c, 0, "{e}");
+    let r: serde_json::Value = serde_json::from_str(&o).unwrap();
+    assert!(
+        r["warnings"].to_string().contains("mm from the patient"),
+        "{}",
+        r["warnings"]
+    );
+    // A negative γ is our refusal, not clap's.
+    let (c, _, e) = eface(&lp, &d.join("neg.vtu"), &["--gamma", "-1"]);
+    assert!(c == 2 && e.contains("γ"), "{c} {e}");
     // The resolution study (seed 000 Fig. 6): a table with a row per
     // resolution, JSON that says so; a typo in the list is refused.
     let table = d.join("res.md");
@@ -1398,6 +1426,22 @@ fn eface_makes_a_patient_mesh_and_refuses_bad_inputs() {
             .matches("\n| ")
             .count(),
         3
+    );
+    let table_csv = d.join("res.csv");
+    let (c, _, e) = run(&[
+        "eface-resolution",
+        "--database",
+        s(&db),
+        "--resolutions",
+        "20",
+        "--out",
+        s(&table_csv),
+    ]);
+    assert_eq!(c, 0, "{e}");
+    let t = std::fs::read_to_string(&table_csv).unwrap();
+    assert!(
+        t.starts_with("resolution_mm,samples,") && t.lines().count() == 2,
+        "{t}"
     );
     for (list, says) in [("3,x", "not a number"), ("3,3", "twice"), ("0", "> 0")] {
         let (c, _, e) = run(&[

@@ -61,6 +61,15 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
         assert!(num(c, &["final_error"]) < 0.01, "{c}");
     }
     assert!(num(&r, &["wrap", "cases", "0", "clamped_fraction"]) > 0.8);
+    // eFace (seed 000) on S00 → S01: closer to the patient's skin than its
+    // landmark spline alone (LbT), no tet inverted, a picture beside it.
+    let rows = &r["eface"]["rows"];
+    assert_eq!(rows[0]["method"], "Eface", "{rows}");
+    assert_eq!(rows[1]["method"], "Lbt", "{rows}");
+    let re = |k: usize| num(&rows[k], &["scores", "skin", "rms"]);
+    assert!(re(0) < 0.5 && re(0) < 0.5 * re(1), "{rows}");
+    assert_eq!(num(&rows[0], &["scores", "quality", "inverted"]), 0.0);
+    assert!(Path::new(r["eface"]["picture"].as_str().unwrap()).exists());
 
     // The same figures from the library on the demo's own database: the
     // Le Fort I plan on S00 gives the report's skin displacement and ratios.

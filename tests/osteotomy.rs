@@ -643,7 +643,12 @@ fn landmarks_off_their_surface_are_reported_and_ambiguous_files_refused() {
         "{}",
         m[1].distance_to_skin
     );
-    let twice = parse_csv("name,x,y,z\nside,10,5,10\nside,10,5,0\n").unwrap();
+    let e = parse_csv("name,x,y,z\nside,10,5,10\nside,10,5,0\n").unwrap_err();
+    assert!(
+        e.contains("given twice") && e.contains("surface column"),
+        "{e}"
+    );
+    let twice = vec![on[0].clone(), on[0].clone()];
     let e = landmark_motions(&model, &twice, &u, &g)
         .unwrap_err()
         .to_string();

@@ -23,7 +23,7 @@ pub struct TpsArgs {
     #[arg(long)]
     pub to: PathBuf,
     /// Smoothing γ of eq. 1 (0: interpolate the landmarks; seed 000: 0.1).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.1)]
     pub gamma: f64,
     #[arg(long, value_enum, default_value = "thin-plate")]
     pub kernel: KernelArg,
@@ -155,13 +155,13 @@ pub struct EfaceArgs {
     #[arg(long)]
     pub landmarks_patient: PathBuf,
     /// Side of the cells the registered surfaces are sampled in for the volume spline (mm; seed: 3).
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 3.0)]
     pub resolution: f64,
     /// Smoothing γ of the landmark and volume splines (seed: 0.1).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.1)]
     pub gamma: f64,
     /// Weight α of the dense registration's smoothing term (seed: 1).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
     pub alpha: f64,
     /// Most rounds of projection and smoothing per surface (seed: 10–15; they stop earlier when the mean update is below 1e-3 mm).
     #[arg(long, default_value_t = 15)]
@@ -222,7 +222,7 @@ pub fn eface(a: EfaceArgs) -> anyhow::Result<()> {
         landmarks: &pl,
     };
     let (mut mesh, report) = eface::eface(&template, &tl, &patient, &opts)?;
-    warnings.extend(report.landmarks.warnings());
+    warnings.extend(report.warnings());
     let scores =
         masque::morph::score::score(&template, &mesh, &tl, &patient, patient_mask.as_ref())?;
     let displacement: Vec<nalgebra::Vector3<f64>> = mesh
@@ -394,9 +394,9 @@ pub struct EfaceCompareArgs {
     #[arg(long, default_value = "eface,mm,lbt,lbt10,lbt3,elastic")]
     pub methods: String,
     /// Sample resolution of eFace's volume spline (mm).
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 3.0)]
     pub resolution: f64,
-    /// Also write the table (markdown) here.
+    /// Also write the table here: CSV (a line per row) if it ends in .csv, else markdown.
     #[arg(long)]
     pub out: Option<PathBuf>,
     #[arg(long)]
@@ -417,7 +417,7 @@ pub struct EfaceResolutionArgs {
     /// Resolutions of the volume spline's samples (mm), comma-separated.
     #[arg(long, default_value = "1,2,3,4,5")]
     pub resolutions: String,
-    /// Also write the table (markdown) here.
+    /// Also write the table here: CSV (a line per row) if it ends in .csv, else markdown.
     #[arg(long)]
     pub out: Option<PathBuf>,
     #[arg(long)]
@@ -427,7 +427,7 @@ pub struct EfaceResolutionArgs {
 /// Seed 000 Fig. 6 on a phantom pair: step 6 of eFace at each resolution.
 pub fn eface_resolution(a: EfaceResolutionArgs) -> anyhow::Result<()> {
     use masque::morph::compare::{patients_after, Subject};
-    use masque::morph::resolution::{resolution_study, table};
+    use masque::morph::resolution::{csv, resolution_study, table};
     let resolutions = parse_lengths(&a.resolutions, "--resolutions")?;
     let db = masque::phantom::Database::read(&a.database)?;
     let (template, after) = patients_after(&db, a.template.as_deref(), 1)?;
@@ -455,13 +455,26 @@ pub fn eface_resolution(a: EfaceResolutionArgs) -> anyhow::Result<()> {
     )?;
     let out = table(&rows);
     if let Some(path) = &a.out {
-        io::write_text(path, &out)?;
+        io::write_text(path, &table_as(path, &out, || csv(&rows)))?;
     }
     if a.json {
         return super::print_json(&rows);
     }
     print!("{out}");
     Ok(())
+}
+
+/// A table for `path`: CSV (every row) when it ends in `.csv`, else the
+/// markdown.
+fn table_as(path: &std::path::Path, markdown: &str, csv: impl Fn() -> String) -> String {
+    let is_csv = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+    if is_csv {
+        csv()
+    } else {
+        markdown.to_string()
+    }
 }
 
 /// Comma-separated lengths (mm), each finite and > 0, none repeated.
@@ -487,7 +500,7 @@ fn parse_lengths(s: &str, flag: &str) -> masque::Result<Vec<f64>> {
 }
 
 pub fn eface_compare(a: EfaceCompareArgs) -> anyhow::Result<()> {
-    use masque::morph::compare::{compare, patients_after, table, Method};
+    use masque::morph::compare::{compare, csv, patients_after, table, Method};
     let methods = a
         .methods
         .split(',')
@@ -510,7 +523,7 @@ pub fn eface_compare(a: EfaceCompareArgs) -> anyhow::Result<()> {
     let rows = compare(&db, &template, &patients, &methods, &opts, &say)?;
     let t = table(&rows, &methods);
     if let Some(p) = &a.out {
-        io::write_text(p, &t)?;
+        io::write_text(p, &table_as(p, &t, || csv(&rows)))?;
     }
     if a.json {
         return super::print_json(&rows);

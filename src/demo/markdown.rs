@@ -41,6 +41,7 @@ pub fn report(r: &Report, out: &Path) -> String {
     matching(&mut s, r, out);
     reconstruction(&mut s, r, out);
     osteotomy(&mut s, r, out);
+    eface(&mut s, r, out);
     fem(&mut s, r, out);
     geometry(&mut s, r, out);
     s
@@ -244,6 +245,32 @@ fn osteotomy(s: &mut String, r: &Report, out: &Path) {
     );
     let pic = rel(&o.picture, out);
     let _ = writeln!(s, "![{pic}]({pic})");
+}
+
+fn eface(s: &mut String, r: &Report, out: &Path) {
+    let e = &r.eface;
+    let _ = writeln!(s, "\n## The eFace-template method ({:.1} s)\n", e.seconds);
+    let _ = writeln!(
+        s,
+        "`masque eface` (seed 000 §2.2): the {} mask ({} tets) made specific to {} by a landmark spline, \
+         dense registration of its skin and skull, and a volume spline of {} surface samples (3 mm), \
+         scored beside seed 000's baselines on the same pair. RE: RMS distance of the moved surfaces to \
+         the patient's; CE: the template's landmarks carried by the mesh, to the patient's; recall and \
+         precision of the five muscles on 1 mm voxels. `masque eface-compare` runs the ten-patient table \
+         with elastic matching; `masque eface-resolution` the resolution study (seed Fig. 6).\n",
+        e.template, e.tets, e.patient, e.samples
+    );
+    let _ = writeln!(s, "{}", e.table);
+    let _ = writeln!(
+        s,
+        "Seed 000's eFace figures (hexahedral template, CT patients): RE 0.2 mm, CE 0.3 mm, < 0.3 % \
+         invalid elements, recall 0.71, precision 0.77.\n"
+    );
+    let f = rel(&e.picture, out);
+    let _ = writeln!(
+        s,
+        "The result's skin, coloured by its distance to the patient's (0–1 mm):\n\n![{f}]({f})"
+    );
 }
 
 fn fem(s: &mut String, r: &Report, _out: &Path) {

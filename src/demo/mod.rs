@@ -6,8 +6,10 @@
 //! Stages: [`phantom`] (the database), [`wrap`] (seed 001 §2),
 //! [`matching`] (seed 001 §3), [`reconstruction`] (seed 001 §4–5: the
 //! leave-one-out and a face at three BMIs), [`osteotomy`] (Le Fort I),
+//! [`eface`] (seed 000's template morphing and its baselines),
 //! [`fem`] (analytic answers), [`geometry`] (distances, signed distance, ICP).
 
+pub mod eface;
 pub mod fem;
 pub mod geometry;
 pub mod markdown;
@@ -29,6 +31,7 @@ pub struct Report {
     pub matching: matching::MatchStage,
     pub reconstruction: reconstruction::ReconstructionStage,
     pub osteotomy: osteotomy::OsteotomyStage,
+    pub eface: eface::EfaceStage,
     pub fem: fem::FemStage,
     pub geometry: geometry::GeometryStage,
 }
@@ -55,6 +58,8 @@ pub fn run(out: &Path, quick: bool, say: &(dyn Fn(String) + Sync)) -> Result<Rep
     let reconstruction = reconstruction::reconstruction_stage(out, quick, say)?;
     say("[osteotomy] Le Fort I advancement of the reference subject's maxilla".into());
     let osteotomy = osteotomy::osteotomy_stage(out, &db, say)?;
+    say("[eface] the eFace-template method (seed 000) and its baselines, S00 onto S01".into());
+    let eface = eface::eface_stage(out, &db, quick, say)?;
     say("[fem] patch test, manufactured solution, Lamé thick sphere".into());
     let fem = fem::fem_stage(out, quick)?;
     say("[geometry] sphere distances, mask signed distance grid, ICP".into());
@@ -65,6 +70,7 @@ pub fn run(out: &Path, quick: bool, say: &(dyn Fn(String) + Sync)) -> Result<Rep
         matching,
         reconstruction,
         osteotomy,
+        eface,
         fem,
         geometry,
     };

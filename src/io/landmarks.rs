@@ -95,5 +95,19 @@ pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
     if out.is_empty() {
         return Err("the landmark file has a header but no landmarks".into());
     }
+    // A name (on one surface) given twice is ambiguous to every consumer.
+    let mut seen = std::collections::HashSet::new();
+    for l in &out {
+        if !seen.insert((l.name.as_str(), l.surface.as_deref())) {
+            return Err(match &l.surface {
+                Some(s) => format!("the landmark {} (surface {s}) is given twice", l.name),
+                None => format!(
+                    "the landmark {} is given twice and the file has no surface column: a skull and a \
+                     face row? say which surface each row is on (name,surface,x,y,z)",
+                    l.name
+                ),
+            });
+        }
+    }
     Ok(out)
 }

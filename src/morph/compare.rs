@@ -147,22 +147,33 @@ pub fn compare(
     let mut rows = Vec::new();
     for id in patients {
         let p = Subject::load(db, id)?;
-        let patient = p.patient();
-        let (mask, tl) = (&t.mask, &t.landmarks);
         for &m in methods {
             say(format!("  {template} → {id}: {}", m.name()));
-            let clock = Instant::now();
-            let moved = run(m, mask, tl, &patient, opts)?;
-            let seconds = clock.elapsed().as_secs_f64();
-            rows.push(Row {
-                method: m,
-                patient: id.clone(),
-                scores: score(mask, &moved, tl, &patient, Some(&p.mask))?,
-                seconds,
-            });
+            rows.push(run_method(m, &t, &p, id, opts)?);
         }
     }
     Ok(rows)
+}
+
+/// One method from `template` onto `patient` (named `id`), timed and scored
+/// against the patient's mask.
+pub fn run_method(
+    m: Method,
+    template: &Subject,
+    patient: &Subject,
+    id: &str,
+    opts: &EfaceOptions,
+) -> Result<Row> {
+    let (mask, tl) = (&template.mask, &template.landmarks);
+    let clock = Instant::now();
+    let moved = run(m, mask, tl, &patient.patient(), opts)?;
+    let seconds = clock.elapsed().as_secs_f64();
+    Ok(Row {
+        method: m,
+        patient: id.to_string(),
+        scores: score(mask, &moved, tl, &patient.patient(), Some(&patient.mask))?,
+        seconds,
+    })
 }
 
 fn run(
@@ -238,6 +249,33 @@ pub fn table(rows: &[Row], methods: &[Method]) -> String {
             mean(&|x| x.scores.mean_recall.unwrap_or(f64::NAN)),
             mean(&|x| x.scores.mean_precision.unwrap_or(f64::NAN)),
             mean(&|x| x.seconds),
+        );
+    }
+    out
+}
+
+/// Every row (one method on one patient) as CSV.
+pub fn csv(rows: &[Row]) -> String {
+    let mut out = String::from(
+        "method,patient,re_skin_mm,re_skull_mm,ce_mm,mean_sj,min_sj,mean_shape,invalid_percent,recall,precision,seconds\n",
+    );
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+    for r in rows {
+        let (s, q) = (&r.scores, &r.scores.quality);
+        out += &format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            r.method.name(),
+            r.patient,
+            s.skin.rms,
+            s.skull.rms,
+            s.landmarks.rms,
+            q.mean_scaled_jacobian,
+            q.min_scaled_jacobian,
+            q.mean_shape,
+            q.inverted_percent,
+            opt(s.mean_recall),
+            opt(s.mean_precision),
+            r.seconds
         );
     }
     out

@@ -87,7 +87,39 @@ pub struct EfaceReport {
     pub skin: SurfaceStage,
     pub skull: SurfaceStage,
     pub samples: Samples,
+    /// The patient's landmarks farther than [`OFF_SURFACE_MM`] from their
+    /// own surface (the fit holds the surface there).
+    pub off_surface: Vec<OffSurface>,
     pub seconds: Seconds,
+}
+
+/// A patient landmark away from the surface it names.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct OffSurface {
+    pub name: String,
+    pub surface: String,
+    /// Distance to that surface (mm).
+    pub distance: f64,
+}
+
+/// Landmarks placed on a surface lie within about a millimetre of it; one
+/// farther than this is reported.
+pub const OFF_SURFACE_MM: f64 = 2.0;
+
+impl EfaceReport {
+    /// What a user should hear about the run.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = self.landmarks.warnings();
+        w.extend(self.off_surface.iter().map(|o| {
+            format!(
+                "the patient landmark {} lies {:.1} mm from the patient's {} surface (landmarks on a surface \
+                 lie within about 1 mm): the fit holds the surface there — a landmark of another subject, or \
+                 placed off the surface?",
+                o.name, o.distance, o.surface
+            )
+        }));
+        w
+    }
 }
 
 /// The template's skin (patches `face` and `ears`) and skull boundary.
@@ -134,6 +166,7 @@ pub fn eface(
             skin: registered.skin,
             skull: registered.skull,
             samples: volume.samples,
+            off_surface: registered.off_surface,
             seconds: Seconds {
                 volume: volume.seconds,
                 ..registered.seconds
@@ -150,6 +183,7 @@ pub struct Registered {
     pub landmarks: LandmarkFit,
     pub skin: SurfaceStage,
     pub skull: SurfaceStage,
+    pub off_surface: Vec<OffSurface>,
     /// The landmark spline's and the surfaces' (volume: 0).
     pub seconds: Seconds,
 }
@@ -217,8 +251,33 @@ pub fn register_surfaces(
         landmarks,
         skin,
         skull,
+        off_surface: off_surface(patient)?,
         seconds,
     })
+}
+
+/// The patient's landmarks farther than [`OFF_SURFACE_MM`] from the surface
+/// each names.
+fn off_surface(patient: &Patient) -> Result<Vec<OffSurface>> {
+    let mut out = Vec::new();
+    for (mesh, which) in [(patient.skin, "face"), (patient.skull, "skull")] {
+        let index = TriangleIndex::new(mesh)?;
+        for l in patient
+            .landmarks
+            .iter()
+            .filter(|l| l.surface.as_deref() == Some(which))
+        {
+            let distance = index.closest_point(&l.point).distance;
+            if distance > OFF_SURFACE_MM {
+                out.push(OffSurface {
+                    name: l.name.clone(),
+                    surface: which.to_string(),
+                    distance,
+                });
+            }
+        }
+    }
+    Ok(out)
 }
 
 /// Step 6's result.

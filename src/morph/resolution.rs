@@ -120,3 +120,33 @@ pub fn table(study: &ResolutionStudy) -> String {
     }
     out
 }
+
+/// The rows as CSV (a refused row: its resolution and why).
+pub fn csv(study: &ResolutionStudy) -> String {
+    let mut out = String::from(
+        "resolution_mm,samples,re_skin_mm,re_skull_mm,ce_mm,mean_sj,min_sj,mean_shape,invalid_percent,recall,precision,seconds,refused\n",
+    );
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+    for r in &study.rows {
+        let why = r.refused.as_deref().unwrap_or("").replace(['"', '\n'], " ");
+        out += &match &r.scores {
+            Some(s) => format!(
+                "{},{},{},{},{},{},{},{},{},{},{},{},\n",
+                r.resolution,
+                r.samples,
+                s.skin.rms,
+                s.skull.rms,
+                s.landmarks.rms,
+                s.quality.mean_scaled_jacobian,
+                s.quality.min_scaled_jacobian,
+                s.quality.mean_shape,
+                s.quality.inverted_percent,
+                opt(s.mean_recall),
+                opt(s.mean_precision),
+                r.seconds
+            ),
+            None => format!("{},,,,,,,,,,,,\"{why}\"\n", r.resolution),
+        };
+    }
+    out
+}

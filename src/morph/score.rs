@@ -40,12 +40,16 @@ impl Distances {
 
 /// RE: the distance of each point to the target surface (seed §2.3.1).
 pub fn registration_error(points: &[Point3<f64>], target: &TriMesh) -> Result<Distances> {
+    Ok(Distances::of(&point_distances(points, target)?))
+}
+
+/// Each point's distance to the target surface (mm).
+pub fn point_distances(points: &[Point3<f64>], target: &TriMesh) -> Result<Vec<f64>> {
     let index = TriangleIndex::new(target)?;
-    let d: Vec<f64> = points
+    Ok(points
         .par_iter()
         .map(|p| index.closest_point(p).distance)
-        .collect();
-    Ok(Distances::of(&d))
+        .collect())
 }
 
 /// One muscle's overlap with the patient's.
