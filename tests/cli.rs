@@ -1397,6 +1397,21 @@ fn eface_makes_a_patient_mesh_and_refuses_bad_inputs() {
         "{}",
         r["warnings"]
     );
+    // Another subject's landmarks for the patient (most off its surfaces),
+    // and a decimal comma in a row: refused.
+    let (c, _, e) = eface(&lt, &d.join("other.vtu"), &[]);
+    assert!(
+        c == 2 && e.contains("patient landmarks lie more than"),
+        "{c} {e}"
+    );
+    let comma = d.join("comma.csv");
+    std::fs::write(
+        &comma,
+        format!("{}\n{},1\n", text.trim_end(), lines.clone().next().unwrap()),
+    )
+    .unwrap();
+    let (c, _, e) = eface(&comma, &d.join("comma.vtu"), &[]);
+    assert!(c == 2 && e.contains("decimal comma"), "{c} {e}");
     // A negative γ is our refusal, not clap's.
     let (c, _, e) = eface(&lp, &d.join("neg.vtu"), &["--gamma", "-1"]);
     assert!(c == 2 && e.contains("γ"), "{c} {e}");
@@ -1427,6 +1442,21 @@ fn eface_makes_a_patient_mesh_and_refuses_bad_inputs() {
             .count(),
         3
     );
+    // The table over a database file, or in a mesh format: refused, the file kept.
+    let before = std::fs::read(&lp).unwrap();
+    for (out, says) in [(s(&lp), "database's file"), ("t.vtu", "must end in")] {
+        let (c, _, e) = run(&[
+            "eface-resolution",
+            "--database",
+            s(&db),
+            "--resolutions",
+            "20",
+            "--out",
+            out,
+        ]);
+        assert!(c == 2 && e.contains(says), "{out}: {c} {e}");
+    }
+    assert_eq!(std::fs::read(&lp).unwrap(), before);
     let table_csv = d.join("res.csv");
     let (c, _, e) = run(&[
         "eface-resolution",

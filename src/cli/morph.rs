@@ -163,6 +163,9 @@ pub struct EfaceArgs {
     /// Weight α of the dense registration's smoothing term (seed: 1).
     #[arg(long, allow_negative_numbers = true, default_value_t = 1.0)]
     pub alpha: f64,
+    /// Weight β of the landmark rows in the dense registration (eq. 5 as printed: 1, a projected vertex's weight; 100 reaches the seed's correspondence error).
+    #[arg(long, allow_negative_numbers = true, default_value_t = 100.0)]
+    pub landmark_weight: f64,
     /// Most rounds of projection and smoothing per surface (seed: 10–15; they stop earlier when the mean update is below 1e-3 mm).
     #[arg(long, default_value_t = 15)]
     pub max_rounds: usize,
@@ -216,6 +219,7 @@ pub fn eface(a: EfaceArgs) -> anyhow::Result<()> {
     };
     opts.dense.alpha = a.alpha;
     opts.dense.max_rounds = a.max_rounds;
+    opts.dense.landmark_weight = a.landmark_weight;
     let patient = Patient {
         skin: &skin,
         skull: &skull,
@@ -236,6 +240,16 @@ pub fn eface(a: EfaceArgs) -> anyhow::Result<()> {
         &displacement,
     ));
     io::write_tet_mesh(&a.out, &mesh)?;
+    for (what, d) in [("skin", &scores.skin), ("skull", &scores.skull)] {
+        if d.max > FAR_MM {
+            warnings.push(format!(
+                "some of the result's {what} lies {:.1} mm from the patient's (RMS {:.2} mm): the template's \
+                 {what} reaches where the patient's has no surface (a scan cut shorter than the template, \
+                 or missing anatomy)",
+                d.max, d.rms
+            ));
+        }
+    }
     if scores.quality.inverted > 0 {
         warnings.push(format!(
             "{} tets ({:.2} %) are inverted in {} (the seed reports < 0.3 %)",
@@ -258,6 +272,10 @@ pub fn eface(a: EfaceArgs) -> anyhow::Result<()> {
     print_eface(&out, &a.out);
     Ok(())
 }
+
+/// A result surface farther than this (mm) from the patient's somewhere is
+/// warned of: its RMS can hide it.
+const FAR_MM: f64 = 5.0;
 
 /// `--out` must not be any input (a rerun into the patient's mask would
 /// overwrite the ground truth).
@@ -356,9 +374,11 @@ fn print_eface(o: &EfaceOutput, path: &std::path::Path) {
         r.seconds.volume
     );
     println!(
-        "RE skin {:.3} mm, skull {:.3} mm (RMS); CE {:.3} mm (RMS of {} landmarks)",
+        "RE skin {:.3} mm (max {:.2}), skull {:.3} mm (max {:.2}) (RMS); CE {:.3} mm (RMS of {} landmarks)",
         s.skin.rms,
+        s.skin.max,
         s.skull.rms,
+        s.skull.max,
         s.landmarks.rms,
         r.landmarks.names.len()
     );
@@ -415,7 +435,7 @@ pub struct EfaceResolutionArgs {
     #[arg(long)]
     pub patient: Option<String>,
     /// Resolutions of the volume spline's samples (mm), comma-separated.
-    #[arg(long, default_value = "1,2,3,4,5")]
+    #[arg(long, allow_hyphen_values = true, default_value = "1,2,3,4,5")]
     pub resolutions: String,
     /// Also write the table here: CSV (a line per row) if it ends in .csv, else markdown.
     #[arg(long)]
@@ -430,6 +450,7 @@ pub fn eface_resolution(a: EfaceResolutionArgs) -> anyhow::Result<()> {
     use masque::morph::resolution::{csv, resolution_study, table};
     let resolutions = parse_lengths(&a.resolutions, "--resolutions")?;
     let db = masque::phantom::Database::read(&a.database)?;
+    check_table_out(a.out.as_deref(), &db)?;
     let (template, after) = patients_after(&db, a.template.as_deref(), 1)?;
     let patient = a.patient.clone().unwrap_or_else(|| after[0].clone());
     if patient == template {
@@ -461,6 +482,25 @@ pub fn eface_resolution(a: EfaceResolutionArgs) -> anyhow::Result<()> {
         return super::print_json(&rows);
     }
     print!("{out}");
+    Ok(())
+}
+
+/// Refuse a table `--out` with another extension, or over a file of the
+/// database (before any work).
+fn check_table_out(
+    out: Option<&std::path::Path>,
+    db: &masque::phantom::Database,
+) -> anyhow::Result<()> {
+    let Some(out) = out else { return Ok(()) };
+    io::check_output(out, Output::Table)?;
+    if let Some(f) = db.files().iter().find(|f| same_file(f, out)) {
+        return Err(masque::Error::input(format!(
+            "--out {} is the database's file {}: write the table elsewhere",
+            out.display(),
+            f.display()
+        ))
+        .into());
+    }
     Ok(())
 }
 
@@ -514,6 +554,7 @@ pub fn eface_compare(a: EfaceCompareArgs) -> anyhow::Result<()> {
         return Err(masque::Error::input(format!("--methods names {} twice", m.1.name())).into());
     }
     let db = masque::phantom::Database::read(&a.database)?;
+    check_table_out(a.out.as_deref(), &db)?;
     let (template, patients) = patients_after(&db, a.template.as_deref(), a.patients)?;
     let opts = masque::morph::eface::EfaceOptions {
         resolution: a.resolution,

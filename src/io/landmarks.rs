@@ -70,6 +70,14 @@ pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
     let surface = idx("surface");
     for (k, line) in lines {
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        if f.len() > cols.len() && f[cols.len()..].iter().any(|x| !x.is_empty()) {
+            return Err(format!(
+                "line {}: {} fields, but the header has {} (a decimal comma? write 34.7, not 34,7)",
+                k + 1,
+                f.len(),
+                cols.len()
+            ));
+        }
         let get = |i: usize| {
             f.get(i)
                 .copied()

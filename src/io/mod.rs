@@ -176,6 +176,8 @@ pub enum Output {
     Grid,
     /// A table: csv.
     Csv,
+    /// A table a person reads or a spreadsheet opens: md, txt, csv.
+    Table,
 }
 
 impl Output {
@@ -187,6 +189,7 @@ impl Output {
             Output::Png => &["png"],
             Output::Grid => &["vti"],
             Output::Csv => &["csv"],
+            Output::Table => &["md", "txt", "csv"],
         }
     }
 }

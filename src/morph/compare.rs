@@ -112,6 +112,12 @@ pub fn patients_after(
         .position(|s| s.id == template)
         .ok_or_else(|| Error::input(format!("{}: no subject {template}", db.root.display())))?;
     let others = db.subject.len() - 1;
+    if others == 0 {
+        return Err(Error::input(format!(
+            "{} has one subject, the template {template}: a patient needs another",
+            db.root.display()
+        )));
+    }
     if n == 0 || n > others {
         return Err(Error::input(format!(
             "--patients {n}: {} has {others} subjects besides the template {template}; give 1 to {others}",

@@ -6,11 +6,11 @@
 //! Each round projects every vertex v_p (p ∈ B) to its closest point v′_p
 //! on the patient surface, then minimises (eq. 5)
 //!
-//!   E = Σ_{p∈B} ‖v_p − v′_p‖² + Σ_{k∈C} ‖v_k − v^t_k‖²
+//!   E = Σ_{p∈B} ‖v_p − v′_p‖² + β Σ_{k∈C} ‖v_k − v^t_k‖²
 //!       + α Σ_i ‖v_i − (1/n_i) Σ_{j∈i^C} v_j‖²,
 //!
 //! the last term the uniform umbrella of eq. 4, by the normal equations of
-//! A V = b (eq. 6: A = [F_B; F_C; √α L], eqs. 7–8), one sparse Cholesky for
+//! A V = b (eq. 6: A = [F_B; √β F_C; √α L], eqs. 7–8), one sparse Cholesky for
 //! all rounds since A does not change, three right-hand sides (x, y, z).
 //! Rounds repeat until the mean vertex update is below a tolerance (seed:
 //! 10⁻³, 10–15 rounds) or 15 rounds have run. On the phantom's open face
@@ -21,7 +21,13 @@
 //! the landmarks close in (CE 1.5 → 1.0 mm). Hence the seed's round count
 //! as the default limit.
 //!
-//! Two readings of the seed to state:
+//! Three readings of the seed to state:
+//! - Eq. 5 weighs a landmark row like a projected vertex (β = 1). On the
+//!   phantom that leaves the landmarks sliding: CE 1.5 mm (level 4, S00 →
+//!   S01), against the seed's reported 0.3 mm; β = 10 gives 0.39 mm and
+//!   β = 100 0.27 mm with RE and quality unchanged (0.20 mm, no tet
+//!   inverted). The seed's figure needs its landmarks held, so masque's
+//!   default is β = 100 (`--landmark-weight 1` is the literal eq. 5).
 //! - Eq. 5 weights the smoothing sum by α, eq. 6 puts α L in A (α² in the
 //!   normal equations). They agree at the seed's α = 1; masque follows the
 //!   energy, eq. 5 (rows √α L).
@@ -56,6 +62,9 @@ pub struct DenseOptions {
     /// seed: 10⁻³).
     pub tolerance: f64,
     pub max_rounds: usize,
+    /// Weight β of the landmark rows F_C (module docs: 100; the seed's
+    /// equal weights are 1).
+    pub landmark_weight: f64,
 }
 
 impl Default for DenseOptions {
@@ -64,6 +73,7 @@ impl Default for DenseOptions {
             alpha: 1.0,
             tolerance: 1e-3,
             max_rounds: 15,
+            landmark_weight: 100.0,
         }
     }
 }
@@ -91,9 +101,16 @@ pub fn register(
             opts.alpha
         )));
     }
+    if !(opts.landmark_weight > 0.0 && opts.landmark_weight.is_finite()) {
+        return Err(Error::input(format!(
+            "landmark weight β = {} must be finite and > 0",
+            opts.landmark_weight
+        )));
+    }
     let n = surface.vertices.len();
     let in_b = projected_vertices(n, surface, anchors)?;
-    let mut system = NormalEquations::new(surface, &in_b, anchors, opts.alpha)?;
+    let mut system =
+        NormalEquations::new(surface, &in_b, anchors, opts.alpha, opts.landmark_weight)?;
     let mut v = surface.vertices.clone();
     let mut updates = Vec::new();
     for _ in 0..opts.max_rounds {
@@ -161,12 +178,21 @@ struct NormalEquations {
     anchor_rows: Vec<[(usize, f64); 3]>,
     /// Vertices on no triangle: held where they are (a row of their own).
     loose: Vec<(usize, Point3<f64>)>,
+    /// β, the anchor rows' weight.
+    beta: f64,
 }
 
 impl NormalEquations {
-    /// Σ_B e_p e_pᵀ + Σ_C b_k b_kᵀ + α Σ_i l_i l_iᵀ, with b_k the barycentric
-    /// row of anchor k and l_i = e_i − (1/n_i) Σ_{j∈i^C} e_j (eq. 4).
-    fn new(surface: &TriMesh, in_b: &[bool], anchors: &[Anchor], alpha: f64) -> Result<Self> {
+    /// Σ_B e_p e_pᵀ + β Σ_C b_k b_kᵀ + α Σ_i l_i l_iᵀ, with b_k the
+    /// barycentric row of anchor k and l_i = e_i − (1/n_i) Σ_{j∈i^C} e_j
+    /// (eq. 4).
+    fn new(
+        surface: &TriMesh,
+        in_b: &[bool],
+        anchors: &[Anchor],
+        alpha: f64,
+        beta: f64,
+    ) -> Result<Self> {
         let n = surface.vertices.len();
         let nbrs = crate::mesh::topology::vertex_neighbours(n, &surface.triangles);
         let anchor_rows: Vec<[(usize, f64); 3]> = anchors
@@ -196,7 +222,7 @@ impl NormalEquations {
             }
         }
         for row in &anchor_rows {
-            outer(row, 1.0);
+            outer(row, beta);
         }
         for &(i, _) in &loose {
             outer(&[(i, 1.0)], 1.0);
@@ -219,6 +245,7 @@ impl NormalEquations {
             factor,
             anchor_rows,
             loose,
+            beta,
         })
     }
 
@@ -243,7 +270,7 @@ impl NormalEquations {
         }
         for (row, a) in self.anchor_rows.iter().zip(anchors) {
             for &(i, w) in row {
-                add(i, w, &a.target);
+                add(i, self.beta * w, &a.target);
             }
         }
         for (i, p) in &self.loose {

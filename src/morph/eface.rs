@@ -87,15 +87,18 @@ pub struct EfaceReport {
     pub skin: SurfaceStage,
     pub skull: SurfaceStage,
     pub samples: Samples,
-    /// The patient's landmarks farther than [`OFF_SURFACE_MM`] from their
-    /// own surface (the fit holds the surface there).
+    /// The template's and the patient's landmarks farther than
+    /// [`OFF_SURFACE_MM`] from their own surface (the fit holds the surface
+    /// there).
     pub off_surface: Vec<OffSurface>,
     pub seconds: Seconds,
 }
 
-/// A patient landmark away from the surface it names.
+/// A landmark away from the surface it names.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct OffSurface {
+    /// "template" or "patient".
+    pub whose: String,
     pub name: String,
     pub surface: String,
     /// Distance to that surface (mm).
@@ -112,10 +115,10 @@ impl EfaceReport {
         let mut w = self.landmarks.warnings();
         w.extend(self.off_surface.iter().map(|o| {
             format!(
-                "the patient landmark {} lies {:.1} mm from the patient's {} surface (landmarks on a surface \
-                 lie within about 1 mm): the fit holds the surface there — a landmark of another subject, or \
+                "the {} landmark {} lies {:.1} mm from the {}'s {} surface (landmarks on a surface lie \
+                 within about 1 mm): the fit holds the surface there — a landmark of another subject, or \
                  placed off the surface?",
-                o.name, o.distance, o.surface
+                o.whose, o.name, o.distance, o.whose, o.surface
             )
         }));
         w
@@ -199,6 +202,19 @@ pub fn register_surfaces(
     check_surface_columns(template_landmarks, "template")?;
     check_surface_columns(patient.landmarks, "patient")?;
     check_skin_outside_skull(patient)?;
+    check_same_units(&surfaces.skin.surface, patient)?;
+    let mut off = off_surface(
+        &surfaces.skin.surface,
+        &surfaces.skull.surface,
+        template_landmarks,
+        "template",
+    )?;
+    off.extend(off_surface(
+        patient.skin,
+        patient.skull,
+        patient.landmarks,
+        "patient",
+    )?);
     if opts.dense.max_rounds == 0 {
         return Err(Error::input(
             "--max-rounds 0 would skip the dense registration (eFace is then the landmark spline alone)",
@@ -251,25 +267,32 @@ pub fn register_surfaces(
         landmarks,
         skin,
         skull,
-        off_surface: off_surface(patient)?,
+        off_surface: off,
         seconds,
     })
 }
 
-/// The patient's landmarks farther than [`OFF_SURFACE_MM`] from the surface
-/// each names.
-fn off_surface(patient: &Patient) -> Result<Vec<OffSurface>> {
+/// The landmarks farther than [`OFF_SURFACE_MM`] from the surface each
+/// names (`skin` for `face`, `skull` for `skull`); refused when they are
+/// more than half of them (`whose`: "patient" or "template"): landmarks of
+/// another subject, or surfaces moved away from them.
+fn off_surface(
+    skin: &TriMesh,
+    skull: &TriMesh,
+    landmarks: &[Landmark],
+    whose: &str,
+) -> Result<Vec<OffSurface>> {
     let mut out = Vec::new();
-    for (mesh, which) in [(patient.skin, "face"), (patient.skull, "skull")] {
+    for (mesh, which) in [(skin, "face"), (skull, "skull")] {
         let index = TriangleIndex::new(mesh)?;
-        for l in patient
-            .landmarks
+        for l in landmarks
             .iter()
             .filter(|l| l.surface.as_deref() == Some(which))
         {
             let distance = index.closest_point(&l.point).distance;
             if distance > OFF_SURFACE_MM {
                 out.push(OffSurface {
+                    whose: whose.to_string(),
                     name: l.name.clone(),
                     surface: which.to_string(),
                     distance,
@@ -277,8 +300,37 @@ fn off_surface(patient: &Patient) -> Result<Vec<OffSurface>> {
             }
         }
     }
+    if 2 * out.len() > landmarks.len() {
+        let worst = out.iter().map(|o| o.distance).fold(0.0, f64::max);
+        return Err(Error::input(format!(
+            "{} of the {} {whose} landmarks lie more than {OFF_SURFACE_MM} mm from the {whose}'s surface they \
+             name (up to {worst:.1} mm): landmarks of another subject, the face and skull labels swapped, or \
+             surfaces moved away from their landmarks",
+            out.len(),
+            landmarks.len()
+        )));
+    }
     Ok(out)
 }
+
+/// The patient's skin against the template's: a ratio of extents beyond
+/// [`MAX_SIZE_RATIO`] is another unit, not another head.
+fn check_same_units(template_skin: &TriMesh, patient: &Patient) -> Result<()> {
+    let extent = |m: &TriMesh| m.bounds().map_or(0.0, |(lo, hi)| (hi - lo).norm());
+    let (t, p) = (extent(template_skin), extent(patient.skin));
+    let ratio = p / t;
+    if !(ratio > 1.0 / MAX_SIZE_RATIO && ratio < MAX_SIZE_RATIO) {
+        return Err(Error::input(format!(
+            "the patient's skin is {ratio:.3} times the template's size ({p:.4} against {t:.1} mm): other \
+             units (metres, inches?) — scale the patient's surfaces and landmarks to the template's mm"
+        )));
+    }
+    Ok(())
+}
+
+/// Heads differ in size by well under this factor; units by 25 (inches)
+/// or 1000 (metres).
+pub const MAX_SIZE_RATIO: f64 = 3.0;
 
 /// Step 6's result.
 pub struct VolumeSpline {

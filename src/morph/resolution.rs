@@ -85,7 +85,7 @@ pub fn resolution_study(
 /// The study as a markdown table (refused rows say why).
 pub fn table(study: &ResolutionStudy) -> String {
     let mut out = format!(
-        "Template surfaces' mean edge: {:.2} mm (resolutions below it sample every vertex).\n\n",
+        "Template surfaces' mean edge: {:.2} mm (resolutions well below it sample nearly every vertex).\n\n",
         study.mean_edge
     );
     out += concat!(

@@ -69,6 +69,27 @@ impl Database {
     pub fn path(&self, rel: &str) -> PathBuf {
         self.root.join(rel)
     }
+
+    /// Every file the database names, and `db.toml`: what an output must
+    /// not overwrite.
+    pub fn files(&self) -> Vec<PathBuf> {
+        let mut out = vec![self.root.join("db.toml")];
+        for s in &self.subject {
+            for rel in [
+                &s.skull,
+                &s.skull_scan,
+                &s.face,
+                &s.face_patches,
+                &s.mask,
+                &s.skull_volume,
+                &s.cranium_volume,
+                &s.landmarks,
+            ] {
+                out.push(self.path(rel));
+            }
+        }
+        out
+    }
 }
 
 /// The parameters of the subjects S00, S01, … of a database with this seed.
