@@ -11,28 +11,17 @@ fn database_is_reproducible_and_its_meshes_are_valid() {
     let db = phantom::write_database(d1.path(), 2, 5, 4, &|_, _| {}).unwrap();
     phantom::write_database(d2.path(), 2, 5, 4, &|_, _| {}).unwrap();
     // Same seed: byte-identical files.
-    for s in &db.subject {
-        for f in [
-            &s.skull,
-            &s.skull_scan,
-            &s.face,
-            &s.face_patches,
-            &s.mask,
-            &s.skull_volume,
-            &s.cranium_volume,
-            &s.landmarks,
-        ] {
-            assert_eq!(
-                std::fs::read(d1.path().join(f)).unwrap(),
-                std::fs::read(d2.path().join(f)).unwrap(),
-                "{f}"
-            );
-        }
+    let files = db.files();
+    assert_eq!(files.len(), 1 + 8 * db.subject.len());
+    for f in files {
+        let rel = f.strip_prefix(d1.path()).unwrap();
+        assert_eq!(
+            std::fs::read(&f).unwrap(),
+            std::fs::read(d2.path().join(rel)).unwrap(),
+            "{}",
+            rel.display()
+        );
     }
-    assert_eq!(
-        std::fs::read(d1.path().join("db.toml")).unwrap(),
-        std::fs::read(d2.path().join("db.toml")).unwrap()
-    );
     let db = Database::read(d1.path()).unwrap();
     assert_eq!(db.subject.len(), 2);
     for s in &db.subject {
