@@ -1372,7 +1372,8 @@ fn eface_makes_a_patient_mesh_and_refuses_bad_inputs() {
     let (c, _, e) = eface(&lp, &mask, &["--patient-mask", s(&mask)]);
     assert!(c == 2 && e.contains("--patient-mask"), "{c} {e}");
     assert_eq!(std::fs::read(&mask).unwrap(), before);
-    // One patient landmark 15 mm off its surface: run, and said.
+    // One patient landmark (the first, vertex, on top of the skull) 15 mm
+    // above its surface: run, and said.
     let shifted: String = text
         .lines()
         .enumerate()
@@ -1382,7 +1383,7 @@ fn eface_makes_a_patient_mesh_and_refuses_bad_inputs() {
             }
             let mut f: Vec<String> = l.split(',').map(String::from).collect();
             let n = f.len();
-            f[n - 3] = format!("{}", f[n - 3].parse::<f64>().unwrap() + 15.0);
+            f[n - 1] = format!("{}", f[n - 1].parse::<f64>().unwrap() + 15.0);
             f.join(",")
         })
         .collect::<Vec<_>>()

@@ -416,6 +416,9 @@ pub struct EfaceCompareArgs {
     /// Sample resolution of eFace's volume spline (mm).
     #[arg(long, allow_negative_numbers = true, default_value_t = 3.0)]
     pub resolution: f64,
+    /// Weight β of eFace's landmark rows (see `masque eface --help`).
+    #[arg(long, allow_negative_numbers = true, default_value_t = 100.0)]
+    pub landmark_weight: f64,
     /// Also write the table here: CSV (a line per row) if it ends in .csv, else markdown.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -434,6 +437,9 @@ pub struct EfaceResolutionArgs {
     /// The patient subject (default: the one after the template).
     #[arg(long)]
     pub patient: Option<String>,
+    /// Weight β of eFace's landmark rows (see `masque eface --help`).
+    #[arg(long, allow_negative_numbers = true, default_value_t = 100.0)]
+    pub landmark_weight: f64,
     /// Resolutions of the volume spline's samples (mm), comma-separated.
     #[arg(long, allow_hyphen_values = true, default_value = "1,2,3,4,5")]
     pub resolutions: String,
@@ -463,6 +469,8 @@ pub fn eface_resolution(a: EfaceResolutionArgs) -> anyhow::Result<()> {
         Subject::load(&db, &template)?,
         Subject::load(&db, &patient)?,
     );
+    let mut opts = masque::morph::eface::EfaceOptions::default();
+    opts.dense.landmark_weight = a.landmark_weight;
     let say = |s: String| eprintln!("{s}");
     eprintln!("{template} → {patient}");
     let rows = resolution_study(
@@ -471,7 +479,7 @@ pub fn eface_resolution(a: EfaceResolutionArgs) -> anyhow::Result<()> {
         &p.patient(),
         Some(&p.mask),
         &resolutions,
-        &Default::default(),
+        &opts,
         &say,
     )?;
     let out = table(&rows);
@@ -556,10 +564,11 @@ pub fn eface_compare(a: EfaceCompareArgs) -> anyhow::Result<()> {
     let db = masque::phantom::Database::read(&a.database)?;
     check_table_out(a.out.as_deref(), &db)?;
     let (template, patients) = patients_after(&db, a.template.as_deref(), a.patients)?;
-    let opts = masque::morph::eface::EfaceOptions {
+    let mut opts = masque::morph::eface::EfaceOptions {
         resolution: a.resolution,
         ..Default::default()
     };
+    opts.dense.landmark_weight = a.landmark_weight;
     let say = |s: String| eprintln!("{s}");
     let rows = compare(&db, &template, &patients, &methods, &opts, &say)?;
     let t = table(&rows, &methods);

@@ -68,7 +68,9 @@ pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
         ));
     };
     let surface = idx("surface");
+    let mut line_of = Vec::new();
     for (k, line) in lines {
+        line_of.push(k + 1);
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         if f.len() > cols.len() && f[cols.len()..].iter().any(|x| !x.is_empty()) {
             return Err(format!(
@@ -104,14 +106,17 @@ pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
         return Err("the landmark file has a header but no landmarks".into());
     }
     // A name (on one surface) given twice is ambiguous to every consumer.
-    let mut seen = std::collections::HashSet::new();
-    for l in &out {
-        if !seen.insert((l.name.as_str(), l.surface.as_deref())) {
+    let mut seen = std::collections::HashMap::new();
+    for (l, &line) in out.iter().zip(&line_of) {
+        if let Some(first) = seen.insert((l.name.as_str(), l.surface.as_deref()), line) {
             return Err(match &l.surface {
-                Some(s) => format!("the landmark {} (surface {s}) is given twice", l.name),
+                Some(s) => format!(
+                    "lines {first} and {line}: the landmark '{}' (surface {s}) is given twice",
+                    l.name
+                ),
                 None => format!(
-                    "the landmark {} is given twice and the file has no surface column: a skull and a \
-                     face row? say which surface each row is on (name,surface,x,y,z)",
+                    "lines {first} and {line}: the landmark '{}' is given twice and the file has no surface \
+                     column: a skull and a face row? say which surface each row is on (name,surface,x,y,z)",
                     l.name
                 ),
             });

@@ -25,9 +25,11 @@
 //! - Eq. 5 weighs a landmark row like a projected vertex (β = 1). On the
 //!   phantom that leaves the landmarks sliding: CE 1.5 mm (level 4, S00 →
 //!   S01), against the seed's reported 0.3 mm; β = 10 gives 0.39 mm and
-//!   β = 100 0.27 mm with RE and quality unchanged (0.20 mm, no tet
-//!   inverted). The seed's figure needs its landmarks held, so masque's
-//!   default is β = 100 (`--landmark-weight 1` is the literal eq. 5).
+//!   β = 100 0.27 mm with RE unchanged (0.20 mm). The seed's figure needs
+//!   its landmarks held, so masque's default is β = 100
+//!   (`--landmark-weight 1` is the literal eq. 5). The cost: over ten
+//!   level-4 patients CE falls from 1.69 to 0.70 mm but 1–2 of 28,308 tets
+//!   invert on three of them (none with β = 1).
 //! - Eq. 5 weights the smoothing sum by α, eq. 6 puts α L in A (α² in the
 //!   normal equations). They agree at the seed's α = 1; masque follows the
 //!   energy, eq. 5 (rows √α L).
@@ -53,7 +55,8 @@ pub struct Anchor {
     pub target: Point3<f64>,
 }
 
-/// Settings of the registration (seed values by default).
+/// Settings of the registration (the seed's values by default, but β:
+/// module docs).
 #[derive(Clone, Copy, Debug, serde::Serialize)]
 pub struct DenseOptions {
     /// Weight α of the smoothing term (seed: 1).

@@ -25,7 +25,8 @@ use crate::mesh::{TetMesh, TriMesh};
 use nalgebra::Point3;
 use std::time::Instant;
 
-/// Settings (the seed's by default).
+/// Settings (the seed's by default, but the landmark weight β of
+/// [`DenseOptions`]).
 #[derive(Clone, Copy, Debug, serde::Serialize)]
 pub struct EfaceOptions {
     /// Smoothing of the landmark spline and of the volume spline (seed: 0.1).
@@ -125,10 +126,13 @@ impl EfaceReport {
     }
 }
 
-/// The template's skin (patches `face` and `ears`) and skull boundary.
+/// The template's skin (patches `face` and `ears`) and skull boundary, and
+/// its outer boundary (all but the skull: the skin with the neck's rim),
+/// which its `face` landmarks lie on.
 pub struct TemplateSurfaces {
     pub skin: SubSurface,
     pub skull: SubSurface,
+    pub outer: SubSurface,
 }
 
 impl TemplateSurfaces {
@@ -136,6 +140,7 @@ impl TemplateSurfaces {
         let b = extract_boundary(template);
         let skin = b.sub_surface(|t| matches!(b.surface.patches.get(t), Some(&FACE) | Some(&EARS)));
         let skull = b.patch(SKULL);
+        let outer = b.sub_surface(|t| b.surface.patches.get(t) != Some(&SKULL));
         for (s, what) in [(&skin, "face"), (&skull, "skull")] {
             if s.surface.triangles.is_empty() {
                 return Err(Error::input(format!(
@@ -144,7 +149,7 @@ impl TemplateSurfaces {
                 )));
             }
         }
-        Ok(TemplateSurfaces { skin, skull })
+        Ok(TemplateSurfaces { skin, skull, outer })
     }
 }
 
@@ -202,9 +207,8 @@ pub fn register_surfaces(
     check_surface_columns(template_landmarks, "template")?;
     check_surface_columns(patient.landmarks, "patient")?;
     check_skin_outside_skull(patient)?;
-    check_same_units(&surfaces.skin.surface, patient)?;
     let mut off = off_surface(
-        &surfaces.skin.surface,
+        &surfaces.outer.surface,
         &surfaces.skull.surface,
         template_landmarks,
         "template",
@@ -230,6 +234,7 @@ pub fn register_surfaces(
         opts.gamma,
         opts.kernel,
     )?;
+    check_same_units(&landmarks)?;
     let warped_skin = spline.apply_all(&surfaces.skin.surface.vertices);
     let warped_skull = spline.apply_all(&surfaces.skull.surface.vertices);
     seconds.landmark_spline = clock.elapsed().as_secs_f64();
@@ -272,8 +277,8 @@ pub fn register_surfaces(
     })
 }
 
-/// The landmarks farther than [`OFF_SURFACE_MM`] from the surface each
-/// names (`skin` for `face`, `skull` for `skull`); refused when they are
+/// The landmarks farther than [`OFF_SURFACE_MM`] (or a quarter of the
+/// surface's mean edge, if longer) from the surface each names (`skin` for `face`, `skull` for `skull`); refused when they are
 /// more than half of them (`whose`: "patient" or "template"): landmarks of
 /// another subject, or surfaces moved away from them.
 fn off_surface(
@@ -285,12 +290,16 @@ fn off_surface(
     let mut out = Vec::new();
     for (mesh, which) in [(skin, "face"), (skull, "skull")] {
         let index = TriangleIndex::new(mesh)?;
+        // A landmark placed on a finer surface than this one sits off it by
+        // the sagitta of an edge h, h²/8R: under h/4 wherever the curvature
+        // radius R exceeds h/2.
+        let limit = OFF_SURFACE_MM.max(0.25 * mesh.mean_edge_length());
         for l in landmarks
             .iter()
             .filter(|l| l.surface.as_deref() == Some(which))
         {
             let distance = index.closest_point(&l.point).distance;
-            if distance > OFF_SURFACE_MM {
+            if distance > limit {
                 out.push(OffSurface {
                     whose: whose.to_string(),
                     name: l.name.clone(),
@@ -303,8 +312,8 @@ fn off_surface(
     if 2 * out.len() > landmarks.len() {
         let worst = out.iter().map(|o| o.distance).fold(0.0, f64::max);
         return Err(Error::input(format!(
-            "{} of the {} {whose} landmarks lie more than {OFF_SURFACE_MM} mm from the {whose}'s surface they \
-             name (up to {worst:.1} mm): landmarks of another subject, the face and skull labels swapped, or \
+            "{} of the {} {whose} landmarks lie more than {OFF_SURFACE_MM} mm (or a quarter edge) from the {whose}'s \
+             surface they name (up to {worst:.1} mm): landmarks of another subject, the face and skull labels swapped, or \
              surfaces moved away from their landmarks",
             out.len(),
             landmarks.len()
@@ -313,16 +322,15 @@ fn off_surface(
     Ok(out)
 }
 
-/// The patient's skin against the template's: a ratio of extents beyond
-/// [`MAX_SIZE_RATIO`] is another unit, not another head.
-fn check_same_units(template_skin: &TriMesh, patient: &Patient) -> Result<()> {
-    let extent = |m: &TriMesh| m.bounds().map_or(0.0, |(lo, hi)| (hi - lo).norm());
-    let (t, p) = (extent(template_skin), extent(patient.skin));
-    let ratio = p / t;
+/// The patient's landmarks against the template's: a ratio of their
+/// spreads (RMS distance from their centroid, over the landmarks both
+/// name) beyond [`MAX_SIZE_RATIO`] is another unit, not another head.
+fn check_same_units(fit: &LandmarkFit) -> Result<()> {
+    let ratio = fit.spread_ratio;
     if !(ratio > 1.0 / MAX_SIZE_RATIO && ratio < MAX_SIZE_RATIO) {
         return Err(Error::input(format!(
-            "the patient's skin is {ratio:.3} times the template's size ({p:.4} against {t:.1} mm): other \
-             units (metres, inches?) — scale the patient's surfaces and landmarks to the template's mm"
+            "the patient's landmarks spread {ratio:.4} times as far as the template's: other units (metres, \
+             inches?) — scale the patient's surfaces and landmarks to the template's mm"
         )));
     }
     Ok(())

@@ -31,6 +31,7 @@ pub(crate) trait Lanes: Copy {
     /// self > b ? then : otherwise, lane by lane.
     fn select_gt(self, b: Self, then: Self, otherwise: Self) -> Self;
     /// The lanes' sum, pairwise in one fixed order.
+    #[inline(always)]
     fn sum(self) -> f64 {
         let mut a = [0.0; 8];
         self.store(&mut a);
@@ -135,10 +136,11 @@ mod avx2 {
     use super::*;
     use std::arch::x86_64::*;
 
-    /// Four lanes in a 256-bit register; only built inside functions
-    /// compiled with `avx2,fma` (below), after the CPU was asked.
+    /// Four lanes in a 256-bit register. Private to this module, so that it
+    /// is only built inside the functions compiled with `avx2,fma` (below),
+    /// which run only after the CPU was asked.
     #[derive(Clone, Copy)]
-    pub(crate) struct Avx2(__m256d);
+    struct Avx2(__m256d);
 
     // SAFETY (every method): an `Avx2` exists only inside the
     // `#[target_feature(enable = "avx2,fma")]` functions of this module,
@@ -226,10 +228,10 @@ mod avx512 {
     use super::*;
     use std::arch::x86_64::*;
 
-    /// Eight lanes in a 512-bit register; only built inside functions
-    /// compiled with `avx512f` (below), after the CPU was asked.
+    /// Eight lanes in a 512-bit register, private as `Avx2` is; built only
+    /// inside the functions compiled with `avx512f` (below).
     #[derive(Clone, Copy)]
-    pub(crate) struct Avx512(__m512d);
+    struct Avx512(__m512d);
 
     // SAFETY (every method): as for `Avx2`, with `avx512f`.
     impl Lanes for Avx512 {
@@ -387,7 +389,7 @@ fn phi<L: Lanes>(kernel: Kernel, r2: L) -> L {
     }
 }
 
-/// ‖p − x_i‖² for the four centres from `i`.
+/// ‖p − x_i‖² for the N centres from `i`.
 #[inline(always)]
 fn distance2<L: Lanes>(c: &Coordinates, i: usize, p: [L; 3]) -> L {
     let dx = p[0].sub(L::load(&c.x[i..]));

@@ -235,7 +235,7 @@ fn solve_null_space(
 ) -> Result<(Vec<Vector3<f64>>, Affine)> {
     let n = from.len();
     let (reflectors, r) = householder_qr(from);
-    // Φ + γI, a column at a time (the kernels four at a time).
+    // Φ + γI, a column at a time (the kernels by `morph::lanes`).
     let path = Path::best();
     let coordinates = Coordinates::new(from);
     let mut a = Mat::<f64>::zeros(n, n);
