@@ -482,15 +482,13 @@ pub fn eface_resolution(a: EfaceResolutionArgs) -> anyhow::Result<()> {
         &opts,
         &say,
     )?;
-    let out = table(&rows);
-    if let Some(path) = &a.out {
-        io::write_text(path, &table_as(path, &out, || csv(&rows)))?;
-    }
-    if a.json {
-        return super::print_json(&rows);
-    }
-    print!("{out}");
-    Ok(())
+    emit_table(
+        a.out.as_deref(),
+        &table(&rows),
+        || csv(&rows),
+        a.json,
+        &rows,
+    )
 }
 
 /// Refuse a table `--out` with another extension, or over a file of the
@@ -512,17 +510,27 @@ fn check_table_out(
     Ok(())
 }
 
-/// A table for `path`: CSV (every row) when it ends in `.csv`, else the
-/// markdown.
-fn table_as(path: &std::path::Path, markdown: &str, csv: impl Fn() -> String) -> String {
-    let is_csv = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
-    if is_csv {
-        csv()
-    } else {
-        markdown.to_string()
+/// A study's table: written to `out` (CSV, every row, when it ends in
+/// `.csv`; else the markdown), then the rows as JSON or the markdown on
+/// stdout.
+fn emit_table<T: serde::Serialize>(
+    out: Option<&std::path::Path>,
+    markdown: &str,
+    csv: impl Fn() -> String,
+    json: bool,
+    rows: &T,
+) -> anyhow::Result<()> {
+    if let Some(path) = out {
+        let is_csv = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+        io::write_text(path, &if is_csv { csv() } else { markdown.to_string() })?;
     }
+    if json {
+        return super::print_json(rows);
+    }
+    print!("{markdown}");
+    Ok(())
 }
 
 /// Comma-separated lengths (mm), each finite and > 0, none repeated.
@@ -571,15 +579,13 @@ pub fn eface_compare(a: EfaceCompareArgs) -> anyhow::Result<()> {
     opts.dense.landmark_weight = a.landmark_weight;
     let say = |s: String| eprintln!("{s}");
     let rows = compare(&db, &template, &patients, &methods, &opts, &say)?;
-    let t = table(&rows, &methods);
-    if let Some(p) = &a.out {
-        io::write_text(p, &table_as(p, &t, || csv(&rows)))?;
-    }
-    if a.json {
-        return super::print_json(&rows);
-    }
-    print!("{t}");
-    Ok(())
+    emit_table(
+        a.out.as_deref(),
+        &table(&rows, &methods),
+        || csv(&rows),
+        a.json,
+        &rows,
+    )
 }
 
 #[derive(clap::Args, Debug)]

@@ -121,21 +121,20 @@ impl Tps {
 
     /// f(p) (eq. 2).
     pub fn apply(&self, p: &Point3<f64>) -> Point3<f64> {
-        let radial = self.soa.radial(Path::best(), self.kernel, p);
-        Point3::from(self.linear * p.coords + self.translation + radial)
+        self.apply_on(Path::best(), p)
     }
 
     /// f at every point, in parallel (each point's sum in the same order
     /// whatever the thread count: the same bits for any).
     pub fn apply_all(&self, points: &[Point3<f64>]) -> Vec<Point3<f64>> {
         let path = Path::best();
-        points
-            .par_iter()
-            .map(|p| {
-                let radial = self.soa.radial(path, self.kernel, p);
-                Point3::from(self.linear * p.coords + self.translation + radial)
-            })
-            .collect()
+        points.par_iter().map(|p| self.apply_on(path, p)).collect()
+    }
+
+    /// f(p), the kernels on `path`.
+    fn apply_on(&self, path: Path, p: &Point3<f64>) -> Point3<f64> {
+        let radial = self.soa.radial(path, self.kernel, p);
+        Point3::from(self.linear * p.coords + self.translation + radial)
     }
 
     /// The bending term tr(WᵀΦW) of eq. 3 (≥ 0 for both kernels, since
