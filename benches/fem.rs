@@ -27,6 +27,9 @@ struct Row {
     dofs: usize,
     nnz_upper: usize,
     factor_nnz: usize,
+    /// Entries of L on and below the diagonal (CHOLMOD's count) and Σ c_j².
+    factor_entries: usize,
+    factor_flops: f64,
     pattern_s: f64,
     symbolic_s: f64,
     assembly_s: f64,
@@ -209,6 +212,8 @@ fn main() {
             dofs: 3 * n,
             nnz_upper: el.pattern.nnz(),
             factor_nnz: el.factor_nnz(),
+            factor_entries: el.factor_counts().entries,
+            factor_flops: el.factor_counts().flops,
             pattern_s: timings.pattern_s,
             symbolic_s: timings.symbolic_s,
             assembly_s: timings.assembly_s,

@@ -36,8 +36,19 @@ def load_matrix(target):
     v = np.fromfile(OUT / f"K_{target}.values", dtype=np.float64)
     b = np.fromfile(OUT / f"K_{target}.rhs", dtype=np.float64)
     n = len(cp) - 1
-    U = sp.csc_matrix((v, ri, cp), shape=(n, n))
-    A = (U + sp.triu(U, 1).T).tocsc()
+    # The full symmetric matrix with masque's pattern, explicit zeros kept:
+    # scipy's sum U + triu(U, 1).T drops them, and on the box's structured
+    # tets a fifth of the stiffness entries are exact zeros (axis-aligned
+    # couplings), so CHOLMOD was handed a sparser matrix than faer factors
+    # (at 265k dofs 2.25M of 11.5M entries). COO -> CSC sums duplicates and
+    # keeps zeros; CHOLMOD's analysis reads the pattern.
+    col = np.repeat(np.arange(n), np.diff(cp))
+    off = ri < col
+    rows = np.concatenate([ri, col[off]])
+    cols = np.concatenate([col, ri[off]])
+    vals = np.concatenate([v, v[off]])
+    A = sp.csc_matrix((vals, (rows, cols)), shape=(n, n))
+    assert A.nnz == len(ri) + off.sum(), "explicit zeros were dropped"
     return A, b
 
 
@@ -52,8 +63,8 @@ def cholmod_times(A, b):
     t = time.perf_counter()
     x = f(b)
     t_solve = time.perf_counter() - t
-    nnz_l = f.L().nnz
-    return t_sym, t_num, t_solve, x, nnz_l
+    counts = np.diff(f.L().indptr).astype(np.float64)
+    return t_sym, t_num, t_solve, x, (int(counts.sum()), float((counts ** 2).sum()))
 
 
 def skfem_end_to_end(target):
@@ -87,7 +98,7 @@ def main():
     rows, ratios = [], []
     for r in rows_m:
         A, b = load_matrix(r["target_tets"])
-        c_sym, c_num, c_solve, x, c_nnz = cholmod_times(A, b)
+        c_sym, c_num, c_solve, x, (c_entries, c_flops) = cholmod_times(A, b)
         if r["target_tets"] <= a.skfem_max:
             s_asm, s_solve, s_umax = skfem_end_to_end(r["target_tets"])
             s_total = s_asm + s_solve
@@ -101,21 +112,22 @@ def main():
             r["tets"], r["dofs"], f"{r['assembly_s']:.3f}", f"{r['fenris_assembly_s']:.3f}" if r["fenris_assembly_s"] else "-",
             f"{r['symbolic_s']:.3f}", f"{r['factor_s']:.3f}", f"{r['solve_s']:.3f}", f"{r['first_total_s']:.3f}",
             f"{r['resolve_total_s']:.3f} ({r['resolve_speedup']:.2f}x)", f"{r['resolve_fixed_s']:.4f} ({r['first_total_s'] / r['resolve_fixed_s']:.0f}x)",
-            f"{c_sym:.3f}", f"{c_num:.3f}", f"{fac_ratio:.2f}", f"{r['factor_nnz'] / c_nnz:.2f}", *s_cols,
+            f"{c_sym:.3f}", f"{c_num:.3f}", f"{fac_ratio:.2f}", f"{r['factor_entries'] / c_entries:.3f}", f"{r['factor_flops'] / c_flops:.3f}", *s_cols,
         ])
         ratios.append((r["tets"], e2e, fac_ratio, r["resolve_speedup"]))
     print(f"2 cores; numpy {np.__version__}, scipy {scipy.__version__}; OPENBLAS_CORETYPE={os.environ.get('OPENBLAS_CORETYPE', '-')}")
     table(
         ["tets", "dofs", "asm s", "fenris asm s", "symbolic s", "factor s", "solve s", "first solve s", "re-solve s (speedup)", "same-factor solve s (speedup)",
-         "CHOLMOD sym s", "CHOLMOD factor s", "factor / CHOLMOD", "fill / CHOLMOD", "skfem asm s", "skfem solve s", "end-to-end vs skfem"],
+         "CHOLMOD sym s", "CHOLMOD factor s", "factor / CHOLMOD", "fill / CHOLMOD", "flops / CHOLMOD", "skfem asm s", "skfem solve s", "end-to-end vs skfem"],
         rows,
     )
     print("\nre-solve: new coordinates, pattern and symbolic analysis reused (assembly + numeric factorisation + solve);"
           " same-factor: a new right-hand side with the factor kept (the fixed-metric step of shape matching)")
-    print("targets: end-to-end >= 5x scikit-fem; numeric factorisation <= 1.5x CHOLMOD; re-solve >= 2x faster than first solve")
+    print("fill: entries of L on and below the diagonal; flops: sum of squared column counts (both from the symbolic factor)")
+    print("targets: end-to-end >= 5x scikit-fem; numeric factorisation <= 1.15x CHOLMOD (issue 17); re-solve >= 2x faster than first solve")
     for t, e2e, fr, rs in ratios:
         print(f"  {t:>7} tets: end-to-end {'-' if e2e is None else f'{e2e:.1f}x'} ({'-' if e2e is None else ('met' if e2e >= 5 else 'missed')}), "
-              f"factor {fr:.2f}x CHOLMOD ({'met' if fr <= 1.5 else 'missed'}), re-solve {rs:.2f}x ({'met' if rs >= 2 else 'missed'})")
+              f"factor {fr:.2f}x CHOLMOD ({'met' if fr <= 1.15 else 'missed'}), re-solve {rs:.2f}x ({'met' if rs >= 2 else 'missed'})")
 
 
 if __name__ == "__main__":

@@ -89,6 +89,12 @@ impl Elasticity {
         self.chol.factor_nnz()
     }
 
+    /// The factor's entries on and below the diagonal and its flops
+    /// ([`solver::Cholesky::column_counts`]).
+    pub fn factor_counts(&self) -> solver::ColumnCounts {
+        self.chol.column_counts()
+    }
+
     /// Assemble K + αM at the given coordinates (upper-triangle values).
     pub fn assemble(
         &mut self,

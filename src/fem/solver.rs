@@ -15,7 +15,7 @@ use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::perm::PermRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
-    SymmetricOrdering,
+    SymbolicCholeskyRaw, SymmetricOrdering,
 };
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
@@ -107,6 +107,15 @@ pub fn metis_node_nd(pattern: &DofPattern) -> Result<Vec<usize>> {
 /// result is the same byte for byte (`tests/determinism.rs`).
 pub const FACTOR_TASKS: usize = 4;
 
+/// The size of a factor by its columns ([`Cholesky::column_counts`]).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct ColumnCounts {
+    /// Entries of L on and below the diagonal.
+    pub entries: usize,
+    /// Σ_j c_j² over the columns of L.
+    pub flops: f64,
+}
+
 /// Symbolic + numeric Cholesky factorisation of an SPD matrix with the
 /// pattern of a [`DofPattern`].
 pub struct Cholesky {
@@ -192,6 +201,38 @@ impl Cholesky {
     /// Number of stored entries of the factor L (fill).
     pub fn factor_nnz(&self) -> usize {
         self.symbolic.len_val()
+    }
+
+    /// The factor's column counts, as CHOLMOD and the literature count them:
+    /// entries of L on and below the diagonal (faer's supernodal
+    /// [`factor_nnz`](Self::factor_nnz) also stores the upper half of each
+    /// supernode's dense diagonal block) and the factorisation's flops,
+    /// Σ_j c_j² over the columns (c_j the entries of column j) — the work of
+    /// the outer-product updates that dominate the numeric factorisation.
+    pub fn column_counts(&self) -> ColumnCounts {
+        let mut counts = ColumnCounts {
+            entries: 0,
+            flops: 0.0,
+        };
+        let mut add = |c: usize| {
+            counts.entries += c;
+            counts.flops += (c * c) as f64;
+        };
+        match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => {
+                s.col_ptr().windows(2).for_each(|w| add(w[1] - w[0]));
+            }
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                let (begin, end) = (s.supernode_begin(), s.supernode_end());
+                let below = s.col_ptr_for_row_idx();
+                for k in 0..s.n_supernodes() {
+                    let width = end[k] - begin[k];
+                    let rows = width + (below[k + 1] - below[k]);
+                    (0..width).for_each(|j| add(rows - j));
+                }
+            }
+        }
+        counts
     }
 
     /// Symbolic analysis of any sparse SPD matrix given by the pattern of its
