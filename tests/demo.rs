@@ -105,7 +105,9 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
     // 2.66 → 2.66, exit 0.
     {
         use masque::geometry::{Domain, SignMethod, SignedDistance};
-        use masque::matching::{match_shape, target_grid, GridSpacing, MatchOptions, Reach};
+        use masque::matching::{
+            match_shape_on_demand, target_grid, GridSpacing, MatchOptions, Reach,
+        };
         let s1 = &db.subject[1];
         let surface = |rel: &str| {
             let mut m = masque::io::read_surface(&db.path(rel)).unwrap();
@@ -113,13 +115,15 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
             SignedDistance::new(&m, SignMethod::Pseudonormal).unwrap()
         };
         let dom = Domain::between(surface(&s1.face), surface(&s1.skull)).unwrap();
-        let grid = target_grid(&dom, &mask, GridSpacing::Divisions(150.0), Reach::Local).unwrap();
+        let mut grid =
+            target_grid(&dom, &mask, GridSpacing::Divisions(150.0), Reach::Local).unwrap();
         let skull_out = MatchOptions {
             exclude_patches: vec![masque::mesh::labels::SKULL],
             max_iterations: 20,
             ..Default::default()
         };
-        let e = match_shape(&mask, &grid, &skull_out, &|_| {}).err();
+        let field = |p: &nalgebra::Point3<f64>| dom.distance(p);
+        let e = match_shape_on_demand(&mask, &mut grid, &field, &skull_out, &|_| {}).err();
         assert!(
             e.as_ref()
                 .is_some_and(|e| e.to_string().contains("no step lowered J")),

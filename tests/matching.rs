@@ -1,6 +1,6 @@
 //! Elastic shape matching (seed 001 §3) on shapes whose answer is known.
 use masque::geometry::{Domain, Grid, SignMethod, SignedDistance, TriangleIndex};
-use masque::matching::{match_shape, MatchOptions};
+use masque::matching::{match_shape, match_shape_on_demand, MatchOptions};
 use masque::mesh::{generate, quality, topology, TetMesh, TriMesh};
 use nalgebra::{Point3, Vector3};
 
@@ -278,10 +278,10 @@ fn matching_onto_a_target_in_metres_is_the_match_in_mm_scaled() {
     assert_eq!(m.matched.report.inverted, 0);
 }
 
-/// The local band of `match_on_grid` (exact near the target and in a ball
-/// about each boundary node as wide as its path) gives the dense grid's
-/// matching to the bit; a band too thin for the descent is caught
-/// (`left_band`) instead of silently read.
+/// The local band of `match_on_grid` (exact near the target, and every
+/// cell the descent reads where it matters made exact as it is read) gives
+/// the dense grid's matching to the bit; on a grid taken as given, a band
+/// too thin for the descent is caught (`left_band`) instead of silently read.
 #[test]
 fn the_local_band_matches_as_the_dense_grid_and_a_thin_one_is_caught() {
     use masque::geometry::banded::Band;
@@ -316,6 +316,7 @@ fn the_local_band_matches_as_the_dense_grid_and_a_thin_one_is_caught() {
         a.iterations
     );
     assert!(share < 0.6, "{share}");
+
     // A band of one cell about a sphere of radius 15: the template's
     // boundary starts 5 units inside, where the grid is interpolated (it is
     // exact to ~3.5 units: cells within 4 half-diagonals of the band are
@@ -336,4 +337,46 @@ fn the_local_band_matches_as_the_dense_grid_and_a_thin_one_is_caught() {
         "{}",
         m.report.stop_reason
     );
+    // On demand, a band as thin about a sphere of radius 7 — the template's
+    // boundary starts 3 units outside, where every read matters (d_T is
+    // truncated only inside) — gives the dense grid's matching: every cell
+    // a read needs is made exact first, with the dense grid's bits.
+    let small = Domain::inside(
+        SignedDistance::new(
+            &ellipsoid(Vector3::repeat(7.0), 4),
+            SignMethod::Pseudonormal,
+        )
+        .unwrap(),
+    );
+    let (lo, hi) = template.bounds().unwrap();
+    let field = |p: &Point3<f64>| small.distance(p);
+    let checked = Band {
+        checked: true,
+        ..Band::uniform(0.4)
+    };
+    let mut grid = Grid::sample_banded(field, &lo, &hi, 0.4, 2.0, &checked).unwrap();
+    let od = match_shape_on_demand(&template, &mut grid, &field, &opts, &|_| {}).unwrap();
+    let dense = Grid::sample(field, &lo, &hi, 0.4, 2.0).unwrap();
+    let d = match_shape(&template, &dense, &opts, &|_| {}).unwrap();
+    assert!(!od.report.left_band, "{}", od.report.stop_reason);
+    assert_eq!(od.mesh.vertices, d.mesh.vertices);
+    assert_eq!(od.report.iterations, d.report.iterations);
+    let made = od.report.on_demand.expect("on demand");
+    println!("thin band on demand: {} nodes made exact", made.nodes);
+    assert!(made.nodes > 0, "the boundary starts off the band");
+    // Every boundary node reads where it matters (inner ones only above −c).
+    let on_boundary: Vec<Point3<f64>> = topology::boundary_triangles(&od.mesh)
+        .into_iter()
+        .flatten()
+        .map(|v| od.mesh.vertices[v])
+        .collect();
+    for p in &on_boundary {
+        assert!(grid.exact_at(p));
+        assert_eq!(
+            grid.interpolate(p).0.to_bits(),
+            dense.interpolate(p).0.to_bits()
+        );
+    }
+    // A second request evaluates nothing.
+    assert_eq!(grid.make_exact(&field, &on_boundary), 0);
 }

@@ -217,17 +217,8 @@ impl Domain {
         // through it, nearer; so −d_inner < 0, and |d_inner| ≥ |d_outer|.
         // One closest-point query instead of two (deep inside the inner
         // surface the outer one is far, and its query slow).
-        if let (Some(both), [(outer, true), (inner, false)]) =
-            (&self.nearest, self.parts.as_slice())
-        {
-            let mut c = both.closest_point(p);
-            let n = outer.index.triangles.len();
-            return if c.triangle < n {
-                outer.signed(p, &c)
-            } else {
-                c.triangle -= n;
-                -inner.signed(p, &c)
-            };
+        if self.nearest.is_some() {
+            return self.nearer_side(p);
         }
         // `between`: a point outside the outer surface is outside the inner
         // one it encloses, so −d_inner < 0 ≤ d_outer is never the max — the
@@ -256,6 +247,24 @@ impl Domain {
                 }
             })
             .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// Two nested closed surfaces: the signed distance of the nearer one,
+    /// with the domain's sign (the comments of [`distance`](Self::distance)),
+    /// from one query of their joint index.
+    fn nearer_side(&self, p: &Point3<f64>) -> f64 {
+        let (Some(both), [(outer, true), (inner, false)]) = (&self.nearest, self.parts.as_slice())
+        else {
+            unreachable!("a joint index is built for two nested surfaces only");
+        };
+        let mut c = both.closest_point(p);
+        let n = outer.index.triangles.len();
+        if c.triangle < n {
+            outer.signed(p, &c)
+        } else {
+            c.triangle -= n;
+            -inner.signed(p, &c)
+        }
     }
 
     /// Bounds of all surfaces.
@@ -402,19 +411,63 @@ impl Grid {
         let Some(exact) = &self.exact else {
             return true;
         };
+        self.cell_nodes(p).iter().all(|&i| exact[i])
+    }
+
+    /// The flat indices of the 8 nodes the trilinear interpolation at `p`
+    /// reads (its cell, clamped to the grid as [`interpolate`](Self::interpolate) is).
+    fn cell_nodes(&self, p: &Point3<f64>) -> [usize; 8] {
         let idx = [0, 1, 2].map(|k| {
             let x = ((p[k] - self.origin[k]) / self.spacing).clamp(0.0, (self.dims[k] - 1) as f64);
             (x.floor() as usize).min(self.dims[k].saturating_sub(2))
         });
-        (0..8).all(|c| {
+        std::array::from_fn(|c| {
             let [i, j, k] = [idx[0] + (c & 1), idx[1] + ((c >> 1) & 1), idx[2] + (c >> 2)];
             let [i, j, k] = [
                 i.min(self.dims[0] - 1),
                 j.min(self.dims[1] - 1),
                 k.min(self.dims[2] - 1),
             ];
-            exact[i + self.dims[0] * (j + self.dims[1] * k)]
+            i + self.dims[0] * (j + self.dims[1] * k)
         })
+    }
+
+    /// Make the cells of `points` exact: evaluate `f` (the field the grid
+    /// samples) at those of their nodes that are not yet, in parallel, and
+    /// mark them. A node's value is f at the node whenever it is evaluated,
+    /// so the grid holds the dense grid's bits there whatever the order of
+    /// the calls. Points outside the grid read the clamped boundary cell:
+    /// that is the cell made exact. Returns the number of nodes evaluated
+    /// (0 on a dense grid).
+    pub fn make_exact(
+        &mut self,
+        f: &(dyn Fn(&Point3<f64>) -> f64 + Sync),
+        points: &[Point3<f64>],
+    ) -> usize {
+        let Some(exact) = &self.exact else {
+            return 0;
+        };
+        let mut todo: Vec<usize> = points
+            .par_iter()
+            .flat_map_iter(|p| self.cell_nodes(p))
+            .filter(|&i| !exact[i])
+            .collect();
+        todo.par_sort_unstable();
+        todo.dedup();
+        let [nx, ny, _] = self.dims;
+        let values: Vec<f64> = todo
+            .par_iter()
+            .map(|&i| {
+                let (x, y, z) = (i % nx, (i / nx) % ny, i / (nx * ny));
+                f(&(self.origin + Vector3::new(x as f64, y as f64, z as f64) * self.spacing))
+            })
+            .collect();
+        let exact = self.exact.as_mut().expect("checked above");
+        for (&i, v) in todo.iter().zip(values) {
+            self.values[i] = v;
+            exact[i] = true;
+        }
+        todo.len()
     }
 
     fn at(&self, i: usize, j: usize, k: usize) -> f64 {

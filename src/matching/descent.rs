@@ -3,7 +3,7 @@
 //! J (eq. 3.1) with the move Ω_{k+1} = (I + τu)(Ω_k) (eq. 3.2), the
 //! polishing phase on the boundary error, and the re-spacing of inner nodes.
 
-use super::{measures, MatchIteration, MatchOptions, MatchReport, Matched};
+use super::{measures, MatchIteration, MatchOptions, MatchReport, Matched, OnDemand};
 use crate::error::{Error, Result};
 use crate::fem::{loads, Dirichlet, Elasticity, Material};
 use crate::geometry::Grid;
@@ -26,10 +26,71 @@ pub(super) enum Step {
 /// Why a descent stopped when a node left the grid's exact band.
 const LEFT_BAND: &str = "a node left the exact band of the d_T grid";
 
+/// The grid of d_T the descent reads.
+pub(super) enum Target<'a> {
+    /// As given: reads off its exact nodes end the descent
+    /// ([`Descent::off_band`]).
+    Fixed(&'a Grid),
+    /// A banded grid and the field it samples: every cell a read needs
+    /// exact is made exact first ([`Target::make_exact`]).
+    OnDemand {
+        grid: &'a mut Grid,
+        field: &'a (dyn Fn(&Point3<f64>) -> f64 + Sync),
+        /// Nodes evaluated and seconds spent on them.
+        evaluated: usize,
+        seconds: f64,
+    },
+}
+
+impl Target<'_> {
+    pub(super) fn grid(&self) -> &Grid {
+        match self {
+            Target::Fixed(g) => g,
+            Target::OnDemand { grid, .. } => grid,
+        }
+    }
+
+    /// Make exact the cells read at `x` where the value matters
+    /// ([`reads_matter`]): then no read is off the exact nodes. Off-band
+    /// reads inside the target lie beyond the band, below −c, on a cell
+    /// whose corners the dense grid has below −c too: both read −c.
+    fn make_exact(&mut self, x: &[Point3<f64>], inner: &[bool], c: f64) {
+        let Target::OnDemand {
+            grid,
+            field,
+            evaluated,
+            seconds,
+        } = self
+        else {
+            return;
+        };
+        let need: Vec<Point3<f64>> = x
+            .par_iter()
+            .enumerate()
+            .filter(|&(i, p)| reads_matter(grid, p, inner[i], c))
+            .map(|(_, p)| *p)
+            .collect();
+        if !need.is_empty() {
+            let t = Instant::now();
+            *evaluated += grid.make_exact(*field, &need);
+            *seconds += t.elapsed().as_secs_f64();
+        }
+    }
+}
+
+/// Whether a node at `p` reads d_T off the grid's exact nodes where the
+/// value matters: a boundary node anywhere, an inner one where the
+/// truncated value is above −c (deeper, exact and interpolated values
+/// alike are below −c: a banded grid's far values lie beyond its band,
+/// which is wider than c).
+fn reads_matter(grid: &Grid, p: &Point3<f64>, inner: bool, c: f64) -> bool {
+    !grid.exact_at(p) && (!inner || grid.interpolate(p).0 > -c)
+}
+
 /// The template, the target, what is set up once, and the current Ω_k.
 pub(super) struct Descent<'a> {
     template: &'a TetMesh,
-    target: &'a Grid,
+    target: Target<'a>,
     opts: &'a MatchOptions,
     /// Boundary faces, outward, and those that carry the load (the excluded
     /// patches left out).
@@ -65,9 +126,10 @@ impl<'a> Descent<'a> {
     /// conditions) and evaluate J and the boundary error on Ω0.
     pub(super) fn new(
         template: &'a TetMesh,
-        target: &'a Grid,
+        target: Target<'a>,
         opts: &'a MatchOptions,
     ) -> Result<Self> {
+        let spacing = target.grid().spacing;
         let q0 = quality::tet_quality(template);
         if q0.inverted > 0 {
             return Err(Error::mesh(
@@ -125,7 +187,7 @@ impl<'a> Descent<'a> {
             lame,
             alpha: young / (opts.smoothing * diag).powi(2),
             diag,
-            c: (opts.truncation * target.spacing).max(1.5 * edge),
+            c: (opts.truncation * spacing).max(1.5 * edge),
             fem,
             free: Dirichlet::new(n),
             x: template.vertices.clone(),
@@ -142,6 +204,7 @@ impl<'a> Descent<'a> {
             all_faces,
             loaded,
         };
+        s.target.make_exact(&s.x, &s.inner, s.c);
         s.d = s.truncated(&s.x);
         s.j = measures(&s.x, &template.tets, &s.all_faces, &s.d).0;
         s.initial_error = s.boundary_error(&s.x).0;
@@ -150,31 +213,35 @@ impl<'a> Descent<'a> {
         Ok(s)
     }
 
-    /// Whether a node at `x` reads d_T where the grid is not exact and the
-    /// value matters: a boundary node anywhere, an interior one where the
-    /// truncated value is above −c (deeper, exact and interpolated values
-    /// alike are below −c: a banded grid's far values lie beyond its band,
-    /// which is wider than c).
+    /// Whether a node at `x` reads d_T off the grid's exact nodes where the
+    /// value matters ([`reads_matter`]). Never on demand: every such read
+    /// was made exact first ([`Target::make_exact`]).
     fn off_band(&self, x: &[Point3<f64>]) -> bool {
-        if self.target.exact.is_none() {
+        let grid = match &self.target {
+            Target::OnDemand { .. } => return false,
+            Target::Fixed(grid) => grid,
+        };
+        if grid.exact.is_none() {
             return false;
         }
-        x.par_iter().enumerate().any(|(i, p)| {
-            !self.target.exact_at(p) && (!self.inner[i] || self.target.interpolate(p).0 > -self.c)
-        })
+        x.par_iter()
+            .enumerate()
+            .any(|(i, p)| reads_matter(grid, p, self.inner[i], self.c))
     }
 
     /// max(d_T, −c) at the nodes.
     fn truncated(&self, x: &[Point3<f64>]) -> Vec<f64> {
+        let grid = self.target.grid();
         x.par_iter()
-            .map(|p| self.target.interpolate(p).0.max(-self.c))
+            .map(|p| grid.interpolate(p).0.max(-self.c))
             .collect()
     }
 
     /// The boundary error and max |d_T| over the loaded faces, with the
     /// untruncated d_T (what is reported), and d_T at every node.
     fn boundary_error(&self, x: &[Point3<f64>]) -> (f64, f64, Vec<f64>) {
-        let raw: Vec<f64> = x.par_iter().map(|p| self.target.interpolate(p).0).collect();
+        let grid = self.target.grid();
+        let raw: Vec<f64> = x.par_iter().map(|p| grid.interpolate(p).0).collect();
         let (_, e, m) = measures(x, &[], &self.loaded, &raw);
         (e, m, raw)
     }
@@ -280,6 +347,9 @@ impl<'a> Descent<'a> {
             let valid = tets
                 .par_iter()
                 .all(|t| quality::tet_scaled_jacobian(&t.map(|v| y[v])) > 1e-3);
+            if valid {
+                self.target.make_exact(&y, &self.inner, self.c);
+            }
             if valid && self.off_band(&y) {
                 self.left_band = true;
                 return (None, rejected);
@@ -317,6 +387,8 @@ impl<'a> Descent<'a> {
             let mut m = TetMesh::new(y, tets.clone());
             smooth::improve_quality(&mut m, &self.inner, self.opts.smooth_below, 5);
             self.x = m.vertices;
+            self.target.make_exact(&self.x, &self.inner, self.c);
+            self.left_band |= self.off_band(&self.x);
             self.d = self.truncated(&self.x);
         } else {
             self.x = y;
@@ -353,6 +425,15 @@ impl<'a> Descent<'a> {
                 inverted: q.inverted,
                 factorisations: self.factorisations,
                 left_band: self.left_band,
+                on_demand: match self.target {
+                    Target::Fixed(_) => None,
+                    Target::OnDemand {
+                        evaluated, seconds, ..
+                    } => Some(OnDemand {
+                        nodes: evaluated,
+                        seconds,
+                    }),
+                },
                 seconds: t0.elapsed().as_secs_f64(),
                 history,
             },

@@ -21,7 +21,7 @@ mod descent;
 mod onto;
 mod target;
 
-use descent::{Descent, Step};
+use descent::{Descent, Step, Target};
 
 pub use onto::{concatenate, match_onto, OntoOptions, SurfaceMatch};
 pub use target::{match_on_grid, target_grid, GridMatch, GridSpacing, Reach};
@@ -108,8 +108,18 @@ pub struct MatchReport {
     /// The descent read d_T off a banded grid's exact nodes where it
     /// mattered and stopped there ([`match_on_grid`] then widens the band).
     pub left_band: bool,
+    /// The grid's nodes made exact during the descent, where a read needed
+    /// them ([`match_shape_on_demand`]); None on a grid taken as given.
+    pub on_demand: Option<OnDemand>,
     pub seconds: f64,
     pub history: Vec<MatchIteration>,
+}
+
+/// Nodes of a banded grid evaluated during a descent, and the seconds it took.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct OnDemand {
+    pub nodes: usize,
+    pub seconds: f64,
 }
 
 impl MatchReport {
@@ -195,14 +205,48 @@ pub(crate) fn measures(
 
 /// Deform `template` onto the target whose signed distance is `target`:
 /// the descent of seed 001 §3 (see the module doc), one [`Descent`] step
-/// per iteration.
+/// per iteration. A banded grid is read where it is exact; a read off its
+/// exact nodes ends the descent (`MatchReport::left_band`).
 pub fn match_shape(
     template: &TetMesh,
     target: &Grid,
     opts: &MatchOptions,
     progress: &dyn Fn(&MatchIteration),
 ) -> Result<Matched> {
+    descend(template, Target::Fixed(target), opts, progress)
+}
+
+/// [`match_shape`] on a banded grid of `field` (`Grid::sample_banded`)
+/// whose cells are made exact where the descent reads them, just before it
+/// does (`Grid::make_exact`): every read that matters is the dense grid's,
+/// so the matching is the dense grid's, and the band need only certify the
+/// reads that do not matter (inside the target, below the truncation −c).
+/// `grid` keeps the nodes evaluated.
+pub fn match_shape_on_demand(
+    template: &TetMesh,
+    grid: &mut Grid,
+    field: &(dyn Fn(&Point3<f64>) -> f64 + Sync),
+    opts: &MatchOptions,
+    progress: &dyn Fn(&MatchIteration),
+) -> Result<Matched> {
+    let target = Target::OnDemand {
+        grid,
+        field,
+        evaluated: 0,
+        seconds: 0.0,
+    };
+    descend(template, target, opts, progress)
+}
+
+/// The descent's loop and the refusal of a template that never moved.
+fn descend(
+    template: &TetMesh,
+    target: Target,
+    opts: &MatchOptions,
+    progress: &dyn Fn(&MatchIteration),
+) -> Result<Matched> {
     let t0 = Instant::now();
+    let spacing = target.grid().spacing;
     let mut descent = Descent::new(template, target, opts)?;
     let mut history = Vec::new();
     let mut stop_reason = String::from("max iterations");
@@ -210,7 +254,7 @@ pub fn match_shape(
         match descent.iterate(history.len())? {
             Step::Taken(rec) => {
                 progress(&rec);
-                let close = rec.error < opts.stop_error * target.spacing;
+                let close = rec.error < opts.stop_error * spacing;
                 history.push(rec);
                 if close {
                     stop_reason = format!(
@@ -233,7 +277,7 @@ pub fn match_shape(
     // out of the load: the face's pull alone lowers no J). (One that left a
     // banded grid's exact nodes says so in its report instead.)
     let r = &matched.report;
-    if r.iterations == 0 && r.initial_error > target.spacing && !r.left_band {
+    if r.iterations == 0 && r.initial_error > spacing && !r.left_band {
         return Err(Error::input(format!(
             "no step lowered J from the start ({}); the template's boundary error stays {:.4}: \
              the load does not move it towards the target — are the faces that must reach the target \

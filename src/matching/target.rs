@@ -2,7 +2,7 @@
 //! d_T of the target domain sampled on a box grid (trilinear), over the
 //! template and the target with a margin.
 
-use super::{match_shape, MatchIteration, MatchOptions, Matched};
+use super::{match_shape_on_demand, MatchIteration, MatchOptions, Matched};
 use crate::error::{Error, Result};
 use crate::geometry::banded::Band;
 use crate::geometry::{Domain, Grid};
@@ -32,8 +32,8 @@ impl Default for GridSpacing {
 pub enum Reach {
     #[default]
     /// Within the descent's truncation depth of the target's surfaces, and
-    /// in a ball about each boundary node of the template as wide as its
-    /// path can reach (1.5 |d_T| + 6 cells): what the descent reads.
+    /// every cell the descent reads where the value matters, made exact
+    /// when it is read.
     Local,
     /// Within 1.5 × the largest |d_T| on the template's boundary + 6 cells
     /// of the target's surfaces, everywhere.
@@ -87,15 +87,18 @@ pub struct GridMatch {
     pub grid: Grid,
     /// The reach of the grid the matching ran on.
     pub reach: Reach,
-    /// Seconds spent sampling grids (every reach tried).
+    /// Seconds spent sampling grids (every reach tried); the nodes made
+    /// exact during the descent are the descent's (`MatchReport::on_demand`).
     pub grid_seconds: f64,
 }
 
 /// Match `template` onto `target` on a grid of d_T exact wherever the
-/// descent reads it: the band `start` (`Local`: the default) first; if a node read d_T off its
-/// exact nodes where it mattered (`MatchReport::left_band`), the matching
-/// is run again on the global band, then on the dense grid. The result is
-/// the dense grid's wherever the local band holds (the same bits).
+/// descent reads it: the band `start` (`Local`: the default), its cells
+/// made exact as the descent reads them ([`match_shape_on_demand`]), so
+/// the result is the dense grid's (the same bits). Should a node still
+/// read d_T off the exact nodes where it matters (`MatchReport::left_band`:
+/// not expected, every such read is made exact first), the matching is run
+/// again on the global band, then on the dense grid.
 pub fn match_on_grid(
     template: &TetMesh,
     target: &Domain,
@@ -108,9 +111,10 @@ pub fn match_on_grid(
     let reaches = [Reach::Local, Reach::Global, Reach::Dense];
     for reach in reaches.into_iter().skip_while(|&r| r != start) {
         let t = Instant::now();
-        let grid = target_grid(target, template, spacing, reach)?;
+        let mut grid = target_grid(target, template, spacing, reach)?;
         grid_seconds += t.elapsed().as_secs_f64();
-        let mut matched = match_shape(template, &grid, opts, progress)?;
+        let field = |p: &nalgebra::Point3<f64>| target.distance(p);
+        let mut matched = match_shape_on_demand(template, &mut grid, &field, opts, progress)?;
         if !matched.report.left_band || reach == Reach::Dense {
             // The exact d_T at the matched nodes, not the grid's interpolant
             // (far inside, a banded grid's is only "beyond the band").
@@ -131,16 +135,16 @@ pub fn match_on_grid(
 /// mean boundary edge) (`Descent::new`, default `truncation`) plus a cell's
 /// diagonal of the zero set — so that a node deeper inside reads −c from
 /// either grid —; outside it, within a cell's diagonal (a cell holding a
-/// node farther out lies wholly outside, above −c: reading it is checked);
-/// and in a ball of radius 1.5 |d_T(x_i)| + 6h about each boundary node
-/// x_i: the descent moves a boundary node towards the zero set, so its path
-/// stays in its ball (a line-search trial steps ≤ 0.02 of the diagonal past
-/// an accepted position: a few cells) or near the zero set. That is
-/// observed, not proven: the descent checks every position it reads
-/// (`MatchReport::left_band`) and [`match_on_grid`] widens the band when
-/// one is off it — which is also why the far values need not approximate
-/// d (`Band::checked`). `Global`: the width 1.5 × the largest |d_T(x_i)| +
-/// 6h (and at least the local width, and 8h) on both sides, no balls.
+/// node farther out lies wholly outside, above −c: reading it is made
+/// exact). Every other cell the descent reads where the value matters — a
+/// boundary node's anywhere, an inner node's above −c — is made exact as
+/// it is read ([`match_shape_on_demand`]), so the far values need not
+/// approximate d, only lie beyond the band (`Band::checked`). (Until
+/// 2026-12-18 the band also held a ball of radius 1.5 |d_T(x_i)| + 6h about
+/// each boundary node x_i, the reach of its path: observed, not
+/// guaranteed, and two thirds of the exact nodes of a mask's grid.)
+/// `Global`: the width 1.5 × the largest |d_T(x_i)| + 6h (and at least the
+/// local width, and 8h) on both sides.
 fn band(target: &Domain, template: &TetMesh, h: f64, reach: Reach) -> Band {
     if reach == Reach::Dense {
         return Band::uniform(f64::INFINITY);
@@ -151,7 +155,6 @@ fn band(target: &Domain, template: &TetMesh, h: f64, reach: Reach) -> Band {
         .iter()
         .map(|&v| template.vertices[v])
         .collect();
-    let d = target.distances(&points);
     let faces = &boundary.surface.triangles;
     let edge = faces
         .iter()
@@ -165,14 +168,11 @@ fn band(target: &Domain, template: &TetMesh, h: f64, reach: Reach) -> Band {
         Reach::Local => Band {
             inside: width,
             outside: cell,
-            balls: points
-                .iter()
-                .zip(&d)
-                .map(|(p, d)| (*p, 1.5 * d.abs() + 6.0 * h))
-                .collect(),
+            balls: Vec::new(),
             checked: true,
         },
         _ => {
+            let d = target.distances(&points);
             let far = d.iter().map(|d| d.abs()).fold(0.0, f64::max);
             Band {
                 checked: true,
