@@ -4,12 +4,15 @@
 //! the fixed and the updated metric; then phantom masks of about 7k, 28k
 //! and 113k tets (subject S00 onto S01, seed 1, icosphere levels 3–5 with
 //! two prism layers; ears and neck rim excluded, as in the demo) with the
-//! fixed metric (the default).
+//! fixed metric (the default), each on the dense grid of d_T and on the
+//! local band with its cells made exact as the descent reads them (what
+//! `masque match` runs: `match_on_grid`), whose matching must be the same
+//! to the bit.
 //!
 //! `cargo bench --bench matching -- [--levels 4,5,6] [--mask-levels 3,4,5] [--json]`
 
 use masque::geometry::{Domain, Grid, SignMethod, SignedDistance};
-use masque::matching::{match_shape, MatchOptions};
+use masque::matching::{match_on_grid, match_shape, target_grid, GridSpacing, MatchOptions, Reach};
 use masque::mesh::generate;
 use masque::mesh::labels;
 use masque::phantom::{self, GenOptions};
@@ -29,6 +32,12 @@ struct Row {
     grid_seconds: f64,
     final_error_mm: f64,
     inverted: usize,
+    /// Masks: the local band's grid seconds (its nodes made exact during
+    /// the descent included) and nodes made exact on demand, and whether
+    /// its matched mesh is the dense grid's to the bit.
+    local_grid_seconds: Option<f64>,
+    on_demand_nodes: Option<usize>,
+    same_as_dense: Option<bool>,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -88,28 +97,39 @@ fn main() -> anyhow::Result<()> {
         let opts = GenOptions { level, layers: 2 };
         let a = phantom::generate_subject(&params[0], opts, 1);
         let b = phantom::generate_subject(&params[1], opts, 2);
-        let t = Instant::now();
         let dom = Domain::between(
             SignedDistance::new(&b.face, SignMethod::Pseudonormal)?,
             SignedDistance::new(&b.skull, SignMethod::Pseudonormal)?,
         )?;
-        let (lo, hi) = dom.bounds();
-        let diag = (hi - lo).norm();
-        let grid = Grid::sample(|p| dom.distance(p), &lo, &hi, diag / 250.0, 0.1 * diag)?;
+        let spacing = GridSpacing::Divisions(250.0);
+        let t = Instant::now();
+        let truncation = MatchOptions::default().truncation;
+        let grid = target_grid(&dom, &a.mask, spacing, Reach::Dense, truncation)?;
         let grid_seconds = t.elapsed().as_secs_f64();
         let opts = MatchOptions {
             exclude_patches: vec![labels::EARS, labels::RIM],
             ..Default::default()
         };
         let m = match_shape(&a.mask, &grid, &opts, &|_| {})?;
-        rows.push(row(
+        let mut r = row(
             "mask",
             level,
             a.mask.tets.len(),
             "fixed",
             &m.report,
             grid_seconds,
-        ));
+        );
+        let local = match_on_grid(&a.mask, &dom, spacing, Reach::Local, &opts, &|_| {})?;
+        let made = local.matched.report.on_demand;
+        r.local_grid_seconds = Some(local.grid_seconds + made.map_or(0.0, |o| o.seconds));
+        r.on_demand_nodes = made.map(|o| o.nodes);
+        let bits = |v: &[Point3<f64>]| -> Vec<u64> {
+            v.iter()
+                .flat_map(|p| p.coords.iter().map(|x| x.to_bits()))
+                .collect()
+        };
+        r.same_as_dense = Some(bits(&local.matched.mesh.vertices) == bits(&m.mesh.vertices));
+        rows.push(r);
         if !json {
             print_row(rows.last().unwrap());
         }
@@ -140,6 +160,9 @@ fn row(
         grid_seconds,
         final_error_mm: r.final_error,
         inverted: r.inverted,
+        local_grid_seconds: None,
+        on_demand_nodes: None,
+        same_as_dense: None,
     }
 }
 
@@ -149,4 +172,13 @@ fn print_row(x: &Row) {
         x.template, x.level, x.tets, x.metric, x.iterations, x.factorisations, x.seconds,
         x.seconds_per_iteration, x.final_error_mm, x.inverted, x.grid_seconds
     );
+    if let (Some(s), Some(n), Some(same)) =
+        (x.local_grid_seconds, x.on_demand_nodes, x.same_as_dense)
+    {
+        println!(
+            "     local band: grid {s:.2} s ({:.1}x faster), {n} nodes made exact on demand, matched mesh {}",
+            x.grid_seconds / s,
+            if same { "the dense grid's to the bit" } else { "DIFFERS from the dense grid's" }
+        );
+    }
 }

@@ -115,8 +115,14 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
             SignedDistance::new(&m, SignMethod::Pseudonormal).unwrap()
         };
         let dom = Domain::between(surface(&s1.face), surface(&s1.skull)).unwrap();
-        let mut grid =
-            target_grid(&dom, &mask, GridSpacing::Divisions(150.0), Reach::Local).unwrap();
+        let mut grid = target_grid(
+            &dom,
+            &mask,
+            GridSpacing::Divisions(150.0),
+            Reach::Local,
+            MatchOptions::default().truncation,
+        )
+        .unwrap();
         let skull_out = MatchOptions {
             exclude_patches: vec![masque::mesh::labels::SKULL],
             max_iterations: 20,

@@ -300,7 +300,7 @@ fn the_local_band_matches_as_the_dense_grid_and_a_thin_one_is_caught() {
         "{}",
         local.matched.report.stop_reason
     );
-    let dense_grid = target_grid(&dom, &template, spacing, Reach::Dense).unwrap();
+    let dense_grid = target_grid(&dom, &template, spacing, Reach::Dense, opts.truncation).unwrap();
     let dense = match_shape(&template, &dense_grid, &opts, &|_| {}).unwrap();
     let (a, b) = (&local.matched.report, &dense.report);
     assert_eq!(

@@ -51,9 +51,9 @@ pub struct Args {
     pub refactor_every: usize,
     #[arg(long, value_enum, default_value = "auto")]
     pub sign: Sign,
-    /// Where the d_T grid is exact at first: `local` (near the target's surfaces and about each
-    /// template boundary node as far as it can move; widened if the descent leaves it), `global`
-    /// (one band wide enough for the farthest node), `dense` (every node: a check).
+    /// Where the d_T grid is exact before the descent: `local` (near the target's surfaces; every
+    /// other cell the descent reads where it matters is made exact as it reads it), `global` (one
+    /// band wide enough for the farthest node, likewise), `dense` (every node: a check).
     #[arg(long = "grid-reach", value_enum, default_value = "local")]
     pub grid_reach: GridReach,
     /// Similarity pre-alignment (ICP with scale) of the template's boundary onto the target surface.
@@ -86,10 +86,10 @@ struct Report<'a> {
     /// Exact distances between the matched boundary and the target surface(s).
     boundary_to_target: masque::geometry::SurfaceDistances,
     grid_spacing: f64,
-    /// Seconds to sample d_T on the grid (the descent's are `seconds`).
+    /// Seconds to sample d_T on the grid (the descent's are `seconds`, the
+    /// nodes it made exact, `on_demand`, included).
     grid_seconds: f64,
-    /// How far the grid the matching ended on was exact (`local` unless the
-    /// descent left that band and the matching was run again).
+    /// How far the grid was exact before the descent (`--grid-reach`).
     grid_reach: Reach,
     convergence_plot: String,
 }
@@ -177,7 +177,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let r = &m.report;
     println!(
-        "matched {} in {} iterations ({}), {:.1} s (+ {:.1} s for the grid {}×{}×{} at spacing {:.4}, exact {:?})",
+        "matched {} in {} iterations ({}), {:.1} s (+ {:.1} s for the grid {}×{}×{} at spacing {:.4}, exact {:?}{})",
         a.template.display(),
         r.iterations,
         r.stop_reason,
@@ -187,7 +187,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         sm.grid_dims[1],
         sm.grid_dims[2],
         spacing,
-        sm.grid_reach
+        sm.grid_reach,
+        r.on_demand
+            .filter(|o| o.nodes > 0)
+            .map_or(String::new(), |o| format!(
+                " and {} nodes made exact as the descent read them",
+                o.nodes
+            ))
     );
     println!(
         "  boundary error (L2 of d_T over the boundary / area) {:.4} → {:.4}; max |d_T| {:.4}; min scaled Jacobian {:.3}, inverted {}; {} factorisations",

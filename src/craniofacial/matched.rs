@@ -25,9 +25,9 @@ pub struct MatchInfo {
     pub min_scaled_jacobian: f64,
     /// The descent and the distance grid.
     pub seconds: f64,
-    /// How far the d_T grid the matching ended on was exact (`Local` unless
-    /// the descent left that band: `matching::match_on_grid`). None in a
-    /// unit written before it was kept.
+    /// How far the d_T grid was exact before the descent
+    /// (`matching::match_on_grid`: its cells are made exact as the descent
+    /// reads them). None in a unit written before it was kept.
     #[serde(default)]
     pub grid: Option<Reach>,
 }

@@ -7,11 +7,12 @@
 //! only the other cells are split.
 //!
 //! The band is a width on each side of the zero set and, optionally, balls
-//! (a template's boundary nodes with the reach of their paths): every cell
-//! that meets a ball is refined to the end. A reader that takes d only
-//! where it is exact and, elsewhere, at most whether it lies beyond the band
-//! (a descent on max(d, −c) that checks its reads, `Band::checked`) needs no
-//! accurate far values: its far cells are only beyond the band, not 4r.
+//! (centres with radii): every cell that meets a ball is refined to the
+//! end. A reader that takes d only where it is exact and, elsewhere, at
+//! most whether it lies beyond the band (a descent on max(d, −c) that makes
+//! the cells it reads exact first, `Grid::make_exact`, or checks its reads;
+//! `Band::checked`) needs no accurate far values: its far cells are only
+//! beyond the band, not 4r.
 //!
 //! Guarantee: every node with −`band.inside` ≤ d ≤ `band.outside` or inside
 //! a ball holds d exactly (the same bits as the dense [`Grid::sample`]), and
@@ -43,9 +44,10 @@ pub struct Band {
     pub inside: f64,
     pub outside: f64,
     pub balls: Vec<(Point3<f64>, f64)>,
-    /// The grid is read only where it is exact, or where it is beyond the
-    /// band, and every read is checked (`Grid::exact_at`): far values need
-    /// only lie beyond the band, not approximate d (module docs).
+    /// The grid is read only where it is exact (or made exact first,
+    /// `Grid::make_exact`), or where it is beyond the band, and every read
+    /// is checked (`Grid::exact_at`): far values need only lie beyond the
+    /// band, not approximate d (module docs).
     pub checked: bool,
 }
 

@@ -106,7 +106,8 @@ pub struct MatchReport {
     pub inverted: usize,
     pub factorisations: usize,
     /// The descent read d_T off a banded grid's exact nodes where it
-    /// mattered and stopped there ([`match_on_grid`] then widens the band).
+    /// mattered and stopped there: on a grid taken as given
+    /// ([`match_shape`]); on demand every such read is made exact first.
     pub left_band: bool,
     /// The grid's nodes made exact during the descent, where a read needed
     /// them ([`match_shape_on_demand`]); None on a grid taken as given.
@@ -152,7 +153,9 @@ pub struct Matched {
     /// Ω0 → Ω_k, per node.
     pub displacement: Vec<Vector3<f64>>,
     /// d_T at each node of the matched mesh: the grid's interpolant from
-    /// [`match_shape`], the exact value from [`match_on_grid`].
+    /// [`match_shape`] and [`match_shape_on_demand`] (on a banded grid, deep
+    /// inside the target only a value beyond the band), the exact value
+    /// from [`match_on_grid`].
     pub distance: Vec<f64>,
     pub report: MatchReport,
 }

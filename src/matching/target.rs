@@ -31,9 +31,11 @@ impl Default for GridSpacing {
 #[serde(rename_all = "lowercase")]
 pub enum Reach {
     #[default]
-    /// Within the descent's truncation depth of the target's surfaces, and
-    /// every cell the descent reads where the value matters, made exact
-    /// when it is read.
+    /// Within the descent's truncation depth of the target's surfaces; the
+    /// other cells the descent reads where the value matters are made exact
+    /// as it reads them ([`match_on_grid`]). Read as given
+    /// ([`super::match_shape`]) the template's boundary starts off it and the
+    /// descent stops there (`MatchReport::left_band`).
     Local,
     /// Within 1.5 × the largest |d_T| on the template's boundary + 6 cells
     /// of the target's surfaces, everywhere.
@@ -47,12 +49,15 @@ pub enum Reach {
 /// that overshoots still reads d_T), exact as far as `reach` says. The
 /// template and the target must overlap — matching deforms locally: a
 /// template whose centre is farther than a quarter of the target's
-/// diagonal from the target's is refused (align it first).
+/// diagonal from the target's is refused (align it first). `truncation`
+/// is the descent's (`MatchOptions::truncation`): the band reaches past
+/// the depth −c at which it truncates d_T inside the target.
 pub fn target_grid(
     target: &Domain,
     template: &TetMesh,
     spacing: GridSpacing,
     reach: Reach,
+    truncation: f64,
 ) -> Result<Grid> {
     let (lo, hi) = target.bounds();
     let (tlo, thi) = template
@@ -77,7 +82,7 @@ pub fn target_grid(
         &hi.sup(&thi),
         h,
         0.1 * diag,
-        &band(target, template, h, reach),
+        &band(target, template, h, reach, truncation),
     )
 }
 
@@ -111,7 +116,7 @@ pub fn match_on_grid(
     let reaches = [Reach::Local, Reach::Global, Reach::Dense];
     for reach in reaches.into_iter().skip_while(|&r| r != start) {
         let t = Instant::now();
-        let mut grid = target_grid(target, template, spacing, reach)?;
+        let mut grid = target_grid(target, template, spacing, reach, opts.truncation)?;
         grid_seconds += t.elapsed().as_secs_f64();
         let field = |p: &nalgebra::Point3<f64>| target.distance(p);
         let mut matched = match_shape_on_demand(template, &mut grid, &field, opts, progress)?;
@@ -145,7 +150,7 @@ pub fn match_on_grid(
 /// guaranteed, and two thirds of the exact nodes of a mask's grid.)
 /// `Global`: the width 1.5 × the largest |d_T(x_i)| + 6h (and at least the
 /// local width, and 8h) on both sides.
-fn band(target: &Domain, template: &TetMesh, h: f64, reach: Reach) -> Band {
+fn band(target: &Domain, template: &TetMesh, h: f64, reach: Reach, truncation: f64) -> Band {
     if reach == Reach::Dense {
         return Band::uniform(f64::INFINITY);
     }
@@ -161,7 +166,7 @@ fn band(target: &Domain, template: &TetMesh, h: f64, reach: Reach) -> Band {
         .map(|f| (points[f[0]] - points[f[1]]).norm())
         .sum::<f64>()
         / faces.len().max(1) as f64;
-    let c = (MatchOptions::default().truncation * h).max(1.5 * edge);
+    let c = (truncation * h).max(1.5 * edge);
     let cell = 3f64.sqrt() * h * 1.01;
     let width = c + cell;
     match reach {
