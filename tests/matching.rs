@@ -380,3 +380,50 @@ fn the_local_band_matches_as_the_dense_grid_and_a_thin_one_is_caught() {
     // A second request evaluates nothing.
     assert_eq!(grid.make_exact(&field, &on_boundary), 0);
 }
+
+/// On a d_T that is not convex — a shell, inside one surface and outside
+/// another, where −d_inner is concave and a coarse trilinear value lies
+/// below the fine one — the local band with its cells made exact on demand
+/// gives the dense grid's matching to the bit, with the default truncation
+/// and with a deeper one (the band is sized with the descent's c; here one
+/// sized with the default c passes too, its inner reads above −c being
+/// made exact on demand). Fails when `make_exact` writes nothing.
+#[test]
+fn on_demand_matches_the_dense_grid_on_a_shell() {
+    use masque::matching::{match_on_grid, target_grid, GridSpacing, Reach};
+    // Inner nodes as deep as 5 units, deeper than either truncation's c;
+    // the outer boundary starts up to 3.5 units off the target, beyond the
+    // one-cell band outside.
+    let template = generate::spherical_shell(Point3::origin(), 3.0, 14.0, 3, 4);
+    let closed = |m: &TriMesh| SignedDistance::new(m, SignMethod::Pseudonormal).unwrap();
+    let dom = Domain::between(
+        closed(&ellipsoid(Vector3::new(17.5, 12.0, 16.5), 4)),
+        closed(&ellipsoid(Vector3::new(2.5, 2.2, 2.4), 4)),
+    )
+    .unwrap();
+    let spacing = GridSpacing::Absolute(0.4);
+    for truncation in [MatchOptions::default().truncation, 12.0] {
+        let opts = MatchOptions {
+            truncation,
+            max_iterations: 30,
+            ..Default::default()
+        };
+        let local = match_on_grid(&template, &dom, spacing, Reach::Local, &opts, &|_| {}).unwrap();
+        let dense_grid = target_grid(&dom, &template, spacing, Reach::Dense, truncation).unwrap();
+        let dense = match_shape(&template, &dense_grid, &opts, &|_| {}).unwrap();
+        let (a, b) = (&local.matched.report, &dense.report);
+        println!(
+            "truncation {truncation}: {} iterations, error {:.4} -> {:.5}, {} nodes on demand",
+            b.iterations,
+            b.initial_error,
+            b.final_error,
+            a.on_demand.map_or(0, |o| o.nodes)
+        );
+        assert_eq!(a.iterations, b.iterations, "truncation {truncation}");
+        assert_eq!(
+            local.matched.mesh.vertices, dense.mesh.vertices,
+            "truncation {truncation}"
+        );
+        assert!(b.final_error < 0.05 * b.initial_error, "{}", b.stop_reason);
+    }
+}
