@@ -1444,9 +1444,8 @@ fn eface_makes_a_patient_mesh_and_refuses_bad_inputs() {
         3
     );
     // The table over a database file, or in a mesh format: refused, the file kept.
-    let before = std::fs::read(&lp).unwrap();
-    for (out, says) in [(s(&lp), "database's file"), ("t.vtu", "must end in")] {
-        let (c, _, e) = run(&[
+    let coarse_to = |out: &str| {
+        run(&[
             "eface-resolution",
             "--database",
             s(&db),
@@ -1454,20 +1453,16 @@ fn eface_makes_a_patient_mesh_and_refuses_bad_inputs() {
             "20",
             "--out",
             out,
-        ]);
+        ])
+    };
+    let before = std::fs::read(&lp).unwrap();
+    for (out, says) in [(s(&lp), "database's file"), ("t.vtu", "must end in")] {
+        let (c, _, e) = coarse_to(out);
         assert!(c == 2 && e.contains(says), "{out}: {c} {e}");
     }
     assert_eq!(std::fs::read(&lp).unwrap(), before);
     let table_csv = d.join("res.csv");
-    let (c, _, e) = run(&[
-        "eface-resolution",
-        "--database",
-        s(&db),
-        "--resolutions",
-        "20",
-        "--out",
-        s(&table_csv),
-    ]);
+    let (c, _, e) = coarse_to(s(&table_csv));
     assert_eq!(c, 0, "{e}");
     let t = std::fs::read_to_string(&table_csv).unwrap();
     assert!(

@@ -349,12 +349,10 @@ impl<'a> Descent<'a> {
                 .all(|t| quality::tet_scaled_jacobian(&t.map(|v| y[v])) > 1e-3);
             if valid {
                 self.target.make_exact(&y, &self.inner, self.c);
-            }
-            if valid && self.off_band(&y) {
-                self.left_band = true;
-                return (None, rejected);
-            }
-            if valid {
+                if self.off_band(&y) {
+                    self.left_band = true;
+                    return (None, rejected);
+                }
                 let dy = self.truncated(&y);
                 let better = if self.polishing {
                     self.boundary_error(&y).0 < self.error
