@@ -254,6 +254,10 @@ pub struct LooArgs {
     pub subjects: Option<String>,
     #[arg(long)]
     pub reference: Option<String>,
+    /// fem (seed 001's transport, the default), or seed 002's dowel methods, comma-separated:
+    /// mls-rigid, mls-affine, rbf (each fold's depth table from the other subjects; no cache).
+    #[arg(long, default_value = "fem")]
+    pub method: String,
     #[arg(long)]
     pub force: bool,
     #[arg(long)]
@@ -263,6 +267,9 @@ pub struct LooArgs {
 pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
     masque::io::check_study_folder(&a.out, "loo", a.force, &[&a.db])?;
     let members = Members::read(&a.db)?;
+    if a.method != "fem" {
+        return dowel_loo_cmd(a, &members);
+    }
     let opts = LooOptions {
         reference: a.reference.clone(),
         subjects: list(&a.subjects),
@@ -279,5 +286,43 @@ pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
         return super::print_json(&report);
     }
     print!("{}", report.markdown());
+    Ok(())
+}
+
+/// `masque loo --method mls-rigid,…`: the dowel reconstruction's
+/// leave-one-out (`loo.md`, `loo.json` in `--out`).
+fn dowel_loo_cmd(a: LooArgs, members: &Members) -> anyhow::Result<()> {
+    use masque::morph::dowel::{dowel_loo, DowelOptions, Method};
+    let methods = a
+        .method
+        .split(',')
+        .map(|m| Method::parse(m.trim()))
+        .collect::<masque::Result<Vec<_>>>()?;
+    if a.subjects.is_some() || a.cache.is_some() {
+        return Err(masque::Error::input(
+            "--subjects and --cache are for --method fem: the dowel methods run every fold (seconds, nothing cached)",
+        )
+        .into());
+    }
+    let reference = a
+        .reference
+        .clone()
+        .unwrap_or_else(|| members.list[0].id.clone());
+    let folder = masque::io::own_study_folder(&a.out, "loo", a.force, &[], &[&a.db])?;
+    super::say_replaced(&a.out, folder.replaced());
+    let r = dowel_loo(
+        members,
+        &reference,
+        &methods,
+        &DowelOptions::default(),
+        &say,
+    )?;
+    masque::io::write_text(&a.out.join("loo.md"), &r.markdown())?;
+    masque::io::write_text(&a.out.join("loo.json"), &serde_json::to_string_pretty(&r)?)?;
+    folder.done();
+    if a.json {
+        return super::print_json(&r);
+    }
+    print!("{}", r.markdown());
     Ok(())
 }

@@ -7,6 +7,7 @@ mod generate;
 mod geometry;
 mod info;
 mod matching;
+mod mls;
 mod morph;
 mod osteotomy;
 mod phantom;
@@ -43,6 +44,10 @@ pub enum Command {
     Distance(geometry::DistanceArgs),
     /// Rigid or similarity alignment (point-to-plane ICP) of one surface onto another.
     Align(geometry::AlignArgs),
+    /// Seed 002: a reference face carried onto tissue-depth dowels on a skull by rigid or affine moving least squares, or RBF.
+    Mls(mls::MlsArgs),
+    /// A tissue-depth table (landmark, mean, SD along the skull normals) from a database's subjects.
+    Depths(mls::DepthsArgs),
     /// Thin-plate spline warp of a surface or tet mesh by named landmarks (seed 000 eqs. 1–3), smoothed by γ.
     Tps(morph::TpsArgs),
     /// The eFace-template method (seed 000): landmark spline, dense surface registration, volume spline of a template mesh onto a patient.
@@ -95,6 +100,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Distance(a) => geometry::distance_cmd(a),
         Command::Align(a) => geometry::align_cmd(a),
         Command::Tps(a) => morph::tps(a),
+        Command::Mls(a) => mls::mls(a),
+        Command::Depths(a) => mls::depths(a),
         Command::Eface(a) => morph::eface(a),
         Command::EfaceCompare(a) => morph::eface_compare(a),
         Command::EfaceResolution(a) => morph::eface_resolution(a),

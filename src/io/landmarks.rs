@@ -46,20 +46,29 @@ pub fn read_csv(path: &Path) -> Result<Vec<Landmark>> {
     parse_csv(&text).map_err(|e| Error::input(format!("{}: {e}", path.display())))
 }
 
-pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
-    // Spreadsheets write a UTF-8 byte-order mark first: invisible, not a column.
+/// A small CSV table's header line, its column names (trimmed, lower
+/// case) and its other non-blank lines with their 1-based numbers; None
+/// when there is no line. A UTF-8 byte-order mark first (spreadsheets write
+/// one: invisible, not a column) is skipped.
+pub fn csv_table(text: &str) -> Option<(&str, Vec<String>, Vec<(usize, &str)>)> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut out = Vec::new();
     let mut lines = text
         .lines()
         .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let Some((_, header)) = lines.next() else {
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(k, l)| (k + 1, l));
+    let (_, header) = lines.next()?;
+    let cols = header.split(',').map(|c| c.trim().to_lowercase()).collect();
+    Some((header, cols, lines.collect()))
+}
+
+pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
+    let mut out = Vec::new();
+    let Some((header, cols, lines)) = csv_table(text) else {
         return Err(
             "empty landmark file (expected a header name,x,y,z or name,surface,x,y,z)".into(),
         );
     };
-    let cols: Vec<String> = header.split(',').map(|c| c.trim().to_lowercase()).collect();
     let idx = |n: &str| cols.iter().position(|c| c == n);
     let (Some(name), Some(x), Some(y), Some(z)) = (idx("name"), idx("x"), idx("y"), idx("z"))
     else {
@@ -69,8 +78,9 @@ pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
     };
     let surface = idx("surface");
     let mut line_of = Vec::new();
-    for (k, line) in lines {
-        line_of.push(k + 1);
+    for (line_number, line) in lines {
+        let k = line_number - 1;
+        line_of.push(line_number);
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         if f.len() > cols.len() && f[cols.len()..].iter().any(|x| !x.is_empty()) {
             return Err(format!(

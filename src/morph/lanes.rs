@@ -1,6 +1,7 @@
-//! The radial kernels of a thin-plate spline (seed 000 eq. 2), several at a
-//! time. The formulas — ln, φ, the radial sum Σ w_i φ(‖p − x_i‖), a column
-//! of Φ — are written once, over the small [`Lanes`] trait, and compiled
+//! The radial kernels of a thin-plate spline (seed 000 eq. 2) and the
+//! weighted moments of moving least squares (seed 002 eqs. 5, 8), several
+//! handles at a time. The formulas — ln, φ, the radial sum
+//! Σ w_i φ(‖p − x_i‖), a column of Φ, the MLS moments — are written once, over the small [`Lanes`] trait, and compiled
 //! twice: for AVX2 + FMA (chosen at run time, when the CPU has them) and for
 //! `wide`'s portable f64x4 (SSE2). Each sum runs in one fixed order, so a
 //! machine gives the same bits for any thread count; the two paths differ
@@ -121,6 +122,22 @@ macro_rules! entry_points {
             out: &mut [f64],
         ) {
             super::column::<$lanes>(c, kernel, p, out)
+        }
+
+        #[target_feature(enable = $features)]
+        pub(crate) unsafe fn moments(
+            h: &Handles,
+            w: Weight,
+            inv_radius: &[f64; CHUNK],
+            v: &[Point3<f64>; CHUNK],
+            out: &mut [Moments; CHUNK],
+        ) {
+            super::moments::<$lanes>(h, w, inv_radius, v, out)
+        }
+
+        #[target_feature(enable = $features)]
+        pub(crate) unsafe fn kth_nearest(h: &Handles, v: &[Point3<f64>; CHUNK]) -> [f64; CHUNK] {
+            super::kth_nearest::<$lanes>(h, v)
         }
 
         #[cfg(test)]
@@ -507,6 +524,217 @@ impl Soa {
             _ => radial::<f64x4>(self, kernel, p),
         }
     }
+}
+
+/// The weight of a handle at distance r from the point deformed, R the
+/// effect radius of seed 002 eq. 11 (given per point as 1/R).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Weight {
+    /// Wendland's C2 function ψ₃,₁(x) = (1 − x)⁴ (4x + 1), x = r/R.
+    Wendland,
+    /// The seed's printed eq. 11, (1 − x)⁴ (1 + x), x = r/R.
+    Seed,
+    /// 1/r² (Schaefer et al. 2006, α = 1): infinite at a handle.
+    InverseSquare,
+}
+
+/// w(r) from r², lane by lane.
+#[inline(always)]
+fn weight<L: Lanes>(w: Weight, inv_radius: L, r2: L) -> L {
+    match w {
+        Weight::Wendland => compact(r2, inv_radius, 4.0),
+        Weight::Seed => compact(r2, inv_radius, 1.0),
+        Weight::InverseSquare => L::splat(1.0).div(r2),
+    }
+}
+
+/// (1 − x)₊⁴ (a x + 1), x = r/R (a function, not a closure: see [`minus`]).
+#[inline(always)]
+fn compact<L: Lanes>(r2: L, inv_radius: L, a: f64) -> L {
+    let c = L::splat;
+    let x = r2.sqrt().mul(inv_radius);
+    let t = x.select_gt(c(1.0), c(0.0), c(1.0).sub(x));
+    let t2 = t.mul(t);
+    t2.mul(t2).mul(x.mul_add(c(a), c(1.0)))
+}
+
+/// Points go through the MLS sums this many at a time, one per lane (two
+/// registers of four lanes, or one of eight).
+pub(crate) const CHUNK: usize = 8;
+
+/// The handles p_i ↦ q_i of a moving least squares deformation.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Handles {
+    from: Vec<[f64; 3]>,
+    to: Vec<[f64; 3]>,
+}
+
+/// How many nearest handles [`Handles::kth_nearest`] ranks.
+pub(crate) const NEAREST: usize = 10;
+
+impl Handles {
+    pub(crate) fn new(from: &[Point3<f64>], to: &[Point3<f64>]) -> Self {
+        Handles {
+            from: from.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            to: to.iter().map(|p| [p.x, p.y, p.z]).collect(),
+        }
+    }
+
+    /// The weighted moments of the handles about each of [`CHUNK`] points,
+    /// each point's sums over the handles in their order (so a point's
+    /// moments do not depend on the points beside it).
+    pub(crate) fn moments(
+        &self,
+        path: Path,
+        w: Weight,
+        inv_radius: &[f64; CHUNK],
+        v: &[Point3<f64>; CHUNK],
+    ) -> [Moments; CHUNK] {
+        let mut out = [Moments::default(); CHUNK];
+        match path {
+            // SAFETY: a path is chosen only where the CPU has it.
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx512 => unsafe { avx512::moments(self, w, inv_radius, v, &mut out) },
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2 => unsafe { avx2::moments(self, w, inv_radius, v, &mut out) },
+            _ => moments::<f64x4>(self, w, inv_radius, v, &mut out),
+        }
+        out
+    }
+
+    /// The distance from each of [`CHUNK`] points to its [`NEAREST`]-th
+    /// nearest handle (infinite with fewer handles).
+    pub(crate) fn kth_nearest(&self, path: Path, v: &[Point3<f64>; CHUNK]) -> [f64; CHUNK] {
+        match path {
+            // SAFETY: a path is chosen only where the CPU has it.
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx512 => unsafe { avx512::kth_nearest(self, v) },
+            #[cfg(target_arch = "x86_64")]
+            Path::Avx2 => unsafe { avx2::kth_nearest(self, v) },
+            _ => kth_nearest::<f64x4>(self, v),
+        }
+    }
+}
+
+/// The sums MLS needs at a point v, with d_i = p_i − v and e_i = q_i − v:
+/// W = Σ w_i, p = Σ w_i d_i, q = Σ w_i e_i, pp = Σ w_i d_i d_iᵀ (xx, xy, xz,
+/// yy, yz, zz) and pq = Σ w_i d_i e_iᵀ (row-major, d's index first).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct Moments {
+    pub w: f64,
+    pub p: [f64; 3],
+    pub q: [f64; 3],
+    pub pp: [f64; 6],
+    pub pq: [f64; 9],
+}
+
+/// The upper triangle of a symmetric 3 × 3 matrix, in [`Moments::pp`]'s order.
+const UPPER: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+
+/// The points' coordinates, lane by lane, from point `from` on.
+#[inline(always)]
+fn lanes_of<L: Lanes>(v: &[Point3<f64>; CHUNK], from: usize) -> [L; 3] {
+    let mut c = [[0.0; 8]; 3];
+    for (l, p) in v[from..from + L::N].iter().enumerate() {
+        for k in 0..3 {
+            c[k][l] = p[k];
+        }
+    }
+    [L::load(&c[0]), L::load(&c[1]), L::load(&c[2])]
+}
+
+/// x − o, lane by lane (no closures in the kernels: a closure is compiled
+/// without the caller's target features, and the intrinsics in it are then
+/// calls).
+#[inline(always)]
+fn minus<L: Lanes>(x: &[f64; 3], o: &[L; 3]) -> [L; 3] {
+    [
+        L::splat(x[0]).sub(o[0]),
+        L::splat(x[1]).sub(o[1]),
+        L::splat(x[2]).sub(o[2]),
+    ]
+}
+
+#[inline(always)]
+fn moments<L: Lanes>(
+    h: &Handles,
+    kind: Weight,
+    inv_radius: &[f64; CHUNK],
+    v: &[Point3<f64>; CHUNK],
+    out: &mut [Moments; CHUNK],
+) {
+    for first in (0..CHUNK).step_by(L::N) {
+        let o = lanes_of::<L>(v, first);
+        let inv = L::load(&inv_radius[first..]);
+        let zero = L::splat(0.0);
+        let (mut sw, mut sp, mut sq) = (zero, [zero; 3], [zero; 3]);
+        let (mut spp, mut spq) = ([zero; 6], [zero; 9]);
+        for (p, q) in h.from.iter().zip(&h.to) {
+            let (d, e) = (minus(p, &o), minus(q, &o));
+            let r2 = d[2].mul_add(d[2], d[1].mul_add(d[1], d[0].mul(d[0])));
+            let w = weight(kind, inv, r2);
+            sw = sw.add(w);
+            let wd = [w.mul(d[0]), w.mul(d[1]), w.mul(d[2])];
+            for k in 0..3 {
+                sp[k] = sp[k].add(wd[k]);
+                sq[k] = w.mul_add(e[k], sq[k]);
+                for l in 0..3 {
+                    spq[3 * k + l] = wd[k].mul_add(e[l], spq[3 * k + l]);
+                }
+            }
+            for (m, (k, l)) in UPPER.into_iter().enumerate() {
+                spp[m] = wd[k].mul_add(d[l], spp[m]);
+            }
+        }
+        let mut lane = [[0.0; 8]; 22];
+        sw.store(&mut lane[0]);
+        for k in 0..3 {
+            sp[k].store(&mut lane[1 + k]);
+            sq[k].store(&mut lane[4 + k]);
+        }
+        for k in 0..6 {
+            spp[k].store(&mut lane[7 + k]);
+        }
+        for k in 0..9 {
+            spq[k].store(&mut lane[13 + k]);
+        }
+        for l in 0..L::N {
+            let m = &mut out[first + l];
+            m.w = lane[0][l];
+            m.p = [0, 1, 2].map(|k| lane[1 + k][l]);
+            m.q = [0, 1, 2].map(|k| lane[4 + k][l]);
+            m.pp = [0, 1, 2, 3, 4, 5].map(|k| lane[7 + k][l]);
+            m.pq = [0, 1, 2, 3, 4, 5, 6, 7, 8].map(|k| lane[13 + k][l]);
+        }
+    }
+}
+
+#[inline(always)]
+fn kth_nearest<L: Lanes>(h: &Handles, v: &[Point3<f64>; CHUNK]) -> [f64; CHUNK] {
+    let mut out = [0.0; CHUNK];
+    for first in (0..CHUNK).step_by(L::N) {
+        let o = lanes_of::<L>(v, first);
+        // The NEAREST smallest squared distances so far, in order: each
+        // handle's is passed down the list, the smaller staying.
+        let mut near = [L::splat(f64::INFINITY); NEAREST];
+        for p in &h.from {
+            let d = minus(p, &o);
+            let mut r2 = d[2].mul_add(d[2], d[1].mul_add(d[1], d[0].mul(d[0])));
+            for n in near.iter_mut() {
+                let (lo, hi) = (n.select_gt(r2, r2, *n), n.select_gt(r2, *n, r2));
+                *n = lo;
+                r2 = hi;
+            }
+        }
+        near[NEAREST - 1].sqrt().store(&mut out[first..]);
+    }
+    out
+}
+
+/// The weights of four squared distances on the portable path (for the tests).
+#[cfg(test)]
+pub(crate) fn weight_on(w: Weight, inv_radius: f64, r2: f64x4, out: &mut [f64]) {
+    weight(w, f64x4::splat(inv_radius), r2).store(out)
 }
 
 /// ln of eight values on one path (for the tests).

@@ -14,14 +14,21 @@
 //!   patients, in one table.
 //! - [`resolution`]: seed 000 Fig. 6, the volume spline's sample
 //!   resolution against RE, quality and time.
+//! - [`dowel`]: reconstruction by dowels (MLS or RBF) and its leave-one-out.
+//! - [`dowels`]: tissue-depth dowels along skull normals (seed 002 eq. 1).
+//! - [`mls`]: moving least squares deformation, affine and rigid (seed 002
+//!   §3.3).
 //! - [`dense`]: smoothness-constrained dense surface registration (seed 000
 //!   §2.2.2, eqs. 4–8).
 
 pub mod baselines;
 pub mod compare;
 pub mod dense;
+pub mod dowel;
+pub mod dowels;
 pub mod eface;
 mod lanes;
+pub mod mls;
 pub mod resolution;
 pub mod score;
 pub mod tps;

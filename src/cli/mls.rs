@@ -1,0 +1,179 @@
+//! `masque mls` (seed 002: a reference face carried onto tissue-depth
+//! dowels by MLS or RBF) and `masque depths` (a depth table from a database).
+
+use masque::io::{self, landmarks, Output};
+use masque::morph::dowel::{reconstruct, DowelOptions, Method};
+use masque::morph::dowels::{depths_csv, parse_depths, read_depths, PHANTOM_DEPTHS};
+use masque::morph::mls::WeightKind;
+use std::path::PathBuf;
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum MethodArg {
+    /// Rigid moving least squares (seed 002 eq. 12).
+    #[value(alias = "mls-rigid")]
+    Rigid,
+    /// Affine moving least squares (eqs. 7–9).
+    #[value(alias = "mls-affine")]
+    Affine,
+    /// The interpolating thin-plate spline (the seed's RBF baseline).
+    Rbf,
+}
+
+impl MethodArg {
+    pub fn method(self) -> Method {
+        match self {
+            MethodArg::Rigid => Method::MlsRigid,
+            MethodArg::Affine => Method::MlsAffine,
+            MethodArg::Rbf => Method::Rbf,
+        }
+    }
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum WeightArg {
+    /// Wendland's C2 (1 − x)⁴(4x + 1), x = r/R: smooth, compact.
+    Wendland,
+    /// The seed's printed (1 − x)⁴(1 + x): compact, a kink at each handle.
+    Seed,
+    /// 1/r² (Schaefer et al.): global, interpolates the dowel ends.
+    InverseDistance,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct MlsArgs {
+    /// The reference face (any surface format).
+    #[arg(long)]
+    pub reference: PathBuf,
+    /// The reference face's feature points (CSV name,[surface,]x,y,z; rows with surface `face`, `skin` or none).
+    #[arg(long)]
+    pub ref_landmarks: PathBuf,
+    /// The skull to reconstruct a face for (any surface format, same units as the depths).
+    #[arg(long)]
+    pub skull: PathBuf,
+    /// Its landmarks (CSV; rows with surface `skull` or none), paired with the reference's by name.
+    #[arg(long)]
+    pub skull_landmarks: PathBuf,
+    /// Tissue depths (CSV landmark,depth[,sd]); default: the phantom population's table.
+    #[arg(long)]
+    pub depths: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "rigid")]
+    pub method: MethodArg,
+    #[arg(long, value_enum, default_value = "wendland")]
+    pub weight: WeightArg,
+    /// MLS effect radius R (skull units); default adaptive: at each vertex 1.5 × its distance to its tenth-nearest feature point.
+    #[arg(long)]
+    pub radius: Option<f64>,
+    /// The reconstructed face (any surface format).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write the dowels' ends as landmarks (CSV).
+    #[arg(long)]
+    pub dowels: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn mls(a: MlsArgs) -> anyhow::Result<()> {
+    io::check_output(&a.out, Output::Surface)?;
+    if let Some(d) = &a.dowels {
+        io::check_output(d, Output::Csv)?;
+    }
+    let depths = match &a.depths {
+        Some(p) => read_depths(p)?,
+        None => parse_depths(PHANTOM_DEPTHS).map_err(masque::Error::input)?,
+    };
+    let face = io::read_surface(&a.reference)?;
+    let ref_landmarks = landmarks::read_csv(&a.ref_landmarks)?;
+    let skull = io::read_surface(&a.skull)?;
+    let skull_landmarks = landmarks::read_csv(&a.skull_landmarks)?;
+    let opts = DowelOptions {
+        method: a.method.method(),
+        weight: match a.weight {
+            WeightArg::Wendland => WeightKind::Wendland,
+            WeightArg::Seed => WeightKind::Seed,
+            WeightArg::InverseDistance => WeightKind::InverseDistance,
+        },
+        radius: a.radius,
+    };
+    let r = reconstruct(
+        &face,
+        &ref_landmarks,
+        &skull,
+        &skull_landmarks,
+        &depths,
+        &opts,
+    )
+    .map_err(|e| e.in_file(&a.skull))?;
+    if r.skull_inside_out {
+        eprintln!(
+            "note: {}'s triangles face inwards: its normals were turned outwards for the dowels",
+            a.skull.display()
+        );
+    }
+    super::prepare_output(&a.out, None)?;
+    io::write_surface(&a.out, &r.face)?;
+    if let Some(path) = &a.dowels {
+        let ends: Vec<landmarks::Landmark> = r
+            .dowels
+            .iter()
+            .map(|d| landmarks::Landmark {
+                name: d.landmark.clone(),
+                surface: Some("dowel".into()),
+                point: d.end,
+            })
+            .collect();
+        landmarks::write_csv(path, &ends)?;
+    }
+    if a.json {
+        return super::print_json(&r);
+    }
+    let m = r.mls.as_ref();
+    println!(
+        "{}: {} dowels, {} ({}), largest feature-point miss {:.3}, {} vertices{}, {:.3} s",
+        a.out.display(),
+        r.dowels.len(),
+        opts.method.name(),
+        m.and_then(|m| m.radius)
+            .map_or("no radius".to_string(), |x| x.to_string()),
+        r.max_handle_residual,
+        r.face.vertices.len(),
+        m.map_or(String::new(), |m| {
+            let lesser = m.rigid_instead + m.translated + m.unmoved;
+            if lesser == 0 {
+                String::new()
+            } else {
+                format!(
+                    " ({} rigid instead of affine, {} translated, {} unmoved: too few feature points in range)",
+                    m.rigid_instead, m.translated, m.unmoved
+                )
+            }
+        }),
+        r.seconds
+    );
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct DepthsArgs {
+    /// A database (the folder or its db.toml) whose subjects have skull and face landmarks.
+    #[arg(long)]
+    pub db: PathBuf,
+    /// The table (CSV landmark,depth,sd).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn depths(a: DepthsArgs) -> anyhow::Result<()> {
+    io::check_output(&a.out, Output::Csv)?;
+    let members = masque::craniofacial::Members::read(&a.db)?;
+    let table = masque::morph::dowel::database_depths(&members)?;
+    super::prepare_output(&a.out, None)?;
+    io::write_text(&a.out, &depths_csv(&table))?;
+    println!(
+        "{}: {} landmarks, depths over {} subjects",
+        a.out.display(),
+        table.len(),
+        members.list.len()
+    );
+    Ok(())
+}

@@ -1,0 +1,337 @@
+//! Craniofacial reconstruction by tissue-depth dowels (seed 002 §3): a
+//! reference face is deformed so that its feature points p_i go to the
+//! dowel ends q_i = s_i + h_i n_i on the unknown skull ([`super::dowels`]),
+//! by rigid or affine moving least squares ([`super::mls`]) or by the
+//! seed's RBF baseline (an interpolating thin-plate spline, [`super::tps`]);
+//! and its leave-one-out on a database, scored as the FEM reconstruction's
+//! (seed 001's D, [`crate::craniofacial::loo`]).
+
+use super::dowels::{depth_table, dowels, measure_depths, Depth, Dowel, Measured, Skull};
+use super::mls::{Mls, MlsOptions, MlsReport, Transform, WeightKind};
+use super::tps::{Kernel, Tps};
+use crate::craniofacial::database::{face_of, Members};
+use crate::craniofacial::loo::{quadrature_h, Stat};
+use crate::error::{Error, Result};
+use crate::geometry::TriangleIndex;
+use crate::io::landmarks::Landmark;
+use crate::mesh::TriMesh;
+use nalgebra::Point3;
+use std::time::Instant;
+
+/// How the reference face is carried onto the dowels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    MlsRigid,
+    MlsAffine,
+    Rbf,
+}
+
+impl Method {
+    pub const ALL: [Method; 3] = [Method::MlsRigid, Method::MlsAffine, Method::Rbf];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::MlsRigid => "mls-rigid",
+            Method::MlsAffine => "mls-affine",
+            Method::Rbf => "rbf",
+        }
+    }
+
+    pub fn parse(s: &str) -> Result<Method> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| Error::input(format!("method `{s}`: one of mls-rigid, mls-affine, rbf")))
+    }
+}
+
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct DowelOptions {
+    pub method: Method,
+    pub weight: WeightKind,
+    /// MLS effect radius (None: [`super::mls`]'s default).
+    pub radius: Option<f64>,
+}
+
+impl Default for DowelOptions {
+    fn default() -> Self {
+        DowelOptions {
+            method: Method::MlsRigid,
+            weight: WeightKind::Wendland,
+            radius: None,
+        }
+    }
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Reconstruction {
+    #[serde(skip)]
+    pub face: TriMesh,
+    pub dowels: Vec<Dowel>,
+    /// The skull file's triangles faced inwards (its normals were flipped).
+    pub skull_inside_out: bool,
+    /// The MLS figures (None for RBF).
+    pub mls: Option<MlsReport>,
+    /// The largest distance from a moved feature point to its dowel's end.
+    pub max_handle_residual: f64,
+    pub seconds: f64,
+}
+
+/// The reference's feature points (its face landmarks, surface `face`,
+/// `skin` or none) in the order of `dowels`.
+fn feature_points(reference: &[Landmark], dowels: &[Dowel]) -> Result<Vec<Point3<f64>>> {
+    let on_face = |l: &&Landmark| {
+        l.surface
+            .as_deref()
+            .is_none_or(|s| s == "face" || s == "skin")
+    };
+    dowels
+        .iter()
+        .map(|d| {
+            reference
+                .iter()
+                .filter(on_face)
+                .find(|l| l.name == d.landmark)
+                .map(|l| l.point)
+                .ok_or_else(|| {
+                    Error::input(format!(
+                        "the reference's face landmarks have no {} (the depth table and the skull landmarks do)",
+                        d.landmark
+                    ))
+                })
+        })
+        .collect()
+}
+
+/// The reference face carried onto the dowels of `skull`.
+pub fn reconstruct(
+    reference_face: &TriMesh,
+    reference_landmarks: &[Landmark],
+    skull: &TriMesh,
+    skull_landmarks: &[Landmark],
+    depths: &[Depth],
+    opts: &DowelOptions,
+) -> Result<Reconstruction> {
+    let t = Instant::now();
+    let skull = Skull::new(skull)?;
+    let dowels = dowels(&skull, skull_landmarks, depths)?;
+    let from = feature_points(reference_landmarks, &dowels)?;
+    let to: Vec<Point3<f64>> = dowels.iter().map(|d| d.end).collect();
+    let mut face = reference_face.clone();
+    let (points, mls) = match opts.method {
+        Method::Rbf => (
+            Tps::fit(&from, &to, 0.0, Kernel::ThinPlate)?.apply_all(&face.vertices),
+            None,
+        ),
+        m => {
+            let transform = match m {
+                Method::MlsAffine => Transform::Affine,
+                _ => Transform::Rigid,
+            };
+            let mls = Mls::new(
+                &from,
+                &to,
+                MlsOptions {
+                    transform,
+                    weight: opts.weight,
+                    radius: opts.radius,
+                },
+            )?;
+            let d = mls.deform(&face.vertices)?;
+            (d.points, Some(d.report))
+        }
+    };
+    face.vertices = points;
+    let max_handle_residual = match &mls {
+        Some(r) => r.max_handle_residual,
+        None => 0.0,
+    };
+    Ok(Reconstruction {
+        face,
+        dowels,
+        skull_inside_out: skull.inside_out(),
+        mls,
+        max_handle_residual,
+        seconds: t.elapsed().as_secs_f64(),
+    })
+}
+
+/// One fold of the dowel leave-one-out: subject k's face predicted from its
+/// skull by each method.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct DowelFold {
+    pub subject: String,
+    /// Per method (in [`DowelLoo::methods`]' order): D(predicted → true),
+    /// D(true → predicted) and the seconds of the reconstruction.
+    pub predicted_to_true: Vec<f64>,
+    pub true_to_predicted: Vec<f64>,
+    pub seconds: Vec<f64>,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct DowelLoo {
+    pub reference: String,
+    pub methods: Vec<Method>,
+    pub folds: Vec<DowelFold>,
+    /// Per method: D(predicted → true) over the folds.
+    pub summary: Vec<Stat>,
+    pub dowels: usize,
+}
+
+/// Every subject's measured depths: along its skull normals to its skin
+/// (the database's face surface), within a quarter of the skin's size.
+fn all_depths(members: &Members, skulls: &[TriMesh]) -> Result<Vec<Measured>> {
+    members
+        .list
+        .iter()
+        .zip(skulls)
+        .map(|(m, skull)| {
+            let lm = crate::io::landmarks::read_csv(&m.landmarks)?;
+            let s = Skull::new(skull).map_err(|e| e.in_file(&m.skull))?;
+            let skin = TriangleIndex::new(&m.read_face()?).map_err(|e| e.in_file(&m.face))?;
+            let (lo, hi) = skin.bounding_box();
+            measure_depths(&s, &skin, &lm, (hi - lo).norm() * 0.25)
+        })
+        .collect()
+}
+
+/// Each subject's skull and face (its mask's face patches), the face indexed.
+fn read_subjects(members: &Members) -> Result<(Vec<TriMesh>, Vec<TriMesh>, Vec<TriangleIndex>)> {
+    let (mut skulls, mut faces, mut indices) = (Vec::new(), Vec::new(), Vec::new());
+    for m in &members.list {
+        skulls.push(m.read_skull()?);
+        let face = face_of(&m.read_mask()?).surface;
+        indices.push(TriangleIndex::new(&face).map_err(|e| e.in_file(&m.mask))?);
+        faces.push(face);
+    }
+    Ok((skulls, faces, indices))
+}
+
+/// The depth table of a database: per skull landmark, the mean and SD
+/// over its subjects of the distance along the skull's normal to the face.
+pub fn database_depths(members: &Members) -> Result<Vec<Depth>> {
+    let skulls: Vec<TriMesh> = members
+        .list
+        .iter()
+        .map(|m| m.read_skull())
+        .collect::<Result<_>>()?;
+    Ok(depth_table(&all_depths(members, &skulls)?))
+}
+
+/// The leave-one-out of the dowel reconstruction: for each subject k but
+/// the reference, the depth table of the other subjects (k's own depths are
+/// not used), the dowels on k's skull from its skull landmarks, and the
+/// reference's face (its mask's face, M0's connectivity, as the FEM
+/// reconstruction's) carried onto them by each method; D both ways against
+/// k's face, as `masque loo` measures it.
+pub fn dowel_loo(
+    members: &Members,
+    reference: &str,
+    methods: &[Method],
+    opts: &DowelOptions,
+    say: &(dyn Fn(&str) + Sync),
+) -> Result<DowelLoo> {
+    let r = members.get(reference)?;
+    let reference_face = face_of(&r.read_mask()?).surface;
+    let reference_landmarks = crate::io::landmarks::read_csv(&r.landmarks)?;
+    say("reading the subjects' skulls and faces");
+    let (skulls, faces, indices) = read_subjects(members)?;
+    let measured = all_depths(members, &skulls)?;
+    let mut folds = Vec::new();
+    let mut count = 0;
+    for (k, m) in members.list.iter().enumerate() {
+        if m.id == reference {
+            continue;
+        }
+        say(&format!(
+            "[{}/{}] dowels onto {}",
+            folds.len() + 1,
+            members.list.len() - 1,
+            m.id
+        ));
+        let training: Vec<_> = (0..members.list.len())
+            .filter(|&j| j != k)
+            .map(|j| measured[j].clone())
+            .collect();
+        let table = depth_table(&training);
+        let lm = crate::io::landmarks::read_csv(&m.landmarks)?;
+        let mut fold = DowelFold {
+            subject: m.id.clone(),
+            predicted_to_true: Vec::new(),
+            true_to_predicted: Vec::new(),
+            seconds: Vec::new(),
+        };
+        for &method in methods {
+            let o = DowelOptions { method, ..*opts };
+            let rec = reconstruct(
+                &reference_face,
+                &reference_landmarks,
+                &skulls[k],
+                &lm,
+                &table,
+                &o,
+            )?;
+            count = rec.dowels.len();
+            let pred_index = TriangleIndex::new(&rec.face)?;
+            let d = |a: &TriMesh, b: &TriangleIndex| {
+                crate::geometry::distance::discrepancy(a, b, quadrature_h(a))
+            };
+            fold.predicted_to_true.push(d(&rec.face, &indices[k]));
+            fold.true_to_predicted.push(d(&faces[k], &pred_index));
+            fold.seconds.push(rec.seconds);
+        }
+        folds.push(fold);
+    }
+    let summary = (0..methods.len())
+        .map(|i| {
+            Stat::of(
+                &folds
+                    .iter()
+                    .map(|f| f.predicted_to_true[i])
+                    .collect::<Vec<_>>(),
+            )
+        })
+        .collect();
+    Ok(DowelLoo {
+        reference: reference.to_string(),
+        methods: methods.to_vec(),
+        folds,
+        summary,
+        dowels: count,
+    })
+}
+
+impl DowelLoo {
+    /// The per-fold table and the summary, in Markdown.
+    pub fn markdown(&self) -> String {
+        let mut s = format!(
+            "Dowel reconstruction leave-one-out, reference {}, {} dowels: D(predicted → true), mm\n\n| subject |",
+            self.reference, self.dowels
+        );
+        for m in &self.methods {
+            s += &format!(" {} |", m.name());
+        }
+        s += "\n|---|";
+        s += &"---|".repeat(self.methods.len());
+        s += "\n";
+        for f in &self.folds {
+            s += &format!("| {} |", f.subject);
+            for d in &f.predicted_to_true {
+                s += &format!(" {d:.3} |");
+            }
+            s += "\n";
+        }
+        for (label, get) in [
+            ("mean", (|x: &Stat| x.mean) as fn(&Stat) -> f64),
+            ("max", |x: &Stat| x.max),
+        ] {
+            s += &format!("| **{label}** |");
+            for st in &self.summary {
+                s += &format!(" {:.3} |", get(st));
+            }
+            s += "\n";
+        }
+        s
+    }
+}

@@ -1,0 +1,650 @@
+//! Moving least squares deformation (seed 002 §3.3; Schaefer, McPhail and
+//! Warren 2006, in 3D as Zhu and Gortler 2007).
+//!
+//! Handles p_i ↦ q_i. At each point v the best transformation of the
+//! handles, weighted by their distance to v, moves v: with the weighted
+//! centroids (eq. 5) p* = Σ w_i p_i / Σ w_i, q* likewise, and p̃_i = p_i − p*,
+//! q̃_i = q_i − q*,
+//!
+//! - affine (eqs. 7–9): A minimises Σ w_i ‖A p̃_i − q̃_i‖², the normal
+//!   equations' A = (Σ w_i q̃_i p̃_iᵀ)(Σ w_i p̃_i p̃_iᵀ)⁻¹;
+//! - rigid (eq. 12): R is the rotation maximising tr(Rᵀ C), C = Σ w_i q̃_i p̃_iᵀ:
+//!   with C = U Σ Vᵀ, R = U diag(1, 1, det(U Vᵀ)) Vᵀ. The seed takes V Uᵀ of
+//!   the transposed product, the same rotation when det(C) > 0; when the
+//!   weighted handles are closer to a mirror image (det(C) < 0) that is a
+//!   reflection, and the last singular pair's sign is flipped (Kabsch 1976:
+//!   the best proper rotation);
+//!
+//! and f(v) = M (v − p*) + q* (eq. 6, column vectors).
+//!
+//! The weights w_i = w(‖p_i − v‖ / R), R the effect radius (eq. 11). The seed
+//! prints (1 − x)⁴ (1 + x), which is not smooth at the handle: its slope at
+//! x = 0 is −3, so each w_i is a cone at p_i and the deformation has a kink
+//! there. It resembles Wendland's C2 function ψ₃,₁ = (1 − x)⁴ (4x + 1)
+//! (Wendland 1995), whose slope at 0 is 0: that is the default, the seed's
+//! kept as an option. Schaefer's inverse-distance weight 1/r² is the third;
+//! it is infinite at a handle, so that deformation interpolates (f(p_i) =
+//! q_i); the compact weights do not, for affine or rigid alike.
+//!
+//! Where the weights do not determine a transformation, the point takes the
+//! next one that is determined, and the result counts it: fewer than four
+//! handles in range, or in range but nearly coplanar, make the affine
+//! moment matrix singular (rigid instead); one handle in range (or several
+//! on a line through the centroid's frame) leaves the rotation undetermined
+//! (the translation q* − p* instead); no handle in range leaves v where it
+//! is.
+//!
+//! The effect radius is fixed (`radius`) or, by default, adaptive: at each
+//! point 1.5 × its distance to its tenth-nearest handle, so every point has
+//! ten handles in range wherever it is (a fixed radius that does this for a
+//! head's farthest vertex, under the neck, spans the whole head; one that
+//! does not tears the face where points have one or two handles in range).
+//! Ten, not six: the handles around the mouth (subnasale, the philtrum, the
+//! lips, prosthion) lie near the midsagittal plane, and with six an affine
+//! fit there extrapolated across it in spikes (phantom S00 → S01, D 3.2 mm
+//! against 0.98 mm with ten). The weights vary continuously with the point,
+//! but the deformation is only C0 where the tenth-nearest handle changes.
+
+use super::lanes::{Handles, Moments, Path, Weight, CHUNK, NEAREST};
+use crate::error::{Error, Result};
+use nalgebra::{Matrix3, Point3, Vector3};
+use rayon::prelude::*;
+
+/// The transformation fitted at each point.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Transform {
+    Affine,
+    Rigid,
+}
+
+/// The weight of eq. 11's role.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WeightKind {
+    /// Wendland's ψ₃,₁ = (1 − x)⁴ (4x + 1): C2, compact (the default).
+    Wendland,
+    /// The seed's printed (1 − x)⁴ (1 + x): compact, a kink at each handle.
+    Seed,
+    /// 1/r² (Schaefer et al., α = 1): global, interpolating.
+    InverseDistance,
+}
+
+/// The adaptive radius at a point: its distance to this nearest handle …
+pub const DEFAULT_HANDLES_IN_RANGE: usize = NEAREST;
+/// … times this, so that the tenth has a weight well above zero.
+pub const DEFAULT_RADIUS_FACTOR: f64 = 1.5;
+
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct MlsOptions {
+    pub transform: Transform,
+    pub weight: WeightKind,
+    /// The effect radius R of the compact weights (input units); None:
+    /// adaptive, at each point [`DEFAULT_RADIUS_FACTOR`] × its distance to
+    /// its [`DEFAULT_HANDLES_IN_RANGE`]-th nearest handle.
+    pub radius: Option<f64>,
+}
+
+impl Default for MlsOptions {
+    fn default() -> Self {
+        MlsOptions {
+            transform: Transform::Rigid,
+            weight: WeightKind::Wendland,
+            radius: None,
+        }
+    }
+}
+
+/// The deformed points and how many took a lesser transformation.
+#[derive(Clone, Debug)]
+pub struct Deformed {
+    pub points: Vec<Point3<f64>>,
+    pub report: MlsReport,
+}
+
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct MlsReport {
+    /// The effect radius: fixed, or the adaptive one's smallest, median
+    /// and largest over the points (None for inverse-distance weights).
+    pub radius: Option<Radius>,
+    /// Points where the affine moment matrix was singular: moved rigidly.
+    pub rigid_instead: usize,
+    /// Points where the rotation was undetermined: translated.
+    pub translated: usize,
+    /// Points with no handle in range: not moved.
+    pub unmoved: usize,
+    /// The largest distance from a handle's image f(p_i) to q_i.
+    pub max_handle_residual: f64,
+    pub seconds: f64,
+}
+
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub enum Radius {
+    Fixed(f64),
+    Adaptive { min: f64, median: f64, max: f64 },
+}
+
+impl std::fmt::Display for Radius {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        match self {
+            Radius::Fixed(r) => write!(f, "radius {r:.2}"),
+            Radius::Adaptive { min, median, max } => {
+                write!(
+                    f,
+                    "adaptive radius {min:.2} / {median:.2} / {max:.2} (min / median / max)"
+                )
+            }
+        }
+    }
+}
+
+/// What one point's transformation was.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Fit {
+    Full,
+    RigidInstead,
+    Translated,
+    Unmoved,
+}
+
+/// A fitted moving least squares deformation: the handles and the weight.
+pub struct Mls {
+    from: Vec<Point3<f64>>,
+    to: Vec<Point3<f64>>,
+    handles: Handles,
+    opts: MlsOptions,
+}
+
+impl Mls {
+    /// Handles `from` ↦ `to`; refuses lists of different lengths, fewer
+    /// than 3 handles, non-finite coordinates and a radius ≤ 0.
+    pub fn new(from: &[Point3<f64>], to: &[Point3<f64>], opts: MlsOptions) -> Result<Mls> {
+        if from.len() != to.len() {
+            return Err(Error::input(format!(
+                "{} source handles but {} targets: they must correspond one to one",
+                from.len(),
+                to.len()
+            )));
+        }
+        if from.len() < 3 {
+            return Err(Error::input(format!(
+                "{} handles: moving least squares needs at least 3 (4 for an affine fit)",
+                from.len()
+            )));
+        }
+        if from
+            .iter()
+            .chain(to)
+            .any(|p| !p.iter().all(|x| x.is_finite()))
+        {
+            return Err(Error::input("a handle has a non-finite coordinate"));
+        }
+        if let Some(r) = opts.radius {
+            if !(r > 0.0 && r.is_finite()) {
+                return Err(Error::input(format!("effect radius {r}: it must be > 0")));
+            }
+        }
+        Ok(Mls {
+            from: from.to_vec(),
+            to: to.to_vec(),
+            handles: Handles::new(from, to),
+            opts,
+        })
+    }
+
+    /// 1/R at each point of a chunk: fixed, adaptive, or unused (0, for
+    /// inverse-distance weights). The adaptive radius with fewer than ten
+    /// handles is 1.5 × the distance to the farthest.
+    fn inverse_radii(&self, path: Path, c: &[Point3<f64>; CHUNK]) -> [f64; CHUNK] {
+        match (self.opts.weight, self.opts.radius) {
+            (WeightKind::InverseDistance, _) => [0.0; CHUNK],
+            (_, Some(r)) => [1.0 / r; CHUNK],
+            (_, None) => {
+                let d = self.handles.kth_nearest(path, c);
+                std::array::from_fn(|l| {
+                    let d = match d[l].is_finite() {
+                        true => d[l],
+                        false => self
+                            .from
+                            .iter()
+                            .map(|p| (p - c[l]).norm())
+                            .fold(0.0, f64::max),
+                    };
+                    1.0 / (DEFAULT_RADIUS_FACTOR * d)
+                })
+            }
+        }
+    }
+
+    /// f at every point, in parallel (each point's sums in one fixed order:
+    /// the same bits for any thread count).
+    pub fn deform(&self, points: &[Point3<f64>]) -> Result<Deformed> {
+        let t = std::time::Instant::now();
+        if points.iter().any(|p| !p.iter().all(|x| x.is_finite())) {
+            return Err(Error::input(
+                "a point to deform has a non-finite coordinate",
+            ));
+        }
+        let weight = match self.opts.weight {
+            WeightKind::Wendland => Weight::Wendland,
+            WeightKind::Seed => Weight::Seed,
+            WeightKind::InverseDistance => Weight::InverseSquare,
+        };
+        let path = Path::best();
+        let one = |c: &[Point3<f64>; CHUNK]| {
+            let inv = self.inverse_radii(path, c);
+            let m = self.handles.moments(path, weight, &inv, c);
+            std::array::from_fn::<_, CHUNK, _>(|l| (self.at(&m[l], &c[l]), inv[l]))
+        };
+        let mut moved: Vec<((Point3<f64>, Fit), f64)> =
+            chunked(points).par_iter().flat_map_iter(one).collect();
+        moved.truncate(points.len());
+        let count = |f: Fit| moved.iter().filter(|m| m.0 .1 == f).count();
+        let max_handle_residual = self
+            .from
+            .iter()
+            .zip(&self.to)
+            .map(|(p, q)| (one(&[*p; CHUNK])[0].0 .0 - q).norm())
+            .fold(0.0, f64::max);
+        let radius = match (self.opts.weight, self.opts.radius) {
+            (WeightKind::InverseDistance, _) => None,
+            (_, Some(r)) => Some(Radius::Fixed(r)),
+            (_, None) => {
+                let mut r: Vec<f64> = moved.iter().map(|m| 1.0 / m.1).collect();
+                r.sort_by(f64::total_cmp);
+                r.first().map(|&min| Radius::Adaptive {
+                    min,
+                    median: r[r.len() / 2],
+                    max: r[r.len() - 1],
+                })
+            }
+        };
+        Ok(Deformed {
+            report: MlsReport {
+                radius,
+                rigid_instead: count(Fit::RigidInstead),
+                translated: count(Fit::Translated),
+                unmoved: count(Fit::Unmoved),
+                max_handle_residual,
+                seconds: t.elapsed().as_secs_f64(),
+            },
+            points: moved.into_iter().map(|m| m.0 .0).collect(),
+        })
+    }
+
+    /// f(v) (eq. 6) from the moments about v, and which transformation
+    /// made it.
+    fn at(&self, m: &Moments, v: &Point3<f64>) -> (Point3<f64>, Fit) {
+        if !m.w.is_finite() {
+            // 1/r² at a handle: f(p_i) = q_i.
+            let i = (0..self.from.len())
+                .min_by(|&a, &b| {
+                    (self.from[a] - v)
+                        .norm()
+                        .total_cmp(&(self.from[b] - v).norm())
+                })
+                .expect("three handles or more");
+            return (self.to[i], Fit::Full);
+        }
+        if !(m.w > 0.0) {
+            return (*v, Fit::Unmoved);
+        }
+        let (step, fit) = transform_step(m, self.opts.transform);
+        (v + step, fit)
+    }
+}
+
+/// The points in chunks of [`CHUNK`], the last padded with copies of its
+/// last point.
+fn chunked(points: &[Point3<f64>]) -> Vec<[Point3<f64>; CHUNK]> {
+    points
+        .chunks(CHUNK)
+        .map(|c| std::array::from_fn(|l| c[l.min(c.len() - 1)]))
+        .collect()
+}
+
+/// f(v) − v from the moments about v (v is the origin of d_i and e_i):
+/// M (0 − p*) + q*, and the transformation it took.
+fn transform_step(m: &Moments, transform: Transform) -> (Vector3<f64>, Fit) {
+    let p = Vector3::from(m.p) / m.w;
+    let q = Vector3::from(m.q) / m.w;
+    // Σ w p̃ p̃ᵀ = Σ w d dᵀ − W p* p*ᵀ, and C = Σ w q̃ p̃ᵀ likewise.
+    let [xx, xy, xz, yy, yz, zz] = m.pp;
+    let pp = Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz) - p * p.transpose() * m.w;
+    let c = Matrix3::from_row_slice(&m.pq).transpose() - q * p.transpose() * m.w;
+    let scale = pp.trace();
+    if transform == Transform::Affine {
+        if let Some(a) = affine(&pp, &c, scale) {
+            return (q - a * p, Fit::Full);
+        }
+    }
+    let fit = match transform {
+        Transform::Affine => Fit::RigidInstead,
+        Transform::Rigid => Fit::Full,
+    };
+    match rotation(&c) {
+        Some(r) => (q - r * p, fit),
+        None => (q - p, Fit::Translated),
+    }
+}
+
+/// A = C (Σ w p̃ p̃ᵀ)⁻¹ (eq. 8), or None when the moment matrix is singular
+/// to about 1e-9 of its trace (the handles in range are coplanar, or too
+/// few): 4 det / tr³ ≤ 1e-9 (λ_min / tr ≥ 4 det / tr³, nearly equal when
+/// the other two eigenvalues are alike).
+fn affine(pp: &Matrix3<f64>, c: &Matrix3<f64>, scale: f64) -> Option<Matrix3<f64>> {
+    if !(scale > 0.0) || !(4.0 * pp.determinant() > 1e-9 * scale.powi(3)) {
+        return None;
+    }
+    Some(c * pp.try_inverse()?)
+}
+
+/// The rotation maximising tr(Rᵀ C) (eq. 12 with Kabsch's sign), or None
+/// when C has rank below 2 (the rotation is then not determined). Where
+/// det C > 0 it is C's orthogonal polar factor, by Higham's scaled Newton
+/// iteration ([`polar`]); otherwise (a mirror image, a rank-2 C) or if that
+/// does not converge, from C's SVD.
+fn rotation(c: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let n2 = c.norm_squared();
+    if c.determinant() > 1e-9 * n2 * n2.sqrt() {
+        if let Some(r) = polar(c) {
+            return Some(r);
+        }
+    }
+    let svd = c.svd(true, true);
+    let (u, vt) = (svd.u?, svd.v_t?);
+    let s = svd.singular_values;
+    let mut order = [0, 1, 2];
+    order.sort_by(|&a, &b| s[b].total_cmp(&s[a]));
+    if !(s[order[1]] > 1e-9 * s[order[0]]) {
+        return None;
+    }
+    let mut d = Matrix3::identity();
+    if (u * vt).determinant() < 0.0 {
+        d[(order[2], order[2])] = -1.0;
+    }
+    Some(u * d * vt)
+}
+
+/// The orthogonal polar factor of a non-singular C: X ← ½ (ζ X + ζ⁻¹ X⁻ᵀ),
+/// ζ = (‖X⁻¹‖_F / ‖X‖_F)^½ (Higham 1986). The iteration converges
+/// quadratically, the error after a step about the square of the step, so
+/// it stops after a step below 1e-8 (relative; X is then orthogonal to
+/// round-off); None after 40 steps. 4–7 steps for condition numbers up to 1e6.
+fn polar(c: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let mut x = c / c.norm();
+    for _ in 0..40 {
+        let inv = x.try_inverse()?;
+        let zeta = (inv.norm() / x.norm()).sqrt();
+        let next = (x * zeta + inv.transpose() / zeta) * 0.5;
+        let step = (next - x).norm();
+        x = next;
+        if step <= 1e-8 {
+            return Some(x);
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn handles() -> Vec<Point3<f64>> {
+        (0..36)
+            .map(|i| {
+                let t = i as f64;
+                Point3::new(
+                    60.0 * (0.7 * t).sin(),
+                    50.0 * (1.3 * t).cos(),
+                    40.0 * (0.37 * t).sin() + t,
+                )
+            })
+            .collect()
+    }
+
+    fn points() -> Vec<Point3<f64>> {
+        (0..500)
+            .map(|i| {
+                let t = i as f64 * 0.01;
+                Point3::new(
+                    50.0 * (3.0 * t).cos(),
+                    40.0 * (5.0 * t).sin(),
+                    30.0 * t.cos(),
+                )
+            })
+            .collect()
+    }
+
+    fn rotation_about(axis: Vector3<f64>, angle: f64) -> Matrix3<f64> {
+        *nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), angle).matrix()
+    }
+
+    /// The weights at a few distances against the formulas, and Wendland's
+    /// slope at the handle is zero where the seed's is −3/R.
+    #[test]
+    fn weights_are_the_formulas() {
+        let r = 10.0;
+        for x in [0.0, 0.1, 0.5, 0.9, 1.0, 1.5] {
+            let mut out = [0.0; 4];
+            let r2 = wide::f64x4::splat((x * r) * (x * r));
+            let wendland = (1.0f64 - x).max(0.0).powi(4) * (4.0 * x + 1.0);
+            let seed = (1.0f64 - x).max(0.0).powi(4) * (1.0 + x);
+            for (w, want) in [(Weight::Wendland, wendland), (Weight::Seed, seed)] {
+                super::super::lanes::weight_on(w, 1.0 / r, r2, &mut out);
+                assert!((out[0] - want).abs() < 1e-14, "x {x}: {} vs {want}", out[0]);
+            }
+        }
+        let slope = |f: fn(f64) -> f64| (f(1e-6) - f(0.0)) / 1e-6;
+        assert!(slope(|x| (1.0 - x).powi(4) * (4.0 * x + 1.0)).abs() < 1e-4);
+        assert!((slope(|x| (1.0 - x).powi(4) * (1.0 + x)) + 3.0).abs() < 1e-4);
+    }
+
+    /// An affine map of the handles is reproduced exactly at every point by
+    /// the affine fit, and a rigid one by the rigid fit, for each weight.
+    #[test]
+    fn affine_and_rigid_maps_are_reproduced() {
+        let from = handles();
+        let a = Matrix3::new(1.1, 0.2, -0.1, 0.05, 0.9, 0.3, -0.2, 0.1, 1.2);
+        let r = rotation_about(Vector3::new(1.0, 2.0, -0.5), 0.7);
+        let b = Vector3::new(3.0, -4.0, 12.0);
+        for weight in [
+            WeightKind::Wendland,
+            WeightKind::Seed,
+            WeightKind::InverseDistance,
+        ] {
+            for (transform, m) in [(Transform::Affine, a), (Transform::Rigid, r)] {
+                let to: Vec<_> = from
+                    .iter()
+                    .map(|p| Point3::from(m * p.coords + b))
+                    .collect();
+                let opts = MlsOptions {
+                    transform,
+                    weight,
+                    radius: None,
+                };
+                let d = Mls::new(&from, &to, opts)
+                    .unwrap()
+                    .deform(&points())
+                    .unwrap();
+                for (p, got) in points().iter().zip(&d.points) {
+                    let want = m * p.coords + b;
+                    assert!(
+                        (got.coords - want).norm() < 1e-9,
+                        "{weight:?} {transform:?}: {got} vs {want}"
+                    );
+                }
+                assert_eq!((d.report.rigid_instead, d.report.translated), (0, 0));
+                assert!(d.report.max_handle_residual < 1e-9);
+            }
+        }
+    }
+
+    /// Inverse-distance weights interpolate the handles (at and next to
+    /// them); Wendland's do not, but stay within the handles' spread.
+    #[test]
+    fn inverse_distance_interpolates_and_the_compact_weight_smooths() {
+        let from = handles();
+        let to: Vec<_> = from
+            .iter()
+            .enumerate()
+            .map(|(i, p)| p + Vector3::new((i as f64).sin(), (2.0 * i as f64).cos(), 0.5) * 3.0)
+            .collect();
+        for transform in [Transform::Affine, Transform::Rigid] {
+            let opts = MlsOptions {
+                transform,
+                weight: WeightKind::InverseDistance,
+                radius: None,
+            };
+            let mls = Mls::new(&from, &to, opts).unwrap();
+            let near: Vec<_> = from
+                .iter()
+                .map(|p| p + Vector3::new(1e-7, 0.0, 0.0))
+                .collect();
+            let d = mls.deform(&near).unwrap();
+            for (got, q) in d.points.iter().zip(&to) {
+                assert!((got - q).norm() < 1e-4, "{transform:?}: {got} vs {q}");
+            }
+            assert!(d.report.max_handle_residual == 0.0);
+            let w = Mls::new(
+                &from,
+                &to,
+                MlsOptions {
+                    weight: WeightKind::Wendland,
+                    ..opts
+                },
+            )
+            .unwrap()
+            .deform(&from)
+            .unwrap();
+            assert!(
+                w.report.max_handle_residual > 0.1,
+                "{}",
+                w.report.max_handle_residual
+            );
+            assert!(w.report.max_handle_residual < 6.0);
+        }
+    }
+
+    /// A mirrored target: the rigid fit is still a rotation (det +1), the
+    /// best one (no rotation does better than it on the handles' energy).
+    #[test]
+    fn a_mirror_image_gives_a_proper_rotation() {
+        let c = Matrix3::new(-2.0, 0.1, 0.0, 0.2, 1.0, 0.1, 0.0, -0.1, 0.5);
+        let r = rotation(&c).unwrap();
+        assert!((r.determinant() - 1.0).abs() < 1e-12);
+        assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-12);
+        let best = (r.transpose() * c).trace();
+        for k in 0..200 {
+            let t = k as f64 * 0.1;
+            let q = rotation_about(Vector3::new(t.sin(), t.cos(), 0.3 * t), 0.05 * k as f64);
+            assert!((q.transpose() * c).trace() <= best + 1e-12);
+        }
+        // Without the sign, V Uᵀ is the reflection.
+        let svd = c.svd(true, true);
+        assert!((svd.u.unwrap() * svd.v_t.unwrap()).determinant() < 0.0);
+    }
+
+    /// Degenerate weights: points far from every handle stay, points with
+    /// three handles in range move rigidly under an affine fit, one handle
+    /// translates; the report counts them.
+    #[test]
+    fn too_few_handles_in_range_take_the_next_transformation() {
+        let from = vec![
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(0.0, 1.0, 0.0),
+            Point3::new(100.0, 0.0, 0.0),
+        ];
+        let to: Vec<_> = from
+            .iter()
+            .map(|p| p + Vector3::new(0.0, 0.0, 2.0))
+            .collect();
+        let opts = MlsOptions {
+            transform: Transform::Affine,
+            weight: WeightKind::Wendland,
+            radius: Some(5.0),
+        };
+        let pts = [
+            Point3::new(0.3, 0.3, 0.0),
+            Point3::new(100.5, 0.0, 0.0),
+            Point3::new(50.0, 0.0, 0.0),
+        ];
+        let d = Mls::new(&from, &to, opts).unwrap().deform(&pts).unwrap();
+        assert_eq!(
+            (
+                d.report.rigid_instead,
+                d.report.translated,
+                d.report.unmoved
+            ),
+            (1, 1, 1)
+        );
+        assert!((d.points[0] - Point3::new(0.3, 0.3, 2.0)).norm() < 1e-12);
+        assert!((d.points[1] - Point3::new(100.5, 0.0, 2.0)).norm() < 1e-12);
+        assert_eq!(d.points[2], pts[2]);
+    }
+
+    /// Every SIMD path gives the scalar moments and tenth-nearest distance
+    /// (of a point in the middle of a chunk).
+    #[test]
+    fn every_path_is_the_scalar_moments() {
+        let from = handles();
+        let to: Vec<_> = from
+            .iter()
+            .map(|p| p + Vector3::new(1.0, 2.0, 3.0))
+            .collect();
+        let h = Handles::new(&from, &to);
+        let v = Point3::new(3.0, -2.0, 5.0);
+        let mut points = [Point3::new(-50.0, 7.0, 1.0); CHUNK];
+        points[5] = v;
+        let inv = 1.0 / 70.0;
+        let mut want = Moments::default();
+        for (p, q) in from.iter().zip(&to) {
+            let (d, e) = (p - v, q - v);
+            let x = d.norm() * inv;
+            let w = if x < 1.0 {
+                (1.0 - x).powi(4) * (4.0 * x + 1.0)
+            } else {
+                0.0
+            };
+            want.w += w;
+            for k in 0..3 {
+                want.p[k] += w * d[k];
+                want.q[k] += w * e[k];
+                for l in 0..3 {
+                    want.pq[3 * k + l] += w * d[k] * e[l];
+                }
+            }
+            for (m, (k, l)) in [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
+                .into_iter()
+                .enumerate()
+            {
+                want.pp[m] += w * d[k] * d[l];
+            }
+        }
+        let mut r2: Vec<f64> = from.iter().map(|p| (p - v).norm_squared()).collect();
+        r2.sort_by(f64::total_cmp);
+        for path in Path::all() {
+            let got = h.moments(path, Weight::Wendland, &[inv; CHUNK], &points)[5];
+            let kth = h.kth_nearest(path, &points)[5];
+            assert!(
+                (kth - r2[NEAREST - 1].sqrt()).abs() < 1e-12,
+                "{path:?}: {kth}"
+            );
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + b.abs());
+            assert!(close(got.w, want.w), "{path:?}");
+            for k in 0..9 {
+                assert!(close(got.pq[k], want.pq[k]), "{path:?} pq {k}");
+            }
+            for k in 0..6 {
+                assert!(close(got.pp[k], want.pp[k]), "{path:?} pp {k}");
+            }
+            for k in 0..3 {
+                assert!(
+                    close(got.p[k], want.p[k]) && close(got.q[k], want.q[k]),
+                    "{path:?}"
+                );
+            }
+        }
+    }
+}
