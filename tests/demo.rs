@@ -70,6 +70,22 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
     assert!(re(0) < 0.5 && re(0) < 0.5 * re(1), "{rows}");
     assert_eq!(num(&rows[0], &["scores", "quality", "inverted"]), 0.0);
     assert!(Path::new(r["eface"]["picture"].as_str().unwrap()).exists());
+    // Dowels (seed 002), on the FEM stage's folds: affine MLS and RBF
+    // within 2.5 mm of each subject's face (S00's own is 5–6 mm off it),
+    // rigid MLS (which cannot scale) within 6.
+    let d = &r["dowel"];
+    assert_eq!(
+        d["loo"]["methods"],
+        serde_json::json!(["mls-rigid", "mls-affine", "rbf"])
+    );
+    let folds = d["loo"]["folds"].as_array().unwrap();
+    assert_eq!(folds.len(), d["fem"].as_array().unwrap().len());
+    for f in folds {
+        let x = f["predicted_to_true"].as_array().unwrap();
+        let x: Vec<f64> = x.iter().map(|v| v.as_f64().unwrap()).collect();
+        assert!(x[0] < 6.0 && x[1] < 2.5 && x[2] < 2.5, "{f}");
+    }
+    assert_eq!(d["pictures"].as_array().unwrap().len(), 3);
 
     // The same figures from the library on the demo's own database: the
     // Le Fort I plan on S00 gives the report's skin displacement and ratios.

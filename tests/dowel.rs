@@ -138,7 +138,10 @@ fn the_cli_reconstructs_and_an_inside_out_skull_changes_nothing() {
 
 /// Bad input exits 2 with the file and the problem named, and writes no
 /// face: a depth table naming a landmark the skull lacks, a table in mm on
-/// a skull in metres, garbage for a table.
+/// a skull in metres, garbage for a table, reference landmarks in cm on a
+/// face in mm, a skull, its landmarks and its table all in cm against a
+/// reference in mm, an option the method does not have, the output over
+/// an input.
 #[test]
 fn bad_tables_and_units_are_refused() {
     let dir = tempfile::tempdir().unwrap();
@@ -162,19 +165,89 @@ fn bad_tables_and_units_are_refused() {
     )
     .unwrap();
     std::fs::write(d.join("garbage.csv"), "\u{0}\u{1}binary").unwrap();
-    for (skull, landmarks, table, want) in [
+    let scaled = |from: &str, to: &str, f: f64| {
+        let mut lm = masque::io::landmarks::read_csv(&d.join(from)).unwrap();
+        for l in lm.iter_mut() {
+            l.point = nalgebra::Point3::from(l.point.coords * f);
+        }
+        masque::io::landmarks::write_csv(&d.join(to), &lm).unwrap();
+    };
+    scaled("S00/landmarks.csv", "ref_cm.csv", 0.1);
+    scaled("S01/landmarks.csv", "lm_cm.csv", 0.1);
+    let mut skull_cm = masque::io::read_surface(&d.join("S01/skull.stl")).unwrap();
+    for v in skull_cm.vertices.iter_mut() {
+        *v = nalgebra::Point3::from(v.coords * 0.1);
+    }
+    masque::io::write_surface(&d.join("skull_cm.stl"), &skull_cm).unwrap();
+    let cm: Vec<_> = masque::morph::dowels::parse_depths(masque::morph::dowels::PHANTOM_DEPTHS)
+        .unwrap()
+        .into_iter()
+        .map(|r| masque::morph::dowels::Depth {
+            mean: r.mean * 0.1,
+            ..r
+        })
+        .collect();
+    std::fs::write(
+        d.join("depths_cm.csv"),
+        masque::morph::dowels::depths_csv(&cm),
+    )
+    .unwrap();
+    for (reference, skull, landmarks, table, extra, want) in [
         (
+            "S00/landmarks.csv",
             "S01/skull.stl",
             "S01/landmarks.csv",
             Some("missing.csv"),
+            "",
             "no_such_point",
         ),
-        ("skull_m.stl", "lm_m.csv", None, "same units"),
         (
+            "S00/landmarks.csv",
+            "skull_m.stl",
+            "lm_m.csv",
+            None,
+            "",
+            "same units",
+        ),
+        (
+            "S00/landmarks.csv",
             "S01/skull.stl",
             "S01/landmarks.csv",
             Some("garbage.csv"),
+            "",
             "garbage.csv",
+        ),
+        (
+            "ref_cm.csv",
+            "S01/skull.stl",
+            "S01/landmarks.csv",
+            None,
+            "",
+            "other units",
+        ),
+        (
+            "S00/landmarks.csv",
+            "skull_cm.stl",
+            "lm_cm.csv",
+            Some("depths_cm.csv"),
+            "",
+            "not in the same units",
+        ),
+        (
+            "S00/landmarks.csv",
+            "S01/skull.stl",
+            "S01/landmarks.csv",
+            None,
+            "--method rbf --weight seed",
+            "MLS options",
+        ),
+        (
+            "S00/landmarks.csv",
+            "S01/skull.stl",
+            "S01/landmarks.csv",
+            None,
+            "--dowels S01/landmarks.csv",
+            "is an input",
         ),
     ] {
         let out = d.join("face.stl");
@@ -183,7 +256,7 @@ fn bad_tables_and_units_are_refused() {
             "--reference".into(),
             s(&d.join("S00/face.stl")).into(),
             "--ref-landmarks".into(),
-            s(&d.join("S00/landmarks.csv")).into(),
+            s(&d.join(reference)).into(),
             "--skull".into(),
             s(&d.join(skull)).into(),
             "--skull-landmarks".into(),
@@ -191,6 +264,13 @@ fn bad_tables_and_units_are_refused() {
             "--out".into(),
             s(&out).into(),
         ];
+        for x in extra.split_whitespace() {
+            args.push(if x.ends_with(".csv") {
+                s(&d.join(x)).into()
+            } else {
+                x.into()
+            });
+        }
         if let Some(t) = table {
             args.extend(["--depths".to_string(), s(&d.join(t)).into()]);
         }
@@ -202,5 +282,7 @@ fn bad_tables_and_units_are_refused() {
         assert_eq!(o.status.code(), Some(2), "{want}: {err}");
         assert!(err.contains(want), "{want}: {err}");
         assert!(!out.exists(), "{want}");
+        let lm = masque::io::landmarks::read_csv(&d.join("S01/landmarks.csv")).unwrap();
+        assert!(lm.len() > 20, "{want}: the landmarks were overwritten");
     }
 }

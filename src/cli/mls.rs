@@ -58,9 +58,11 @@ pub struct MlsArgs {
     pub depths: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "rigid")]
     pub method: MethodArg,
-    #[arg(long, value_enum, default_value = "wendland")]
-    pub weight: WeightArg,
-    /// MLS effect radius R (skull units); default adaptive: at each vertex 1.5 × its distance to its tenth-nearest feature point.
+    /// MLS weight (default wendland); not for rbf.
+    #[arg(long, value_enum)]
+    pub weight: Option<WeightArg>,
+    /// MLS effect radius R, in the reference face's units; default adaptive: at each vertex 1.5 × its distance
+    /// to its tenth-nearest feature point. Not for rbf or inverse-distance weights.
     #[arg(long)]
     pub radius: Option<f64>,
     /// The reconstructed face (any surface format).
@@ -78,17 +80,41 @@ pub fn mls(a: MlsArgs) -> anyhow::Result<()> {
     if let Some(d) = &a.dowels {
         io::check_output(d, Output::Csv)?;
     }
+    check_options(&a)?;
+    let inputs = [
+        Some(&a.reference),
+        Some(&a.ref_landmarks),
+        Some(&a.skull),
+        Some(&a.skull_landmarks),
+        a.depths.as_ref(),
+    ];
+    for out in std::iter::once(&a.out).chain(a.dowels.as_ref()) {
+        if let Some(input) = inputs
+            .iter()
+            .flatten()
+            .find(|i| super::morph::same_file(i, out))
+        {
+            return Err(masque::Error::input(format!(
+                "{} is an input ({}): write the output elsewhere",
+                out.display(),
+                input.display()
+            ))
+            .into());
+        }
+    }
     let depths = match &a.depths {
         Some(p) => read_depths(p)?,
         None => parse_depths(PHANTOM_DEPTHS).map_err(masque::Error::input)?,
     };
     let face = io::read_surface(&a.reference)?;
+    masque::geometry::TriangleIndex::new(&face).map_err(|e| e.in_file(&a.reference))?;
     let ref_landmarks = landmarks::read_csv(&a.ref_landmarks)?;
     let skull = io::read_surface(&a.skull)?;
+    masque::geometry::TriangleIndex::new(&skull).map_err(|e| e.in_file(&a.skull))?;
     let skull_landmarks = landmarks::read_csv(&a.skull_landmarks)?;
     let opts = DowelOptions {
         method: a.method.method(),
-        weight: match a.weight {
+        weight: match a.weight.unwrap_or(WeightArg::Wendland) {
             WeightArg::Wendland => WeightKind::Wendland,
             WeightArg::Seed => WeightKind::Seed,
             WeightArg::InverseDistance => WeightKind::InverseDistance,
@@ -102,13 +128,15 @@ pub fn mls(a: MlsArgs) -> anyhow::Result<()> {
         &skull_landmarks,
         &depths,
         &opts,
-    )
-    .map_err(|e| e.in_file(&a.skull))?;
+    )?;
     if r.skull_inside_out {
         eprintln!(
             "note: {}'s triangles face inwards: its normals were turned outwards for the dowels",
             a.skull.display()
         );
+    }
+    for w in &r.warnings {
+        eprintln!("warning: {w}");
     }
     super::prepare_output(&a.out, None)?;
     io::write_surface(&a.out, &r.face)?;
@@ -138,18 +166,41 @@ pub fn mls(a: MlsArgs) -> anyhow::Result<()> {
         r.max_handle_residual,
         r.face.vertices.len(),
         m.map_or(String::new(), |m| {
-            let lesser = m.rigid_instead + m.translated + m.unmoved;
-            if lesser == 0 {
-                String::new()
-            } else {
-                format!(
-                    " ({} rigid instead of affine, {} translated, {} unmoved: too few feature points in range)",
-                    m.rigid_instead, m.translated, m.unmoved
-                )
+            let parts: Vec<String> = [
+                (
+                    m.rigid_instead,
+                    "moved rigidly (too few feature points in range for an affine fit)",
+                ),
+                (m.translated, "translated"),
+                (m.unmoved, "not moved"),
+            ]
+            .iter()
+            .filter(|x| x.0 > 0)
+            .map(|(n, what)| format!("{n} {what}"))
+            .collect();
+            match parts.is_empty() {
+                true => String::new(),
+                false => format!(" ({})", parts.join(", ")),
             }
         }),
         r.seconds
     );
+    Ok(())
+}
+
+/// Options that do nothing with the method asked for are refused.
+fn check_options(a: &MlsArgs) -> masque::Result<()> {
+    let rbf = matches!(a.method, MethodArg::Rbf);
+    if rbf && (a.weight.is_some() || a.radius.is_some()) {
+        return Err(masque::Error::input(
+            "--weight and --radius are MLS options: the rbf method (a thin-plate spline) has neither",
+        ));
+    }
+    if matches!(a.weight, Some(WeightArg::InverseDistance)) && a.radius.is_some() {
+        return Err(masque::Error::input(
+            "--radius is the compact weights' support: inverse-distance weights (1/r²) have none",
+        ));
+    }
     Ok(())
 }
 
@@ -169,11 +220,18 @@ pub fn depths(a: DepthsArgs) -> anyhow::Result<()> {
     let table = masque::morph::dowel::database_depths(&members)?;
     super::prepare_output(&a.out, None)?;
     io::write_text(&a.out, &depths_csv(&table))?;
+    let n = members.list.len();
     println!(
-        "{}: {} landmarks, depths over {} subjects",
+        "{}: {} landmarks, {n} subjects",
         a.out.display(),
-        table.len(),
-        members.list.len()
+        table.len()
     );
+    for d in table.iter().filter(|d| d.n.is_some_and(|k| k < n)) {
+        eprintln!(
+            "warning: {} measured on {} of the {n} subjects (the others lack the skull landmark, or its normal misses the skin)",
+            d.landmark,
+            d.n.unwrap_or(0)
+        );
+    }
     Ok(())
 }

@@ -130,7 +130,7 @@ pub fn tps(a: TpsArgs) -> anyhow::Result<()> {
 }
 
 /// Whether two paths name one existing file.
-fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+pub(crate) fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
     match (a.canonicalize(), b.canonicalize()) {
         (Ok(x), Ok(y)) => x == y,
         _ => false,

@@ -42,6 +42,7 @@ pub fn report(r: &Report, out: &Path) -> String {
     reconstruction(&mut s, r, out);
     osteotomy(&mut s, r, out);
     eface(&mut s, r, out);
+    dowel(&mut s, r, out);
     fem(&mut s, r, out);
     geometry(&mut s, r, out);
     s
@@ -271,6 +272,34 @@ fn eface(s: &mut String, r: &Report, out: &Path) {
         s,
         "The result's skin, coloured by its distance to the patient's (0–1 mm):\n\n![{f}]({f})"
     );
+}
+
+fn dowel(s: &mut String, r: &Report, out: &Path) {
+    let d = &r.dowel;
+    let _ = writeln!(s, "\n## Dowel reconstruction ({:.1} s)\n", d.seconds);
+    let _ = writeln!(
+        s,
+        "Seed 002: for each subject but {}, the depth table of the other subjects, {} dowels along \
+         its skull's normals, and {}'s face carried onto their ends by rigid and affine moving least \
+         squares and by RBF (`masque loo --method mls-rigid,mls-affine,rbf`), measured as the FEM \
+         reconstruction of the \"reconstruct\" stage on the same folds:\n",
+        d.loo.reference, d.loo.dowels, d.loo.reference
+    );
+    let _ = writeln!(s, "{}", d.table);
+    let _ = writeln!(
+        s,
+        "The first fold's faces ({}), coloured by their distance to the true face (0–3 mm):\n",
+        d.loo
+            .methods
+            .iter()
+            .map(|m| m.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    for p in &d.pictures {
+        let f = rel(p, out);
+        let _ = writeln!(s, "![{f}]({f})");
+    }
 }
 
 fn fem(s: &mut String, r: &Report, _out: &Path) {

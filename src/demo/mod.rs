@@ -6,9 +6,11 @@
 //! Stages: [`phantom`] (the database), [`wrap`] (seed 001 §2),
 //! [`matching`] (seed 001 §3), [`reconstruction`] (seed 001 §4–5: the
 //! leave-one-out and a face at three BMIs), [`osteotomy`] (Le Fort I),
-//! [`eface`] (seed 000's template morphing and its baselines),
+//! [`eface`] (seed 000's template morphing and its baselines), [`dowel`]
+//! (seed 002's dowel reconstruction against the FEM one),
 //! [`fem`] (analytic answers), [`geometry`] (distances, signed distance, ICP).
 
+pub mod dowel;
 pub mod eface;
 pub mod fem;
 pub mod geometry;
@@ -32,6 +34,7 @@ pub struct Report {
     pub reconstruction: reconstruction::ReconstructionStage,
     pub osteotomy: osteotomy::OsteotomyStage,
     pub eface: eface::EfaceStage,
+    pub dowel: dowel::DowelStage,
     pub fem: fem::FemStage,
     pub geometry: geometry::GeometryStage,
 }
@@ -60,6 +63,11 @@ pub fn run(out: &Path, quick: bool, say: &(dyn Fn(String) + Sync)) -> Result<Rep
     let osteotomy = osteotomy::osteotomy_stage(out, &db, say)?;
     say("[eface] the eFace-template method (seed 000) and its baselines, S00 onto S01".into());
     let eface = eface::eface_stage(out, &db, quick, say)?;
+    say(
+        "[dowels] seed 002: the leave-one-out by tissue-depth dowels (MLS, RBF) beside the FEM one"
+            .into(),
+    );
+    let dowel = dowel::dowel_stage(out, &reconstruction.loo, say)?;
     say("[fem] patch test, manufactured solution, Lamé thick sphere".into());
     let fem = fem::fem_stage(out, quick)?;
     say("[geometry] sphere distances, mask signed distance grid, ICP".into());
@@ -71,6 +79,7 @@ pub fn run(out: &Path, quick: bool, say: &(dyn Fn(String) + Sync)) -> Result<Rep
         reconstruction,
         osteotomy,
         eface,
+        dowel,
         fem,
         geometry,
     };

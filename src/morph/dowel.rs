@@ -38,15 +38,27 @@ impl Method {
         }
     }
 
+    /// A method by its name (`rigid` and `affine` too, as `masque mls`
+    /// spells them).
     pub fn parse(s: &str) -> Result<Method> {
-        Method::ALL
-            .into_iter()
-            .find(|m| m.name() == s)
-            .ok_or_else(|| Error::input(format!("method `{s}`: one of mls-rigid, mls-affine, rbf")))
+        let s = match s {
+            "rigid" => "mls-rigid",
+            "affine" => "mls-affine",
+            s => s,
+        };
+        Method::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| {
+            Error::input(match s {
+                "fem" => "method `fem` runs alone (`masque loo` without --method): it cannot be listed with the \
+                          dowel methods mls-rigid, mls-affine, rbf"
+                    .to_string(),
+                s => format!("method `{s}`: one of mls-rigid, mls-affine, rbf (or fem alone)"),
+            })
+        })
     }
 }
 
 #[derive(Clone, Copy, Debug, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub struct DowelOptions {
     pub method: Method,
     pub weight: WeightKind,
@@ -75,8 +87,19 @@ pub struct Reconstruction {
     pub mls: Option<MlsReport>,
     /// The largest distance from a moved feature point to its dowel's end.
     pub max_handle_residual: f64,
+    /// What the result may suffer from (landmarks over holes, a skull not
+    /// consistently oriented, a radius that tears the face).
+    pub warnings: Vec<String>,
+    pub options: DowelOptions,
     pub seconds: f64,
 }
+
+/// A landmark farther than this fraction of its surface's diagonal from
+/// it is refused (another unit, frame or subject) …
+pub const FAR_OFF: f64 = 0.05;
+/// … and one farther than this is warned of (a skull landmark over a hole
+/// starts its dowel at the hole's edge).
+pub const OFF: f64 = 0.01;
 
 /// The reference's feature points (its face landmarks, surface `face`,
 /// `skin` or none) in the order of `dowels`.
@@ -84,7 +107,7 @@ fn feature_points(reference: &[Landmark], dowels: &[Dowel]) -> Result<Vec<Point3
     let on_face = |l: &&Landmark| {
         l.surface
             .as_deref()
-            .is_none_or(|s| s == "face" || s == "skin")
+            .is_none_or(|s| s.eq_ignore_ascii_case("face") || s.eq_ignore_ascii_case("skin"))
     };
     dowels
         .iter()
@@ -104,7 +127,10 @@ fn feature_points(reference: &[Landmark], dowels: &[Dowel]) -> Result<Vec<Point3
         .collect()
 }
 
-/// The reference face carried onto the dowels of `skull`.
+/// The reference face carried onto the dowels of `skull`. Refused: a
+/// reference feature point or a skull landmark more than [`FAR_OFF`] of its
+/// surface's size off it, and dowel ends spread unlike the reference's
+/// feature points (by more than 1.6× either way: not the same units).
 pub fn reconstruct(
     reference_face: &TriMesh,
     reference_landmarks: &[Landmark],
@@ -114,10 +140,20 @@ pub fn reconstruct(
     opts: &DowelOptions,
 ) -> Result<Reconstruction> {
     let t = Instant::now();
-    let skull = Skull::new(skull)?;
-    let dowels = dowels(&skull, skull_landmarks, depths)?;
+    let skull_surface = Skull::new(skull)?;
+    let dowels = dowels(&skull_surface, skull_landmarks, depths)?;
     let from = feature_points(reference_landmarks, &dowels)?;
+    let mut warnings = check_placement(reference_face, &from, skull, &dowels)?;
     let to: Vec<Point3<f64>> = dowels.iter().map(|d| d.end).collect();
+    check_units(&from, &to)?;
+    if skull_surface.misoriented_edges > 0 {
+        warnings.push(format!(
+            "the skull's triangles are not consistently oriented ({} edges between triangles that face \
+             opposite ways): its normals, and so the dowels, may point into the bone in places; re-orient \
+             the file (or wrap it: masque wrap)",
+            skull_surface.misoriented_edges
+        ));
+    }
     let mut face = reference_face.clone();
     let (points, mls) = match opts.method {
         Method::Rbf => (
@@ -142,19 +178,93 @@ pub fn reconstruct(
             (d.points, Some(d.report))
         }
     };
+    if let Some(r) = &mls {
+        let torn = r.translated + r.unmoved;
+        if torn > 0 {
+            warnings.push(format!(
+                "{torn} of {} vertices had fewer than two feature points within the radius ({} translated, {} \
+                 not moved): the face tears there; leave --radius out (adaptive) or make it larger",
+                face.vertices.len(),
+                r.translated,
+                r.unmoved
+            ));
+        }
+    }
     face.vertices = points;
-    let max_handle_residual = match &mls {
-        Some(r) => r.max_handle_residual,
-        None => 0.0,
-    };
     Ok(Reconstruction {
         face,
-        dowels,
-        skull_inside_out: skull.inside_out(),
+        skull_inside_out: skull_surface.inside_out(),
+        max_handle_residual: mls.as_ref().map_or(0.0, |r| r.max_handle_residual),
         mls,
-        max_handle_residual,
+        dowels,
+        warnings,
+        options: *opts,
         seconds: t.elapsed().as_secs_f64(),
     })
+}
+
+/// The reference's feature points on its face and the skull landmarks on
+/// the skull: refused beyond [`FAR_OFF`] of the surface's diagonal, warned
+/// of beyond [`OFF`].
+fn check_placement(
+    reference_face: &TriMesh,
+    from: &[Point3<f64>],
+    skull: &TriMesh,
+    dowels: &[Dowel],
+) -> Result<Vec<String>> {
+    let face = TriangleIndex::new(reference_face)?;
+    let (lo, hi) = face.bounding_box();
+    let face_size = (hi - lo).norm();
+    for (p, d) in from.iter().zip(dowels) {
+        let off = face.closest_point(p).distance;
+        if off > FAR_OFF * face_size {
+            return Err(Error::input(format!(
+                "the reference's feature point {} lies {off:.3} from the reference face (whose size is \
+                 {face_size:.3}): are the landmarks another subject's, or in other units?",
+                d.landmark
+            )));
+        }
+    }
+    let (lo, hi) = skull.bounds().expect("indexed");
+    let skull_size = (hi - lo).norm();
+    let mut warnings = Vec::new();
+    for d in dowels {
+        if d.off_skull > FAR_OFF * skull_size {
+            return Err(Error::input(format!(
+                "skull landmark {} lies {:.3} from the skull (whose size is {skull_size:.3}): are the \
+                 landmarks another skull's, or in other units?",
+                d.landmark, d.off_skull
+            )));
+        }
+        if d.off_skull > OFF * skull_size {
+            warnings.push(format!(
+                "skull landmark {} lies {:.3} from the skull (over a hole?): its dowel starts at the closest \
+                 point of the skull",
+                d.landmark, d.off_skull
+            ));
+        }
+    }
+    Ok(warnings)
+}
+
+/// The dowel ends and the reference's feature points spread alike (RMS
+/// distance to their centroid within a factor 1.6: heads differ by ±15 %).
+fn check_units(from: &[Point3<f64>], to: &[Point3<f64>]) -> Result<()> {
+    let spread = |p: &[Point3<f64>]| {
+        let c = p
+            .iter()
+            .fold(nalgebra::Vector3::zeros(), |a, x| a + x.coords)
+            / p.len() as f64;
+        (p.iter().map(|x| (x.coords - c).norm_squared()).sum::<f64>() / p.len() as f64).sqrt()
+    };
+    let ratio = spread(to) / spread(from);
+    if !(ratio > 1.0 / 1.6 && ratio < 1.6) {
+        return Err(Error::input(format!(
+            "the dowel ends spread {ratio:.3} times as far as the reference's feature points: the skull and the \
+             reference face are not in the same units"
+        )));
+    }
+    Ok(())
 }
 
 /// One fold of the dowel leave-one-out: subject k's face predicted from its
@@ -177,6 +287,9 @@ pub struct DowelLoo {
     /// Per method: D(predicted → true) over the folds.
     pub summary: Vec<Stat>,
     pub dowels: usize,
+    /// The first fold's predicted face by each method.
+    #[serde(skip)]
+    pub first_fold_faces: Vec<TriMesh>,
 }
 
 /// Every subject's measured depths: along its skull normals to its skin
@@ -239,6 +352,7 @@ pub fn dowel_loo(
     let (skulls, faces, indices) = read_subjects(members)?;
     let measured = all_depths(members, &skulls)?;
     let mut folds = Vec::new();
+    let mut first_fold_faces = Vec::new();
     let mut count = 0;
     for (k, m) in members.list.iter().enumerate() {
         if m.id == reference {
@@ -280,6 +394,9 @@ pub fn dowel_loo(
             fold.predicted_to_true.push(d(&rec.face, &indices[k]));
             fold.true_to_predicted.push(d(&faces[k], &pred_index));
             fold.seconds.push(rec.seconds);
+            if folds.is_empty() {
+                first_fold_faces.push(rec.face);
+            }
         }
         folds.push(fold);
     }
@@ -299,6 +416,7 @@ pub fn dowel_loo(
         folds,
         summary,
         dowels: count,
+        first_fold_faces,
     })
 }
 

@@ -18,8 +18,8 @@
 //!   too), else every normal is flipped and the result says so (an
 //!   inside-out file).
 //!
-//! A depth table is read from CSV: `landmark,depth[,sd]` (a header line
-//! first; depth and sd in the skull's units).
+//! A depth table is read from CSV: `landmark,depth[,sd[,n]]` (a header
+//! line first; depth and sd in the skull's units, n the subjects measured).
 
 use crate::error::{Error, Result};
 use crate::geometry::TriangleIndex;
@@ -38,6 +38,8 @@ pub struct Depth {
     pub landmark: String,
     pub mean: f64,
     pub sd: Option<f64>,
+    /// The subjects it was measured on, where the table says.
+    pub n: Option<usize>,
 }
 
 /// The depth table of the phantom population (`masque phantom`'s
@@ -63,9 +65,9 @@ pub fn parse_depths(text: &str) -> std::result::Result<Vec<Depth>, String> {
     for (n, line) in lines {
         let i = n - 1;
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        if f.len() < 2 || f.len() > 3 {
+        if f.len() < 2 || f.len() > 4 {
             return Err(format!(
-                "line {}: {} fields, not 2 or 3 (landmark,depth[,sd])",
+                "line {}: {} fields, not 2 to 4 (landmark,depth[,sd[,n]]; a decimal comma? write 4.5, not 4,5)",
                 i + 1,
                 f.len()
             ));
@@ -81,6 +83,13 @@ pub fn parse_depths(text: &str) -> std::result::Result<Vec<Depth>, String> {
             mean: number(f[1], "depth")?,
             sd: match f.get(2) {
                 Some(s) if !s.is_empty() => Some(number(s, "sd")?),
+                _ => None,
+            },
+            n: match f.get(3) {
+                Some(s) if !s.is_empty() => Some(
+                    s.parse::<usize>()
+                        .map_err(|_| format!("line {}: n `{s}` is not a count", i + 1))?,
+                ),
                 _ => None,
             },
         };
@@ -106,10 +115,11 @@ pub fn read_depths(path: &Path) -> Result<Vec<Depth>> {
 
 /// A depth table as CSV.
 pub fn depths_csv(rows: &[Depth]) -> String {
-    let mut s = String::from("landmark,depth,sd\n");
+    let mut s = String::from("landmark,depth,sd,n\n");
     for r in rows {
         let sd = r.sd.map_or(String::new(), |x| format!("{x:.3}"));
-        s += &format!("{},{:.3},{sd}\n", r.landmark, r.mean);
+        let n = r.n.map_or(String::new(), |x| x.to_string());
+        s += &format!("{},{:.3},{sd},{n}\n", r.landmark, r.mean);
     }
     s
 }
@@ -138,21 +148,26 @@ fn xyz<S: serde::Serializer, T: std::ops::Index<usize, Output = f64>>(
     serde::Serialize::serialize(&[p[0], p[1], p[2]], s)
 }
 
-/// A skull surface ready for normals: its index, triangle adjacency and
-/// orientation.
-pub struct Skull<'a> {
-    mesh: &'a TriMesh,
+/// A skull surface ready for normals: its vertices merged (an STL is a
+/// soup of separate triangles, and the patch around a landmark is found
+/// through shared vertices), its index, triangle adjacency and orientation.
+pub struct Skull {
+    mesh: TriMesh,
     index: TriangleIndex,
     /// The triangles at each vertex.
     at_vertex: Vec<Vec<usize>>,
     radius: f64,
     /// +1, or −1 when the file's triangles face inwards.
     sign: f64,
+    /// Edges between triangles that face opposite ways.
+    pub misoriented_edges: usize,
 }
 
-impl<'a> Skull<'a> {
-    pub fn new(mesh: &'a TriMesh) -> Result<Self> {
-        let index = TriangleIndex::new(mesh)?;
+impl Skull {
+    pub fn new(mesh: &TriMesh) -> Result<Self> {
+        let mut mesh = mesh.clone();
+        crate::mesh::topology::merge_duplicate_vertices(&mut mesh, 0.0);
+        let index = TriangleIndex::new(&mesh)?;
         let (lo, hi) = index.bounding_box();
         let mut at_vertex = vec![Vec::new(); mesh.vertices.len()];
         for (t, tri) in mesh.triangles.iter().enumerate() {
@@ -168,7 +183,10 @@ impl<'a> Skull<'a> {
                 n2a.dot(&(nalgebra::center(&a, &nalgebra::center(&b, &c)) - centre))
             })
             .sum();
+        let misoriented_edges =
+            crate::mesh::topology::surface_topology(&mesh).inconsistently_oriented_edges;
         Ok(Skull {
+            misoriented_edges,
             mesh,
             index,
             at_vertex,
@@ -186,7 +204,7 @@ impl<'a> Skull<'a> {
     /// (over the connected patch within the radius), and p's distance.
     pub fn normal_at(&self, p: &Point3<f64>) -> Result<(Point3<f64>, Vector3<f64>, f64)> {
         let c = self.index.closest_point(p);
-        let (m, r2) = (self.mesh, self.radius * self.radius);
+        let (m, r2) = (&self.mesh, self.radius * self.radius);
         let near = |t: usize| {
             m.triangles[t]
                 .iter()
@@ -220,7 +238,11 @@ impl<'a> Skull<'a> {
 /// landmarks (surface `skull`, or no surface) that the table has. Errors
 /// when a table landmark is missing from the file, or fewer than 4 match.
 pub fn dowels(skull: &Skull, landmarks: &[Landmark], depths: &[Depth]) -> Result<Vec<Dowel>> {
-    let on_skull = |l: &&Landmark| l.surface.as_deref().is_none_or(|s| s == "skull");
+    let on_skull = |l: &&Landmark| {
+        l.surface
+            .as_deref()
+            .is_none_or(|s| s.eq_ignore_ascii_case("skull"))
+    };
     let mut out = Vec::new();
     for d in depths {
         let Some(l) = landmarks
@@ -278,7 +300,11 @@ pub fn measure_depths(
 ) -> Result<Measured> {
     landmarks
         .iter()
-        .filter(|l| l.surface.as_deref() == Some("skull"))
+        .filter(|l| {
+            l.surface
+                .as_deref()
+                .is_some_and(|s| s.eq_ignore_ascii_case("skull"))
+        })
         .map(|l| {
             let (s, n, _) = skull.normal_at(&l.point)?;
             let hit = face.first_hit(&s, &(s + n * reach));
@@ -309,6 +335,7 @@ pub fn depth_table(subjects: &[Measured]) -> Vec<Depth> {
                     landmark: name.clone(),
                     mean,
                     sd: Some(var.sqrt()),
+                    n: Some(v.len()),
                 }
             })
         })
@@ -393,7 +420,8 @@ mod tests {
             ("landmark,depth\na,nan\n", "line 2"),
             ("landmark,depth\na,1\na,2\n", "twice"),
             ("landmark,depth\n", "no rows"),
-            ("landmark,depth\na,1,2,3\n", "4 fields"),
+            ("landmark,depth\na,1,2,3,4\n", "5 fields"),
+            ("landmark,depth\na,1,2,x\n", "not a count"),
         ] {
             let e = parse_depths(text).unwrap_err();
             assert!(e.contains(want), "{text:?}: {e}");

@@ -119,15 +119,16 @@ pub struct MlsReport {
 }
 
 #[derive(Clone, Copy, Debug, serde::Serialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Radius {
-    Fixed(f64),
+    Fixed { radius: f64 },
     Adaptive { min: f64, median: f64, max: f64 },
 }
 
 impl std::fmt::Display for Radius {
     fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
         match self {
-            Radius::Fixed(r) => write!(f, "radius {r:.2}"),
+            Radius::Fixed { radius } => write!(f, "radius {radius:.2}"),
             Radius::Adaptive { min, median, max } => {
                 write!(
                     f,
@@ -248,7 +249,7 @@ impl Mls {
             .fold(0.0, f64::max);
         let radius = match (self.opts.weight, self.opts.radius) {
             (WeightKind::InverseDistance, _) => None,
-            (_, Some(r)) => Some(Radius::Fixed(r)),
+            (_, Some(radius)) => Some(Radius::Fixed { radius }),
             (_, None) => {
                 let mut r: Vec<f64> = moved.iter().map(|m| 1.0 / m.1).collect();
                 r.sort_by(f64::total_cmp);
@@ -328,12 +329,14 @@ fn transform_step(m: &Moments, transform: Transform) -> (Vector3<f64>, Fit) {
     }
 }
 
-/// A = C (Σ w p̃ p̃ᵀ)⁻¹ (eq. 8), or None when the moment matrix is singular
-/// to about 1e-9 of its trace (the handles in range are coplanar, or too
-/// few): 4 det / tr³ ≤ 1e-9 (λ_min / tr ≥ 4 det / tr³, nearly equal when
-/// the other two eigenvalues are alike).
+/// A = C (Σ w p̃ p̃ᵀ)⁻¹ (eq. 8), or None when the moment matrix is near
+/// singular, to 1e-3 of its trace (the handles in range are nearly
+/// coplanar, or too few): 4 det / tr³ ≤ 1e-3 (λ_min / tr ≥ 4 det / tr³,
+/// nearly equal when the other two eigenvalues are alike; isotropic
+/// handles give 4/27). With 1e-9, handles a millimetre off a plane in a
+/// 50 mm radius passed, and A flung the face metres across it.
 fn affine(pp: &Matrix3<f64>, c: &Matrix3<f64>, scale: f64) -> Option<Matrix3<f64>> {
-    if !(scale > 0.0) || !(4.0 * pp.determinant() > 1e-9 * scale.powi(3)) {
+    if !(scale > 0.0) || !(4.0 * pp.determinant() > 1e-3 * scale.powi(3)) {
         return None;
     }
     Some(c * pp.try_inverse()?)

@@ -1,0 +1,112 @@
+//! Demo stage "dowels" (seed 002): the leave-one-out of the dowel
+//! reconstruction (MLS rigid, MLS affine, RBF) on the demo's database,
+//! beside the FEM reconstruction's from the "reconstruct" stage on the same
+//! folds and metric, and the first fold's faces coloured by their distance
+//! to the true face.
+
+use crate::craniofacial::loo::LooReport;
+use crate::craniofacial::Members;
+use crate::error::Result;
+use crate::geometry::TriangleIndex;
+use crate::morph::dowel::{dowel_loo, DowelLoo, DowelOptions, Method};
+use crate::report::{render_both, Field, RenderOptions};
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+
+#[derive(Serialize)]
+pub struct DowelStage {
+    pub loo: DowelLoo,
+    /// The FEM reconstruction's D(predicted → true) on the same folds.
+    pub fem: Vec<f64>,
+    /// Mean and max of each method's D, FEM first, as a markdown table.
+    pub table: String,
+    pub pictures: Vec<String>,
+    pub seconds: f64,
+}
+
+pub fn dowel_stage(
+    out: &Path,
+    fem: &LooReport,
+    say: &(dyn Fn(String) + Sync),
+) -> Result<DowelStage> {
+    let t0 = Instant::now();
+    let members = Members::read(&out.join("phantom_db"))?;
+    let reference = &fem.reference;
+    let loo = dowel_loo(
+        &members,
+        reference,
+        &Method::ALL,
+        &DowelOptions::default(),
+        &|l| say(format!("  {l}")),
+    )?;
+    let fem_d: Vec<f64> = loo
+        .folds
+        .iter()
+        .map(|f| {
+            fem.folds
+                .iter()
+                .find(|x| x.subject == f.subject)
+                .map_or(f64::NAN, |x| x.predicted_to_true)
+        })
+        .collect();
+    let dir = out.join("dowels");
+    std::fs::create_dir_all(&dir).map_err(|e| crate::error::Error::io(&dir, e))?;
+    let first = &loo.folds[0].subject;
+    let truth = TriangleIndex::new(
+        &crate::craniofacial::database::face_of(&members.get(first)?.read_mask()?).surface,
+    )?;
+    let mut pictures = Vec::new();
+    for (m, face) in loo.methods.iter().zip(&loo.first_fold_faces) {
+        let d: Vec<f64> = face
+            .vertices
+            .iter()
+            .map(|p| truth.closest_point(p).distance)
+            .collect();
+        let picture = dir.join(format!("{first}_{}.png", m.name()));
+        render_both(
+            face,
+            Some(Field::Point(&d)),
+            &RenderOptions {
+                size: 400,
+                range: Some((0.0, 3.0)),
+                ..Default::default()
+            },
+        )?
+        .write_png(&picture)?;
+        pictures.push(picture.display().to_string());
+    }
+    Ok(DowelStage {
+        table: table(&loo, &fem_d),
+        fem: fem_d,
+        loo,
+        pictures,
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Mean and max of D(predicted → true) per method over the folds.
+fn table(loo: &DowelLoo, fem: &[f64]) -> String {
+    let stat = |v: &[f64]| {
+        let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
+        (mean, v.iter().copied().fold(f64::NAN, f64::max))
+    };
+    let mut s = String::from("| D(predicted → true), mm | FEM transport |");
+    for m in &loo.methods {
+        s += &format!(" {} |", m.name());
+    }
+    s += &format!("\n|---|---|{}\n", "---|".repeat(loo.methods.len()));
+    let mut cols = vec![stat(fem)];
+    for i in 0..loo.methods.len() {
+        let v: Vec<f64> = loo.folds.iter().map(|f| f.predicted_to_true[i]).collect();
+        cols.push(stat(&v));
+    }
+    for (label, k) in [("mean", 0), ("max", 1)] {
+        s += &format!("| {label} over {} folds |", loo.folds.len());
+        for c in &cols {
+            s += &format!(" {:.3} |", if k == 0 { c.0 } else { c.1 });
+        }
+        s += "\n";
+    }
+    s
+}
