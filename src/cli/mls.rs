@@ -104,7 +104,13 @@ pub fn mls(a: MlsArgs) -> anyhow::Result<()> {
     }
     let depths = match &a.depths {
         Some(p) => read_depths(p)?,
-        None => parse_depths(PHANTOM_DEPTHS).map_err(masque::Error::input)?,
+        None => {
+            eprintln!(
+                "note: no --depths: the phantom population's table (synthetic depths; give a published \
+                 table for a real skull)"
+            );
+            parse_depths(PHANTOM_DEPTHS).map_err(masque::Error::input)?
+        }
     };
     let face = io::read_surface(&a.reference)?;
     masque::geometry::TriangleIndex::new(&face).map_err(|e| e.in_file(&a.reference))?;
@@ -141,6 +147,7 @@ pub fn mls(a: MlsArgs) -> anyhow::Result<()> {
     super::prepare_output(&a.out, None)?;
     io::write_surface(&a.out, &r.face)?;
     if let Some(path) = &a.dowels {
+        super::prepare_output(path, None)?;
         let ends: Vec<landmarks::Landmark> = r
             .dowels
             .iter()
@@ -171,6 +178,7 @@ pub fn mls(a: MlsArgs) -> anyhow::Result<()> {
                     m.rigid_instead,
                     "moved rigidly (too few feature points in range for an affine fit)",
                 ),
+                (m.blended, "blended between the affine and the rigid fit"),
                 (m.translated, "translated"),
                 (m.unmoved, "not moved"),
             ]

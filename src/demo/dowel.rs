@@ -4,7 +4,7 @@
 //! folds and metric, and the first fold's faces coloured by their distance
 //! to the true face.
 
-use crate::craniofacial::loo::LooReport;
+use crate::craniofacial::loo::{LooReport, Stat};
 use crate::craniofacial::Members;
 use crate::error::Result;
 use crate::geometry::TriangleIndex;
@@ -50,6 +50,12 @@ pub fn dowel_stage(
                 .map_or(f64::NAN, |x| x.predicted_to_true)
         })
         .collect();
+    if let Some(f) = loo.folds.iter().zip(&fem_d).find(|x| x.1.is_nan()) {
+        return Err(crate::error::Error::Numerical(format!(
+            "the FEM leave-one-out has no fold {}: the two studies must share their folds",
+            f.0.subject
+        )));
+    }
     let dir = out.join("dowels");
     std::fs::create_dir_all(&dir).map_err(|e| crate::error::Error::io(&dir, e))?;
     let first = &loo.folds[0].subject;
@@ -85,26 +91,23 @@ pub fn dowel_stage(
     })
 }
 
-/// Mean and max of D(predicted → true) per method over the folds.
+/// Mean and max of D(predicted → true) per method over the folds, FEM first.
 fn table(loo: &DowelLoo, fem: &[f64]) -> String {
-    let stat = |v: &[f64]| {
-        let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
-        (mean, v.iter().copied().fold(f64::NAN, f64::max))
-    };
     let mut s = String::from("| D(predicted → true), mm | FEM transport |");
     for m in &loo.methods {
         s += &format!(" {} |", m.name());
     }
     s += &format!("\n|---|---|{}\n", "---|".repeat(loo.methods.len()));
-    let mut cols = vec![stat(fem)];
-    for i in 0..loo.methods.len() {
-        let v: Vec<f64> = loo.folds.iter().map(|f| f.predicted_to_true[i]).collect();
-        cols.push(stat(&v));
-    }
-    for (label, k) in [("mean", 0), ("max", 1)] {
+    let cols: Vec<Stat> = std::iter::once(Stat::of(fem))
+        .chain(loo.summary.iter().copied())
+        .collect();
+    for (label, get) in [
+        ("mean", (|x: &Stat| x.mean) as fn(&Stat) -> f64),
+        ("max", |x: &Stat| x.max),
+    ] {
         s += &format!("| {label} over {} folds |", loo.folds.len());
         for c in &cols {
-            s += &format!(" {:.3} |", if k == 0 { c.0 } else { c.1 });
+            s += &format!(" {:.3} |", get(c));
         }
         s += "\n";
     }

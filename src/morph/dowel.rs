@@ -155,11 +155,15 @@ pub fn reconstruct(
         ));
     }
     let mut face = reference_face.clone();
+    let mut rbf_residual = 0.0f64;
     let (points, mls) = match opts.method {
-        Method::Rbf => (
-            Tps::fit(&from, &to, 0.0, Kernel::ThinPlate)?.apply_all(&face.vertices),
-            None,
-        ),
+        Method::Rbf => {
+            let spline = Tps::fit(&from, &to, 0.0, Kernel::ThinPlate)?;
+            for (p, q) in from.iter().zip(&to) {
+                rbf_residual = rbf_residual.max((spline.apply(p) - q).norm());
+            }
+            (spline.apply_all(&face.vertices), None)
+        }
         m => {
             let transform = match m {
                 Method::MlsAffine => Transform::Affine,
@@ -194,7 +198,7 @@ pub fn reconstruct(
     Ok(Reconstruction {
         face,
         skull_inside_out: skull_surface.inside_out(),
-        max_handle_residual: mls.as_ref().map_or(0.0, |r| r.max_handle_residual),
+        max_handle_residual: mls.as_ref().map_or(rbf_residual, |r| r.max_handle_residual),
         mls,
         dowels,
         warnings,
@@ -305,6 +309,7 @@ fn all_depths(members: &Members, skulls: &[TriMesh]) -> Result<Vec<Measured>> {
             let skin = TriangleIndex::new(&m.read_face()?).map_err(|e| e.in_file(&m.face))?;
             let (lo, hi) = skin.bounding_box();
             measure_depths(&s, &skin, &lm, (hi - lo).norm() * 0.25)
+                .map_err(|e| e.in_file(&m.landmarks))
         })
         .collect()
 }
@@ -385,7 +390,8 @@ pub fn dowel_loo(
                 &lm,
                 &table,
                 &o,
-            )?;
+            )
+            .map_err(|e| e.in_file(&m.landmarks))?;
             count = rec.dowels.len();
             let pred_index = TriangleIndex::new(&rec.face)?;
             let d = |a: &TriMesh, b: &TriangleIndex| {

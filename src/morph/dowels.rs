@@ -11,7 +11,9 @@
 //!   depend on units) that are connected to its triangle within that ball.
 //!   So scan noise averages out, and the other side of thin bone (the
 //!   orbit's floor, the nasal bones) does not enter, being in the ball but
-//!   not connected to the patch within it.
+//!   not connected to the patch within it — except within the radius of
+//!   the bone's edge (an orbital rim, the nasal aperture), where the patch
+//!   runs round the edge and takes in some of the other side.
 //! - Outward: the skull's triangles are taken as oriented outwards when
 //!   Σ_t A_t n_t · (c_t − c) > 0 (3 × the enclosed volume for a closed
 //!   surface, by the divergence theorem; mostly positive on an open scan
@@ -44,9 +46,17 @@ pub struct Depth {
 
 /// The depth table of the phantom population (`masque phantom`'s
 /// subjects): the mean and SD over 26 subjects of the distance from each
-/// skull landmark along its normal to the face (`mls_loo` recomputes it from
+/// skull landmark along its normal to the face (`dowel::dowel_loo` recomputes it from
 /// the training subjects of each fold).
 pub const PHANTOM_DEPTHS: &str = include_str!("phantom_depths.csv");
+
+/// Whether a landmark row lies on the skull: surface `skull` (any case),
+/// or no surface given.
+pub fn on_skull(l: &Landmark) -> bool {
+    l.surface
+        .as_deref()
+        .is_none_or(|s| s.eq_ignore_ascii_case("skull"))
+}
 
 /// Parse a depth table; errors name the line.
 pub fn parse_depths(text: &str) -> std::result::Result<Vec<Depth>, String> {
@@ -56,9 +66,10 @@ pub fn parse_depths(text: &str) -> std::result::Result<Vec<Depth>, String> {
             "empty: a depth table has a header `landmark,depth,sd` and one row per landmark".into(),
         );
     };
-    if header.len() < 2 || header[0] != "landmark" || header[1] != "depth" {
+    let names = ["landmark", "depth", "sd", "n"];
+    if header.len() < 2 || header.len() > 4 || header.iter().zip(names).any(|(h, n)| h != n) {
         return Err(format!(
-            "line 1: the header is `{}`, not `landmark,depth[,sd]`",
+            "line 1: the header is `{}`, not `landmark,depth[,sd[,n]]`",
             header.join(",")
         ));
     }
@@ -178,9 +189,10 @@ impl Skull {
             .triangles
             .iter()
             .map(|t| {
+                // 2 A n · (c_t − centre); any point of the triangle's
+                // plane gives the centroid's dot product.
                 let [a, b, c] = t.map(|v| mesh.vertices[v]);
-                let n2a = (b - a).cross(&(c - a));
-                n2a.dot(&(nalgebra::center(&a, &nalgebra::center(&b, &c)) - centre))
+                (b - a).cross(&(c - a)).dot(&(a - centre))
             })
             .sum();
         let misoriented_edges =
@@ -238,16 +250,11 @@ impl Skull {
 /// landmarks (surface `skull`, or no surface) that the table has. Errors
 /// when a table landmark is missing from the file, or fewer than 4 match.
 pub fn dowels(skull: &Skull, landmarks: &[Landmark], depths: &[Depth]) -> Result<Vec<Dowel>> {
-    let on_skull = |l: &&Landmark| {
-        l.surface
-            .as_deref()
-            .is_none_or(|s| s.eq_ignore_ascii_case("skull"))
-    };
     let mut out = Vec::new();
     for d in depths {
         let Some(l) = landmarks
             .iter()
-            .filter(on_skull)
+            .filter(|l| on_skull(l))
             .find(|l| l.name == d.landmark)
         else {
             return Err(Error::input(format!(
@@ -300,11 +307,7 @@ pub fn measure_depths(
 ) -> Result<Measured> {
     landmarks
         .iter()
-        .filter(|l| {
-            l.surface
-                .as_deref()
-                .is_some_and(|s| s.eq_ignore_ascii_case("skull"))
-        })
+        .filter(|l| on_skull(l))
         .map(|l| {
             let (s, n, _) = skull.normal_at(&l.point)?;
             let hit = face.first_hit(&s, &(s + n * reach));
@@ -314,29 +317,31 @@ pub fn measure_depths(
 }
 
 /// A depth table from several subjects' measured depths: per landmark (in
-/// the first subject's order) the mean and sample SD over the subjects
-/// whose normal reached the face.
+/// the order they are first met) the mean, the sample SD (none from one
+/// subject) and the count of the subjects whose normal reached the face; a
+/// landmark no subject's normal reached is left out.
 pub fn depth_table(subjects: &[Measured]) -> Vec<Depth> {
-    let Some(first) = subjects.first() else {
-        return Vec::new();
-    };
-    first
-        .iter()
-        .filter_map(|(name, _)| {
+    let mut names: Vec<&String> = Vec::new();
+    for (name, _) in subjects.iter().flatten() {
+        if !names.contains(&name) {
+            names.push(name);
+        }
+    }
+    names
+        .into_iter()
+        .filter_map(|name| {
             let v: Vec<f64> = subjects
                 .iter()
                 .filter_map(|s| s.iter().find(|x| &x.0 == name).and_then(|x| x.1))
                 .collect();
             let n = v.len() as f64;
-            (v.len() >= 2).then(|| {
-                let mean = v.iter().sum::<f64>() / n;
-                let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-                Depth {
-                    landmark: name.clone(),
-                    mean,
-                    sd: Some(var.sqrt()),
-                    n: Some(v.len()),
-                }
+            let mean = v.iter().sum::<f64>() / n;
+            let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+            (!v.is_empty()).then(|| Depth {
+                landmark: name.clone(),
+                mean,
+                sd: (v.len() >= 2).then(|| var.sqrt()),
+                n: Some(v.len()),
             })
         })
         .collect()

@@ -1,9 +1,10 @@
-//! The radial kernels of a thin-plate spline (seed 000 eq. 2) and the
-//! weighted moments of moving least squares (seed 002 eqs. 5, 8), several
-//! handles at a time. The formulas — ln, φ, the radial sum
-//! Σ w_i φ(‖p − x_i‖), a column of Φ, the MLS moments — are written once, over the small [`Lanes`] trait, and compiled
-//! twice: for AVX2 + FMA (chosen at run time, when the CPU has them) and for
-//! `wide`'s portable f64x4 (SSE2). Each sum runs in one fixed order, so a
+//! The radial kernels of a thin-plate spline (seed 000 eq. 2), several
+//! centres at a time, and the weighted moments of moving least squares
+//! (seed 002 eqs. 5, 8), several points at a time. The formulas — ln, φ,
+//! the radial sum Σ w_i φ(‖p − x_i‖), a column of Φ, the MLS moments — are
+//! written once, over the small [`Lanes`] trait, and compiled three times:
+//! for AVX-512 and for AVX2 + FMA (chosen at run time, when the CPU has
+//! them) and for `wide`'s portable f64x4 (SSE2). Each sum runs in one fixed order, so a
 //! machine gives the same bits for any thread count; the two paths differ
 //! by the round-off of fused multiply-adds (≤ 1e-15 relative).
 

@@ -12,7 +12,8 @@
 //!   with C = U Σ Vᵀ, R = U diag(1, 1, det(U Vᵀ)) Vᵀ. The seed takes V Uᵀ of
 //!   the transposed product, the same rotation when det(C) > 0; when the
 //!   weighted handles are closer to a mirror image (det(C) < 0) that is a
-//!   reflection, and the last singular pair's sign is flipped (Kabsch 1976:
+//!   reflection, and the last singular pair's sign is flipped (Kabsch 1976,
+//!   1978:
 //!   the best proper rotation);
 //!
 //! and f(v) = M (v − p*) + q* (eq. 6, column vectors).
@@ -29,7 +30,8 @@
 //! Where the weights do not determine a transformation, the point takes the
 //! next one that is determined, and the result counts it: fewer than four
 //! handles in range, or in range but nearly coplanar, make the affine
-//! moment matrix singular (rigid instead); one handle in range (or several
+//! moment matrix near singular (rigid instead, blended with the affine fit
+//! as it becomes determined: [`affine_share`]); one handle in range (or several
 //! on a line through the centroid's frame) leaves the rotation undetermined
 //! (the translation q* − p* instead); no handle in range leaves v where it
 //! is.
@@ -107,8 +109,10 @@ pub struct MlsReport {
     /// The effect radius: fixed, or the adaptive one's smallest, median
     /// and largest over the points (None for inverse-distance weights).
     pub radius: Option<Radius>,
-    /// Points where the affine moment matrix was singular: moved rigidly.
+    /// Points where the affine moment matrix was near singular: moved
+    /// rigidly, or by a blend of the two fits.
     pub rigid_instead: usize,
+    pub blended: usize,
     /// Points where the rotation was undetermined: translated.
     pub translated: usize,
     /// Points with no handle in range: not moved.
@@ -143,6 +147,8 @@ impl std::fmt::Display for Radius {
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Fit {
     Full,
+    /// Affine and rigid blended (the handles in range nearly coplanar).
+    Blended,
     RigidInstead,
     Translated,
     Unmoved,
@@ -264,6 +270,7 @@ impl Mls {
             report: MlsReport {
                 radius,
                 rigid_instead: count(Fit::RigidInstead),
+                blended: count(Fit::Blended),
                 translated: count(Fit::Translated),
                 unmoved: count(Fit::Unmoved),
                 max_handle_residual,
@@ -314,32 +321,59 @@ fn transform_step(m: &Moments, transform: Transform) -> (Vector3<f64>, Fit) {
     let pp = Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz) - p * p.transpose() * m.w;
     let c = Matrix3::from_row_slice(&m.pq).transpose() - q * p.transpose() * m.w;
     let scale = pp.trace();
-    if transform == Transform::Affine {
-        if let Some(a) = affine(&pp, &c, scale) {
-            return (q - a * p, Fit::Full);
-        }
-    }
-    let fit = match transform {
-        Transform::Affine => Fit::RigidInstead,
-        Transform::Rigid => Fit::Full,
-    };
-    match rotation(&c) {
-        Some(r) => (q - r * p, fit),
+    let rigid = || match rotation(&c) {
+        Some(r) => (q - r * p, Fit::Full),
         None => (q - p, Fit::Translated),
+    };
+    if transform == Transform::Rigid {
+        return rigid();
     }
+    let t = affine_share(&pp, scale);
+    if t == 0.0 {
+        let (step, fit) = rigid();
+        return (
+            step,
+            if fit == Fit::Full {
+                Fit::RigidInstead
+            } else {
+                fit
+            },
+        );
+    }
+    let Some(a) = pp.try_inverse().map(|inv| c * inv) else {
+        return rigid();
+    };
+    if t == 1.0 {
+        return (q - a * p, Fit::Full);
+    }
+    (t * (q - a * p) + (1.0 - t) * rigid().0, Fit::Blended)
 }
 
-/// A = C (Σ w p̃ p̃ᵀ)⁻¹ (eq. 8), or None when the moment matrix is near
-/// singular, to 1e-3 of its trace (the handles in range are nearly
-/// coplanar, or too few): 4 det / tr³ ≤ 1e-3 (λ_min / tr ≥ 4 det / tr³,
-/// nearly equal when the other two eigenvalues are alike; isotropic
-/// handles give 4/27). With 1e-9, handles a millimetre off a plane in a
-/// 50 mm radius passed, and A flung the face metres across it.
-fn affine(pp: &Matrix3<f64>, c: &Matrix3<f64>, scale: f64) -> Option<Matrix3<f64>> {
-    if !(scale > 0.0) || !(4.0 * pp.determinant() > 1e-3 * scale.powi(3)) {
-        return None;
+/// Below this conditioning of the affine fit the rigid one is used …
+pub const AFFINE_NONE: f64 = 1e-3;
+/// … above this the affine one, and between them a blend.
+pub const AFFINE_FULL: f64 = 1e-2;
+
+/// The affine fit's share in the step: its conditioning κ = 4 det / tr³ of
+/// Σ w p̃ p̃ᵀ (λ_min / tr ≥ κ, nearly equal when the other two eigenvalues
+/// are alike; isotropic handles give 4/27), 0 below [`AFFINE_NONE`]
+/// (handles in range too few or nearly coplanar: A extrapolates wildly
+/// across their plane), 1 above [`AFFINE_FULL`], and between them a
+/// smoothstep in log κ, so that the deformation has no step where the
+/// handles in range turn coplanar.
+fn affine_share(pp: &Matrix3<f64>, scale: f64) -> f64 {
+    if !(scale > 0.0) {
+        return 0.0;
     }
-    Some(c * pp.try_inverse()?)
+    let kappa = 4.0 * pp.determinant() / scale.powi(3);
+    if !(kappa > AFFINE_NONE) {
+        return 0.0;
+    }
+    if kappa >= AFFINE_FULL {
+        return 1.0;
+    }
+    let x = (kappa / AFFINE_NONE).ln() / (AFFINE_FULL / AFFINE_NONE).ln();
+    x * x * (3.0 - 2.0 * x)
 }
 
 /// The rotation maximising tr(Rᵀ C) (eq. 12 with Kabsch's sign), or None
@@ -585,6 +619,59 @@ mod tests {
         assert!((d.points[0] - Point3::new(0.3, 0.3, 2.0)).norm() < 1e-12);
         assert!((d.points[1] - Point3::new(100.5, 0.0, 2.0)).norm() < 1e-12);
         assert_eq!(d.points[2], pts[2]);
+    }
+
+    /// Where the handles in range turn coplanar the affine deformation does
+    /// not jump: a fifth handle lowered onto the plane of four others moves
+    /// a point off the plane by a continuous path (every small step of the
+    /// handle moves it little), through the blend into the rigid fit.
+    #[test]
+    fn the_affine_fit_turns_rigid_without_a_step() {
+        let base = [
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(10.0, 0.0, 0.0),
+            Point3::new(0.0, 10.0, 0.0),
+            Point3::new(10.0, 10.0, 0.0),
+        ];
+        let v = [Point3::new(5.0, 5.0, 6.0)];
+        let a = Matrix3::new(1.2, 0.1, 0.0, 0.0, 0.9, 0.2, 0.1, 0.0, 1.1);
+        let at = |h: f64| {
+            let mut from = base.to_vec();
+            from.push(Point3::new(5.0, 4.0, h));
+            // An affine map of the plane's handles, the fifth off it by 3.
+            let to: Vec<_> = from
+                .iter()
+                .enumerate()
+                .map(|(i, p)| {
+                    Point3::from(a * p.coords + Vector3::z() * if i == 4 { 3.0 } else { 0.0 })
+                })
+                .collect();
+            let opts = MlsOptions {
+                transform: Transform::Affine,
+                weight: WeightKind::Wendland,
+                radius: Some(40.0),
+            };
+            let d = Mls::new(&from, &to, opts).unwrap().deform(&v).unwrap();
+            (d.points[0], d.report)
+        };
+        let (mut kinds, mut worst) = ([0usize; 3], 0.0f64);
+        let mut last = at(2.0).0;
+        for k in 1..=4000 {
+            let (p, r) = at(2.0 - k as f64 * 5e-4);
+            worst = worst.max((p - last).norm());
+            last = p;
+            kinds[0] += (r.rigid_instead == 0 && r.blended == 0) as usize;
+            kinds[1] += r.blended;
+            kinds[2] += r.rigid_instead;
+        }
+        assert!(
+            kinds.iter().all(|&k| k > 0),
+            "{kinds:?}: the path must pass through all three fits"
+        );
+        assert!(
+            worst < 0.05,
+            "a step of {worst} for a 5e-4 move of a handle"
+        );
     }
 
     /// Every SIMD path gives the scalar moments and tenth-nearest distance
