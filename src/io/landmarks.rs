@@ -78,14 +78,13 @@ pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
     };
     let surface = idx("surface");
     let mut line_of = Vec::new();
-    for (line_number, line) in lines {
-        let k = line_number - 1;
-        line_of.push(line_number);
+    for (n, line) in lines {
+        line_of.push(n);
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         if f.len() > cols.len() && f[cols.len()..].iter().any(|x| !x.is_empty()) {
             return Err(format!(
                 "line {}: {} fields, but the header has {} (a decimal comma? write 34.7, not 34,7)",
-                k + 1,
+                n,
                 f.len(),
                 cols.len()
             ));
@@ -93,17 +92,17 @@ pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
         let get = |i: usize| {
             f.get(i)
                 .copied()
-                .ok_or_else(|| format!("line {}: too few fields", k + 1))
+                .ok_or_else(|| format!("line {}: too few fields", n))
         };
         let num = |i: usize| -> std::result::Result<f64, String> {
             let s = get(i)?;
             let v: f64 = s
                 .parse()
-                .map_err(|_| format!("line {}: '{s}' is not a number", k + 1))?;
+                .map_err(|_| format!("line {}: '{s}' is not a number", n))?;
             if v.is_finite() {
                 Ok(v)
             } else {
-                Err(format!("line {}: coordinate '{s}' is not finite", k + 1))
+                Err(format!("line {}: coordinate '{s}' is not finite", n))
             }
         };
         out.push(Landmark {

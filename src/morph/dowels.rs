@@ -74,19 +74,18 @@ pub fn parse_depths(text: &str) -> std::result::Result<Vec<Depth>, String> {
         ));
     }
     for (n, line) in lines {
-        let i = n - 1;
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         if f.len() < 2 || f.len() > 4 {
             return Err(format!(
                 "line {}: {} fields, not 2 to 4 (landmark,depth[,sd[,n]]; a decimal comma? write 4.5, not 4,5)",
-                i + 1,
+                n,
                 f.len()
             ));
         }
         let number = |s: &str, what: &str| -> std::result::Result<f64, String> {
             match s.parse::<f64>() {
                 Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
-                _ => Err(format!("line {}: {what} `{s}` is not a number ≥ 0", i + 1)),
+                _ => Err(format!("line {}: {what} `{s}` is not a number ≥ 0", n)),
             }
         };
         let row = Depth {
@@ -99,16 +98,16 @@ pub fn parse_depths(text: &str) -> std::result::Result<Vec<Depth>, String> {
             n: match f.get(3) {
                 Some(s) if !s.is_empty() => Some(
                     s.parse::<usize>()
-                        .map_err(|_| format!("line {}: n `{s}` is not a count", i + 1))?,
+                        .map_err(|_| format!("line {}: n `{s}` is not a count", n))?,
                 ),
                 _ => None,
             },
         };
         if row.landmark.is_empty() {
-            return Err(format!("line {}: no landmark name", i + 1));
+            return Err(format!("line {}: no landmark name", n));
         }
         if rows.iter().any(|r: &Depth| r.landmark == row.landmark) {
-            return Err(format!("line {}: landmark {} twice", i + 1, row.landmark));
+            return Err(format!("line {}: landmark {} twice", n, row.landmark));
         }
         rows.push(row);
     }
