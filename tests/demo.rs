@@ -86,6 +86,13 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
         assert!(x[0] < 6.0 && x[1] < 2.5 && x[2] < 2.5, "{f}");
     }
     assert_eq!(d["pictures"].as_array().unwrap().len(), 3);
+    // The scan's two orbit-back holes filled within 1 mm of the clean skull.
+    let h = &d["holes"];
+    assert_eq!(h["filled"], 2, "{h}");
+    for p in h["patches"].as_array().unwrap() {
+        assert!(p[2].as_f64().unwrap() < 1.0, "{h}");
+    }
+    assert!(Path::new(h["picture"].as_str().unwrap()).exists());
 
     // The same figures from the library on the demo's own database: the
     // Le Fort I plan on S00 gives the report's skin displacement and ratios.

@@ -5,6 +5,7 @@ mod craniofacial;
 mod demo;
 mod generate;
 mod geometry;
+mod holes;
 mod info;
 mod matching;
 mod mls;
@@ -46,6 +47,8 @@ pub enum Command {
     Align(geometry::AlignArgs),
     /// Seed 002: a reference face carried onto tissue-depth dowels on a skull by rigid or affine moving least squares, or RBF.
     Mls(mls::MlsArgs),
+    /// Seed 002 §3.2.1: fill the holes of a skull surface (implicit surface or advancing layers), report them.
+    Holes(holes::HolesArgs),
     /// A tissue-depth table (landmark, mean, SD along the skull normals) from a database's subjects.
     Depths(mls::DepthsArgs),
     /// Thin-plate spline warp of a surface or tet mesh by named landmarks (seed 000 eqs. 1–3), smoothed by γ.
@@ -102,6 +105,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Tps(a) => morph::tps(a),
         Command::Mls(a) => mls::mls(a),
         Command::Depths(a) => mls::depths(a),
+        Command::Holes(a) => holes::holes(a),
         Command::Eface(a) => morph::eface(a),
         Command::EfaceCompare(a) => morph::eface_compare(a),
         Command::EfaceResolution(a) => morph::eface_resolution(a),

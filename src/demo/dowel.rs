@@ -22,7 +22,21 @@ pub struct DowelStage {
     /// Mean and max of each method's D, FEM first, as a markdown table.
     pub table: String,
     pub pictures: Vec<String>,
+    /// The first fold's scanned skull repaired (seed 002 §3.2.1).
+    pub holes: HoleStage,
     pub seconds: f64,
+}
+
+/// The holes of a phantom's scanned skull filled by the implicit method,
+/// each patch measured against the clean skull.
+#[derive(Serialize)]
+pub struct HoleStage {
+    pub subject: String,
+    pub found: usize,
+    pub filled: usize,
+    /// Per filled hole: rim edges, mean and max distance to the clean skull (mm).
+    pub patches: Vec<(usize, f64, f64)>,
+    pub picture: String,
 }
 
 pub fn dowel_stage(
@@ -82,12 +96,56 @@ pub fn dowel_stage(
         .write_png(&picture)?;
         pictures.push(picture.display().to_string());
     }
+    let holes = hole_stage(members.get(first)?, &dir)?;
     Ok(DowelStage {
+        holes,
         table: table(&loo, &fem_d),
         fem: fem_d,
         loo,
         pictures,
         seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+fn hole_stage(member: &crate::craniofacial::database::Member, dir: &Path) -> Result<HoleStage> {
+    use crate::morph::holes::{fill_holes, patch_errors, HoleOptions, PATCH_ARRAY};
+    let scan_path = member.skull.with_file_name("skull_scan.stl");
+    let scan = crate::io::read_surface(&scan_path)?;
+    let filled = fill_holes(
+        &scan,
+        &HoleOptions::default(),
+        &scan_path.display().to_string(),
+    )?;
+    let truth = TriangleIndex::new(&member.read_skull()?)?;
+    let patches = patch_errors(&filled, &truth)
+        .iter()
+        .zip(&filled.holes)
+        .filter_map(|(e, h)| e.map(|e| (h.rim_edges, e.mean, e.hausdorff)))
+        .collect();
+    let labels: Vec<f64> = match filled.mesh.data.point(PATCH_ARRAY) {
+        Some(a) => a.magnitudes(),
+        None => vec![0.0; filled.mesh.vertices.len()],
+    };
+    let picture = dir.join(format!("{}_skull_holes.png", member.id));
+    render_both(
+        &filled.mesh,
+        Some(Field::Point(&labels)),
+        &RenderOptions {
+            size: 400,
+            ..Default::default()
+        },
+    )?
+    .write_png(&picture)?;
+    crate::io::write_surface(
+        &dir.join(format!("{}_skull_filled.vtp", member.id)),
+        &filled.mesh,
+    )?;
+    Ok(HoleStage {
+        subject: member.id.clone(),
+        found: filled.holes.len(),
+        filled: filled.filled(),
+        patches,
+        picture: picture.display().to_string(),
     })
 }
 

@@ -300,6 +300,22 @@ fn dowel(s: &mut String, r: &Report, out: &Path) {
         let f = rel(p, out);
         let _ = writeln!(s, "![{f}]({f})");
     }
+    let h = &d.holes;
+    let _ = writeln!(
+        s,
+        "\nSeed 002 §3.2.1's hole repair on {}'s scanned skull (`masque holes`): {} holes found, {} filled \
+         by the implicit surface (the scan's open bottom is left open), each patch's distance to the clean \
+         skull (mean / max, mm): {}\n",
+        h.subject,
+        h.found,
+        h.filled,
+        h.patches
+            .iter()
+            .map(|(e, m, x)| format!("{e} rim edges {m:.3} / {x:.3}"))
+            .collect::<Vec<_>>()
+            .join("; ")
+    );
+    let _ = writeln!(s, "![filled holes]({})", rel(&h.picture, out));
 }
 
 fn fem(s: &mut String, r: &Report, _out: &Path) {

@@ -7,6 +7,7 @@
 
 pub mod crack;
 mod data;
+pub mod fill;
 pub mod generate;
 pub mod harmonic;
 pub mod labels;

@@ -503,3 +503,81 @@ pub fn vertex_neighbours(n: usize, triangles: &[[usize; 3]]) -> Vec<Vec<usize>> 
     }
     nbrs
 }
+
+/// The boundary loops of a triangle surface (its holes), each a cycle of
+/// vertices in the direction opposite to the edges' triangles, so that a
+/// triangle (loop[i], loop[i + 1], x) continues the surface's orientation.
+/// A vertex where several loops meet starts one loop per pair of its
+/// boundary edges. Also returns, per loop, the triangle's third vertex
+/// across each rim edge (loop[i], loop[i + 1]); and the boundary edges that
+/// close no loop (where the orientation is inconsistent).
+#[derive(Clone, Debug, Default)]
+pub struct BoundaryLoops {
+    pub loops: Vec<Vec<usize>>,
+    pub across: Vec<Vec<usize>>,
+    pub unclosed_edges: usize,
+}
+
+pub fn boundary_loops(triangles: &[[usize; 3]]) -> BoundaryLoops {
+    // Directed edge → third vertex of its triangle; an edge is on the
+    // boundary when its reverse is used by no triangle and it is used once.
+    let mut directed: HashMap<(usize, usize), (usize, u32)> =
+        HashMap::with_capacity(triangles.len() * 3);
+    for t in triangles {
+        for k in 0..3 {
+            let e = directed
+                .entry((t[k], t[(k + 1) % 3]))
+                .or_insert((t[(k + 2) % 3], 0));
+            e.1 += 1;
+        }
+    }
+    // Hole direction: b → a for a triangle's boundary edge a → b.
+    let mut out: std::collections::BTreeMap<usize, Vec<(usize, usize)>> = Default::default();
+    for (&(a, b), &(c, count)) in &directed {
+        if count == 1 && !directed.contains_key(&(b, a)) {
+            out.entry(b).or_default().push((a, c));
+        }
+    }
+    for v in out.values_mut() {
+        v.sort_unstable();
+    }
+    let mut result = BoundaryLoops::default();
+    let starts: Vec<usize> = out.keys().copied().collect();
+    for start in starts {
+        while out.get(&start).is_some_and(|v| !v.is_empty()) {
+            // Walk from `start`, cutting off a loop whenever the walk comes
+            // back to a vertex already on it.
+            let mut path = vec![start];
+            let mut across: Vec<usize> = Vec::new();
+            let mut at: HashMap<usize, usize> = HashMap::from([(start, 0)]);
+            loop {
+                let cur = *path.last().unwrap();
+                let Some((next, c)) = out
+                    .get_mut(&cur)
+                    .and_then(|v| (!v.is_empty()).then(|| v.remove(0)))
+                else {
+                    result.unclosed_edges += path.len() - 1;
+                    break;
+                };
+                across.push(c);
+                if let Some(&i) = at.get(&next) {
+                    let cycle: Vec<usize> = path.drain(i..).collect();
+                    let cycle_across: Vec<usize> = across.drain(i..).collect();
+                    for v in &cycle[1..] {
+                        at.remove(v);
+                    }
+                    path.push(next);
+                    result.loops.push(cycle);
+                    result.across.push(cycle_across);
+                    if path.len() == 1 {
+                        break;
+                    }
+                } else {
+                    at.insert(next, path.len());
+                    path.push(next);
+                }
+            }
+        }
+    }
+    result
+}

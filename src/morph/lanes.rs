@@ -404,6 +404,7 @@ fn phi<L: Lanes>(kernel: Kernel, r2: L) -> L {
     match kernel {
         Kernel::ThinPlate => L::splat(0.5).mul(r2).mul(ln(r2)),
         Kernel::Biharmonic => L::splat(0.0).sub(r2.sqrt()),
+        Kernel::Triharmonic => r2.mul(r2.sqrt()),
     }
 }
 
@@ -796,7 +797,7 @@ mod tests {
             .map(|i| Vector3::new(1.0 - 0.1 * i as f64, 0.3, (i as f64).cos()))
             .collect();
         let p = Point3::new(4.0, -7.0, 2.5);
-        for kernel in [Kernel::ThinPlate, Kernel::Biharmonic] {
+        for kernel in [Kernel::ThinPlate, Kernel::Biharmonic, Kernel::Triharmonic] {
             let scalar: Vector3<f64> = centres
                 .iter()
                 .zip(&weights)

@@ -27,6 +27,8 @@ pub mod dense;
 pub mod dowel;
 pub mod dowels;
 pub mod eface;
+pub mod holes;
+pub mod implicit;
 mod lanes;
 pub mod mls;
 pub mod resolution;

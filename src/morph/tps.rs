@@ -40,6 +40,10 @@ pub enum Kernel {
     /// φ(r) = −r: the bending-energy minimiser of eq. 1 in 3D (the
     /// fundamental solution of Δ² in R³, up to a positive factor).
     Biharmonic,
+    /// φ(r) = r³: the triharmonic kernel (minimises ∫‖∇³f‖² in R³:
+    /// continues curvature across a gap where −r flattens it; Turk &
+    /// O'Brien 1999 use it for implicit surfaces).
+    Triharmonic,
 }
 
 impl Kernel {
@@ -48,6 +52,7 @@ impl Kernel {
             Kernel::ThinPlate if r > 0.0 => r * r * r.ln(),
             Kernel::ThinPlate => 0.0,
             Kernel::Biharmonic => -r,
+            Kernel::Triharmonic => r * r * r,
         }
     }
 }
@@ -226,7 +231,7 @@ fn check_landmarks(from: &[Point3<f64>], to: &[Point3<f64>], gamma: f64) -> Resu
 /// Cholesky (faer, the fixed split of [`FACTOR_TASKS`]: the same bits for
 /// any thread count) — half the work of an LU of the bordered system.
 /// Returns W and the rows of d (coefficients of x, y, z, 1).
-fn solve_null_space(
+pub(super) fn solve_null_space(
     from: &[Point3<f64>],
     to: &[Point3<f64>],
     gamma: f64,
@@ -322,7 +327,7 @@ fn solve_null_space(
 }
 
 /// The rows of d: the coefficients of x, y, z and 1.
-type Affine = [Vector3<f64>; 4];
+pub(super) type Affine = [Vector3<f64>; 4];
 
 /// A Householder reflector H = I − τ v vᵀ, v zero above `start`.
 struct Reflector {
