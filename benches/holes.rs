@@ -53,7 +53,7 @@ fn main() {
                 };
                 let f = fill_holes(&holed, &opts, "phantom").unwrap();
                 assert_eq!(f.holes.len(), 1, "{site} {radius}: {} holes", f.holes.len());
-                let e = patch_errors(&f, &truth)[0].unwrap();
+                let e = patch_errors(&f, &truth, "truth").unwrap()[0].unwrap();
                 if site == "glabella" && radius == 20.0 && m == Repair::Implicit {
                     write_render(&f.mesh, "glabella_r20");
                 }
@@ -86,7 +86,7 @@ fn main() {
             ..Default::default()
         };
         let f = fill_holes(&s.skull_scan, &opts, "scan").unwrap();
-        let e = patch_errors(&f, &truth);
+        let e = patch_errors(&f, &truth, "truth").unwrap();
         let filled: Vec<String> = e
             .iter()
             .zip(&f.holes)
@@ -155,7 +155,11 @@ fn real_scan(methods: &[Repair]) {
                     ..Default::default()
                 };
                 let f = fill_holes(&holed, &opts, "real scan").unwrap();
-                let e: Vec<_> = patch_errors(&f, &truth).into_iter().flatten().collect();
+                let e: Vec<_> = patch_errors(&f, &truth, "truth")
+                    .unwrap()
+                    .into_iter()
+                    .flatten()
+                    .collect();
                 if k == 0 {
                     let edges: Vec<String> =
                         f.holes.iter().map(|h| h.rim_edges.to_string()).collect();

@@ -62,7 +62,7 @@ fn caps_cut_from_a_sphere_are_restored() {
             (volume - 1.0).abs() < 0.01,
             "{repair:?}: volume ratio {volume}"
         );
-        let e = patch_errors(&f, &truth);
+        let e = patch_errors(&f, &truth, "truth").unwrap();
         worst.push(e.iter().flatten().map(|e| e.hausdorff).fold(0.0, f64::max) / r);
     }
     assert!(worst[0] > 0.01, "flat {}", worst[0]);
@@ -128,8 +128,9 @@ fn a_phantom_skull_hole_is_filled_close_to_the_truth() {
         .point;
     let holed = punch(&s.skull, &at, 20.0);
     let truth = TriangleIndex::new(&s.skull).unwrap();
-    let flat = patch_errors(&repaired(&holed, Repair::Flat), &truth)[0].unwrap();
-    let implicit = patch_errors(&repaired(&holed, Repair::Implicit), &truth)[0].unwrap();
+    let flat = patch_errors(&repaired(&holed, Repair::Flat), &truth, "truth").unwrap()[0].unwrap();
+    let implicit =
+        patch_errors(&repaired(&holed, Repair::Implicit), &truth, "truth").unwrap()[0].unwrap();
     assert!(
         implicit.mean < flat.mean / 3.0,
         "implicit {} flat {}",
@@ -153,6 +154,150 @@ fn a_phantom_skull_hole_is_filled_close_to_the_truth() {
         .unwrap()
         .contains("--max-diameter"));
     assert_eq!(f.mesh.triangles.len(), holed.triangles.len());
+}
+
+/// A torus (two tunnels' worth of nothing to fill: genus 1), a lone
+/// triangle beside a holed sphere (its rim is a fragment's, left open with
+/// the fold), a 1,600-edge rim (left open), auto's choice by rim size.
+#[test]
+fn tunnels_fragments_long_rims_and_the_automatic_choice() {
+    // Torus R = 20, r = 6, 40 × 16 quads split.
+    let (nu, nv) = (40, 16);
+    let mut v = Vec::new();
+    for i in 0..nu {
+        for j in 0..nv {
+            let (a, b) = (
+                std::f64::consts::TAU * i as f64 / nu as f64,
+                std::f64::consts::TAU * j as f64 / nv as f64,
+            );
+            v.push(Point3::new(
+                (20.0 + 6.0 * b.cos()) * a.cos(),
+                (20.0 + 6.0 * b.cos()) * a.sin(),
+                6.0 * b.sin(),
+            ));
+        }
+    }
+    let id = |i: usize, j: usize| (i % nu) * nv + (j % nv);
+    let mut t = Vec::new();
+    for i in 0..nu {
+        for j in 0..nv {
+            t.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            t.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    let f = fill_holes(&TriMesh::new(v, t), &HoleOptions::default(), "torus").unwrap();
+    assert_eq!((f.holes.len(), f.tunnels), (0, 1));
+
+    let mut s = punch(&sphere(50.0), &Point3::new(0.0, 0.0, 50.0), 15.0);
+    let o = s.vertices.len();
+    s.vertices.extend([
+        Point3::new(100.0, 0.0, 0.0),
+        Point3::new(101.0, 0.0, 0.0),
+        Point3::new(100.0, 1.0, 0.0),
+    ]);
+    s.triangles.push([o, o + 1, o + 2]);
+    let f = repaired(&s, Repair::Implicit);
+    assert_eq!((f.holes.len(), f.filled()), (2, 1));
+    let lone = f.holes.iter().find(|h| h.rim_edges == 3).unwrap();
+    assert!(
+        lone.left_open.as_deref().unwrap().contains("fold"),
+        "{lone:?}"
+    );
+
+    // A cap alone (a sphere above z = 30): its rim borders surface that is
+    // there; brought onto it, the patch would lie on the cap, folded back.
+    let mut cap = sphere(50.0);
+    let keep: Vec<[usize; 3]> = cap
+        .triangles
+        .iter()
+        .filter(|t| t.iter().all(|&v| cap.vertices[v].z > 30.0))
+        .copied()
+        .collect();
+    cap.triangles = keep;
+    let f = fill_holes(
+        &cap,
+        &HoleOptions {
+            max_diameter: Some(1e3),
+            ..Default::default()
+        },
+        "cap",
+    )
+    .unwrap();
+    assert!(
+        f.holes[0]
+            .left_open
+            .as_deref()
+            .unwrap()
+            .contains("folds back"),
+        "{:?}",
+        f.holes[0]
+    );
+    assert!(
+        f.warnings.iter().any(|w| w.contains("other units")),
+        "{:?}",
+        f.warnings
+    );
+
+    // A fan of 1,600 rim edges round a centre.
+    let n = 1600;
+    let mut v = vec![Point3::origin()];
+    v.extend((0..n).map(|i| {
+        let a = std::f64::consts::TAU * i as f64 / n as f64;
+        Point3::new(a.cos(), a.sin(), 0.0)
+    }));
+    let t: Vec<[usize; 3]> = (0..n).map(|i| [0, 1 + i, 1 + (i + 1) % n]).collect();
+    let f = fill_holes(&TriMesh::new(v, t), &HoleOptions::default(), "fan").unwrap();
+    assert!(
+        f.holes[0].left_open.as_deref().unwrap().contains("1500"),
+        "{:?}",
+        f.holes[0]
+    );
+
+    // Auto: implicit up to small_edges rim edges, layers above.
+    let holed = punch(
+        &punch(&sphere(50.0), &Point3::new(0.0, 0.0, 50.0), 8.0),
+        &Point3::new(50.0, 0.0, 0.0),
+        16.0,
+    );
+    let f = fill_holes(
+        &holed,
+        &HoleOptions {
+            small_edges: 20,
+            ..Default::default()
+        },
+        "auto",
+    )
+    .unwrap();
+    let mut by_size: Vec<(usize, Option<Repair>)> =
+        f.holes.iter().map(|h| (h.rim_edges, h.repair)).collect();
+    by_size.sort_by_key(|x| x.0);
+    assert!(
+        by_size[0].0 <= 20 && by_size[1].0 > 20,
+        "{by_size:?} {:?}",
+        f.holes
+    );
+    assert_eq!(
+        (by_size[0].1, by_size[1].1),
+        (Some(Repair::Implicit), Some(Repair::Layers)),
+        "{:?}",
+        f.holes
+    );
+}
+
+/// The extra points of `fit_through` are on the surface.
+#[test]
+fn an_implicit_surface_passes_through_its_extra_points() {
+    let s = sphere(10.0);
+    let normals: Vec<nalgebra::Vector3<f64>> =
+        s.vertices.iter().map(|p| p.coords.normalize()).collect();
+    let extra = [Point3::new(0.0, 0.0, 11.0), Point3::new(6.0, 7.0, 3.0)];
+    let f =
+        masque::morph::implicit::Implicit::fit_through(&s.vertices, &normals, 0.5, &extra).unwrap();
+    for p in extra {
+        assert!(f.value(&p).abs() < 1e-8, "{}", f.value(&p));
+    }
+    let plain = masque::morph::implicit::Implicit::fit(&s.vertices, &normals, 0.5).unwrap();
+    assert!(plain.value(&extra[0]) > 0.5);
 }
 
 fn masque(args: &[&str]) -> std::process::Output {
@@ -199,7 +344,7 @@ fn masque_holes_reports_and_refuses() {
     );
     let filled = masque::io::read_surface(std::path::Path::new(&p("filled.vtp"))).unwrap();
     assert!(surface_topology(&filled).watertight);
-    assert!(filled.data.point("hole_patch").is_some());
+    assert!(filled.data.cell("hole_patch").is_some());
 
     let o = masque(&[
         "holes",
@@ -212,7 +357,67 @@ fn masque_holes_reports_and_refuses() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("0 holes found"));
 
     std::fs::write(p("empty.stl"), b"").unwrap();
+    // An ASCII STL whose facets all have two equal corners.
+    std::fs::write(
+        p("flat.stl"),
+        "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 0 0 0\nvertex 1 0 0\nendloop\nendfacet\nendsolid x\n",
+    )
+    .unwrap();
+    // The real skull surface where the truth is a sphere 10 × larger.
+    masque::io::write_surface(dir.path().join("big.stl").as_path(), &sphere(500.0)).unwrap();
     for (args, what) in [
+        (
+            vec!["holes", "--input", &p("flat.stl"), "--out", &p("x.stl")],
+            "degenerate",
+        ),
+        (
+            vec![
+                "holes",
+                "--input",
+                &p("holed.stl"),
+                "--out",
+                &p("x.stl"),
+                "--report",
+                &p("holed.stl"),
+            ],
+            "is an input",
+        ),
+        (
+            vec![
+                "holes",
+                "--input",
+                &p("holed.stl"),
+                "--out",
+                &p("x.stl"),
+                "--report",
+                &p("x.stl"),
+            ],
+            "is the --out",
+        ),
+        (
+            vec![
+                "holes",
+                "--input",
+                &p("holed.stl"),
+                "--out",
+                &p("x.stl"),
+                "--report",
+                dir.path().to_str().unwrap(),
+            ],
+            "folder",
+        ),
+        (
+            vec![
+                "holes",
+                "--input",
+                &p("holed.stl"),
+                "--out",
+                &p("x.stl"),
+                "--truth",
+                &p("big.stl"),
+            ],
+            "not the surface",
+        ),
         (
             vec!["holes", "--input", &p("empty.stl"), "--out", &p("x.stl")],
             "empty.stl",
@@ -248,5 +453,6 @@ fn masque_holes_reports_and_refuses() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(what), "{args:?}: {err}");
         assert!(!dir.path().join("x.stl").exists());
+        assert!(!dir.path().join("x.stl.report.json").exists());
     }
 }

@@ -117,19 +117,19 @@ fn hole_stage(member: &crate::craniofacial::database::Member, dir: &Path) -> Res
         &scan_path.display().to_string(),
     )?;
     let truth = TriangleIndex::new(&member.read_skull()?)?;
-    let patches = patch_errors(&filled, &truth)
+    let patches = patch_errors(&filled, &truth, "the clean skull")?
         .iter()
         .zip(&filled.holes)
         .filter_map(|(e, h)| e.map(|e| (h.rim_edges, e.mean, e.hausdorff)))
         .collect();
-    let labels: Vec<f64> = match filled.mesh.data.point(PATCH_ARRAY) {
+    let labels: Vec<f64> = match filled.mesh.data.cell(PATCH_ARRAY) {
         Some(a) => a.magnitudes(),
-        None => vec![0.0; filled.mesh.vertices.len()],
+        None => vec![0.0; filled.mesh.triangles.len()],
     };
     let picture = dir.join(format!("{}_skull_holes.png", member.id));
     render_both(
         &filled.mesh,
-        Some(Field::Point(&labels)),
+        Some(Field::Cell(&labels)),
         &RenderOptions {
             size: 400,
             ..Default::default()

@@ -7,7 +7,8 @@
 //! layers — is `morph::holes`' business.
 
 use nalgebra::{Point3, Vector3};
-use std::collections::HashMap;
+use rayon::prelude::*;
+use std::collections::{HashMap, HashSet};
 
 /// A patch over one hole: the rim's vertices (mesh numbering) first, then
 /// the inserted ones; triangles in patch numbering, oriented as the mesh.
@@ -31,69 +32,116 @@ fn normal(a: &Point3<f64>, b: &Point3<f64>, c: &Point3<f64>) -> Vector3<f64> {
     (b - a).cross(&(c - a))
 }
 
-/// The angle between the normals of two triangles (0: coplanar, same
-/// orientation; π: folded back).
-fn dihedral(n1: &Vector3<f64>, n2: &Vector3<f64>) -> f64 {
-    let d = n1.norm() * n2.norm();
-    if d > 0.0 {
-        (n1.dot(n2) / d).clamp(-1.0, 1.0).acos()
+/// The unit normal of a triangle; zero for a degenerate one.
+fn unit_normal(a: &Point3<f64>, b: &Point3<f64>, c: &Point3<f64>) -> Vector3<f64> {
+    normal(a, b, c)
+        .try_normalize(0.0)
+        .unwrap_or_else(Vector3::zeros)
+}
+
+/// The cosine of the dihedral angle between two triangles' unit normals
+/// (1: coplanar, same orientation; −1: folded back, or a degenerate one).
+fn cos_dihedral(n1: &Vector3<f64>, n2: &Vector3<f64>) -> f64 {
+    if n1.norm_squared() == 0.0 || n2.norm_squared() == 0.0 {
+        -1.0
     } else {
-        std::f64::consts::PI
+        n1.dot(n2).clamp(-1.0, 1.0)
     }
 }
 
-/// The most rim edges [`triangulate`] takes: its tables hold n² entries and
-/// its work is n³/6 triangle weights (1,500: 0.6 billion, a few seconds).
+/// The most rim edges [`triangulate`] takes: its tables hold n² entries
+/// (1,500: 100 MB) and its work is n³/6 triangle weights (0.6 billion).
 pub const MAX_RIM: usize = 1500;
 
-/// Liepa §3: the triangulation of the polygon `rim` (positions; `across`
-/// the position of the mesh triangle's third vertex across each rim edge
-/// (rim[i], rim[i + 1])) whose worst dihedral angle — between neighbouring
-/// patch triangles and between the patch and the mesh at the rim — is
-/// least, ties broken by least area. Triangles by rim position.
-pub fn triangulate(rim: &[Point3<f64>], across: &[Point3<f64>]) -> Vec<[usize; 3]> {
+/// A triangulation of a rim polygon.
+#[derive(Clone, Debug)]
+pub struct Triangulation {
+    /// Triangles by rim position.
+    pub triangles: Vec<[usize; 3]>,
+    /// Its worst dihedral angle (radians), between neighbouring patch
+    /// triangles or between the patch and the mesh at the rim: near π, the
+    /// patch folds back onto the surface (the rim of a loose fragment, not
+    /// a hole).
+    pub worst_dihedral: f64,
+}
+
+/// Liepa §3: a triangulation of the polygon `rim` (positions; `across` the
+/// position of the mesh triangle's third vertex across each rim edge
+/// (rim[i], rim[i + 1])) minimising, by dynamic programming over its
+/// sub-polygons, the worst dihedral angle and then the area. The DP is
+/// Liepa's: each sub-polygon's choice is made without its parent triangle
+/// (a heuristic for the worst angle, exact for the area). Chords between rim
+/// positions `joined` says the mesh already links are never used (the edge
+/// would have three triangles). None when every triangulation needs one, or
+/// the rim has fewer than 3 or more than [`MAX_RIM`] edges. Each diagonal of
+/// the table in parallel (the same result for any thread count).
+pub fn triangulate(
+    rim: &[Point3<f64>],
+    across: &[Point3<f64>],
+    joined: &(dyn Fn(usize, usize) -> bool + Sync),
+) -> Option<Triangulation> {
     let n = rim.len();
-    assert!(n >= 3 && across.len() == n && n <= MAX_RIM);
+    if n < 3 || across.len() != n || n > MAX_RIM {
+        return None;
+    }
     // The mesh triangle across rim edge (i, i + 1) is (rim[i+1], rim[i], across[i]).
-    let outside = |i: usize| normal(&rim[(i + 1) % n], &rim[i], &across[i]);
-    // w[i][k]: (worst angle, area) of the best triangulation of rim i..=k;
-    // apex[i][k]: its triangle's third vertex m.
+    let outside: Vec<Vector3<f64>> = (0..n)
+        .map(|i| unit_normal(&rim[(i + 1) % n], &rim[i], &across[i]))
+        .collect();
+    // For rim i..=k (i < k): the best triangulation's worst cosine (least
+    // is worst), area, the apex m of its triangle on edge (i, k), and that
+    // triangle's unit normal. Rim edges (k = i + 1): no triangle, the mesh's.
     let idx = |i: usize, k: usize| i * n + k;
-    let mut angle = vec![0.0f64; n * n];
+    let mut cos = vec![1.0f64; n * n];
     let mut area = vec![0.0f64; n * n];
     let mut apex = vec![u32::MAX; n * n];
-    // The normal of the triangle on the far side of edge (i, k) inside the
-    // sub-polygon i..=k: the mesh's for a rim edge, else the chosen one's.
-    let inner = |apex: &[u32], i: usize, k: usize| {
-        if k == i + 1 {
-            outside(i)
-        } else {
-            let m = apex[idx(i, k)] as usize;
-            normal(&rim[i], &rim[m], &rim[k])
-        }
-    };
+    let mut facing = vec![Vector3::zeros(); n * n];
+    for i in 0..n - 1 {
+        facing[idx(i, i + 1)] = outside[i];
+    }
     for len in 2..n {
-        for i in 0..n - len {
+        let row: Vec<(f64, f64, u32, Vector3<f64>)> = (0..n - len)
+            .into_par_iter()
+            .map(|i| {
+                let k = i + len;
+                let mut best = (f64::NEG_INFINITY, f64::INFINITY, u32::MAX, Vector3::zeros());
+                if joined(i, k) && !(i == 0 && k == n - 1) {
+                    return best;
+                }
+                for m in i + 1..k {
+                    if apex_missing(&apex, idx(i, m), m == i + 1)
+                        || apex_missing(&apex, idx(m, k), k == m + 1)
+                    {
+                        continue;
+                    }
+                    let t = unit_normal(&rim[i], &rim[m], &rim[k]);
+                    let mut worst = cos[idx(i, m)].min(cos[idx(m, k)]);
+                    worst = worst.min(cos_dihedral(&t, &facing[idx(i, m)]));
+                    worst = worst.min(cos_dihedral(&t, &facing[idx(m, k)]));
+                    if i == 0 && k == n - 1 {
+                        worst = worst.min(cos_dihedral(&t, &outside[n - 1]));
+                    }
+                    let a = area[idx(i, m)]
+                        + area[idx(m, k)]
+                        + 0.5 * normal(&rim[i], &rim[m], &rim[k]).norm();
+                    // Cosines within 1e-12 are a tie.
+                    if worst > best.0 + 1e-12 || (worst >= best.0 - 1e-12 && a < best.1) {
+                        best = (worst, a, m as u32, t);
+                    }
+                }
+                best
+            })
+            .collect();
+        for (i, (c, a, m, t)) in row.into_iter().enumerate() {
             let k = i + len;
-            let mut best = (f64::INFINITY, f64::INFINITY, u32::MAX);
-            for m in i + 1..k {
-                let t = normal(&rim[i], &rim[m], &rim[k]);
-                let mut worst = angle[idx(i, m)].max(angle[idx(m, k)]);
-                worst = worst.max(dihedral(&t, &inner(&apex, i, m)));
-                worst = worst.max(dihedral(&t, &inner(&apex, m, k)));
-                if i == 0 && k == n - 1 {
-                    worst = worst.max(dihedral(&t, &outside(n - 1)));
-                }
-                let a = area[idx(i, m)] + area[idx(m, k)] + 0.5 * t.norm();
-                // Angles within 1e-9 rad are a tie.
-                if worst < best.0 - 1e-9 || (worst <= best.0 + 1e-9 && a < best.1) {
-                    best = (worst, a, m as u32);
-                }
-            }
-            angle[idx(i, k)] = best.0;
-            area[idx(i, k)] = best.1;
-            apex[idx(i, k)] = best.2;
+            cos[idx(i, k)] = c;
+            area[idx(i, k)] = a;
+            apex[idx(i, k)] = m;
+            facing[idx(i, k)] = t;
         }
+    }
+    if apex[idx(0, n - 1)] == u32::MAX {
+        return None;
     }
     let mut triangles = Vec::with_capacity(n - 2);
     let mut stack = vec![(0usize, n - 1)];
@@ -106,7 +154,41 @@ pub fn triangulate(rim: &[Point3<f64>], across: &[Point3<f64>]) -> Vec<[usize; 3
         stack.push((i, m));
         stack.push((m, k));
     }
-    triangles
+    Some(Triangulation {
+        triangles,
+        worst_dihedral: cos[idx(0, n - 1)].clamp(-1.0, 1.0).acos(),
+    })
+}
+
+/// The worst dihedral angle of a patch as it stands (radians): between
+/// patch triangles sharing an edge, and between each patch triangle on a
+/// rim edge and the mesh triangle across it (`across`: its third vertex's
+/// position, per rim edge).
+pub fn worst_dihedral(patch: &Patch, across: &[Point3<f64>]) -> f64 {
+    let p = &patch.points;
+    let n_rim = patch.rim.len();
+    let unit = |t: &[usize; 3]| unit_normal(&p[t[0]], &p[t[1]], &p[t[2]]);
+    let mut worst = 1.0f64;
+    for (&(a, b), ts) in &edge_triangles(&patch.triangles) {
+        if ts.len() == 2 {
+            worst = worst.min(cos_dihedral(
+                &unit(&patch.triangles[ts[0]]),
+                &unit(&patch.triangles[ts[1]]),
+            ));
+        } else if a < n_rim && b < n_rim {
+            // A rim edge (i, i + 1): the mesh triangle (rim[i+1], rim[i], across[i]).
+            let i = if (a + 1) % n_rim == b { a } else { b };
+            let outside = unit_normal(&p[(i + 1) % n_rim], &p[i], &across[i]);
+            worst = worst.min(cos_dihedral(&unit(&patch.triangles[ts[0]]), &outside));
+        }
+    }
+    worst.acos()
+}
+
+/// Whether the sub-polygon at `at` has no triangulation (a rim edge always
+/// has one: itself).
+fn apex_missing(apex: &[u32], at: usize, rim_edge: bool) -> bool {
+    !rim_edge && apex[at] == u32::MAX
 }
 
 /// Interior edges → their (one or two) triangles.
@@ -188,6 +270,8 @@ fn delaunay_flips(patch: &mut Patch, is_rim_edge: &dyn Fn(usize, usize) -> bool)
             .map(|(&e, _)| e)
             .collect();
         edges.sort_unstable();
+        // The edges as they are now (the map is the sweep's start).
+        let mut live: HashSet<(usize, usize)> = map.keys().copied().collect();
         let mut touched = vec![false; patch.triangles.len()];
         let mut flipped = 0;
         for (a, b) in edges {
@@ -200,7 +284,7 @@ fn delaunay_flips(patch: &mut Patch, is_rim_edge: &dyn Fn(usize, usize) -> bool)
                 third(&patch.triangles[t1], a, b),
                 third(&patch.triangles[t2], a, b),
             );
-            if c == d || map.contains_key(&(c.min(d), c.max(d))) {
+            if c == d || live.contains(&(c.min(d), c.max(d))) {
                 continue;
             }
             let p = &patch.points;
@@ -224,6 +308,8 @@ fn delaunay_flips(patch: &mut Patch, is_rim_edge: &dyn Fn(usize, usize) -> bool)
             }
             patch.triangles[t1] = [c, u, d];
             patch.triangles[t2] = [d, v, c];
+            live.remove(&(a, b));
+            live.insert((c.min(d), c.max(d)));
             touched[t1] = true;
             touched[t2] = true;
             flipped += 1;
@@ -258,8 +344,10 @@ pub fn neighbours(patch: &Patch) -> Vec<Vec<usize>> {
 pub fn fair(patch: &mut Patch, free: &[bool], sweeps: usize, tol: f64) -> usize {
     let nb = neighbours(patch);
     for sweep in 0..sweeps {
-        let mut moved = 0.0f64;
+        // Jacobi: each vertex from the previous sweep's positions (the same
+        // result for any thread count).
         let next: Vec<Point3<f64>> = (0..patch.points.len())
+            .into_par_iter()
             .map(|i| {
                 if !free[i] || nb[i].is_empty() {
                     return patch.points[i];
@@ -269,10 +357,14 @@ pub fn fair(patch: &mut Patch, free: &[bool], sweeps: usize, tol: f64) -> usize 
                     .map(|&j| patch.points[j].coords)
                     .sum::<Vector3<f64>>()
                     / nb[i].len() as f64;
-                moved = moved.max((mean - patch.points[i].coords).norm());
                 Point3::from(mean)
             })
             .collect();
+        let moved = next
+            .iter()
+            .zip(&patch.points)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0f64, f64::max);
         patch.points = next;
         if moved <= tol {
             return sweep + 1;
@@ -283,25 +375,39 @@ pub fn fair(patch: &mut Patch, free: &[bool], sweeps: usize, tol: f64) -> usize 
 
 /// A triangulated, refined and faired patch over the loop `rim` of mesh
 /// vertices (`across`: the third vertex of the mesh triangle across each
-/// rim edge), its edges near `h` long.
-pub fn fill(points: &[Point3<f64>], rim: &[usize], across: &[usize], h: f64) -> Patch {
+/// rim edge; `joined`: whether the mesh links two rim positions), its edges
+/// near `h` long, and its triangulation's worst dihedral angle. None where
+/// [`triangulate`] finds no triangulation.
+pub fn fill(
+    points: &[Point3<f64>],
+    rim: &[usize],
+    across: &[usize],
+    h: f64,
+    joined: &(dyn Fn(usize, usize) -> bool + Sync),
+) -> Option<(Patch, f64)> {
     let rim_points: Vec<Point3<f64>> = rim.iter().map(|&v| points[v]).collect();
     let across_points: Vec<Point3<f64>> = across.iter().map(|&v| points[v]).collect();
-    let triangles = triangulate(&rim_points, &across_points);
+    let t = triangulate(&rim_points, &across_points, joined)?;
     let mut patch = Patch {
         rim: rim.to_vec(),
         points: rim_points,
-        triangles,
+        triangles: t.triangles,
     };
     refine(&mut patch, h, std::f64::consts::SQRT_2);
     let free: Vec<bool> = (0..patch.points.len()).map(|i| i >= rim.len()).collect();
     fair(&mut patch, &free, 500, 1e-4 * h);
-    patch
+    Some((patch, t.worst_dihedral))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn dihedral(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+        cos_dihedral(&a.normalize(), &b.normalize()).acos()
+    }
+
+    const NONE: &(dyn Fn(usize, usize) -> bool + Sync) = &|_, _| false;
 
     fn circle(n: usize, r: f64, z: impl Fn(f64) -> f64) -> Vec<Point3<f64>> {
         (0..n)
@@ -330,7 +436,7 @@ mod tests {
                 Point3::new(14.0 * t.cos(), 14.0 * t.sin(), 0.0)
             })
             .collect::<Vec<_>>();
-        let tris = triangulate(&rim, &across);
+        let tris = triangulate(&rim, &across, NONE).unwrap().triangles;
         assert_eq!(tris.len(), n - 2);
         let area: f64 = tris
             .iter()
@@ -365,7 +471,7 @@ mod tests {
         let points: Vec<Point3<f64>> = rim.iter().chain(&across).copied().collect();
         let rim_idx: Vec<usize> = (0..n).collect();
         let across_idx: Vec<usize> = (n..2 * n).collect();
-        let patch = fill(&points, &rim_idx, &across_idx, h);
+        let (patch, _) = fill(&points, &rim_idx, &across_idx, h, NONE).unwrap();
         assert_eq!(patch.points.len(), refined.points.len());
         for t in &patch.triangles {
             let p = &patch.points;
@@ -376,8 +482,8 @@ mod tests {
 
     /// A saddle-shaped rim (z = 3 cos 2θ): the triangulation's worst
     /// dihedral angle — between neighbouring patch triangles and with the
-    /// mesh across the rim — is below a fan's from vertex 0 (the DP is
-    /// optimal for it: any triangulation is at least as bad).
+    /// mesh across the rim — is below a fan's from vertex 0, and no fan
+    /// from any apex does better.
     #[test]
     fn the_triangulation_avoids_folds_of_a_fan() {
         let n = 16;
@@ -388,7 +494,7 @@ mod tests {
                 Point3::new((a.x + b.x) * 0.7, (a.y + b.y) * 0.7, (a.z + b.z) * 0.5)
             })
             .collect();
-        let best = triangulate(&rim, &across);
+        let best = triangulate(&rim, &across, NONE).unwrap().triangles;
         let fan: Vec<[usize; 3]> = (1..n - 1).map(|m| [0, m, m + 1]).collect();
         let worst = |tris: &[[usize; 3]]| {
             let nt = |t: &[usize; 3]| normal(&rim[t[0]], &rim[t[1]], &rim[t[2]]);
@@ -427,5 +533,52 @@ mod tests {
                 worst(&fan)
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod chords {
+    use super::*;
+
+    /// A square rim whose diagonal (0, 2) the mesh already has: the only
+    /// other triangulation uses (1, 3); with both joined there is none.
+    #[test]
+    fn chords_the_mesh_has_are_not_used() {
+        let rim = [
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(1.0, 1.0, 0.0),
+            Point3::new(0.0, 1.0, 0.0),
+        ];
+        let across: Vec<Point3<f64>> = (0..4)
+            .map(|i| {
+                let m = (rim[i].coords + rim[(i + 1) % 4].coords) / 2.0;
+                Point3::from(m * 3.0 - Vector3::new(1.0, 1.0, 0.0))
+            })
+            .collect();
+        let joined = |a: usize, b: usize| (a.min(b), a.max(b)) == (0, 2);
+        let t = triangulate(&rim, &across, &joined).unwrap();
+        assert!(
+            t.triangles
+                .iter()
+                .all(|tri| !(tri.contains(&0) && tri.contains(&2))),
+            "{:?}",
+            t.triangles
+        );
+        let both = |a: usize, b: usize| matches!((a.min(b), a.max(b)), (0, 2) | (1, 3));
+        assert!(triangulate(&rim, &across, &both).is_none());
+    }
+
+    /// A lone triangle's rim (a loose fragment): its only patch is itself
+    /// reversed, folded back by π.
+    #[test]
+    fn a_fragments_patch_folds_back() {
+        let rim = [
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(1.0, 0.0, 0.0),
+            Point3::new(0.0, 1.0, 0.0),
+        ];
+        let t = triangulate(&rim, &[rim[2], rim[0], rim[1]], &|_, _| false).unwrap();
+        assert!(t.worst_dihedral > 3.0, "{}", t.worst_dihedral);
     }
 }

@@ -29,6 +29,8 @@
 
 use super::implicit::{Implicit, Projected};
 use crate::error::{Error, Result};
+use crate::geometry::bvh::TriangleIndex;
+use crate::geometry::distance::{one_sided, OneSided};
 use crate::mesh::fill::{self, Patch, MAX_RIM};
 use crate::mesh::topology::{self, boundary_loops};
 use crate::mesh::TriMesh;
@@ -48,14 +50,6 @@ pub enum Repair {
 }
 
 impl Repair {
-    pub fn parse(s: &str) -> Option<Repair> {
-        match s.to_ascii_lowercase().as_str() {
-            "flat" => Some(Repair::Flat),
-            "implicit" | "fhra" => Some(Repair::Implicit),
-            "layers" | "als" => Some(Repair::Layers),
-            _ => None,
-        }
-    }
     pub fn name(self) -> &'static str {
         match self {
             Repair::Flat => "flat",
@@ -123,11 +117,14 @@ pub struct Filled {
     pub merged_vertices: usize,
     /// Boundary edges that close no loop (an inconsistently oriented rim).
     pub unclosed_edges: usize,
-    /// The handles of the input (its genus, summed over components, from
-    /// V − E + F = 2 − 2g − b): tunnels through the surface, which have no
+    /// The handles of the input (its genus, summed over its manifold
+    /// components, from V − E + F = 2 − 2g − b): tunnels through the surface, which have no
     /// boundary — a closed scan whose thin bone was lost has these, not
     /// holes — and which boundary repair leaves as they are.
     pub tunnels: i64,
+    /// The width limit used (the option's, or the default's).
+    pub max_diameter: f64,
+    pub warnings: Vec<String>,
     pub seconds: f64,
 }
 
@@ -148,7 +145,12 @@ pub struct HoleReport<'a> {
     pub merged_vertices: usize,
     pub unclosed_edges: usize,
     pub tunnels: i64,
-    pub options: &'a HoleOptions,
+    /// "auto", or the one method asked for.
+    pub method: &'static str,
+    pub small_edges: usize,
+    /// The width limit used.
+    pub max_diameter: f64,
+    pub warnings: &'a [String],
     pub seconds: f64,
     pub holes: &'a [Hole],
 }
@@ -164,19 +166,122 @@ impl Filled {
             merged_vertices: self.merged_vertices,
             unclosed_edges: self.unclosed_edges,
             tunnels: self.tunnels,
-            options,
+            method: options.repair.map_or("auto", Repair::name),
+            small_edges: options.small_edges,
+            max_diameter: self.max_diameter,
+            warnings: &self.warnings,
             seconds: self.seconds,
             holes: &self.holes,
         }
     }
 }
 
+/// The largest dihedral angle a patch may make (with the mesh at its rim or
+/// inside itself): beyond it the patch folds back onto the surface, as the
+/// only patch of a loose fragment's rim (a lone triangle, a small disc)
+/// does — its rim is not a hole.
+pub const MAX_FOLD_DEGREES: f64 = 150.0;
+
+impl HoleOptions {
+    /// Refuse a width limit that is not a positive length.
+    pub fn validate(&self) -> Result<()> {
+        match self.max_diameter {
+            Some(d) if !(d > 0.0 && d.is_finite()) => Err(Error::input(format!(
+                "--max-diameter {d}: the width of the largest hole to fill, a positive length in the surface's units"
+            ))),
+            _ => Ok(()),
+        }
+    }
+}
+
 /// Repair the holes of `mesh` (`context` names it in errors). The output
-/// keeps every vertex and triangle of the input (duplicates merged) and
-/// appends the patches; per-vertex data and patch labels are dropped (they
-/// have no value on the patches).
+/// is the input merged (duplicate vertices joined, degenerate triangles
+/// and unreferenced vertices dropped) with the patches appended, and the
+/// [`PATCH_ARRAY`] point array; the input's other data and patch labels
+/// are dropped (they have no value on the patches).
 pub fn fill_holes(mesh: &TriMesh, options: &HoleOptions, context: &str) -> Result<Filled> {
     let start = Instant::now();
+    options.validate()?;
+    let (mut out, merged_vertices) = merged(mesh, context)?;
+    let (lo, hi) = out.bounds().expect("a surface with triangles has bounds");
+    let max_diameter = options.max_diameter.unwrap_or(0.25 * (hi - lo).norm());
+    let loops = boundary_loops(&out.triangles);
+    let tunnels = genus(&out, &loops);
+    let surface = Surroundings::of(&out);
+    let mut holes = Vec::new();
+    let mut patches = Vec::new();
+    for (rim, across) in loops.loops.iter().zip(&loops.across) {
+        let (hole, patch) = repair_hole(&surface, rim, across, options, max_diameter);
+        holes.push(hole);
+        patches.push(patch);
+    }
+    let mut label = vec![0i32; out.triangles.len()];
+    for (k, patch) in patches.iter().flatten().enumerate() {
+        append(&mut out, patch);
+        label.resize(out.triangles.len(), k as i32 + 1);
+    }
+    out.data
+        .set_cell(crate::mesh::DataArray::labels(PATCH_ARRAY, label));
+    let warnings = warnings(&out, &loops, options, max_diameter, (hi - lo).norm());
+    Ok(Filled {
+        mesh: out,
+        holes,
+        patches,
+        merged_vertices,
+        unclosed_edges: loops.unclosed_edges,
+        tunnels,
+        max_diameter,
+        warnings,
+        seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// What the user should know of the input and the result.
+fn warnings(
+    out: &TriMesh,
+    loops: &crate::mesh::topology::BoundaryLoops,
+    options: &HoleOptions,
+    max_diameter: f64,
+    size: f64,
+) -> Vec<String> {
+    let mut w = Vec::new();
+    if loops.unclosed_edges > 0 {
+        w.push(format!(
+            "{} boundary edges close no loop (triangles wound inconsistently or repeated around them): those holes \
+             are not filled",
+            loops.unclosed_edges
+        ));
+    }
+    let t = topology::surface_topology(out);
+    if t.inconsistently_oriented_edges > 0 {
+        w.push(format!(
+            "{} edges join triangles wound opposite ways: each patch follows the winding of its rim's triangles",
+            t.inconsistently_oriented_edges
+        ));
+    }
+    if t.watertight && out.signed_volume() < 0.0 {
+        w.push("the repaired surface is wound inward (its enclosed volume is negative), as the input was".into());
+    }
+    if let Some(d) = options.max_diameter {
+        let edge = out.mean_edge_length();
+        if d > size {
+            w.push(format!(
+                "--max-diameter {d} is larger than the whole surface ({size:.4} across): no hole is left open for its width — \
+                 other units?"
+            ));
+        } else if d < edge {
+            w.push(format!(
+                "--max-diameter {d} is shorter than the surface's mean edge ({edge:.4}): every hole is left open — \
+                 other units?"
+            ));
+        }
+    }
+    let _ = max_diameter;
+    w
+}
+
+/// The input checked and merged; the number of vertices merged.
+fn merged(mesh: &TriMesh, context: &str) -> Result<(TriMesh, usize)> {
     mesh.validate(context)?;
     if mesh.triangles.is_empty() {
         return Err(Error::mesh(
@@ -185,99 +290,145 @@ pub fn fill_holes(mesh: &TriMesh, options: &HoleOptions, context: &str) -> Resul
         ));
     }
     let mut out = TriMesh::new(mesh.vertices.clone(), mesh.triangles.clone());
-    let merged_vertices = topology::merge_duplicate_vertices(&mut out, 0.0);
-    topology::remove_unreferenced_vertices(&mut out);
-    let (lo, hi) = out.bounds().expect("a surface with triangles has bounds");
-    let max_diameter = options.max_diameter.unwrap_or(0.25 * (hi - lo).norm());
-    let loops = boundary_loops(&out.triangles);
-    let tunnels = genus(&out, &loops);
-    let normals: Vec<Vector3<f64>> = crate::mesh::vertex_normals(&out.vertices, &out.triangles)
-        .into_iter()
-        .map(|n| n.try_normalize(0.0).unwrap_or_else(Vector3::zeros))
-        .collect();
-    let neighbours = topology::vertex_neighbours(out.vertices.len(), &out.triangles);
-    let mut holes = Vec::new();
-    let mut patches = Vec::new();
-    let mut added: Vec<Patch> = Vec::new();
-    for (rim, across) in loops.loops.iter().zip(&loops.across) {
-        let t0 = Instant::now();
-        let mut hole = measure(&out.vertices, rim);
-        let repair = options
-            .repair
-            .unwrap_or(if rim.len() <= options.small_edges {
-                Repair::Implicit
-            } else {
-                Repair::Layers
-            });
-        if rim.len() > MAX_RIM {
-            hole.left_open = Some(format!(
-                "its rim has {} edges, more than the {MAX_RIM} a patch takes",
-                rim.len()
-            ));
-        } else if hole.diameter > max_diameter {
-            hole.left_open = Some(format!(
-                "{:.4} wide, more than the largest hole filled ({max_diameter:.4}: --max-diameter)",
-                hole.diameter
-            ));
-        }
-        if hole.left_open.is_some() {
-            holes.push(hole);
-            patches.push(None);
-            continue;
-        }
-        let h = hole.perimeter / rim.len() as f64;
-        let mut patch = fill::fill(&out.vertices, rim, across, h);
-        let band = Band::around(rim, &neighbours, &out.vertices, &normals, hole.diameter, h);
-        let done = match repair {
-            Repair::Flat => Ok((0, 0)),
-            Repair::Implicit => implicit_repair(&mut patch, &band, h, hole.diameter),
-            Repair::Layers => layered_repair(&mut patch, &band, h, hole.diameter),
-        };
-        let (layers, unprojected) = match done {
-            Ok(x) => x,
-            Err(e) => {
-                hole.left_open = Some(format!(
-                    "no implicit surface could be fitted around it ({e})"
-                ));
-                holes.push(hole);
-                patches.push(None);
-                continue;
-            }
-        };
-        hole.repair = Some(repair);
-        hole.layers = layers;
-        hole.unprojected = unprojected;
-        hole.vertices_added = patch.inserted().len();
-        hole.triangles_added = patch.triangles.len();
-        hole.seconds = t0.elapsed().as_secs_f64();
-        holes.push(hole);
-        patches.push(Some(patch.clone()));
-        added.push(patch);
+    // Merging keeps the vertex order of a surface without duplicates (its
+    // numbering, which landmarks and correspondences may use).
+    let merged = topology::merge_duplicate_vertices(&mut out, 0.0);
+    if out.triangles.is_empty() {
+        return Err(Error::mesh(
+            context,
+            format!(
+                "all {} triangles are degenerate (two corners the same point)",
+                mesh.triangles.len()
+            ),
+        ));
     }
-    let mut label = vec![0i32; out.vertices.len()];
-    for (k, patch) in added.iter().enumerate() {
-        append(&mut out, patch);
-        label.resize(out.vertices.len(), k as i32 + 1);
-    }
-    out.data
-        .set_point(crate::mesh::DataArray::labels(PATCH_ARRAY, label));
-    Ok(Filled {
-        mesh: out,
-        holes,
-        patches,
-        merged_vertices,
-        unclosed_edges: loops.unclosed_edges,
-        tunnels,
-        seconds: start.elapsed().as_secs_f64(),
-    })
+    Ok((out, merged))
 }
 
-/// The point array of the repaired surface numbering the patches: 0 on
-/// the input's vertices, k on the vertices the k-th filled hole added.
+/// What a hole's repair reads of the surface around it.
+struct Surroundings<'a> {
+    points: &'a [Point3<f64>],
+    normals: Vec<Vector3<f64>>,
+    neighbours: Vec<Vec<usize>>,
+}
+
+impl<'a> Surroundings<'a> {
+    fn of(mesh: &'a TriMesh) -> Self {
+        Surroundings {
+            points: &mesh.vertices,
+            normals: crate::mesh::vertex_normals(&mesh.vertices, &mesh.triangles)
+                .into_iter()
+                .map(|n| n.try_normalize(0.0).unwrap_or_else(Vector3::zeros))
+                .collect(),
+            neighbours: topology::vertex_neighbours(mesh.vertices.len(), &mesh.triangles),
+        }
+    }
+
+    /// Whether the mesh has an edge between vertices a and b (either way).
+    fn joined(&self, a: usize, b: usize) -> bool {
+        self.neighbours[a].contains(&b) || self.neighbours[b].contains(&a)
+    }
+}
+
+/// One hole: measured, classified, patched and brought onto the surface,
+/// or left open with the reason.
+fn repair_hole(
+    surface: &Surroundings,
+    rim: &[usize],
+    across: &[usize],
+    options: &HoleOptions,
+    max_diameter: f64,
+) -> (Hole, Option<Patch>) {
+    let t0 = Instant::now();
+    let mut hole = measure(surface.points, rim);
+    let open = |mut hole: Hole, why: String| {
+        hole.left_open = Some(why);
+        (hole, None)
+    };
+    if rim.len() > MAX_RIM {
+        return open(
+            hole,
+            format!(
+                "its rim has {} edges, more than the {MAX_RIM} a patch takes",
+                rim.len()
+            ),
+        );
+    }
+    if hole.diameter > max_diameter {
+        let why = format!(
+            "{:.4} wide (the largest distance between two of its rim's vertices), more than --max-diameter \
+             {max_diameter:.4}",
+            hole.diameter
+        );
+        return open(hole, why);
+    }
+    let h = hole.perimeter / rim.len() as f64;
+    let joined = |i: usize, k: usize| surface.joined(rim[i], rim[k]);
+    let Some((mut patch, fold)) = fill::fill(surface.points, rim, across, h, &joined) else {
+        return open(
+            hole,
+            "every triangulation of its rim repeats an edge the surface has".into(),
+        );
+    };
+    if fold.to_degrees() > MAX_FOLD_DEGREES {
+        let why = format!(
+            "its patch would fold back onto the surface ({:.0}° between neighbouring triangles): the rim of a \
+             loose fragment, not a hole",
+            fold.to_degrees()
+        );
+        return open(hole, why);
+    }
+    let repair = options
+        .repair
+        .unwrap_or(if rim.len() <= options.small_edges {
+            Repair::Implicit
+        } else {
+            Repair::Layers
+        });
+    let band = Band::around(
+        rim,
+        &surface.neighbours,
+        surface.points,
+        &surface.normals,
+        hole.diameter,
+        h,
+    );
+    let done = match repair {
+        Repair::Flat => Ok((0, 0)),
+        Repair::Implicit => implicit_repair(&mut patch, &band, h, hole.diameter),
+        Repair::Layers => layered_repair(&mut patch, &band, h, hole.diameter),
+    };
+    let across_points: Vec<Point3<f64>> = across.iter().map(|&v| surface.points[v]).collect();
+    let folded = fill::worst_dihedral(&patch, &across_points).to_degrees();
+    match done {
+        Ok(_) if folded > MAX_FOLD_DEGREES => open(
+            hole,
+            format!(
+                "its patch, brought onto the surface, folds back onto it ({folded:.0}° between neighbouring \
+                 triangles): the rim borders surface that is there already (an open sheet's edge, a cap's rim)"
+            ),
+        ),
+        Ok((layers, unprojected)) => {
+            hole.repair = Some(repair);
+            hole.layers = layers;
+            hole.unprojected = unprojected;
+            hole.vertices_added = patch.inserted().len();
+            hole.triangles_added = patch.triangles.len();
+            hole.seconds = t0.elapsed().as_secs_f64();
+            (hole, Some(patch))
+        }
+        Err(e) => open(hole, format!("no implicit surface could be fitted around it ({e})")),
+    }
+}
+
+/// The cell array of the repaired surface numbering the patches: 0 on the
+/// input's triangles, k on the k-th filled hole's (kept by VTP and VTK
+/// outputs only).
 pub const PATCH_ARRAY: &str = "hole_patch";
 
 /// Σ over components of their genus g = (2 − b − χ) / 2 (b: the
-/// component's boundary loops, χ = V − E + F).
+/// component's boundary loops, χ = V − E + F), components with
+/// non-manifold edges left out (their χ says nothing of handles).
 fn genus(mesh: &TriMesh, loops: &crate::mesh::topology::BoundaryLoops) -> i64 {
     let (component, count) = topology::surface_components(mesh);
     let mut chi = vec![0i64; count];
@@ -292,19 +443,30 @@ fn genus(mesh: &TriMesh, loops: &crate::mesh::topology::BoundaryLoops) -> i64 {
     for c in vertex_component.iter().filter(|&&c| c != usize::MAX) {
         chi[*c] += 1;
     }
-    let mut edges = std::collections::HashSet::new();
+    let mut uses: std::collections::HashMap<(usize, usize), (usize, u32)> = Default::default();
     for (t, tri) in mesh.triangles.iter().enumerate() {
         for k in 0..3 {
             let (u, v) = (tri[k], tri[(k + 1) % 3]);
-            if edges.insert((u.min(v), u.max(v))) {
-                chi[component[t]] -= 1;
-            }
+            uses.entry((u.min(v), u.max(v)))
+                .or_insert((component[t], 0))
+                .1 += 1;
+        }
+    }
+    // A component with an edge of three or more triangles has no genus.
+    let mut counted = vec![true; count];
+    for &(c, n) in uses.values() {
+        chi[c] -= 1;
+        if n > 2 {
+            counted[c] = false;
         }
     }
     for l in &loops.loops {
         b[vertex_component[l[0]]] += 1;
     }
-    (0..count).map(|c| ((2 - b[c] - chi[c]) / 2).max(0)).sum()
+    (0..count)
+        .filter(|&c| counted[c])
+        .map(|c| ((2 - b[c] - chi[c]) / 2).max(0))
+        .sum()
 }
 
 /// Perimeter, diameter and centre of a rim.
@@ -313,12 +475,21 @@ fn measure(points: &[Point3<f64>], rim: &[usize]) -> Hole {
     let perimeter: f64 = (0..n)
         .map(|i| (points[rim[(i + 1) % n]] - points[rim[i]]).norm())
         .sum();
-    let mut diameter = 0.0f64;
-    for (i, &a) in rim.iter().enumerate() {
-        for &b in &rim[i + 1..] {
-            diameter = diameter.max((points[a] - points[b]).norm());
+    // Exact up to MAX_RIM (n² distances); above, the rim's bounding-box
+    // diagonal (an upper bound: such rims are left open anyway).
+    let diameter = if n <= MAX_RIM {
+        let mut d = 0.0f64;
+        for (i, &a) in rim.iter().enumerate() {
+            for &b in &rim[i + 1..] {
+                d = d.max((points[a] - points[b]).norm());
+            }
         }
-    }
+        d
+    } else {
+        let (lo, hi) =
+            crate::mesh::bounds(&rim.iter().map(|&v| points[v]).collect::<Vec<_>>()).unwrap();
+        (hi - lo).norm()
+    };
     let centre = rim.iter().map(|&v| points[v].coords).sum::<Vector3<f64>>() / n as f64;
     Hole {
         rim_edges: n,
@@ -390,9 +561,15 @@ const OFFSET: f64 = 0.5;
 /// Project the inserted vertices for which `which` holds onto `surface`;
 /// returns how many did not converge.
 fn project(patch: &mut Patch, surface: &Implicit, which: &[usize], h: f64, diameter: f64) -> usize {
+    use rayon::prelude::*;
+    // Each point on its own: the same result for any thread count.
+    let moved: Vec<Projected> = which
+        .par_iter()
+        .map(|&v| surface.project(&patch.points[v], 0.5 * diameter, 1e-6 * h))
+        .collect();
     let mut failed = 0;
-    for &v in which {
-        match surface.project(&patch.points[v], 0.5 * diameter, 1e-6 * h) {
+    for (&v, m) in which.iter().zip(moved) {
+        match m {
             Projected::Converged(p, _) => patch.points[v] = p,
             Projected::Failed => failed += 1,
         }
@@ -494,26 +671,108 @@ fn append(mesh: &mut TriMesh, patch: &Patch) {
 
 /// The distances of each filled patch to a reference surface (the true
 /// skull a phantom's scan was made from): area-weighted over the patch's
-/// triangles, sampled at a quarter of the rim's edge length.
+/// triangles, sampled at a quarter of the rim's edge length. Refuses a
+/// truth the holes' rims are not on (mean distance over 1 % of the truth's
+/// size: another surface, other units, the holed input itself is fine).
 pub fn patch_errors(
     filled: &Filled,
-    truth: &crate::geometry::bvh::TriangleIndex,
-) -> Vec<Option<crate::geometry::distance::OneSided>> {
-    filled
+    truth: &TriangleIndex,
+    truth_name: &str,
+) -> Result<Vec<Option<OneSided>>> {
+    let rims: Vec<Point3<f64>> = filled
+        .patches
+        .iter()
+        .flatten()
+        .flat_map(|p| p.points[..p.rim.len()].iter().copied())
+        .collect();
+    if !rims.is_empty() {
+        let (lo, hi) = truth.bounding_box();
+        let size = (hi - lo).norm();
+        let off = rims
+            .iter()
+            .map(|p| truth.closest_point(p).distance)
+            .sum::<f64>()
+            / rims.len() as f64;
+        if off > 0.01 * size {
+            return Err(Error::input(format!(
+                "{truth_name} is not the surface the holes were cut from: their rims lie {off:.4} from it on \
+                 average ({:.1} % of its size {size:.4}; at most 1 % — another surface, or other units?)",
+                100.0 * off / size
+            )));
+        }
+    }
+    Ok(filled
         .patches
         .iter()
         .zip(&filled.holes)
         .map(|(patch, hole)| {
             patch.as_ref().map(|p| {
                 let m = TriMesh::new(p.points.clone(), p.triangles.clone());
-                crate::geometry::distance::one_sided(
-                    &m,
-                    truth,
-                    0.25 * hole.perimeter / hole.rim_edges as f64,
-                )
+                one_sided(&m, truth, 0.25 * hole.perimeter / hole.rim_edges as f64)
             })
         })
-        .collect()
+        .collect())
+}
+
+impl Filled {
+    /// The summary a user reads: a line for the surface, one per hole
+    /// (with its distances to the truth when given), the tunnels of a
+    /// closed surface. `decimals` for lengths.
+    pub fn describe(&self, errors: Option<&[Option<OneSided>]>) -> Vec<String> {
+        let size = self.mesh.bounds().map_or(1.0, |(lo, hi)| (hi - lo).norm());
+        let d = (4 - size.log10().floor() as i64).clamp(1, 9) as usize;
+        let mut lines = vec![format!(
+            "{} holes found, {} filled, {} left open ({} vertices, {} triangles; {} duplicate vertices merged), {:.2} s",
+            self.holes.len(),
+            self.filled(),
+            self.holes.len() - self.filled(),
+            self.mesh.vertices.len(),
+            self.mesh.triangles.len(),
+            self.merged_vertices,
+            self.seconds
+        )];
+        for (i, h) in self.holes.iter().enumerate() {
+            let what = match (&h.repair, &h.left_open) {
+                (Some(r), _) => {
+                    let mut w = format!(
+                        "{}: +{} vertices, +{} triangles",
+                        r.name(),
+                        h.vertices_added,
+                        h.triangles_added
+                    );
+                    if h.layers > 1 {
+                        w += &format!(", {} layers", h.layers);
+                    }
+                    if h.unprojected > 0 {
+                        w += &format!(", {} not projected", h.unprojected);
+                    }
+                    w
+                }
+                (None, why) => format!("left open: {}", why.as_deref().unwrap_or("")),
+            };
+            let err = errors
+                .and_then(|e| e[i].as_ref())
+                .map_or(String::new(), |e| {
+                    format!(
+                        "; to the truth mean {:.d$}, max {:.d$}",
+                        e.mean, e.hausdorff
+                    )
+                });
+            let c = h.centre;
+            lines.push(format!(
+                "  hole {i}: {} rim edges, {:.d$} wide at ({:.d$}, {:.d$}, {:.d$}); {what}{err}",
+                h.rim_edges, h.diameter, c[0], c[1], c[2]
+            ));
+        }
+        if self.holes.is_empty() && self.tunnels > 0 {
+            lines.push(format!(
+                "  the surface has no boundary to fill; it has {} tunnels (handles of its genus), which hole repair \
+                 does not close (`masque wrap` closes a skull over them)",
+                self.tunnels
+            ));
+        }
+        lines
+    }
 }
 
 /// `mesh` with a hole punched in it: every triangle with a vertex within

@@ -90,6 +90,12 @@ impl Implicit {
             fitted = solve_null_space(&centres, &values, gamma, KERNEL);
         }
         let (w, d) = fitted?;
+        if !w.iter().chain(&d).all(|v| v.x.is_finite()) {
+            return Err(Error::Numerical(format!(
+                "the implicit surface through {} points is not finite (points repeated?)",
+                points.len()
+            )));
+        }
         Ok(Implicit {
             centres,
             weights: w.iter().map(|v| v.x).collect(),
@@ -109,7 +115,7 @@ impl Implicit {
         radial + self.linear.dot(&x.coords) + self.offset
     }
 
-    /// ∇f(x): Σ w_i φ'(r_i) (x − c_i)/r_i + a, φ'(r) = −1.
+    /// ∇f(x) = Σ w_i φ'(r_i) (x − c_i)/r_i + a.
     pub fn gradient(&self, x: &Point3<f64>) -> Vector3<f64> {
         let radial: Vector3<f64> = self
             .centres
@@ -118,10 +124,10 @@ impl Implicit {
             .map(|(c, w)| {
                 let d = x - c;
                 let r = d.norm();
-                match KERNEL {
-                    Kernel::Biharmonic if r > 0.0 => -d * (*w / r),
-                    Kernel::Triharmonic => d * (*w * 3.0 * r),
-                    _ => Vector3::zeros(),
+                if r > 0.0 {
+                    d * (*w * KERNEL.dphi(r) / r)
+                } else {
+                    Vector3::zeros()
                 }
             })
             .sum();

@@ -55,6 +55,16 @@ impl Kernel {
             Kernel::Triharmonic => r * r * r,
         }
     }
+
+    /// φ'(r).
+    pub fn dphi(self, r: f64) -> f64 {
+        match self {
+            Kernel::ThinPlate if r > 0.0 => r * (2.0 * r.ln() + 1.0),
+            Kernel::ThinPlate => 0.0,
+            Kernel::Biharmonic => -1.0,
+            Kernel::Triharmonic => 3.0 * r * r,
+        }
+    }
 }
 
 /// A fitted thin-plate spline f(x) = A x + b + Σ w_i φ(‖x − x_i‖).
