@@ -27,9 +27,10 @@ pub struct HolesArgs {
     pub out: PathBuf,
     #[arg(long, value_enum, default_value = "auto")]
     pub method: RepairArg,
-    /// With --method auto: holes of at most this many rim edges are filled by the implicit method.
-    #[arg(long, default_value_t = 40)]
-    pub small_edges: usize,
+    /// With --method auto: holes of at most this many rim edges are filled by the implicit method,
+    /// larger ones by layers [default: 40].
+    #[arg(long)]
+    pub small_edges: Option<usize>,
     /// Leave holes wider than this open (the largest distance between two rim vertices, input units);
     /// default: a quarter of the surface's bounding-box diagonal.
     #[arg(long)]
@@ -64,10 +65,18 @@ pub fn holes(a: HolesArgs) -> anyhow::Result<()> {
             RepairArg::Layers => Some(Repair::Layers),
             RepairArg::Flat => Some(Repair::Flat),
         },
-        small_edges: a.small_edges,
+        small_edges: a.small_edges.unwrap_or(HoleOptions::default().small_edges),
         max_diameter: a.max_diameter,
     };
     options.validate()?;
+    if a.small_edges.is_some() && options.repair.is_some() {
+        return Err(masque::Error::input(format!(
+            "--small-edges chooses between the implicit and layered methods for --method auto; with --method {} \
+             it would do nothing",
+            options.repair.map_or("auto", Repair::name)
+        ))
+        .into());
+    }
     let report_path = super::prepare_output(&a.out, a.report.as_deref())?;
     check_paths(&a, &report_path)?;
     let mesh = io::read_surface(&a.input)?;

@@ -132,6 +132,7 @@ fn hole_stage(member: &crate::craniofacial::database::Member, dir: &Path) -> Res
         Some(Field::Cell(&labels)),
         &RenderOptions {
             size: 400,
+            units: "patch".into(),
             ..Default::default()
         },
     )?
