@@ -103,3 +103,71 @@ fn two_solves_at_once_give_the_bits_of_one_alone() {
         .fold(0.0, f64::max);
     assert!(alone == a && alone == b, "max |Δu| = {d:e}");
 }
+
+/// Hole repair (parallel DP diagonals, fairing and projection) and MLS
+/// deformation (lanes over points) give the same bits for 1, 2 and 3
+/// threads.
+#[test]
+fn hole_repair_and_mls_are_the_same_for_any_thread_count() {
+    use masque::morph::holes::{fill_holes, punch, HoleOptions, Repair};
+    use masque::morph::mls::{Mls, MlsOptions, Transform};
+    let repair = |r: Repair| {
+        let s = generate::icosphere(4);
+        let s = masque::mesh::TriMesh::new(
+            s.vertices
+                .iter()
+                .map(|p| Point3::from(p.coords * 50.0))
+                .collect(),
+            s.triangles,
+        );
+        let holed = punch(
+            &punch(&s, &Point3::new(0.0, 0.0, 50.0), 12.0),
+            &Point3::new(50.0, 0.0, 0.0),
+            18.0,
+        );
+        fill_holes(
+            &holed,
+            &HoleOptions {
+                repair: Some(r),
+                ..Default::default()
+            },
+            "sphere",
+        )
+        .unwrap()
+        .mesh
+    };
+    let deform = |t: Transform| {
+        let s = generate::icosphere(5);
+        let from: Vec<Point3<f64>> = s.vertices.iter().step_by(97).copied().collect();
+        let to: Vec<Point3<f64>> = from
+            .iter()
+            .map(|p| p + Vector3::new(0.1 * p.y, 0.05 * p.z * p.x, -0.08))
+            .collect();
+        let m = Mls::new(
+            &from,
+            &to,
+            MlsOptions {
+                transform: t,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        m.deform(&s.vertices).unwrap().points
+    };
+    for r in [Repair::Implicit, Repair::Layers] {
+        let one = in_pool(1, || repair(r));
+        for t in [2, 3] {
+            let other = in_pool(t, || repair(r));
+            assert!(
+                one.vertices == other.vertices && one.triangles == other.triangles,
+                "{r:?}, {t} threads"
+            );
+        }
+    }
+    for tr in [Transform::Affine, Transform::Rigid] {
+        let one = in_pool(1, || deform(tr));
+        for t in [2, 3] {
+            assert!(one == in_pool(t, || deform(tr)), "{tr:?}, {t} threads");
+        }
+    }
+}
