@@ -365,89 +365,44 @@ fn masque_holes_reports_and_refuses() {
     .unwrap();
     // The real skull surface where the truth is a sphere 10 × larger.
     masque::io::write_surface(dir.path().join("big.stl").as_path(), &sphere(500.0)).unwrap();
+    // Each case: the arguments after `holes --input INPUT --out x.stl`,
+    // and what the error names.
+    let x = p("x.stl");
+    let with = |input: &str, extra: &[&str]| {
+        let mut v: Vec<String> = ["holes", "--input", input, "--out", &x]
+            .iter()
+            .map(|a| a.to_string())
+            .collect();
+        v.extend(extra.iter().map(|a| a.to_string()));
+        v
+    };
+    let (holed, big) = (p("holed.stl"), p("big.stl"));
+    let folder = dir.path().to_str().unwrap();
     for (args, what) in [
+        (with(&p("flat.stl"), &[]), "degenerate"),
         (
-            vec!["holes", "--input", &p("flat.stl"), "--out", &p("x.stl")],
-            "degenerate",
+            with(&holed, &["--method", "layers", "--small-edges", "9"]),
+            "--small-edges",
         ),
+        (with(&holed, &["--report", &holed]), "is an input"),
+        (with(&holed, &["--report", &x]), "is the --out"),
+        (with(&holed, &["--report", folder]), "folder"),
+        (with(&holed, &["--truth", &big]), "not the surface"),
+        (with(&p("empty.stl"), &[]), "empty.stl"),
+        (with(&holed, &["--max-diameter=-1"]), "--max-diameter"),
+        (with(&p("missing.stl"), &[]), "missing.stl"),
         (
             vec![
-                "holes",
-                "--input",
-                &p("holed.stl"),
-                "--out",
-                &p("x.stl"),
-                "--report",
-                &p("holed.stl"),
+                "holes".into(),
+                "--input".into(),
+                holed.clone(),
+                "--out".into(),
+                holed.clone(),
             ],
             "is an input",
-        ),
-        (
-            vec![
-                "holes",
-                "--input",
-                &p("holed.stl"),
-                "--out",
-                &p("x.stl"),
-                "--report",
-                &p("x.stl"),
-            ],
-            "is the --out",
-        ),
-        (
-            vec![
-                "holes",
-                "--input",
-                &p("holed.stl"),
-                "--out",
-                &p("x.stl"),
-                "--report",
-                dir.path().to_str().unwrap(),
-            ],
-            "folder",
-        ),
-        (
-            vec![
-                "holes",
-                "--input",
-                &p("holed.stl"),
-                "--out",
-                &p("x.stl"),
-                "--truth",
-                &p("big.stl"),
-            ],
-            "not the surface",
-        ),
-        (
-            vec!["holes", "--input", &p("empty.stl"), "--out", &p("x.stl")],
-            "empty.stl",
-        ),
-        (
-            vec![
-                "holes",
-                "--input",
-                &p("holed.stl"),
-                "--out",
-                &p("holed.stl"),
-            ],
-            "is an input",
-        ),
-        (
-            vec![
-                "holes",
-                "--input",
-                &p("holed.stl"),
-                "--out",
-                &p("x.stl"),
-                "--max-diameter=-1",
-            ],
-            "--max-diameter",
-        ),
-        (
-            vec!["holes", "--input", &p("missing.stl"), "--out", &p("x.stl")],
-            "missing.stl",
         ),
     ] {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let o = masque(&args);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");

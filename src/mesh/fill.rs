@@ -534,11 +534,6 @@ mod tests {
             );
         }
     }
-}
-
-#[cfg(test)]
-mod chords {
-    use super::*;
 
     /// A square rim whose diagonal (0, 2) the mesh already has: the only
     /// other triangulation uses (1, 3); with both joined there is none.

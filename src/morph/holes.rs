@@ -222,7 +222,7 @@ pub fn fill_holes(mesh: &TriMesh, options: &HoleOptions, context: &str) -> Resul
     }
     out.data
         .set_cell(crate::mesh::DataArray::labels(PATCH_ARRAY, label));
-    let warnings = warnings(&out, &loops, options, max_diameter, (hi - lo).norm());
+    let warnings = warnings(&out, &loops, options, (hi - lo).norm());
     Ok(Filled {
         mesh: out,
         holes,
@@ -241,7 +241,6 @@ fn warnings(
     out: &TriMesh,
     loops: &crate::mesh::topology::BoundaryLoops,
     options: &HoleOptions,
-    max_diameter: f64,
     size: f64,
 ) -> Vec<String> {
     let mut w = Vec::new();
@@ -276,7 +275,6 @@ fn warnings(
             ));
         }
     }
-    let _ = max_diameter;
     w
 }
 
@@ -717,7 +715,7 @@ pub fn patch_errors(
 impl Filled {
     /// The summary a user reads: a line for the surface, one per hole
     /// (with its distances to the truth when given), the tunnels of a
-    /// closed surface. `decimals` for lengths.
+    /// closed surface; lengths to four significant digits of its size.
     pub fn describe(&self, errors: Option<&[Option<OneSided>]>) -> Vec<String> {
         let size = self.mesh.bounds().map_or(1.0, |(lo, hi)| (hi - lo).norm());
         let d = (4 - size.log10().floor() as i64).clamp(1, 9) as usize;
