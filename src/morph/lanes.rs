@@ -32,6 +32,8 @@ pub(crate) trait Lanes: Copy {
     fn frexp(self) -> (Self, Self);
     /// self > b ? then : otherwise, lane by lane.
     fn select_gt(self, b: Self, then: Self, otherwise: Self) -> Self;
+    /// Whether self > b in any lane.
+    fn any_gt(self, b: Self) -> bool;
     /// The lanes' sum, pairwise in one fixed order.
     #[inline(always)]
     fn sum(self) -> f64 {
@@ -102,6 +104,10 @@ impl Lanes for f64x4 {
     fn select_gt(self, b: Self, then: Self, otherwise: Self) -> Self {
         self.cmp_gt(b).blend(then, otherwise)
     }
+    #[inline(always)]
+    fn any_gt(self, b: Self) -> bool {
+        self.cmp_gt(b).any()
+    }
 }
 
 /// A path's entry points: the generic formulas compiled with the path's
@@ -131,14 +137,27 @@ macro_rules! entry_points {
             w: Weight,
             inv_radius: &[f64; CHUNK],
             v: &[Point3<f64>; CHUNK],
+            spread: bool,
             out: &mut [Moments; CHUNK],
         ) {
-            super::moments::<$lanes>(h, w, inv_radius, v, out)
+            match spread {
+                true => super::moments::<$lanes, true>(h, w, inv_radius, v, out),
+                false => super::moments::<$lanes, false>(h, w, inv_radius, v, out),
+            }
         }
 
         #[target_feature(enable = $features)]
         pub(crate) unsafe fn kth_nearest(h: &Handles, v: &[Point3<f64>; CHUNK]) -> [f64; CHUNK] {
             super::kth_nearest::<$lanes>(h, v)
+        }
+
+        #[target_feature(enable = $features)]
+        pub(crate) unsafe fn polar(
+            x: &[[f64; 9]; CHUNK],
+            out: &mut [[f64; 9]; CHUNK],
+            converged: &mut [bool; CHUNK],
+        ) {
+            super::polar::<$lanes>(x, out, converged)
         }
 
         #[cfg(test)]
@@ -231,6 +250,10 @@ mod avx2 {
                 Avx2(_mm256_blendv_pd(otherwise.0, then.0, mask))
             }
         }
+        #[inline(always)]
+        fn any_gt(self, b: Self) -> bool {
+            unsafe { _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(self.0, b.0)) != 0 }
+        }
     }
 
     /// Whether this CPU runs the AVX2 + FMA path (cached by std).
@@ -319,6 +342,10 @@ mod avx512 {
                 let mask = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, b.0);
                 Avx512(_mm512_mask_blend_pd(mask, otherwise.0, then.0))
             }
+        }
+        #[inline(always)]
+        fn any_gt(self, b: Self) -> bool {
+            unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, b.0) != 0 }
         }
     }
 
@@ -584,22 +611,26 @@ impl Handles {
 
     /// The weighted moments of the handles about each of [`CHUNK`] points,
     /// each point's sums over the handles in their order (so a point's
-    /// moments do not depend on the points beside it).
+    /// moments do not depend on the points beside it). `pp`, the spread
+    /// Σ w_i d_i d_iᵀ, only with `spread` (the affine fit needs it, the
+    /// rigid one not); zero otherwise.
     pub(crate) fn moments(
         &self,
         path: Path,
         w: Weight,
         inv_radius: &[f64; CHUNK],
         v: &[Point3<f64>; CHUNK],
+        spread: bool,
     ) -> [Moments; CHUNK] {
         let mut out = [Moments::default(); CHUNK];
-        match path {
+        match (path, spread) {
             // SAFETY: a path is chosen only where the CPU has it.
             #[cfg(target_arch = "x86_64")]
-            Path::Avx512 => unsafe { avx512::moments(self, w, inv_radius, v, &mut out) },
+            (Path::Avx512, _) => unsafe { avx512::moments(self, w, inv_radius, v, spread, &mut out) },
             #[cfg(target_arch = "x86_64")]
-            Path::Avx2 => unsafe { avx2::moments(self, w, inv_radius, v, &mut out) },
-            _ => moments::<f64x4>(self, w, inv_radius, v, &mut out),
+            (Path::Avx2, _) => unsafe { avx2::moments(self, w, inv_radius, v, spread, &mut out) },
+            (_, true) => moments::<f64x4, true>(self, w, inv_radius, v, &mut out),
+            (_, false) => moments::<f64x4, false>(self, w, inv_radius, v, &mut out),
         }
         out
     }
@@ -616,6 +647,21 @@ impl Handles {
             _ => kth_nearest::<f64x4>(self, v),
         }
     }
+}
+
+/// The orthogonal polar factors of a chunk's matrices (see [`polar`]), and
+/// whether each converged.
+pub(crate) fn polar_factors(path: Path, x: &[[f64; 9]; CHUNK]) -> ([[f64; 9]; CHUNK], [bool; CHUNK]) {
+    let (mut out, mut converged) = ([[0.0; 9]; CHUNK], [false; CHUNK]);
+    match path {
+        // SAFETY: a path is chosen only where the CPU has it.
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx512 => unsafe { avx512::polar(x, &mut out, &mut converged) },
+        #[cfg(target_arch = "x86_64")]
+        Path::Avx2 => unsafe { avx2::polar(x, &mut out, &mut converged) },
+        _ => polar::<f64x4>(x, &mut out, &mut converged),
+    }
+    (out, converged)
 }
 
 /// The sums MLS needs at a point v, with d_i = p_i − v and e_i = q_i − v:
@@ -658,7 +704,7 @@ fn minus<L: Lanes>(x: &[f64; 3], o: &[L; 3]) -> [L; 3] {
 }
 
 #[inline(always)]
-fn moments<L: Lanes>(
+fn moments<L: Lanes, const SPREAD: bool>(
     h: &Handles,
     kind: Weight,
     inv_radius: &[f64; CHUNK],
@@ -669,11 +715,20 @@ fn moments<L: Lanes>(
         let o = lanes_of::<L>(v, first);
         let inv = L::load(&inv_radius[first..]);
         let zero = L::splat(0.0);
+        // A handle farther than this from every lane has weight 0 in each
+        // (x > 1 with room for the round-off of x = √r² / R), and adds
+        // exact zeros: it is skipped, the sums' bits unchanged. Infinite
+        // for 1/r² (1/R = 0).
+        let reach2 = L::splat(1.0 + 1e-12).div(inv.mul(inv));
         let (mut sw, mut sp, mut sq) = (zero, [zero; 3], [zero; 3]);
         let (mut spp, mut spq) = ([zero; 6], [zero; 9]);
         for (p, q) in h.from.iter().zip(&h.to) {
-            let (d, e) = (minus(p, &o), minus(q, &o));
+            let d = minus(p, &o);
             let r2 = d[2].mul_add(d[2], d[1].mul_add(d[1], d[0].mul(d[0])));
+            if !reach2.any_gt(r2) {
+                continue;
+            }
+            let e = minus(q, &o);
             let w = weight(kind, inv, r2);
             sw = sw.add(w);
             let wd = [w.mul(d[0]), w.mul(d[1]), w.mul(d[2])];
@@ -684,8 +739,10 @@ fn moments<L: Lanes>(
                     spq[3 * k + l] = wd[k].mul_add(e[l], spq[3 * k + l]);
                 }
             }
-            for (m, (k, l)) in UPPER.into_iter().enumerate() {
-                spp[m] = wd[k].mul_add(d[l], spp[m]);
+            if SPREAD {
+                for (m, (k, l)) in UPPER.into_iter().enumerate() {
+                    spp[m] = wd[k].mul_add(d[l], spp[m]);
+                }
             }
         }
         let mut lane = [[0.0; 8]; 22];
@@ -722,6 +779,9 @@ fn kth_nearest<L: Lanes>(h: &Handles, v: &[Point3<f64>; CHUNK]) -> [f64; CHUNK] 
         for p in &h.from {
             let d = minus(p, &o);
             let mut r2 = d[2].mul_add(d[2], d[1].mul_add(d[1], d[0].mul(d[0])));
+            if !near[NEAREST - 1].any_gt(r2) {
+                continue; // farther than the list's last in every lane: no change
+            }
             for n in near.iter_mut() {
                 let (lo, hi) = (n.select_gt(r2, r2, *n), n.select_gt(r2, *n, r2));
                 *n = lo;
@@ -731,6 +791,93 @@ fn kth_nearest<L: Lanes>(h: &Handles, v: &[Point3<f64>; CHUNK]) -> [f64; CHUNK] 
         near[NEAREST - 1].sqrt().store(&mut out[first..]);
     }
     out
+}
+
+/// At most this many steps of the polar iteration; a lane that has not
+/// converged by then is reported so.
+pub(crate) const POLAR_STEPS: usize = 40;
+/// A lane stops after its first step below this (relative to ‖X‖_F = 1 at
+/// the start): the iteration converges quadratically, the error after a step
+/// about the step's square, so X is then orthogonal to round-off.
+const POLAR_TOLERANCE: f64 = 1e-8;
+
+/// The orthogonal polar factors of [`CHUNK`] non-singular 3 × 3 matrices
+/// (row-major, each scaled to ‖X‖_F = 1), [`Lanes::N`] at a time, by
+/// Higham's (1986) scaled Newton iteration
+/// X ← ½ (ζ X + ζ⁻¹ X⁻ᵀ), ζ = (‖X⁻¹‖_F / ‖X‖_F)^½,
+/// with X⁻ᵀ = cof(X) / det X. A lane is frozen after the step that
+/// converged it, so its result is the one it would have alone; `converged`
+/// is false for a lane still moving after [`POLAR_STEPS`] steps.
+#[inline(always)]
+fn polar<L: Lanes>(x: &[[f64; 9]; CHUNK], out: &mut [[f64; 9]; CHUNK], converged: &mut [bool; CHUNK]) {
+    let (zero, one, half) = (L::splat(0.0), L::splat(1.0), L::splat(0.5));
+    let tolerance = L::splat(POLAR_TOLERANCE * POLAR_TOLERANCE);
+    for first in (0..CHUNK).step_by(L::N) {
+        let mut m: [L; 9] = [zero; 9];
+        for (k, m) in m.iter_mut().enumerate() {
+            let mut lane = [0.0; 8];
+            for l in 0..L::N {
+                lane[l] = x[first + l][k];
+            }
+            *m = L::load(&lane);
+        }
+        let mut active = one;
+        for _ in 0..POLAR_STEPS {
+            let c = cofactors(&m);
+            let det = m[2].mul_add(c[2], m[1].mul_add(c[1], m[0].mul(c[0])));
+            let (mut mm, mut cc) = (zero, zero);
+            for k in 0..9 {
+                mm = m[k].mul_add(m[k], mm);
+                cc = c[k].mul_add(c[k], cc);
+            }
+            // ζ² = ‖cof‖ / (|det| ‖X‖) (det stays > 0 from a start with det > 0).
+            let zeta = cc.div(det.mul(det).mul(mm)).sqrt().sqrt();
+            let (a, b) = (half.mul(zeta), half.div(zeta.mul(det)));
+            let mut step = zero;
+            for k in 0..9 {
+                let next = a.mul_add(m[k], b.mul(c[k]));
+                let d = next.sub(m[k]);
+                step = d.mul_add(d, step);
+                m[k] = active.select_gt(half, next, m[k]);
+            }
+            active = step.select_gt(tolerance, active, zero);
+            if active.sum() == 0.0 {
+                break;
+            }
+        }
+        let mut lane = [[0.0; 8]; 9];
+        for k in 0..9 {
+            m[k].store(&mut lane[k]);
+        }
+        let mut still = [0.0; 8];
+        active.store(&mut still);
+        for l in 0..L::N {
+            out[first + l] = std::array::from_fn(|k| lane[k][l]);
+            converged[first + l] = still[l] == 0.0;
+        }
+    }
+}
+
+/// The cofactor matrix of a row-major 3 × 3 (X⁻ᵀ det X), lane by lane.
+#[inline(always)]
+fn cofactors<L: Lanes>(m: &[L; 9]) -> [L; 9] {
+    [
+        minor(m, 4, 8, 5, 7),
+        minor(m, 5, 6, 3, 8),
+        minor(m, 3, 7, 4, 6),
+        minor(m, 2, 7, 1, 8),
+        minor(m, 0, 8, 2, 6),
+        minor(m, 1, 6, 0, 7),
+        minor(m, 1, 5, 2, 4),
+        minor(m, 2, 3, 0, 5),
+        minor(m, 0, 4, 1, 3),
+    ]
+}
+
+/// m_a m_b − m_c m_d.
+#[inline(always)]
+fn minor<L: Lanes>(m: &[L; 9], a: usize, b: usize, c: usize, d: usize) -> L {
+    m[a].mul(m[b]).sub(m[c].mul(m[d]))
 }
 
 /// The weights of four squared distances on the portable path (for the tests).

@@ -47,7 +47,7 @@
 //! against 0.98 mm with ten). The weights vary continuously with the point,
 //! but the deformation is only C0 where the tenth-nearest handle changes.
 
-use super::lanes::{Handles, Moments, Path, Weight, CHUNK, NEAREST};
+use super::lanes::{polar_factors, Handles, Moments, Path, Weight, CHUNK, NEAREST};
 use crate::error::{Error, Result};
 use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
@@ -240,8 +240,22 @@ impl Mls {
         let path = Path::best();
         let one = |c: &[Point3<f64>; CHUNK]| {
             let inv = self.inverse_radii(path, c);
-            let m = self.handles.moments(path, weight, &inv, c);
-            std::array::from_fn::<_, CHUNK, _>(|l| (self.at(&m[l], &c[l]), inv[l]))
+            let spread = self.opts.transform == Transform::Affine;
+            let m = self.handles.moments(path, weight, &inv, c, spread);
+            let centred = m.map(|m| Centred::of(&m, spread));
+            // Rigid: the chunk's rotations together, in lanes; affine needs
+            // one only where its fit is not determined, and finds it then.
+            let batch = match self.opts.transform {
+                Transform::Rigid => rotations(path, &centred.map(|k| k.map_or(Matrix3::zeros(), |k| k.c))),
+                Transform::Affine => [None; CHUNK],
+            };
+            std::array::from_fn::<_, CHUNK, _>(|l| {
+                let rigid = |k: &Centred| match self.opts.transform {
+                    Transform::Rigid => batch[l],
+                    Transform::Affine => rotation(path, &k.c),
+                };
+                (self.at(&m[l], centred[l].as_ref(), &c[l], rigid), inv[l])
+            })
         };
         let mut moved: Vec<((Point3<f64>, Fit), f64)> =
             chunked(points).par_iter().flat_map_iter(one).collect();
@@ -258,11 +272,11 @@ impl Mls {
             (_, Some(radius)) => Some(Radius::Fixed { radius }),
             (_, None) => {
                 let mut r: Vec<f64> = moved.iter().map(|m| 1.0 / m.1).collect();
-                r.sort_by(f64::total_cmp);
-                r.first().map(|&min| Radius::Adaptive {
-                    min,
-                    median: r[r.len() / 2],
-                    max: r[r.len() - 1],
+                let half = r.len() / 2;
+                (!r.is_empty()).then(|| Radius::Adaptive {
+                    min: r.iter().copied().fold(f64::INFINITY, f64::min),
+                    max: r.iter().copied().fold(0.0, f64::max),
+                    median: *r.select_nth_unstable_by(half, f64::total_cmp).1,
                 })
             }
         };
@@ -280,9 +294,16 @@ impl Mls {
         })
     }
 
-    /// f(v) (eq. 6) from the moments about v, and which transformation
-    /// made it.
-    fn at(&self, m: &Moments, v: &Point3<f64>) -> (Point3<f64>, Fit) {
+    /// f(v) (eq. 6) from the moments about v (centred where W is finite
+    /// and positive), and which transformation made it; `rigid` gives the
+    /// rotation of eq. 12.
+    fn at(
+        &self,
+        m: &Moments,
+        centred: Option<&Centred>,
+        v: &Point3<f64>,
+        rigid: impl FnOnce(&Centred) -> Option<Matrix3<f64>>,
+    ) -> (Point3<f64>, Fit) {
         if !m.w.is_finite() {
             // 1/r² at a handle: f(p_i) = q_i.
             let i = (0..self.from.len())
@@ -294,10 +315,10 @@ impl Mls {
                 .expect("three handles or more");
             return (self.to[i], Fit::Full);
         }
-        if !(m.w > 0.0) {
+        let Some(k) = centred else {
             return (*v, Fit::Unmoved);
-        }
-        let (step, fit) = transform_step(m, self.opts.transform);
+        };
+        let (step, fit) = transform_step(k, self.opts.transform, rigid);
         (v + step, fit)
     }
 }
@@ -311,17 +332,49 @@ fn chunked(points: &[Point3<f64>]) -> Vec<[Point3<f64>; CHUNK]> {
         .collect()
 }
 
-/// f(v) − v from the moments about v (v is the origin of d_i and e_i):
-/// M (0 − p*) + q*, and the transformation it took.
-fn transform_step(m: &Moments, transform: Transform) -> (Vector3<f64>, Fit) {
-    let p = Vector3::from(m.p) / m.w;
-    let q = Vector3::from(m.q) / m.w;
-    // Σ w p̃ p̃ᵀ = Σ w d dᵀ − W p* p*ᵀ, and C = Σ w q̃ p̃ᵀ likewise.
-    let [xx, xy, xz, yy, yz, zz] = m.pp;
-    let pp = Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz) - p * p.transpose() * m.w;
-    let c = Matrix3::from_row_slice(&m.pq).transpose() - q * p.transpose() * m.w;
+/// The weighted centroids p*, q* (eq. 5) and moment matrices about a point
+/// v, v the origin of d_i and e_i.
+#[derive(Clone, Copy)]
+struct Centred {
+    p: Vector3<f64>,
+    q: Vector3<f64>,
+    /// Σ w p̃ p̃ᵀ (zero where the moments were summed without the spread:
+    /// the rigid fit does not use it).
+    pp: Matrix3<f64>,
+    /// C = Σ w q̃ p̃ᵀ.
+    c: Matrix3<f64>,
+}
+
+impl Centred {
+    /// From the moments (with or without their spread); None where W is
+    /// not finite and positive.
+    fn of(m: &Moments, spread: bool) -> Option<Centred> {
+        if !(m.w > 0.0 && m.w.is_finite()) {
+            return None;
+        }
+        let p = Vector3::from(m.p) / m.w;
+        let q = Vector3::from(m.q) / m.w;
+        // Σ w p̃ p̃ᵀ = Σ w d dᵀ − W p* p*ᵀ, and C likewise.
+        let [xx, xy, xz, yy, yz, zz] = m.pp;
+        let pp = match spread {
+            true => Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz) - p * p.transpose() * m.w,
+            false => Matrix3::zeros(),
+        };
+        let c = Matrix3::from_row_slice(&m.pq).transpose() - q * p.transpose() * m.w;
+        Some(Centred { p, q, pp, c })
+    }
+}
+
+/// f(v) − v: M (0 − p*) + q*, and the transformation it took; `rotation`
+/// gives the rigid fit's R.
+fn transform_step(
+    k: &Centred,
+    transform: Transform,
+    rotation: impl FnOnce(&Centred) -> Option<Matrix3<f64>>,
+) -> (Vector3<f64>, Fit) {
+    let (p, q, pp, c) = (k.p, k.q, k.pp, k.c);
     let scale = pp.trace();
-    let rigid = || match rotation(&c) {
+    let rigid = || match rotation(k) {
         Some(r) => (q - r * p, Fit::Full),
         None => (q - p, Fit::Translated),
     };
@@ -376,17 +429,45 @@ fn affine_share(pp: &Matrix3<f64>, scale: f64) -> f64 {
     x * x * (3.0 - 2.0 * x)
 }
 
-/// The rotation maximising tr(Rᵀ C) (eq. 12 with Kabsch's sign), or None
-/// when C has rank below 2 (the rotation is then not determined). Where
-/// det C > 0 it is C's orthogonal polar factor, by Higham's scaled Newton
-/// iteration ([`polar`]); otherwise (a mirror image, a rank-2 C) or if that
-/// does not converge, from C's SVD.
-fn rotation(c: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+/// The rotation maximising tr(Rᵀ C) (eq. 12 with Kabsch's sign) for each
+/// of a chunk's C, or None where C has rank below 2 (the rotation is then
+/// not determined). Where det C > 0 it is C's orthogonal polar factor, by
+/// Higham's scaled Newton iteration, the chunk's together in lanes
+/// ([`polar_factors`]: 4–7 steps for condition numbers up to 1e6);
+/// otherwise (a mirror image, a rank-2 C) or if that does not converge,
+/// from C's SVD ([`svd_rotation`]).
+fn rotations(path: Path, c: &[Matrix3<f64>; CHUNK]) -> [Option<Matrix3<f64>>; CHUNK] {
+    let polar = c.map(|c| has_polar_factor(&c));
+    let start = std::array::from_fn(|l| {
+        // Row-major, scaled to ‖X‖_F = 1; a lane without is the identity
+        // (one step).
+        let x = if polar[l] { c[l] / c[l].norm() } else { Matrix3::identity() };
+        std::array::from_fn(|k| x[(k / 3, k % 3)])
+    });
+    let (x, converged) = polar_factors(path, &start);
+    std::array::from_fn(|l| match polar[l] && converged[l] {
+        true => Some(Matrix3::from_row_slice(&x[l])),
+        false => svd_rotation(&c[l]),
+    })
+}
+
+/// [`rotations`] of one C.
+fn rotation(path: Path, c: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let one = std::array::from_fn(|l| if l == 0 { *c } else { Matrix3::zeros() });
+    rotations(path, &one)[0]
+}
+
+/// det C > 0, not round-off: the polar iteration applies.
+fn has_polar_factor(c: &Matrix3<f64>) -> bool {
     let n2 = c.norm_squared();
-    if c.determinant() > 1e-9 * n2 * n2.sqrt() {
-        if let Some(r) = polar(c) {
-            return Some(r);
-        }
+    c.determinant() > 1e-9 * n2 * n2.sqrt()
+}
+
+/// [`rotations`] from C's SVD, flipping the last singular pair's sign for a
+/// mirror image; None when C has rank below 2.
+fn svd_rotation(c: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    if c.norm_squared() == 0.0 {
+        return None;
     }
     let svd = c.svd(true, true);
     let (u, vt) = (svd.u?, svd.v_t?);
@@ -401,26 +482,6 @@ fn rotation(c: &Matrix3<f64>) -> Option<Matrix3<f64>> {
         d[(order[2], order[2])] = -1.0;
     }
     Some(u * d * vt)
-}
-
-/// The orthogonal polar factor of a non-singular C: X ← ½ (ζ X + ζ⁻¹ X⁻ᵀ),
-/// ζ = (‖X⁻¹‖_F / ‖X‖_F)^½ (Higham 1986). The iteration converges
-/// quadratically, the error after a step about the square of the step, so
-/// it stops after a step below 1e-8 (relative; X is then orthogonal to
-/// round-off); None after 40 steps. 4–7 steps for condition numbers up to 1e6.
-fn polar(c: &Matrix3<f64>) -> Option<Matrix3<f64>> {
-    let mut x = c / c.norm();
-    for _ in 0..40 {
-        let inv = x.try_inverse()?;
-        let zeta = (inv.norm() / x.norm()).sqrt();
-        let next = (x * zeta + inv.transpose() / zeta) * 0.5;
-        let step = (next - x).norm();
-        x = next;
-        if step <= 1e-8 {
-            return Some(x);
-        }
-    }
-    None
 }
 
 #[cfg(test)]
@@ -568,7 +629,7 @@ mod tests {
     #[test]
     fn a_mirror_image_gives_a_proper_rotation() {
         let c = Matrix3::new(-2.0, 0.1, 0.0, 0.2, 1.0, 0.1, 0.0, -0.1, 0.5);
-        let r = rotation(&c).unwrap();
+        let r = rotation(Path::best(), &c).unwrap();
         assert!((r.determinant() - 1.0).abs() < 1e-12);
         assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-12);
         let best = (r.transpose() * c).trace();
@@ -580,6 +641,49 @@ mod tests {
         // Without the sign, V Uᵀ is the reflection.
         let svd = c.svd(true, true);
         assert!((svd.u.unwrap() * svd.v_t.unwrap()).determinant() < 0.0);
+    }
+
+    /// The polar iteration in lanes, on every path, gives the SVD's rotation
+    /// for condition numbers from 1 to 1e8 (a rotation times a diagonal of
+    /// spread singular values, mixed in a chunk with mirror images, rank-2
+    /// and zero matrices, which go to the SVD), and a lane's rotation does
+    /// not depend on the matrices beside it.
+    #[test]
+    fn the_lanes_polar_factor_is_the_svd_rotation() {
+        let mut c = [Matrix3::zeros(); CHUNK];
+        for (k, condition) in [1.0f64, 1e2, 1e4, 1e6, 1e8, 3.0].into_iter().enumerate() {
+            let t = k as f64;
+            let r = rotation_about(Vector3::new(t.sin(), 1.0, t.cos()), 0.4 + 0.7 * t);
+            let v = rotation_about(Vector3::new(1.0, t, 0.5), 1.3 - 0.2 * t);
+            let s = Matrix3::from_diagonal(&Vector3::new(1.0, condition, 0.5 * condition));
+            c[k] = r * s * v.transpose() * (1.0 + t);
+        }
+        c[6] = -c[5]; // det < 0: a mirror image
+        c[7] = Matrix3::new(1.0, 2.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0); // rank 2
+        for path in Path::all() {
+            let got = rotations(path, &c);
+            for l in 0..CHUNK {
+                let want = svd_rotation(&c[l]).unwrap();
+                let r = got[l].unwrap();
+                assert!((r - want).norm() < 1e-9, "{path:?} lane {l}: {}", (r - want).norm());
+                assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-12);
+                assert!((r.determinant() - 1.0).abs() < 1e-12);
+            }
+            // The six with det > 0 by the iteration itself, not the SVD.
+            let start = c.map(|c| {
+                let x = c / c.norm();
+                std::array::from_fn(|k| x[(k / 3, k % 3)])
+            });
+            let (x, converged) = polar_factors(path, &start);
+            for l in 0..6 {
+                assert!(has_polar_factor(&c[l]) && converged[l], "{path:?} lane {l}");
+                assert_eq!(Matrix3::from_row_slice(&x[l]), got[l].unwrap(), "{path:?} lane {l}");
+            }
+            // The same matrix among others: the same bits.
+            let alone = rotation(path, &c[3]).unwrap();
+            assert_eq!(alone, got[3].unwrap(), "{path:?}");
+        }
+        assert_eq!(rotation(Path::best(), &Matrix3::zeros()), None);
     }
 
     /// Degenerate weights: points far from every handle stay, points with
@@ -715,7 +819,9 @@ mod tests {
         let mut r2: Vec<f64> = from.iter().map(|p| (p - v).norm_squared()).collect();
         r2.sort_by(f64::total_cmp);
         for path in Path::all() {
-            let got = h.moments(path, Weight::Wendland, &[inv; CHUNK], &points)[5];
+            let got = h.moments(path, Weight::Wendland, &[inv; CHUNK], &points, true)[5];
+            let rigid = h.moments(path, Weight::Wendland, &[inv; CHUNK], &points, false)[5];
+            assert_eq!(Moments { pp: [0.0; 6], ..got }, rigid, "{path:?}");
             let kth = h.kth_nearest(path, &points)[5];
             assert!(
                 (kth - r2[NEAREST - 1].sqrt()).abs() < 1e-12,
