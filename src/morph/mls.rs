@@ -822,6 +822,11 @@ mod tests {
             let got = h.moments(path, Weight::Wendland, &[inv; CHUNK], &points, true)[5];
             let rigid = h.moments(path, Weight::Wendland, &[inv; CHUNK], &points, false)[5];
             assert_eq!(Moments { pp: [0.0; 6], ..got }, rigid, "{path:?}");
+            // Alone in its chunk (handles out of its reach skipped) or beside
+            // a far point (fewer skipped): the same bits.
+            assert!(from.iter().any(|p| (p - v).norm() > 70.0 && (p - points[0]).norm() < 70.0));
+            let alone = h.moments(path, Weight::Wendland, &[inv; CHUNK], &[v; CHUNK], true)[5];
+            assert_eq!(alone, got, "{path:?}");
             let kth = h.kth_nearest(path, &points)[5];
             assert!(
                 (kth - r2[NEAREST - 1].sqrt()).abs() < 1e-12,
