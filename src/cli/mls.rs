@@ -162,37 +162,7 @@ pub fn mls(a: MlsArgs) -> anyhow::Result<()> {
     if a.json {
         return super::print_json(&r);
     }
-    let m = r.mls.as_ref();
-    println!(
-        "{}: {} dowels, {} ({}), largest feature-point miss {:.3}, {} vertices{}, {:.3} s",
-        a.out.display(),
-        r.dowels.len(),
-        opts.method.name(),
-        m.and_then(|m| m.radius)
-            .map_or("no radius".to_string(), |x| x.to_string()),
-        r.max_handle_residual,
-        r.face.vertices.len(),
-        m.map_or(String::new(), |m| {
-            let parts: Vec<String> = [
-                (
-                    m.rigid_instead,
-                    "moved rigidly (too few feature points in range for an affine fit)",
-                ),
-                (m.blended, "blended between the affine and the rigid fit"),
-                (m.translated, "translated"),
-                (m.unmoved, "not moved"),
-            ]
-            .iter()
-            .filter(|x| x.0 > 0)
-            .map(|(n, what)| format!("{n} {what}"))
-            .collect();
-            match parts.is_empty() {
-                true => String::new(),
-                false => format!(" ({})", parts.join(", ")),
-            }
-        }),
-        r.seconds
-    );
+    println!("{}: {}", a.out.display(), r.summary());
     Ok(())
 }
 

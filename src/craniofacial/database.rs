@@ -47,6 +47,12 @@ impl Members {
             Some(n) if n == "db.toml" && dir.is_file() => dir.parent().unwrap_or(Path::new(".")),
             _ => dir,
         };
+        if dir.is_file() {
+            return Err(Error::input(format!(
+                "{}: a database is a folder holding db.toml (or that db.toml itself), not this file",
+                dir.display()
+            )));
+        }
         let db = Database::read(dir)?;
         if db.subject.len() < 2 {
             return Err(Error::input(format!(

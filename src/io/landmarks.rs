@@ -58,8 +58,21 @@ pub fn csv_table(text: &str) -> Option<(&str, Vec<String>, Vec<(usize, &str)>)> 
         .filter(|(_, l)| !l.trim().is_empty())
         .map(|(k, l)| (k + 1, l));
     let (_, header) = lines.next()?;
-    let cols = header.split(',').map(|c| c.trim().to_lowercase()).collect();
+    let cols = csv_fields(header).iter().map(|c| c.to_lowercase()).collect();
     Some((header, cols, lines.collect()))
+}
+
+/// A line's comma-separated fields, trimmed, each without one pair of
+/// surrounding double quotes (as spreadsheets export them: `"landmark"`).
+pub fn csv_fields(line: &str) -> Vec<&str> {
+    line.split(',')
+        .map(|f| {
+            let f = f.trim();
+            f.strip_prefix('"')
+                .and_then(|f| f.strip_suffix('"'))
+                .map_or(f, str::trim)
+        })
+        .collect()
 }
 
 pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
@@ -80,7 +93,7 @@ pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
     let mut line_of = Vec::new();
     for (n, line) in lines {
         line_of.push(n);
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let f = csv_fields(line);
         if f.len() > cols.len() && f[cols.len()..].iter().any(|x| !x.is_empty()) {
             return Err(format!(
                 "line {}: {} fields, but the header has {} (a decimal comma? write 34.7, not 34,7)",

@@ -94,6 +94,30 @@ pub struct Reconstruction {
     pub seconds: f64,
 }
 
+impl Reconstruction {
+    /// One line: the dowels, the method, the radius, the largest
+    /// feature-point miss, the vertices and the points that took another
+    /// transformation.
+    pub fn summary(&self) -> String {
+        let m = self.mls.as_ref();
+        let exceptions = m.map_or(String::new(), MlsReport::exceptions);
+        format!(
+            "{} dowels, {} ({}), largest feature-point miss {:.3}, {} vertices{}, {:.3} s",
+            self.dowels.len(),
+            self.options.method.name(),
+            m.and_then(|m| m.radius)
+                .map_or("no radius".to_string(), |x| x.to_string()),
+            self.max_handle_residual,
+            self.face.vertices.len(),
+            match exceptions.is_empty() {
+                true => String::new(),
+                false => format!(" ({exceptions})"),
+            },
+            self.seconds
+        )
+    }
+}
+
 /// A landmark farther than this fraction of its surface's diagonal from
 /// it is refused (another unit, frame or subject) …
 pub const FAR_OFF: f64 = 0.05;

@@ -74,7 +74,7 @@ pub fn parse_depths(text: &str) -> std::result::Result<Vec<Depth>, String> {
         ));
     }
     for (n, line) in lines {
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let f = crate::io::landmarks::csv_fields(line);
         if f.len() < 2 || f.len() > 4 {
             return Err(format!(
                 "line {}: {} fields, not 2 to 4 (landmark,depth[,sd[,n]]; a decimal comma? write 4.5, not 4,5)",
@@ -371,6 +371,9 @@ mod tests {
             lm("d", Point3::new(10.0, -45.0, 5.0)),
         ];
         let depths = parse_depths("landmark,depth,sd\na,5,1\nb,10\nc,2.5,0.5\nd,7,\n").unwrap();
+        // A spreadsheet's quoted export reads the same.
+        let quoted = "\"Landmark\",\"depth\",\"sd\"\n\"a\",\"5\",\"1\"\n\"b\",10\nc,2.5,0.5\nd,7,\n";
+        assert_eq!(parse_depths(quoted).unwrap(), depths);
         let mut flipped = sphere.clone();
         for t in flipped.triangles.iter_mut() {
             t.swap(1, 2);

@@ -122,6 +122,27 @@ pub struct MlsReport {
     pub seconds: f64,
 }
 
+impl MlsReport {
+    /// The points that took another transformation than the one asked
+    /// for, in words (empty when none did).
+    pub fn exceptions(&self) -> String {
+        let parts: Vec<String> = [
+            (
+                self.rigid_instead,
+                "moved rigidly (too few feature points in range for an affine fit)",
+            ),
+            (self.blended, "blended between the affine and the rigid fit"),
+            (self.translated, "translated"),
+            (self.unmoved, "not moved"),
+        ]
+        .iter()
+        .filter(|x| x.0 > 0)
+        .map(|(n, what)| format!("{n} {what}"))
+        .collect();
+        parts.join(", ")
+    }
+}
+
 #[derive(Clone, Copy, Debug, serde::Serialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Radius {
