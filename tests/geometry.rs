@@ -818,3 +818,63 @@ fn a_banded_grid_is_exact_inside_its_balls() {
     assert!(inside > 1000, "{inside}");
     assert!(g.exact_at(&Point3::new(0.1, 0.2, 16.3)) && !g.exact_at(&Point3::new(0.1, 0.2, 21.3)));
 }
+
+/// An open cylinder of radius r around the z axis, `around` × `along`
+/// vertices, length l, triangles facing outwards.
+fn cylinder(r: f64, l: f64, around: usize, along: usize) -> TriMesh {
+    let mut vertices = Vec::new();
+    for k in 0..along {
+        for j in 0..around {
+            // Alternate rows turned by half a step: equilateral-ish triangles.
+            let t = (j as f64 + 0.5 * (k % 2) as f64) / around as f64 * std::f64::consts::TAU;
+            vertices.push(Point3::new(r * t.cos(), r * t.sin(), l * k as f64 / (along - 1) as f64));
+        }
+    }
+    let id = |k: usize, j: usize| k * around + j % around;
+    let mut triangles = Vec::new();
+    for k in 0..along - 1 {
+        for j in 0..around {
+            let (a, b, c, d) = (id(k, j), id(k, j + 1), id(k + 1, j), id(k + 1, j + 1));
+            if k % 2 == 0 {
+                triangles.push([a, b, c]);
+                triangles.push([b, d, c]);
+            } else {
+                triangles.push([a, d, c]);
+                triangles.push([a, b, d]);
+            }
+        }
+    }
+    TriMesh::new(vertices, triangles)
+}
+
+/// Seed 003 eqs. 2–5: the quadric fit's mean curvature is 1/R on spheres
+/// and 1/(2R) on cylinders within 2 % at moderate resolution (the
+/// cylinder's open ends within 4 %), the sign flips with the orientation,
+/// and the figure does not depend on the units.
+#[test]
+fn quadric_mean_curvature_of_spheres_and_cylinders() {
+    use masque::geometry::curvature::mean_curvature;
+    for (level, radius) in [(3, 1.0), (4, 50.0)] {
+        let mut s = generate::icosphere(level);
+        for v in s.vertices.iter_mut() {
+            *v = Point3::from(v.coords * radius);
+        }
+        let h = mean_curvature(&s);
+        let worst = h.iter().map(|h| (h * radius - 1.0).abs()).fold(0.0, f64::max);
+        assert!(worst < 0.02, "sphere level {level}: {worst}");
+        s.flip();
+        assert!(mean_curvature(&s).iter().all(|h| h * radius < -0.98));
+    }
+    for (radius, around) in [(10.0, 40), (0.01, 40)] {
+        let c = cylinder(radius, 6.0 * radius, around, 41);
+        let h = mean_curvature(&c);
+        let err = |k: usize| (2.0 * h[k] * radius - 1.0).abs();
+        let ends = |k: usize| k < around || k >= h.len() - around;
+        let worst = (0..h.len()).filter(|&k| !ends(k)).map(err).fold(0.0, f64::max);
+        let worst_ends = (0..h.len()).filter(|&k| ends(k)).map(err).fold(0.0, f64::max);
+        // Measured: 0.49 % inside, 3.0 % on the open ends (a one-sided
+        // two-ring fit).
+        assert!(worst < 0.02, "cylinder r = {radius}: {worst}");
+        assert!(worst_ends < 0.04, "cylinder r = {radius}, ends: {worst_ends}");
+    }
+}

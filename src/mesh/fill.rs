@@ -322,19 +322,7 @@ fn delaunay_flips(patch: &mut Patch, is_rim_edge: &dyn Fn(usize, usize) -> bool)
 
 /// The neighbours of each patch vertex through the patch's edges, sorted.
 pub fn neighbours(patch: &Patch) -> Vec<Vec<usize>> {
-    let mut nb = vec![Vec::new(); patch.points.len()];
-    for t in &patch.triangles {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            nb[a].push(b);
-            nb[b].push(a);
-        }
-    }
-    for v in &mut nb {
-        v.sort_unstable();
-        v.dedup();
-    }
-    nb
+    super::topology::edge_neighbours(patch.points.len(), &patch.triangles)
 }
 
 /// Fair the vertices `free` says to a membrane: Jacobi sweeps of the

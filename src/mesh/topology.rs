@@ -504,6 +504,24 @@ pub fn vertex_neighbours(n: usize, triangles: &[[usize; 3]]) -> Vec<Vec<usize>> 
     nbrs
 }
 
+/// The neighbours of each vertex through the surface's edges, in either
+/// direction (a boundary vertex's too), sorted, each once.
+pub fn edge_neighbours(n: usize, triangles: &[[usize; 3]]) -> Vec<Vec<usize>> {
+    let mut nbrs: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            nbrs[a].push(b);
+            nbrs[b].push(a);
+        }
+    }
+    for v in &mut nbrs {
+        v.sort_unstable();
+        v.dedup();
+    }
+    nbrs
+}
+
 /// The boundary loops of a triangle surface (its holes), each a cycle of
 /// vertices in the direction opposite to the edges' triangles, so that a
 /// triangle (loop[i], loop[i + 1], x) continues the surface's orientation.
