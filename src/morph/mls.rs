@@ -472,6 +472,17 @@ fn rotations(path: Path, c: &[Matrix3<f64>; CHUNK]) -> [Option<Matrix3<f64>>; CH
     })
 }
 
+/// [`rotations`] of any number of C, a chunk at a time on the fastest path.
+pub(super) fn best_rotations(c: &[Matrix3<f64>]) -> Vec<Option<Matrix3<f64>>> {
+    let path = Path::best();
+    c.par_chunks(CHUNK)
+        .flat_map_iter(|chunk| {
+            let full = std::array::from_fn(|l| chunk.get(l).copied().unwrap_or_else(Matrix3::zeros));
+            rotations(path, &full).into_iter().take(chunk.len())
+        })
+        .collect()
+}
+
 /// [`rotations`] of one C.
 fn rotation(path: Path, c: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     let one = std::array::from_fn(|l| if l == 0 { *c } else { Matrix3::zeros() });

@@ -20,6 +20,8 @@
 //!   §3.3).
 //! - [`dense`]: smoothness-constrained dense surface registration (seed 000
 //!   §2.2.2, eqs. 4–8).
+//! - [`laplacian`]: Laplacian surface deformation, uniform and cotangent,
+//!   plain and rotation-aware (seed 003 §2.5–2.6, eqs. 12–26).
 
 pub mod baselines;
 pub mod compare;
@@ -29,6 +31,7 @@ pub mod dowels;
 pub mod eface;
 pub mod holes;
 pub mod implicit;
+pub mod laplacian;
 mod lanes;
 pub mod mls;
 pub mod resolution;

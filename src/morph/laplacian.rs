@@ -1,0 +1,425 @@
+//! Laplacian surface deformation (seed 003 §2.5–2.6, eqs. 12–26).
+//!
+//! The Laplacian coordinates of the rest surface, δ = L V (eq. 12–13), are
+//! kept while constrained vertices c (the handles, moved, and a fixed
+//! region, held) go to u_c: V′ minimises
+//!
+//!   E(V′) = Σ_i ‖(L V′)_i − δ_i‖² + W² Σ_c ‖v′_c − u_c‖²        (eq. 23)
+//!
+//! i.e. the least-squares solution of [L; W I_c] V′ = [δ; W u] (eq. 26), by
+//! its normal equations (LᵀL + W² Σ_c e_c e_cᵀ) V′ = Lᵀ δ + W² Σ_c u_c e_c,
+//! one sparse Cholesky factor (faer, AMD ordering) for x, y and z and for
+//! every new set of targets on the same constrained vertices. The seed's W
+//! is 1 (eq. 23); it is an option here, and the result reports how far the
+//! constrained vertices stayed from their targets.
+//!
+//! L's rows (row i: v_i − Σ_j w_ij v_j with Σ_j w_ij = 1):
+//! - uniform (eq. 12): w_ij = 1/d_i over the d_i edge neighbours;
+//! - cotangent (eq. 21): w_ij ∝ ½ (cot α_ij + cot β_ij), the angles opposite
+//!   edge ij (one on a boundary edge), each at least [`MIN_COTANGENT`] (an
+//!   obtuse pair gives a negative sum, which would pull i away from j).
+//!   Eq. 21 divides the row by the area |A_i| around i; here it is divided
+//!   by Σ_j w_ij instead, so that every row is dimensionless like the
+//!   uniform one and the least squares does not weigh small triangles'
+//!   rows by 1/area² against the constraint rows.
+//!
+//! δ is not invariant under rotation or scaling (the seed, after eq. 23):
+//! a rigid motion of every handle is reproduced exactly by translation
+//! only. The rotation-aware variant (eqs. 24–25) solves with T_i δ_i for a
+//! transformation T_i per vertex, in two stages:
+//! - eq. 25 as the seed computes it, from the control points: the
+//!   similarity s R that best maps the constrained vertices' rest positions
+//!   onto their targets (Procrustes: R the polar factor of
+//!   Σ (u_c − ū)(v_c − v̄)ᵀ, s = tr(Rᵀ Σ …) / Σ ‖v_c − v̄‖²), the same for
+//!   every vertex: a rigid motion or uniform scaling of every handle is then
+//!   reproduced exactly;
+//! - then, for a number of iterations, each vertex's own similarity: the one
+//!   that best maps its rest one-ring edges e_ij = v_j − v_i onto those of
+//!   the current solution (Sorkine et al. 2004), each a re-solve with the
+//!   same factor. Alone (from T = I) these converge slowly: on a 150 mm
+//!   sheet with 30 handles turned by 20°, 20 iterations take the largest
+//!   error from 7.4 to 4.9 mm; they refine the first stage where the
+//!   handles do not move as one.
+
+use crate::error::{Error, Result};
+use crate::fem::solver::Cholesky;
+use crate::mesh::topology::edge_neighbours;
+use crate::mesh::TriMesh;
+use nalgebra::{Matrix3, Point3, Vector3};
+use rayon::prelude::*;
+
+/// Which weights L has.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Weights {
+    Uniform,
+    Cotangent,
+}
+
+/// The smallest half-cotangent sum of an edge (module docs).
+pub const MIN_COTANGENT: f64 = 1e-3;
+
+/// The seed's constraint weight W (eq. 23).
+pub const DEFAULT_CONSTRAINT_WEIGHT: f64 = 1.0;
+
+/// A deformed surface's vertices and how closely the constraints held.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Deformed {
+    #[serde(skip)]
+    pub points: Vec<Point3<f64>>,
+    /// The largest and the mean distance of a constrained vertex from its target.
+    pub max_constraint_miss: f64,
+    pub mean_constraint_miss: f64,
+    /// Whether the rotation-aware variant ran, and its per-vertex iterations.
+    pub rotation_aware: Option<usize>,
+    pub seconds: f64,
+}
+
+/// The normal equations of eq. 26 for one surface, one set of constrained
+/// vertices and one weight, factored.
+pub struct Laplacian {
+    /// L's columns, (row, value), sorted: Lᵀ x.
+    columns: Vec<Vec<(usize, f64)>>,
+    rest: Vec<Point3<f64>>,
+    /// δ = L V of the rest surface.
+    delta: Vec<Vector3<f64>>,
+    ring: Vec<Vec<usize>>,
+    constrained: Vec<usize>,
+    weight: f64,
+    factor: Cholesky,
+    /// Seconds to build and factor.
+    pub setup_seconds: f64,
+}
+
+impl Laplacian {
+    /// L of `mesh` with these weights, and the factor of LᵀL + W² Σ e_c e_cᵀ
+    /// for the `constrained` vertices. Refuses a constrained vertex listed
+    /// twice or out of range, W ≤ 0, and a connected part of the surface
+    /// with no constrained vertex (its position would be undetermined).
+    pub fn new(mesh: &TriMesh, weights: Weights, constrained: &[usize], weight: f64) -> Result<Self> {
+        let t = std::time::Instant::now();
+        let n = mesh.vertices.len();
+        if !(weight > 0.0 && weight.is_finite()) {
+            return Err(Error::input(format!("constraint weight {weight}: it must be > 0")));
+        }
+        check_constrained(n, constrained)?;
+        let ring = edge_neighbours(n, &mesh.triangles);
+        check_every_part_held(&ring, constrained)?;
+        let rows = match weights {
+            Weights::Uniform => uniform_rows(&ring),
+            Weights::Cotangent => cotangent_rows(mesh, &ring),
+        };
+        let columns = transpose(&rows, n);
+        let delta = apply(&rows, &mesh.vertices);
+        let (col_ptr, row_idx, mut values) = normal_matrix(&rows, &columns);
+        for &c in constrained {
+            // The diagonal is each column's last entry (rows ≤ column, sorted).
+            values[col_ptr[c + 1] - 1] += weight * weight;
+        }
+        let mut factor = Cholesky::analyse_upper(n, &col_ptr, &row_idx)?;
+        factor
+            .factorize_upper(&col_ptr, &row_idx, &values)
+            .map_err(|_| Error::input("the Laplacian's normal equations are singular"))?;
+        Ok(Laplacian {
+            columns,
+            rest: mesh.vertices.clone(),
+            delta,
+            ring,
+            constrained: constrained.to_vec(),
+            weight,
+            factor,
+            setup_seconds: t.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// V′ of eq. 23 (`rotation_aware` None) or of the rotation-aware eq. 24
+    /// with the constraints' similarity and then that many per-vertex
+    /// iterations (module docs), for one target per constrained vertex (in
+    /// the order given to [`Laplacian::new`]).
+    pub fn deform(&mut self, targets: &[Point3<f64>], rotation_aware: Option<usize>) -> Result<Deformed> {
+        let t = std::time::Instant::now();
+        if targets.len() != self.constrained.len() {
+            return Err(Error::input(format!(
+                "{} targets for {} constrained vertices",
+                targets.len(),
+                self.constrained.len()
+            )));
+        }
+        if targets.iter().any(|p| !p.iter().all(|x| x.is_finite())) {
+            return Err(Error::input("a target has a non-finite coordinate"));
+        }
+        let delta = match rotation_aware {
+            None => self.delta.clone(),
+            Some(_) => {
+                let t = self.constraints_similarity(targets);
+                self.delta.iter().map(|d| t * d).collect()
+            }
+        };
+        let mut points = self.solve(&delta, targets);
+        let iterations = rotation_aware.unwrap_or(0);
+        for _ in 0..iterations {
+            let delta = self.transformed_delta(&points);
+            points = self.solve(&delta, targets);
+        }
+        let miss: Vec<f64> = self
+            .constrained
+            .iter()
+            .zip(targets)
+            .map(|(&c, u)| (points[c] - u).norm())
+            .collect();
+        Ok(Deformed {
+            max_constraint_miss: miss.iter().copied().fold(0.0, f64::max),
+            mean_constraint_miss: miss.iter().sum::<f64>() / miss.len().max(1) as f64,
+            points,
+            rotation_aware,
+            seconds: t.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// (LᵀL + W² Σ e eᵀ)⁻¹ (Lᵀ δ + W² Σ u_c e_c).
+    fn solve(&mut self, delta: &[Vector3<f64>], targets: &[Point3<f64>]) -> Vec<Point3<f64>> {
+        let n = self.rest.len();
+        let mut rhs = vec![0.0; 3 * n];
+        let lt: Vec<Vector3<f64>> = self
+            .columns
+            .par_iter()
+            .map(|col| col.iter().map(|&(i, l)| delta[i] * l).sum())
+            .collect();
+        for (k, v) in lt.iter().enumerate() {
+            for d in 0..3 {
+                rhs[d * n + k] = v[d];
+            }
+        }
+        let w2 = self.weight * self.weight;
+        for (&c, u) in self.constrained.iter().zip(targets) {
+            for d in 0..3 {
+                rhs[d * n + c] += w2 * u[d];
+            }
+        }
+        self.factor.solve_in_place(&mut rhs);
+        (0..n)
+            .map(|i| Point3::new(rhs[i], rhs[n + i], rhs[2 * n + i]))
+            .collect()
+    }
+
+    /// The similarity s R that best maps the constrained vertices' rest
+    /// positions onto their targets (eq. 25 from the control points; module
+    /// docs); the identity when they do not determine a rotation.
+    fn constraints_similarity(&self, targets: &[Point3<f64>]) -> Matrix3<f64> {
+        let k = self.constrained.len() as f64;
+        let rest: Vec<Point3<f64>> = self.constrained.iter().map(|&c| self.rest[c]).collect();
+        let (v0, u0) = (centroid(&rest), centroid(targets));
+        let mut c = Matrix3::zeros();
+        let mut spread = 0.0;
+        for (v, u) in rest.iter().zip(targets) {
+            c += (u - u0) * (v - v0).transpose();
+            spread += (v - v0).norm_squared();
+        }
+        match (super::mls::best_rotations(&[c / k])[0], spread > 0.0) {
+            (Some(r), true) => r * ((r.transpose() * c).trace() / spread),
+            _ => Matrix3::identity(),
+        }
+    }
+
+    /// T_i δ_i for the similarities T_i that map each rest one-ring onto
+    /// `current`'s (eq. 25; module docs).
+    fn transformed_delta(&self, current: &[Point3<f64>]) -> Vec<Vector3<f64>> {
+        let cov: Vec<(Matrix3<f64>, f64)> = (0..self.rest.len())
+            .into_par_iter()
+            .map(|i| {
+                let mut c = Matrix3::zeros();
+                let mut rest2 = 0.0;
+                for &j in &self.ring[i] {
+                    let e = self.rest[j] - self.rest[i];
+                    c += (current[j] - current[i]) * e.transpose();
+                    rest2 += e.norm_squared();
+                }
+                (c, rest2)
+            })
+            .collect();
+        let covariances: Vec<Matrix3<f64>> = cov.iter().map(|c| c.0).collect();
+        let rotations = super::mls::best_rotations(&covariances);
+        (0..self.rest.len())
+            .into_par_iter()
+            .map(|i| match (rotations[i], cov[i].1 > 0.0) {
+                (Some(r), true) => {
+                    let s = (r.transpose() * cov[i].0).trace() / cov[i].1;
+                    r * self.delta[i] * s
+                }
+                _ => self.delta[i],
+            })
+            .collect()
+    }
+}
+
+fn centroid(p: &[Point3<f64>]) -> Point3<f64> {
+    Point3::from(p.iter().map(|p| p.coords).sum::<Vector3<f64>>() / p.len().max(1) as f64)
+}
+
+/// Each constrained vertex in range and listed once.
+fn check_constrained(n: usize, constrained: &[usize]) -> Result<()> {
+    let mut seen = vec![false; n];
+    for &c in constrained {
+        if c >= n {
+            return Err(Error::input(format!(
+                "constrained vertex {c}: the surface has {n} vertices"
+            )));
+        }
+        if std::mem::replace(&mut seen[c], true) {
+            return Err(Error::input(format!(
+                "vertex {c} is constrained twice (two handles, or a handle in the fixed region)"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Every connected part of the surface (isolated vertices included) holds
+/// a constrained vertex.
+fn check_every_part_held(ring: &[Vec<usize>], constrained: &[usize]) -> Result<()> {
+    let n = ring.len();
+    let mut part = vec![usize::MAX; n];
+    let mut held = Vec::new();
+    for start in 0..n {
+        // A vertex on no edge is held by its own row (v′ = δ = v).
+        if part[start] != usize::MAX || ring[start].is_empty() {
+            continue;
+        }
+        let id = held.len();
+        held.push(false);
+        let mut stack = vec![start];
+        part[start] = id;
+        while let Some(v) = stack.pop() {
+            for &w in &ring[v] {
+                if part[w] == usize::MAX {
+                    part[w] = id;
+                    stack.push(w);
+                }
+            }
+        }
+    }
+    for &c in constrained {
+        if part[c] != usize::MAX {
+            held[part[c]] = true;
+        }
+    }
+    let free = held.iter().filter(|h| !**h).count();
+    if free > 0 {
+        return Err(Error::input(format!(
+            "{free} of the surface's {} connected parts hold no handle or fixed vertex: \
+             their position is undetermined (constrain a vertex of each, or remove them)",
+            held.len()
+        )));
+    }
+    Ok(())
+}
+
+/// Eq. 12's rows: v_i − (1/d_i) Σ_j v_j.
+fn uniform_rows(ring: &[Vec<usize>]) -> Vec<Vec<(usize, f64)>> {
+    ring.iter()
+        .enumerate()
+        .map(|(i, nb)| {
+            let w = 1.0 / nb.len().max(1) as f64;
+            row(i, nb.iter().map(|&j| (j, w)))
+        })
+        .collect()
+}
+
+/// Eq. 21's rows, normalised to weights that sum to 1 (module docs).
+fn cotangent_rows(mesh: &TriMesh, ring: &[Vec<usize>]) -> Vec<Vec<(usize, f64)>> {
+    // ½ cot of each triangle's angle, added to the edge opposite it.
+    let mut half_cot: Vec<Vec<f64>> = ring.iter().map(|nb| vec![0.0; nb.len()]).collect();
+    for t in &mesh.triangles {
+        for k in 0..3 {
+            let (o, a, b) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+            let (u, v) = (mesh.vertices[a] - mesh.vertices[o], mesh.vertices[b] - mesh.vertices[o]);
+            let cross = u.cross(&v).norm();
+            let cot = if cross > 0.0 { u.dot(&v) / cross } else { 0.0 };
+            for (x, y) in [(a, b), (b, a)] {
+                if let Ok(slot) = ring[x].binary_search(&y) {
+                    half_cot[x][slot] += 0.5 * cot;
+                }
+            }
+        }
+    }
+    ring.iter()
+        .enumerate()
+        .map(|(i, nb)| {
+            let w: Vec<f64> = half_cot[i].iter().map(|&c| c.max(MIN_COTANGENT)).collect();
+            let sum: f64 = w.iter().sum();
+            row(i, nb.iter().zip(&w).map(|(&j, &w)| (j, w / sum)))
+        })
+        .collect()
+}
+
+/// The row v_i − Σ w_j v_j, sorted by column (an isolated vertex's row is
+/// v_i alone: its δ is its position).
+fn row(i: usize, weights: impl Iterator<Item = (usize, f64)>) -> Vec<(usize, f64)> {
+    let mut r: Vec<(usize, f64)> = weights.map(|(j, w)| (j, -w)).collect();
+    r.push((i, 1.0));
+    r.sort_by_key(|e| e.0);
+    r
+}
+
+/// The columns of a sparse matrix given by rows.
+fn transpose(rows: &[Vec<(usize, f64)>], n: usize) -> Vec<Vec<(usize, f64)>> {
+    let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+    for (i, r) in rows.iter().enumerate() {
+        for &(j, v) in r {
+            cols[j].push((i, v));
+        }
+    }
+    cols
+}
+
+/// L V.
+fn apply(rows: &[Vec<(usize, f64)>], v: &[Point3<f64>]) -> Vec<Vector3<f64>> {
+    rows.par_iter()
+        .map(|r| r.iter().map(|&(j, l)| v[j].coords * l).sum())
+        .collect()
+}
+
+/// The upper triangle of LᵀL, CSC with rows sorted: column k holds
+/// (LᵀL)_jk = Σ_i L_ij L_ik for j ≤ k, summed over i in column k's order
+/// (the same bits for any thread count).
+fn normal_matrix(
+    rows: &[Vec<(usize, f64)>],
+    columns: &[Vec<(usize, f64)>],
+) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
+    let n = columns.len();
+    let per_column: Vec<Vec<(usize, f64)>> = columns
+        .par_iter()
+        .enumerate()
+        .map_init(
+            || (vec![0.0; n], Vec::<usize>::new()),
+            |(acc, touched), (k, col)| {
+                for &(i, lik) in col {
+                    for &(j, lij) in &rows[i] {
+                        if j > k {
+                            break;
+                        }
+                        if acc[j] == 0.0 && !touched.contains(&j) {
+                            touched.push(j);
+                        }
+                        acc[j] += lij * lik;
+                    }
+                }
+                touched.sort_unstable();
+                let out = touched.iter().map(|&j| (j, std::mem::take(&mut acc[j]))).collect();
+                touched.clear();
+                out
+            },
+        )
+        .collect();
+    let mut col_ptr = Vec::with_capacity(n + 1);
+    col_ptr.push(0);
+    let (mut row_idx, mut values) = (Vec::new(), Vec::new());
+    for c in per_column {
+        for (j, v) in c {
+            row_idx.push(j);
+            values.push(v);
+        }
+        col_ptr.push(row_idx.len());
+    }
+    (col_ptr, row_idx, values)
+}

@@ -1,0 +1,110 @@
+//! Laplacian deformation (seed 003 eqs. 12–26): rigid motions of the
+//! handles, the constraint weight, refusals.
+
+use masque::mesh::TriMesh;
+use masque::morph::laplacian::{Laplacian, Weights};
+use nalgebra::{Point3, Rotation3, Vector3};
+
+/// A face-sized bumpy sheet: `n` × `n` vertices over 150 × 150 mm.
+fn sheet(n: usize) -> TriMesh {
+    let step = 150.0 / (n - 1) as f64;
+    let vertices = (0..n * n)
+        .map(|k| {
+            let (x, y) = ((k % n) as f64 * step, (k / n) as f64 * step);
+            Point3::new(x, y, 20.0 * (x / 40.0).sin() * (y / 55.0).cos() + 0.001 * x * y)
+        })
+        .collect();
+    let mut triangles = Vec::new();
+    for r in 0..n - 1 {
+        for c in 0..n - 1 {
+            let (a, b, d, e) = (r * n + c, r * n + c + 1, (r + 1) * n + c, (r + 1) * n + c + 1);
+            triangles.push([a, b, e]);
+            triangles.push([a, e, d]);
+        }
+    }
+    TriMesh::new(vertices, triangles)
+}
+
+/// 30 vertices spread over the sheet.
+fn handles(n: usize) -> Vec<usize> {
+    (0..30).map(|k| ((k * 7919) % (n * n - 1)) + 1).collect()
+}
+
+/// The largest distance of the result from the handles' motion applied to
+/// every vertex.
+fn rigid_error(
+    mesh: &TriMesh,
+    weights: Weights,
+    motion: &dyn Fn(&Point3<f64>) -> Point3<f64>,
+    rotation_aware: Option<usize>,
+) -> f64 {
+    let h = handles(41);
+    let targets: Vec<Point3<f64>> = h.iter().map(|&i| motion(&mesh.vertices[i])).collect();
+    let mut lap = Laplacian::new(mesh, weights, &h, 1.0).unwrap();
+    let d = lap.deform(&targets, rotation_aware).unwrap();
+    d.points
+        .iter()
+        .zip(&mesh.vertices)
+        .map(|(p, v)| (p - motion(v)).norm())
+        .fold(0.0, f64::max)
+}
+
+/// All handles moved by one translation: both weightings reproduce it
+/// exactly (δ is translation invariant); by one rotation (20° about a
+/// tilted axis): the plain solve bends the surface (δ does not turn), the
+/// rotation-aware variant (eqs. 24–25) reproduces it, with or without its
+/// per-vertex iterations. Measured
+/// on a 41 × 41 sheet of 150 mm, 30 handles, W = 1: largest vertex error
+/// (mm) printed with --nocapture.
+#[test]
+fn rigid_motions_of_the_handles() {
+    let mesh = sheet(41);
+    let t = Vector3::new(12.0, -7.0, 30.0);
+    let shift = |p: &Point3<f64>| p + t;
+    let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(0.3, 1.0, 0.5)), 20f64.to_radians());
+    let turn = move |p: &Point3<f64>| Point3::from(r * p.coords) + t;
+    for weights in [Weights::Uniform, Weights::Cotangent] {
+        let moved = rigid_error(&mesh, weights, &shift, None);
+        assert!(moved < 1e-9, "{weights:?} translation: {moved:e}");
+        let plain = rigid_error(&mesh, weights, &turn, None);
+        let aware = [0, 5].map(|k| rigid_error(&mesh, weights, &turn, Some(k)));
+        eprintln!("{weights:?}: rotation error plain {plain:.3} mm, rotation-aware 0/5 iterations {:.2e} / {:.2e} mm", aware[0], aware[1]);
+        assert!(plain > 1.0, "{weights:?}: {plain}");
+        assert!(aware[0] < 1e-9 && aware[1] < 1e-9, "{weights:?}: {aware:?}");
+    }
+}
+
+/// A larger W holds the handles closer (the seed's W = 1 leaves them off
+/// their targets where the deformation is large); refusals.
+#[test]
+fn constraint_weight_and_refusals() {
+    let mesh = sheet(21);
+    let h: Vec<usize> = vec![0, 20, 220, 420, 440, 110];
+    let targets: Vec<Point3<f64>> = h
+        .iter()
+        .enumerate()
+        .map(|(k, &i)| mesh.vertices[i] + Vector3::new(0.0, 0.0, if k == 2 { 15.0 } else { 0.0 }))
+        .collect();
+    let miss = |w: f64| {
+        Laplacian::new(&mesh, Weights::Uniform, &h, w)
+            .unwrap()
+            .deform(&targets, None)
+            .unwrap()
+            .max_constraint_miss
+    };
+    let (m1, m10, m100) = (miss(1.0), miss(10.0), miss(100.0));
+    eprintln!("largest handle miss W = 1: {m1:.3}, 10: {m10:.3}, 100: {m100:.4} mm");
+    assert!(m1 > m10 && m10 > m100 && m100 < 0.01 * m1);
+    let err = |r: masque::Result<Laplacian>| r.err().expect("refused").to_string();
+    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3, 3], 1.0)).contains("twice"));
+    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3, 9999], 1.0)).contains("441 vertices"));
+    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3], 0.0)).contains("> 0"));
+    // Two sheets, handles on one only.
+    let mut two = mesh.clone();
+    let k = two.vertices.len();
+    two.vertices.extend(mesh.vertices.iter().map(|p| p + Vector3::new(500.0, 0.0, 0.0)));
+    two.triangles.extend(mesh.triangles.iter().map(|t| t.map(|v| v + k)));
+    assert!(err(Laplacian::new(&two, Weights::Cotangent, &h, 1.0)).contains("1 of the surface's 2 connected parts"));
+    let mut lap = Laplacian::new(&mesh, Weights::Uniform, &h, 1.0).unwrap();
+    assert!(lap.deform(&targets[..3], None).is_err());
+}
