@@ -40,7 +40,7 @@ fn rigid_error(
 ) -> f64 {
     let h = handles(41);
     let targets: Vec<Point3<f64>> = h.iter().map(|&i| motion(&mesh.vertices[i])).collect();
-    let mut lap = Laplacian::new(mesh, weights, &h, 1.0).unwrap();
+    let mut lap = Laplacian::new(mesh, weights, &h, &[], 1.0).unwrap();
     let d = lap.deform(&targets, rotation_aware).unwrap();
     d.points
         .iter()
@@ -86,25 +86,64 @@ fn constraint_weight_and_refusals() {
         .map(|(k, &i)| mesh.vertices[i] + Vector3::new(0.0, 0.0, if k == 2 { 15.0 } else { 0.0 }))
         .collect();
     let miss = |w: f64| {
-        Laplacian::new(&mesh, Weights::Uniform, &h, w)
+        Laplacian::new(&mesh, Weights::Uniform, &h, &[], w)
             .unwrap()
             .deform(&targets, None)
             .unwrap()
-            .max_constraint_miss
+            .max_handle_miss
     };
     let (m1, m10, m100) = (miss(1.0), miss(10.0), miss(100.0));
     eprintln!("largest handle miss W = 1: {m1:.3}, 10: {m10:.3}, 100: {m100:.4} mm");
     assert!(m1 > m10 && m10 > m100 && m100 < 0.01 * m1);
     let err = |r: masque::Result<Laplacian>| r.err().expect("refused").to_string();
-    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3, 3], 1.0)).contains("twice"));
-    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3, 9999], 1.0)).contains("441 vertices"));
-    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3], 0.0)).contains("> 0"));
+    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3, 3], &[], 1.0)).contains("twice"));
+    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3], &[7, 3], 1.0)).contains("twice"));
+    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3, 9999], &[], 1.0)).contains("441 vertices"));
+    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3], &[], 0.0)).contains("> 0"));
     // Two sheets, handles on one only.
     let mut two = mesh.clone();
     let k = two.vertices.len();
     two.vertices.extend(mesh.vertices.iter().map(|p| p + Vector3::new(500.0, 0.0, 0.0)));
     two.triangles.extend(mesh.triangles.iter().map(|t| t.map(|v| v + k)));
-    assert!(err(Laplacian::new(&two, Weights::Cotangent, &h, 1.0)).contains("1 of the surface's 2 connected parts"));
-    let mut lap = Laplacian::new(&mesh, Weights::Uniform, &h, 1.0).unwrap();
+    assert!(err(Laplacian::new(&two, Weights::Cotangent, &h, &[], 1.0)).contains("1 of the surface's 2 connected parts"));
+    // … or fixed vertices on the other.
+    let far: Vec<usize> = (k..k + 5).collect();
+    assert!(Laplacian::new(&two, Weights::Cotangent, &h, &far, 1.0).is_ok());
+    let mut lap = Laplacian::new(&mesh, Weights::Uniform, &h, &[], 1.0).unwrap();
     assert!(lap.deform(&targets[..3], None).is_err());
+}
+
+/// The fixed region stays exactly where it is, and holding it by stiff
+/// rows instead (a handle on each at the handles' large W) gives the same
+/// surface: eq. 22 by elimination is eq. 23 in the limit.
+#[test]
+fn a_fixed_region_is_eliminated_exactly() {
+    let mesh = sheet(31);
+    let n = mesh.vertices.len();
+    let fixed: Vec<usize> = (0..n).filter(|&v| mesh.vertices[v].y > 100.0).collect();
+    let handles: Vec<usize> = vec![40, 47, 100, 200, 310];
+    let targets: Vec<Point3<f64>> = handles
+        .iter()
+        .map(|&i| mesh.vertices[i] + Vector3::new(2.0, -3.0, 6.0))
+        .collect();
+    for weights in [Weights::Uniform, Weights::Cotangent] {
+        let exact = Laplacian::new(&mesh, weights, &handles, &fixed, 1e4)
+            .unwrap()
+            .deform(&targets, None)
+            .unwrap();
+        for &x in &fixed {
+            assert_eq!(exact.points[x], mesh.vertices[x]);
+        }
+        // The fixed vertices as handles too, at the same stiff W.
+        let all: Vec<usize> = handles.iter().chain(&fixed).copied().collect();
+        let mut soft = Laplacian::new(&mesh, weights, &all, &[], 1e4).unwrap();
+        let u: Vec<Point3<f64>> = targets.iter().copied().chain(fixed.iter().map(|&x| mesh.vertices[x])).collect();
+        let stiff = soft.deform(&u, None).unwrap();
+        let worst = (0..n)
+            .filter(|v| !fixed.contains(v))
+            .map(|v| (stiff.points[v] - exact.points[v]).norm())
+            .fold(0.0, f64::max);
+        let moved = (0..n).map(|v| (exact.points[v] - mesh.vertices[v]).norm()).fold(0.0, f64::max);
+        assert!(moved > 1.0 && worst < 1e-6 * moved, "{weights:?}: {worst} of {moved}");
+    }
 }

@@ -193,6 +193,17 @@ impl Cholesky {
         }
     }
 
+    /// This factorisation and its solves on one thread, not split in
+    /// [`FACTOR_TASKS`]: for a surface's scalar system the supernodes are
+    /// small and the split only adds waiting (a 100k-vertex surface's LᵀL
+    /// on 2 cores: the solve of 3 columns 140 ms split, 50 ms on one thread;
+    /// the factor of its 67k free vertices about 80 ms faster). The result
+    /// is as deterministic as the split one.
+    pub fn sequential(mut self) -> Self {
+        self.par = Par::Seq;
+        self
+    }
+
     /// Whether a factor is there to solve with.
     pub fn is_factored(&self) -> bool {
         self.factored

@@ -1,17 +1,21 @@
 //! Laplacian surface deformation (seed 003 §2.5–2.6, eqs. 12–26).
 //!
 //! The Laplacian coordinates of the rest surface, δ = L V (eq. 12–13), are
-//! kept while constrained vertices c (the handles, moved, and a fixed
-//! region, held) go to u_c: V′ minimises
+//! kept while the vertices of a fixed region X stay where they are (eq. 22,
+//! v′_x = v_x) and handles c go to targets u_c: V′ minimises
 //!
 //!   E(V′) = Σ_i ‖(L V′)_i − δ_i‖² + W² Σ_c ‖v′_c − u_c‖²        (eq. 23)
 //!
-//! i.e. the least-squares solution of [L; W I_c] V′ = [δ; W u] (eq. 26), by
-//! its normal equations (LᵀL + W² Σ_c e_c e_cᵀ) V′ = Lᵀ δ + W² Σ_c u_c e_c,
-//! one sparse Cholesky factor (faer, AMD ordering) for x, y and z and for
-//! every new set of targets on the same constrained vertices. The seed's W
-//! is 1 (eq. 23); it is an option here, and the result reports how far the
-//! constrained vertices stayed from their targets.
+//! over the free vertices F, i.e. the least-squares solution of
+//! [L; W I_c] V′ = [δ; W u] (eq. 26) with the fixed columns moved to the
+//! right: (L_Fᵀ L_F + W² Σ_c e_c e_cᵀ) V′_F = L_Fᵀ (δ − L_X V_X) + W² Σ_c u_c e_c,
+//! one sparse Cholesky factor (faer, AMD ordering, on one thread:
+//! [`Cholesky::sequential`]) for x, y and z and for every new set of
+//! targets on the same handles. Fixing X exactly (not by
+//! weighted rows) keeps its vertices out of the factor: a prediction of the
+//! lower face holds the upper two thirds. The seed's W is 1 (eq. 23); it is
+//! an option here, and the result reports how far the handles stayed from
+//! their targets.
 //!
 //! L's rows (row i: v_i − Σ_j w_ij v_j with Σ_j w_ij = 1):
 //! - uniform (eq. 12): w_ij = 1/d_i over the d_i edge neighbours;
@@ -28,8 +32,8 @@
 //! only. The rotation-aware variant (eqs. 24–25) solves with T_i δ_i for a
 //! transformation T_i per vertex, in two stages:
 //! - eq. 25 as the seed computes it, from the control points: the
-//!   similarity s R that best maps the constrained vertices' rest positions
-//!   onto their targets (Procrustes: R the polar factor of
+//!   similarity s R that best maps the handles' and the fixed vertices' rest
+//!   positions onto their targets (Procrustes: R the polar factor of
 //!   Σ (u_c − ū)(v_c − v̄)ᵀ, s = tr(Rᵀ Σ …) / Σ ‖v_c − v̄‖²), the same for
 //!   every vertex: a rigid motion or uniform scaling of every handle is then
 //!   reproduced exactly;
@@ -62,29 +66,36 @@ pub const MIN_COTANGENT: f64 = 1e-3;
 /// The seed's constraint weight W (eq. 23).
 pub const DEFAULT_CONSTRAINT_WEIGHT: f64 = 1.0;
 
-/// A deformed surface's vertices and how closely the constraints held.
+/// A deformed surface's vertices and how closely the handles held.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Deformed {
     #[serde(skip)]
     pub points: Vec<Point3<f64>>,
-    /// The largest and the mean distance of a constrained vertex from its target.
-    pub max_constraint_miss: f64,
-    pub mean_constraint_miss: f64,
+    /// The largest and the mean distance of a handle from its target.
+    pub max_handle_miss: f64,
+    pub mean_handle_miss: f64,
     /// Whether the rotation-aware variant ran, and its per-vertex iterations.
     pub rotation_aware: Option<usize>,
     pub seconds: f64,
 }
 
-/// The normal equations of eq. 26 for one surface, one set of constrained
-/// vertices and one weight, factored.
+/// The normal equations of eq. 26 for one surface, one set of handles, one
+/// fixed region and one weight, factored.
 pub struct Laplacian {
-    /// L's columns, (row, value), sorted: Lᵀ x.
+    /// L's columns of the free vertices, (row, value), sorted: L_Fᵀ x.
     columns: Vec<Vec<(usize, f64)>>,
+    /// The free vertices, in order (the factor's unknowns).
+    free: Vec<usize>,
+    /// Each vertex's unknown, None where fixed.
+    unknown: Vec<Option<usize>>,
     rest: Vec<Point3<f64>>,
     /// δ = L V of the rest surface.
     delta: Vec<Vector3<f64>>,
+    /// −L_X V_X, row by row (the fixed vertices' part of L V′).
+    held: Vec<Vector3<f64>>,
     ring: Vec<Vec<usize>>,
-    constrained: Vec<usize>,
+    handles: Vec<usize>,
+    fixed: Vec<usize>,
     weight: f64,
     factor: Cholesky,
     /// Seconds to build and factor.
@@ -92,40 +103,62 @@ pub struct Laplacian {
 }
 
 impl Laplacian {
-    /// L of `mesh` with these weights, and the factor of LᵀL + W² Σ e_c e_cᵀ
-    /// for the `constrained` vertices. Refuses a constrained vertex listed
-    /// twice or out of range, W ≤ 0, and a connected part of the surface
-    /// with no constrained vertex (its position would be undetermined).
-    pub fn new(mesh: &TriMesh, weights: Weights, constrained: &[usize], weight: f64) -> Result<Self> {
+    /// L of `mesh` with these weights, and the factor of
+    /// L_FᵀL_F + W² Σ e_c e_cᵀ for these `handles` and `fixed` vertices.
+    /// Refuses a vertex listed twice (among both) or out of range, W ≤ 0,
+    /// and a connected part of the surface with neither (its position
+    /// would be undetermined).
+    pub fn new(
+        mesh: &TriMesh,
+        weights: Weights,
+        handles: &[usize],
+        fixed: &[usize],
+        weight: f64,
+    ) -> Result<Self> {
         let t = std::time::Instant::now();
         let n = mesh.vertices.len();
         if !(weight > 0.0 && weight.is_finite()) {
-            return Err(Error::input(format!("constraint weight {weight}: it must be > 0")));
+            return Err(Error::input(format!("handle weight {weight}: it must be > 0")));
         }
-        check_constrained(n, constrained)?;
+        let constrained: Vec<usize> = handles.iter().chain(fixed).copied().collect();
+        check_constrained(n, &constrained)?;
         let ring = edge_neighbours(n, &mesh.triangles);
-        check_every_part_held(&ring, constrained)?;
+        check_every_part_held(&ring, &constrained)?;
         let rows = match weights {
             Weights::Uniform => uniform_rows(&ring),
             Weights::Cotangent => cotangent_rows(mesh, &ring),
         };
-        let columns = transpose(&rows, n);
-        let delta = apply(&rows, &mesh.vertices);
-        let (col_ptr, row_idx, mut values) = normal_matrix(&rows, &columns);
-        for &c in constrained {
-            // The diagonal is each column's last entry (rows ≤ column, sorted).
-            values[col_ptr[c + 1] - 1] += weight * weight;
+        let mut unknown = vec![Some(0); n];
+        for &x in fixed {
+            unknown[x] = None;
         }
-        let mut factor = Cholesky::analyse_upper(n, &col_ptr, &row_idx)?;
+        let free: Vec<usize> = (0..n).filter(|&v| unknown[v].is_some()).collect();
+        for (k, &v) in free.iter().enumerate() {
+            unknown[v] = Some(k);
+        }
+        let columns = free_columns(&rows, &free, n);
+        let delta = apply(&rows, &mesh.vertices, |_| true);
+        let held = apply(&rows, &mesh.vertices, |j| unknown[j].is_none()).into_iter().map(|h| -h).collect();
+        let (col_ptr, row_idx, mut values) = normal_matrix(&rows, &columns, &unknown);
+        for &c in handles {
+            // The diagonal is each column's last entry (rows ≤ column, sorted).
+            let k = unknown[c].expect("a handle is free");
+            values[col_ptr[k + 1] - 1] += weight * weight;
+        }
+        let mut factor = Cholesky::analyse_upper(free.len(), &col_ptr, &row_idx)?.sequential();
         factor
             .factorize_upper(&col_ptr, &row_idx, &values)
             .map_err(|_| Error::input("the Laplacian's normal equations are singular"))?;
         Ok(Laplacian {
             columns,
+            free,
+            unknown,
             rest: mesh.vertices.clone(),
             delta,
+            held,
             ring,
-            constrained: constrained.to_vec(),
+            handles: handles.to_vec(),
+            fixed: fixed.to_vec(),
             weight,
             factor,
             setup_seconds: t.elapsed().as_secs_f64(),
@@ -134,15 +167,15 @@ impl Laplacian {
 
     /// V′ of eq. 23 (`rotation_aware` None) or of the rotation-aware eq. 24
     /// with the constraints' similarity and then that many per-vertex
-    /// iterations (module docs), for one target per constrained vertex (in
-    /// the order given to [`Laplacian::new`]).
+    /// iterations (module docs), for one target per handle (in the order
+    /// given to [`Laplacian::new`]).
     pub fn deform(&mut self, targets: &[Point3<f64>], rotation_aware: Option<usize>) -> Result<Deformed> {
         let t = std::time::Instant::now();
-        if targets.len() != self.constrained.len() {
+        if targets.len() != self.handles.len() {
             return Err(Error::input(format!(
-                "{} targets for {} constrained vertices",
+                "{} targets for {} handles",
                 targets.len(),
-                self.constrained.len()
+                self.handles.len()
             )));
         }
         if targets.iter().any(|p| !p.iter().all(|x| x.is_finite())) {
@@ -162,56 +195,63 @@ impl Laplacian {
             points = self.solve(&delta, targets);
         }
         let miss: Vec<f64> = self
-            .constrained
+            .handles
             .iter()
             .zip(targets)
             .map(|(&c, u)| (points[c] - u).norm())
             .collect();
         Ok(Deformed {
-            max_constraint_miss: miss.iter().copied().fold(0.0, f64::max),
-            mean_constraint_miss: miss.iter().sum::<f64>() / miss.len().max(1) as f64,
+            max_handle_miss: miss.iter().copied().fold(0.0, f64::max),
+            mean_handle_miss: miss.iter().sum::<f64>() / miss.len().max(1) as f64,
             points,
             rotation_aware,
             seconds: t.elapsed().as_secs_f64(),
         })
     }
 
-    /// (LᵀL + W² Σ e eᵀ)⁻¹ (Lᵀ δ + W² Σ u_c e_c).
+    /// V′: the fixed vertices where they are, the free ones
+    /// (L_FᵀL_F + W² Σ e eᵀ)⁻¹ (L_Fᵀ (δ − L_X V_X) + W² Σ u_c e_c).
     fn solve(&mut self, delta: &[Vector3<f64>], targets: &[Point3<f64>]) -> Vec<Point3<f64>> {
-        let n = self.rest.len();
-        let mut rhs = vec![0.0; 3 * n];
+        let m = self.free.len();
+        let mut rhs = vec![0.0; 3 * m];
         let lt: Vec<Vector3<f64>> = self
             .columns
             .par_iter()
-            .map(|col| col.iter().map(|&(i, l)| delta[i] * l).sum())
+            .map(|col| col.iter().map(|&(i, l)| (delta[i] + self.held[i]) * l).sum())
             .collect();
         for (k, v) in lt.iter().enumerate() {
             for d in 0..3 {
-                rhs[d * n + k] = v[d];
+                rhs[d * m + k] = v[d];
             }
         }
         let w2 = self.weight * self.weight;
-        for (&c, u) in self.constrained.iter().zip(targets) {
+        for (&c, u) in self.handles.iter().zip(targets) {
+            let k = self.unknown[c].expect("a handle is free");
             for d in 0..3 {
-                rhs[d * n + c] += w2 * u[d];
+                rhs[d * m + k] += w2 * u[d];
             }
         }
         self.factor.solve_in_place(&mut rhs);
-        (0..n)
-            .map(|i| Point3::new(rhs[i], rhs[n + i], rhs[2 * n + i]))
-            .collect()
+        let mut points = self.rest.clone();
+        for (k, &v) in self.free.iter().enumerate() {
+            points[v] = Point3::new(rhs[k], rhs[m + k], rhs[2 * m + k]);
+        }
+        points
     }
 
     /// The similarity s R that best maps the constrained vertices' rest
     /// positions onto their targets (eq. 25 from the control points; module
     /// docs); the identity when they do not determine a rotation.
     fn constraints_similarity(&self, targets: &[Point3<f64>]) -> Matrix3<f64> {
-        let k = self.constrained.len() as f64;
-        let rest: Vec<Point3<f64>> = self.constrained.iter().map(|&c| self.rest[c]).collect();
-        let (v0, u0) = (centroid(&rest), centroid(targets));
+        let constrained = self.handles.iter().chain(&self.fixed);
+        let rest: Vec<Point3<f64>> = constrained.map(|&c| self.rest[c]).collect();
+        let targets: Vec<Point3<f64>> =
+            targets.iter().copied().chain(self.fixed.iter().map(|&x| self.rest[x])).collect();
+        let k = rest.len() as f64;
+        let (v0, u0) = (centroid(&rest), centroid(&targets));
         let mut c = Matrix3::zeros();
         let mut spread = 0.0;
-        for (v, u) in rest.iter().zip(targets) {
+        for (v, u) in rest.iter().zip(&targets) {
             c += (u - u0) * (v - v0).transpose();
             spread += (v - v0).norm_squared();
         }
@@ -361,40 +401,48 @@ fn row(i: usize, weights: impl Iterator<Item = (usize, f64)>) -> Vec<(usize, f64
     r
 }
 
-/// The columns of a sparse matrix given by rows.
-fn transpose(rows: &[Vec<(usize, f64)>], n: usize) -> Vec<Vec<(usize, f64)>> {
+/// The columns of a sparse matrix given by rows, for the `free` columns
+/// (in that order), each (row, value) sorted by row.
+fn free_columns(rows: &[Vec<(usize, f64)>], free: &[usize], n: usize) -> Vec<Vec<(usize, f64)>> {
     let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
     for (i, r) in rows.iter().enumerate() {
         for &(j, v) in r {
             cols[j].push((i, v));
         }
     }
-    cols
+    free.iter().map(|&j| std::mem::take(&mut cols[j])).collect()
 }
 
-/// L V.
-fn apply(rows: &[Vec<(usize, f64)>], v: &[Point3<f64>]) -> Vec<Vector3<f64>> {
+/// L V over the columns `used` says.
+fn apply(
+    rows: &[Vec<(usize, f64)>],
+    v: &[Point3<f64>],
+    used: impl Fn(usize) -> bool + Sync,
+) -> Vec<Vector3<f64>> {
     rows.par_iter()
-        .map(|r| r.iter().map(|&(j, l)| v[j].coords * l).sum())
+        .map(|r| r.iter().filter(|e| used(e.0)).map(|&(j, l)| v[j].coords * l).sum())
         .collect()
 }
 
-/// The upper triangle of LᵀL, CSC with rows sorted: column k holds
-/// (LᵀL)_jk = Σ_i L_ij L_ik for j ≤ k, summed over i in column k's order
-/// (the same bits for any thread count).
+/// The upper triangle of L_FᵀL_F over the unknowns, CSC with rows sorted:
+/// column k holds (L_FᵀL_F)_jk = Σ_i L_ij L_ik for unknowns j ≤ k, summed
+/// over i in column k's order (the same bits for any thread count).
 fn normal_matrix(
     rows: &[Vec<(usize, f64)>],
     columns: &[Vec<(usize, f64)>],
+    unknown: &[Option<usize>],
 ) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
-    let n = columns.len();
+    let m = columns.len();
     let per_column: Vec<Vec<(usize, f64)>> = columns
         .par_iter()
         .enumerate()
         .map_init(
-            || (vec![0.0; n], Vec::<usize>::new()),
+            || (vec![0.0; m], Vec::<usize>::new()),
             |(acc, touched), (k, col)| {
                 for &(i, lik) in col {
-                    for &(j, lij) in &rows[i] {
+                    for &(v, lij) in &rows[i] {
+                        let Some(j) = unknown[v] else { continue };
+                        // Unknowns are numbered in vertex order: past k, done.
                         if j > k {
                             break;
                         }
@@ -411,7 +459,7 @@ fn normal_matrix(
             },
         )
         .collect();
-    let mut col_ptr = Vec::with_capacity(n + 1);
+    let mut col_ptr = Vec::with_capacity(m + 1);
     col_ptr.push(0);
     let (mut row_idx, mut values) = (Vec::new(), Vec::new());
     for c in per_column {
