@@ -20,6 +20,8 @@
 //!   §3.3).
 //! - [`dense`]: smoothness-constrained dense surface registration (seed 000
 //!   §2.2.2, eqs. 4–8).
+//! - [`pca`]: a PCA model of landmark displacements with shape
+//!   parameters (seed 003 §2.4, eqs. 6–11).
 //! - [`laplacian`]: Laplacian surface deformation, uniform and cotangent,
 //!   plain and rotation-aware (seed 003 §2.5–2.6, eqs. 12–26).
 
@@ -34,6 +36,7 @@ pub mod implicit;
 pub mod laplacian;
 mod lanes;
 pub mod mls;
+pub mod pca;
 pub mod resolution;
 pub mod score;
 pub mod tps;
