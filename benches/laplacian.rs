@@ -9,7 +9,7 @@
 //! `cargo bench --bench laplacian`.
 
 use masque::mesh::TriMesh;
-use masque::morph::laplacian::{Laplacian, Weights};
+use masque::morph::laplacian::{Handle, Laplacian, Weights};
 use nalgebra::{Point3, Vector3};
 use std::time::Instant;
 
@@ -46,6 +46,7 @@ fn main() {
     let upper = side * side * 2 / 3;
     let handles: Vec<usize> = (0..30).map(|k| (k * 2_654_435_761usize) % upper).collect();
     let fixed: Vec<usize> = (upper..n).collect();
+    let at: Vec<Handle> = handles.iter().map(|&v| Handle::vertex(v)).collect();
     let targets = |s: f64| -> Vec<Point3<f64>> {
         handles
             .iter()
@@ -68,7 +69,7 @@ fn main() {
             let (mut first, mut again) = (Vec::new(), Vec::new());
             for _ in 0..5 {
                 let t = Instant::now();
-                let mut lap = Laplacian::new(&mesh, weights, &handles, &fixed, 1.0).expect("factor");
+                let mut lap = Laplacian::new(&mesh, weights, &at, fixed, 1.0).expect("factor");
                 std::hint::black_box(lap.deform(&targets(3.0), aware).expect("solve"));
                 first.push(t.elapsed().as_secs_f64());
                 let t = Instant::now();

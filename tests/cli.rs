@@ -1517,3 +1517,79 @@ fn quality_reports_shape_and_counts_inverted_tets() {
     let (c, _, e) = run(&["quality", s(&dir.path().join("missing.vtu"))]);
     assert!(c == 2 && e.contains("missing.vtu"), "{c} {e}");
 }
+
+/// `masque laplacian` moves handles on a sphere to their targets (a
+/// translation of all of them moves every vertex by it), `masque pca train`
+/// and `predict` round-trip a model; bad input exits 2 and writes nothing.
+#[test]
+fn laplacian_and_pca_commands() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sphere = d.join("sphere.stl");
+    write_sphere(&sphere, 50.0, [0.0; 3], 3);
+    let write = |name: &str, rows: &[(&str, [f64; 3])]| {
+        let mut t = String::from("name,x,y,z\n");
+        for (n, p) in rows {
+            t += &format!("{n},{},{},{}\n", p[0], p[1], p[2]);
+        }
+        std::fs::write(d.join(name), t).unwrap();
+        d.join(name)
+    };
+    let at = [("a", [50.0, 0.0, 0.0]), ("b", [0.0, 50.0, 0.0]), ("c", [0.0, 0.0, 50.0]), ("d", [-50.0, 0.0, 0.0])];
+    let moved: Vec<(&str, [f64; 3])> = at.iter().map(|(n, p)| (*n, [p[0] + 3.0, p[1], p[2] - 2.0])).collect();
+    let handles = write("handles.csv", &at);
+    let targets = write("targets.csv", &moved);
+    let out = d.join("moved.vtp");
+    let (c, o, e) = run(&["laplacian", "--mesh", s(&sphere), "--handles", s(&handles), "--targets", s(&targets), "--out", s(&out), "--json"]);
+    assert_eq!(c, 0, "{e}");
+    let j: serde_json::Value = serde_json::from_str(&o).unwrap();
+    assert_eq!(j["handles"], 4);
+    // The STL soup's corners are joined first: compare with the joined input.
+    let mut before = masque::io::read_surface(&sphere).unwrap();
+    masque::mesh::topology::merge_duplicate_vertices(&mut before, 0.0);
+    let after = masque::io::read_surface(&out).unwrap();
+    assert_eq!(after.vertices.len(), before.vertices.len());
+    let worst = after
+        .vertices
+        .iter()
+        .zip(&before.vertices)
+        .map(|(a, b)| (a - b - nalgebra::Vector3::new(3.0, 0.0, -2.0)).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "{worst}");
+    // A handle off the surface, a target without a handle: exit 2, no output.
+    let far = write("far.csv", &[("a", [90.0, 0.0, 0.0])]);
+    let extra = write("extra.csv", &[("a", [1.0, 0.0, 0.0]), ("zz", [0.0; 3])]);
+    for (h, t, want) in [(&far, &far, "off the surface"), (&handles, &extra, "zz names no handle")] {
+        let bad = d.join("bad.vtp");
+        let (c, _, e) = run(&["laplacian", "--mesh", s(&sphere), "--handles", s(h), "--targets", s(t), "--out", s(&bad)]);
+        assert_eq!(c, 2, "{e}");
+        assert!(e.contains(want), "{e}");
+        assert!(!bad.exists());
+    }
+    // PCA: two patients moved differently; t = 0 predicts the mean.
+    let post2: Vec<(&str, [f64; 3])> = at.iter().map(|(n, p)| (*n, [p[0] + 1.0, p[1], p[2]])).collect();
+    write("post2.csv", &post2);
+    std::fs::write(d.join("pairs.csv"), "pre,post\nhandles.csv,targets.csv\nhandles.csv,post2.csv\n").unwrap();
+    let model = d.join("model.json");
+    let (c, o, e) = run(&["pca", "train", "--pairs", s(&d.join("pairs.csv")), "--out", s(&model)]);
+    assert_eq!(c, 0, "{e}");
+    assert!(o.contains("2 patients, 4 landmarks, 1 modes"), "{o}");
+    let pred = d.join("pred.vtp");
+    let lm = d.join("pred.csv");
+    let (c, _, e) = run(&["pca", "predict", "--model", s(&model), "--face", s(&sphere), "--landmarks", s(&handles),
+        "--t", "0", "--handle-weight", "1e4", "--out", s(&pred), "--landmarks-out", s(&lm)]);
+    assert_eq!(c, 0, "{e}");
+    let got = masque::io::landmarks::read_csv(&lm).unwrap();
+    assert!((got[0].point - nalgebra::Point3::new(52.0, 0.0, -1.0)).norm() < 1e-9, "{:?}", got[0]);
+    for args in [vec!["--t", "4"], vec!["--beta", "1,2"]] {
+        let bad = d.join("bad2.vtp");
+        let mut a = vec!["pca", "predict", "--model", s(&model), "--face", s(&sphere), "--landmarks", s(&handles), "--out", s(&bad)];
+        a.extend(args);
+        let (c, _, e) = run(&a);
+        assert_eq!(c, 2, "{e}");
+        assert!(!bad.exists());
+    }
+    let (c, _, e) = run(&["pca", "predict", "--model", s(&d.join("pairs.csv")), "--face", s(&sphere), "--landmarks", s(&handles), "--out", s(&d.join("x.vtp"))]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("not a masque PCA model"), "{e}");
+}

@@ -2,7 +2,7 @@
 //! handles, the constraint weight, refusals.
 
 use masque::mesh::TriMesh;
-use masque::morph::laplacian::{Laplacian, Weights};
+use masque::morph::laplacian::{Handle, Laplacian, Weights};
 use nalgebra::{Point3, Rotation3, Vector3};
 
 /// A face-sized bumpy sheet: `n` × `n` vertices over 150 × 150 mm.
@@ -30,6 +30,10 @@ fn handles(n: usize) -> Vec<usize> {
     (0..30).map(|k| ((k * 7919) % (n * n - 1)) + 1).collect()
 }
 
+fn at_vertices(v: &[usize]) -> Vec<Handle> {
+    v.iter().map(|&v| Handle::vertex(v)).collect()
+}
+
 /// The largest distance of the result from the handles' motion applied to
 /// every vertex.
 fn rigid_error(
@@ -40,7 +44,7 @@ fn rigid_error(
 ) -> f64 {
     let h = handles(41);
     let targets: Vec<Point3<f64>> = h.iter().map(|&i| motion(&mesh.vertices[i])).collect();
-    let mut lap = Laplacian::new(mesh, weights, &h, &[], 1.0).unwrap();
+    let mut lap = Laplacian::new(mesh, weights, &at_vertices(&h), &[], 1.0).unwrap();
     let d = lap.deform(&targets, rotation_aware).unwrap();
     d.points
         .iter()
@@ -86,7 +90,7 @@ fn constraint_weight_and_refusals() {
         .map(|(k, &i)| mesh.vertices[i] + Vector3::new(0.0, 0.0, if k == 2 { 15.0 } else { 0.0 }))
         .collect();
     let miss = |w: f64| {
-        Laplacian::new(&mesh, Weights::Uniform, &h, &[], w)
+        Laplacian::new(&mesh, Weights::Uniform, &at_vertices(&h), &[], w)
             .unwrap()
             .deform(&targets, None)
             .unwrap()
@@ -96,20 +100,24 @@ fn constraint_weight_and_refusals() {
     eprintln!("largest handle miss W = 1: {m1:.3}, 10: {m10:.3}, 100: {m100:.4} mm");
     assert!(m1 > m10 && m10 > m100 && m100 < 0.01 * m1);
     let err = |r: masque::Result<Laplacian>| r.err().expect("refused").to_string();
-    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3, 3], &[], 1.0)).contains("twice"));
-    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3], &[7, 3], 1.0)).contains("twice"));
-    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3, 9999], &[], 1.0)).contains("441 vertices"));
-    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[3], &[], 0.0)).contains("> 0"));
+    let one = at_vertices(&[3]);
+    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &at_vertices(&[3, 9999]), &[], 1.0)).contains("441 vertices"));
+    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &one, &[], 0.0)).contains("> 0"));
+    // A fixed vertex under a handle is left to the handle.
+    let mut lap = Laplacian::new(&mesh, Weights::Uniform, &one, &[3, 4], 1e3).unwrap();
+    let up = mesh.vertices[3] + Vector3::new(0.0, 0.0, 5.0);
+    let d = lap.deform(&[up], None).unwrap();
+    assert!(d.max_handle_miss < 0.01 && d.points[4] == mesh.vertices[4]);
     // Two sheets, handles on one only.
     let mut two = mesh.clone();
     let k = two.vertices.len();
     two.vertices.extend(mesh.vertices.iter().map(|p| p + Vector3::new(500.0, 0.0, 0.0)));
     two.triangles.extend(mesh.triangles.iter().map(|t| t.map(|v| v + k)));
-    assert!(err(Laplacian::new(&two, Weights::Cotangent, &h, &[], 1.0)).contains("1 of the surface's 2 connected parts"));
+    assert!(err(Laplacian::new(&two, Weights::Cotangent, &at_vertices(&h), &[], 1.0)).contains("1 of the surface's 2 connected parts"));
     // … or fixed vertices on the other.
     let far: Vec<usize> = (k..k + 5).collect();
-    assert!(Laplacian::new(&two, Weights::Cotangent, &h, &far, 1.0).is_ok());
-    let mut lap = Laplacian::new(&mesh, Weights::Uniform, &h, &[], 1.0).unwrap();
+    assert!(Laplacian::new(&two, Weights::Cotangent, &at_vertices(&h), &far, 1.0).is_ok());
+    let mut lap = Laplacian::new(&mesh, Weights::Uniform, &at_vertices(&h), &[], 1.0).unwrap();
     assert!(lap.deform(&targets[..3], None).is_err());
 }
 
@@ -127,7 +135,7 @@ fn a_fixed_region_is_eliminated_exactly() {
         .map(|&i| mesh.vertices[i] + Vector3::new(2.0, -3.0, 6.0))
         .collect();
     for weights in [Weights::Uniform, Weights::Cotangent] {
-        let exact = Laplacian::new(&mesh, weights, &handles, &fixed, 1e4)
+        let exact = Laplacian::new(&mesh, weights, &at_vertices(&handles), &fixed, 1e4)
             .unwrap()
             .deform(&targets, None)
             .unwrap();
@@ -136,7 +144,7 @@ fn a_fixed_region_is_eliminated_exactly() {
         }
         // The fixed vertices as handles too, at the same stiff W.
         let all: Vec<usize> = handles.iter().chain(&fixed).copied().collect();
-        let mut soft = Laplacian::new(&mesh, weights, &all, &[], 1e4).unwrap();
+        let mut soft = Laplacian::new(&mesh, weights, &at_vertices(&all), &[], 1e4).unwrap();
         let u: Vec<Point3<f64>> = targets.iter().copied().chain(fixed.iter().map(|&x| mesh.vertices[x])).collect();
         let stiff = soft.deform(&u, None).unwrap();
         let worst = (0..n)
@@ -146,4 +154,19 @@ fn a_fixed_region_is_eliminated_exactly() {
         let moved = (0..n).map(|v| (exact.points[v] - mesh.vertices[v]).norm()).fold(0.0, f64::max);
         assert!(moved > 1.0 && worst < 1e-6 * moved, "{weights:?}: {worst} of {moved}");
     }
+}
+
+/// A handle inside a triangle (barycentric corner weights) lands its point,
+/// not a vertex, on the target: its miss is the weighted corners'.
+#[test]
+fn a_handle_inside_a_triangle_lands_its_point() {
+    let mesh = sheet(21);
+    let t = mesh.triangles[100];
+    let h = Handle { corners: t, weights: [0.2, 0.5, 0.3] };
+    let at = |v: &[Point3<f64>]| Point3::from(v[t[0]].coords * 0.2 + v[t[1]].coords * 0.5 + v[t[2]].coords * 0.3);
+    let target = at(&mesh.vertices) + Vector3::new(1.0, 2.0, 4.0);
+    let mut lap = Laplacian::new(&mesh, Weights::Cotangent, &[h, Handle::vertex(0)], &[], 1e3).unwrap();
+    let d = lap.deform(&[target, mesh.vertices[0]], None).unwrap();
+    assert!((at(&d.points) - target).norm() < 1e-3, "{}", (at(&d.points) - target).norm());
+    assert!(d.max_handle_miss < 1e-3);
 }

@@ -7,6 +7,7 @@ mod generate;
 mod geometry;
 mod holes;
 mod info;
+mod laplacian;
 mod matching;
 mod mls;
 mod morph;
@@ -51,6 +52,11 @@ pub enum Command {
     Holes(holes::HolesArgs),
     /// A tissue-depth table (landmark, mean, SD along the skull normals) from a database's subjects.
     Depths(mls::DepthsArgs),
+    /// Seed 003 eqs. 12–26: deform a surface by handles moved to targets (Laplacian coordinates kept), a region held.
+    Laplacian(laplacian::LaplacianArgs),
+    /// Seed 003 §2.4: a PCA model of landmark displacements after a treatment (train), and a face predicted with it (predict).
+    #[command(subcommand)]
+    Pca(laplacian::PcaCommand),
     /// Thin-plate spline warp of a surface or tet mesh by named landmarks (seed 000 eqs. 1–3), smoothed by γ.
     Tps(morph::TpsArgs),
     /// The eFace-template method (seed 000): landmark spline, dense surface registration, volume spline of a template mesh onto a patient.
@@ -106,6 +112,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Mls(a) => mls::mls(a),
         Command::Depths(a) => mls::depths(a),
         Command::Holes(a) => holes::holes(a),
+        Command::Laplacian(a) => laplacian::laplacian(a),
+        Command::Pca(c) => laplacian::pca(c),
         Command::Eface(a) => morph::eface(a),
         Command::EfaceCompare(a) => morph::eface_compare(a),
         Command::EfaceResolution(a) => morph::eface_resolution(a),

@@ -14,6 +14,15 @@ pub struct Landmark {
     pub point: Point3<f64>,
 }
 
+impl Landmark {
+    /// On the face: its surface is `face`, `skin` or not given.
+    pub fn on_face(&self) -> bool {
+        self.surface
+            .as_deref()
+            .is_none_or(|s| s.eq_ignore_ascii_case("face") || s.eq_ignore_ascii_case("skin"))
+    }
+}
+
 /// Write landmarks as CSV (6 decimals: a micrometre), with the `surface`
 /// column when any landmark has a surface.
 pub fn to_csv(landmarks: &[Landmark]) -> String {

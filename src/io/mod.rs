@@ -178,6 +178,8 @@ pub enum Output {
     Csv,
     /// A table a person reads or a spreadsheet opens: md, txt, csv.
     Table,
+    /// A model or report: json.
+    Json,
 }
 
 impl Output {
@@ -190,6 +192,7 @@ impl Output {
             Output::Grid => &["vti"],
             Output::Csv => &["csv"],
             Output::Table => &["md", "txt", "csv"],
+            Output::Json => &["json"],
         }
     }
 }

@@ -128,11 +128,7 @@ pub const OFF: f64 = 0.01;
 /// The reference's feature points (its face landmarks, surface `face`,
 /// `skin` or none) in the order of `dowels`.
 fn feature_points(reference: &[Landmark], dowels: &[Dowel]) -> Result<Vec<Point3<f64>>> {
-    let on_face = |l: &&Landmark| {
-        l.surface
-            .as_deref()
-            .is_none_or(|s| s.eq_ignore_ascii_case("face") || s.eq_ignore_ascii_case("skin"))
-    };
+    let on_face = |l: &&Landmark| l.on_face();
     dowels
         .iter()
         .map(|d| {

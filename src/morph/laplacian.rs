@@ -48,6 +48,8 @@
 use crate::error::{Error, Result};
 use crate::fem::solver::Cholesky;
 use crate::mesh::topology::edge_neighbours;
+use crate::geometry::TriangleIndex;
+use crate::io::landmarks::Landmark;
 use crate::mesh::TriMesh;
 use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
@@ -79,6 +81,39 @@ pub struct Deformed {
     pub seconds: f64,
 }
 
+/// A handle: a point of the surface, Σ_k w_k v_k over a triangle's
+/// corners (as the landmark lies on it), or a vertex. Its row of eq. 26 is
+/// W Σ_k w_k v′_k = W u.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Handle {
+    pub corners: [usize; 3],
+    pub weights: [f64; 3],
+}
+
+impl Handle {
+    /// A vertex as a handle.
+    pub fn vertex(v: usize) -> Handle {
+        Handle { corners: [v; 3], weights: [1.0, 0.0, 0.0] }
+    }
+
+    /// Its distinct corners with their summed weights.
+    fn distinct(&self) -> Vec<(usize, f64)> {
+        let mut d: Vec<(usize, f64)> = Vec::with_capacity(3);
+        for (&c, &w) in self.corners.iter().zip(&self.weights) {
+            match d.iter_mut().find(|e| e.0 == c) {
+                Some(e) => e.1 += w,
+                None => d.push((c, w)),
+            }
+        }
+        d
+    }
+
+    /// The point on a surface with these vertices.
+    fn at(&self, v: &[Point3<f64>]) -> Point3<f64> {
+        Point3::from(self.corners.iter().zip(&self.weights).map(|(&c, &w)| v[c].coords * w).sum::<Vector3<f64>>())
+    }
+}
+
 /// The normal equations of eq. 26 for one surface, one set of handles, one
 /// fixed region and one weight, factored.
 pub struct Laplacian {
@@ -94,7 +129,7 @@ pub struct Laplacian {
     /// −L_X V_X, row by row (the fixed vertices' part of L V′).
     held: Vec<Vector3<f64>>,
     ring: Vec<Vec<usize>>,
-    handles: Vec<usize>,
+    handles: Vec<Handle>,
     fixed: Vec<usize>,
     weight: f64,
     factor: Cholesky,
@@ -104,14 +139,16 @@ pub struct Laplacian {
 
 impl Laplacian {
     /// L of `mesh` with these weights, and the factor of
-    /// L_FᵀL_F + W² Σ e_c e_cᵀ for these `handles` and `fixed` vertices.
-    /// Refuses a vertex listed twice (among both) or out of range, W ≤ 0,
-    /// and a connected part of the surface with neither (its position
-    /// would be undetermined).
+    /// L_FᵀL_F + W² Σ_h b_h b_hᵀ (b_h a handle's corner weights) for these
+    /// `handles` and `fixed` vertices; a fixed vertex that is a handle's
+    /// corner is left free. Refuses a vertex out of range, handle weights
+    /// that are not finite, W ≤ 0, and a connected part of the surface with
+    /// neither handles nor fixed vertices (its position would be
+    /// undetermined).
     pub fn new(
         mesh: &TriMesh,
         weights: Weights,
-        handles: &[usize],
+        handles: &[Handle],
         fixed: &[usize],
         weight: f64,
     ) -> Result<Self> {
@@ -120,8 +157,16 @@ impl Laplacian {
         if !(weight > 0.0 && weight.is_finite()) {
             return Err(Error::input(format!("handle weight {weight}: it must be > 0")));
         }
-        let constrained: Vec<usize> = handles.iter().chain(fixed).copied().collect();
-        check_constrained(n, &constrained)?;
+        let corners: Vec<usize> = handles.iter().flat_map(|h| h.corners).collect();
+        check_in_range(n, corners.iter().chain(fixed))?;
+        if handles.iter().any(|h| !h.weights.iter().all(|w| w.is_finite())) {
+            return Err(Error::input("a handle's corner weights are not finite"));
+        }
+        let mut is_fixed = vec![false; n];
+        fixed.iter().for_each(|&x| is_fixed[x] = true);
+        corners.iter().for_each(|&c| is_fixed[c] = false);
+        let fixed: Vec<usize> = (0..n).filter(|&v| is_fixed[v]).collect();
+        let constrained: Vec<usize> = corners.iter().chain(&fixed).copied().collect();
         let ring = edge_neighbours(n, &mesh.triangles);
         check_every_part_held(&ring, &constrained)?;
         let rows = match weights {
@@ -129,7 +174,7 @@ impl Laplacian {
             Weights::Cotangent => cotangent_rows(mesh, &ring),
         };
         let mut unknown = vec![Some(0); n];
-        for &x in fixed {
+        for &x in &fixed {
             unknown[x] = None;
         }
         let free: Vec<usize> = (0..n).filter(|&v| unknown[v].is_some()).collect();
@@ -140,10 +185,19 @@ impl Laplacian {
         let delta = apply(&rows, &mesh.vertices, |_| true);
         let held = apply(&rows, &mesh.vertices, |j| unknown[j].is_none()).into_iter().map(|h| -h).collect();
         let (col_ptr, row_idx, mut values) = normal_matrix(&rows, &columns, &unknown);
-        for &c in handles {
-            // The diagonal is each column's last entry (rows ≤ column, sorted).
-            let k = unknown[c].expect("a handle is free");
-            values[col_ptr[k + 1] - 1] += weight * weight;
+        for h in handles {
+            // W² b bᵀ: the corners are edge neighbours, in LᵀL's pattern.
+            let d = h.distinct();
+            for &(a, wa) in &d {
+                for &(b, wb) in &d {
+                    let (ka, kb) = (unknown[a].expect("free"), unknown[b].expect("free"));
+                    if ka <= kb {
+                        let column = &row_idx[col_ptr[kb]..col_ptr[kb + 1]];
+                        let at = column.binary_search(&ka).expect("in the pattern");
+                        values[col_ptr[kb] + at] += weight * weight * wa * wb;
+                    }
+                }
+            }
         }
         let mut factor = Cholesky::analyse_upper(free.len(), &col_ptr, &row_idx)?.sequential();
         factor
@@ -158,7 +212,7 @@ impl Laplacian {
             held,
             ring,
             handles: handles.to_vec(),
-            fixed: fixed.to_vec(),
+            fixed,
             weight,
             factor,
             setup_seconds: t.elapsed().as_secs_f64(),
@@ -198,7 +252,7 @@ impl Laplacian {
             .handles
             .iter()
             .zip(targets)
-            .map(|(&c, u)| (points[c] - u).norm())
+            .map(|(h, u)| (h.at(&points) - u).norm())
             .collect();
         Ok(Deformed {
             max_handle_miss: miss.iter().copied().fold(0.0, f64::max),
@@ -225,10 +279,12 @@ impl Laplacian {
             }
         }
         let w2 = self.weight * self.weight;
-        for (&c, u) in self.handles.iter().zip(targets) {
-            let k = self.unknown[c].expect("a handle is free");
-            for d in 0..3 {
-                rhs[d * m + k] += w2 * u[d];
+        for (h, u) in self.handles.iter().zip(targets) {
+            for (c, w) in h.distinct() {
+                let k = self.unknown[c].expect("a handle's corners are free");
+                for d in 0..3 {
+                    rhs[d * m + k] += w2 * w * u[d];
+                }
             }
         }
         self.factor.solve_in_place(&mut rhs);
@@ -243,8 +299,12 @@ impl Laplacian {
     /// positions onto their targets (eq. 25 from the control points; module
     /// docs); the identity when they do not determine a rotation.
     fn constraints_similarity(&self, targets: &[Point3<f64>]) -> Matrix3<f64> {
-        let constrained = self.handles.iter().chain(&self.fixed);
-        let rest: Vec<Point3<f64>> = constrained.map(|&c| self.rest[c]).collect();
+        let rest: Vec<Point3<f64>> = self
+            .handles
+            .iter()
+            .map(|h| h.at(&self.rest))
+            .chain(self.fixed.iter().map(|&x| self.rest[x]))
+            .collect();
         let targets: Vec<Point3<f64>> =
             targets.iter().copied().chain(self.fixed.iter().map(|&x| self.rest[x])).collect();
         let k = rest.len() as f64;
@@ -296,18 +356,12 @@ fn centroid(p: &[Point3<f64>]) -> Point3<f64> {
     Point3::from(p.iter().map(|p| p.coords).sum::<Vector3<f64>>() / p.len().max(1) as f64)
 }
 
-/// Each constrained vertex in range and listed once.
-fn check_constrained(n: usize, constrained: &[usize]) -> Result<()> {
-    let mut seen = vec![false; n];
-    for &c in constrained {
+/// Each handle corner and fixed vertex in range.
+fn check_in_range<'a>(n: usize, vertices: impl Iterator<Item = &'a usize>) -> Result<()> {
+    for &c in vertices {
         if c >= n {
             return Err(Error::input(format!(
                 "constrained vertex {c}: the surface has {n} vertices"
-            )));
-        }
-        if std::mem::replace(&mut seen[c], true) {
-            return Err(Error::input(format!(
-                "vertex {c} is constrained twice (two handles, or a handle in the fixed region)"
             )));
         }
     }
@@ -470,4 +524,213 @@ fn normal_matrix(
         col_ptr.push(row_idx.len());
     }
     (col_ptr, row_idx, values)
+}
+
+/// A handle: a named point on the surface and where it goes.
+#[derive(Clone, Debug)]
+pub struct Move {
+    pub name: String,
+    pub from: Point3<f64>,
+    pub to: Point3<f64>,
+}
+
+/// The handles of `from` paired by name with their targets in `to`;
+/// refuses a handle without a target, a target without a handle and a
+/// name given twice.
+pub fn pair_by_name(from: &[Landmark], to: &[Landmark]) -> Result<Vec<Move>> {
+    let once = |list: &[Landmark], what: &str| -> Result<()> {
+        for (k, l) in list.iter().enumerate() {
+            if list[..k].iter().any(|m| m.name == l.name) {
+                return Err(Error::input(format!("the {what} name {} twice", l.name)));
+            }
+        }
+        Ok(())
+    };
+    once(from, "handles")?;
+    once(to, "targets")?;
+    if let Some(t) = to.iter().find(|t| !from.iter().any(|f| f.name == t.name)) {
+        return Err(Error::input(format!("the target {} names no handle", t.name)));
+    }
+    from.iter()
+        .map(|f| match to.iter().find(|t| t.name == f.name) {
+            Some(t) => Ok(Move { name: f.name.clone(), from: f.point, to: t.point }),
+            None => Err(Error::input(format!("the handle {} has no target", f.name))),
+        })
+        .collect()
+}
+
+/// A point farther than this fraction of the surface's bounding diagonal
+/// from it is not on it (another frame, unit or surface).
+pub const OFF_SURFACE: f64 = 0.01;
+
+/// How a surface is deformed by named handles.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct SurfaceOptions {
+    pub weights: Weights,
+    /// W of eq. 23.
+    pub handle_weight: f64,
+    /// None: eq. 23; Some(k): eq. 24 with k per-vertex iterations.
+    pub rotation_aware: Option<usize>,
+    /// Vertices farther than this from every handle are fixed.
+    pub fixed_beyond: Option<f64>,
+}
+
+impl Default for SurfaceOptions {
+    fn default() -> Self {
+        SurfaceOptions {
+            weights: Weights::Uniform,
+            handle_weight: DEFAULT_CONSTRAINT_WEIGHT,
+            rotation_aware: None,
+            fixed_beyond: None,
+        }
+    }
+}
+
+/// A deformed surface and its figures.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SurfaceDeformation {
+    #[serde(skip)]
+    pub mesh: TriMesh,
+    pub handles: usize,
+    pub fixed: usize,
+    /// Duplicate vertices joined first (an STL soup).
+    pub merged_vertices: usize,
+    /// The largest distance a handle point lay off the surface.
+    pub max_handle_off_surface: f64,
+    pub options: SurfaceOptions,
+    pub result: Deformed,
+    pub setup_seconds: f64,
+}
+
+impl SurfaceDeformation {
+    /// One line: handles, fixed vertices, how closely the handles held, time.
+    pub fn summary(&self) -> String {
+        format!(
+            "{} handles, {} vertices fixed, {:?} weights{}, handles off their targets by {:.3} at most ({:.3} mean), \
+             {} vertices, {:.3} s",
+            self.handles,
+            self.fixed,
+            self.options.weights,
+            match self.options.rotation_aware {
+                None => String::new(),
+                Some(k) => format!(", rotation-aware ({k} iterations)"),
+            },
+            self.result.max_handle_miss,
+            self.result.mean_handle_miss,
+            self.mesh.vertices.len(),
+            self.result.seconds
+        )
+    }
+}
+
+/// The surface deformed so that each handle's point (its closest point on
+/// the surface, a [`Handle`] on that triangle) goes to its target, the
+/// vertices nearest `fixed` and those beyond `fixed_beyond` from every
+/// handle held (a handle's corners stay free); the mesh carries the point
+/// array `displacement`. Refuses a handle or fixed point off the surface
+/// (more than [`OFF_SURFACE`] of its diagonal) and a non-positive
+/// `fixed_beyond`. Duplicate vertices (an STL soup's) are joined first: the
+/// result has the joined vertices.
+pub fn deform_surface(
+    mesh: &TriMesh,
+    moves: &[Move],
+    fixed: &[Point3<f64>],
+    opts: &SurfaceOptions,
+) -> Result<SurfaceDeformation> {
+    let t = std::time::Instant::now();
+    if moves.is_empty() {
+        return Err(Error::input("no handles: nothing moves the surface"));
+    }
+    if let Some(d) = opts.fixed_beyond {
+        if !(d > 0.0 && d.is_finite()) {
+            return Err(Error::input(format!("fixed beyond {d}: it must be > 0")));
+        }
+    }
+    // An STL soup's corners joined: the Laplacian needs the connectivity.
+    let mut merged = mesh.clone();
+    let merged_vertices = crate::mesh::topology::merge_duplicate_vertices(&mut merged, 0.0);
+    let mesh = &merged;
+    let index = TriangleIndex::new(mesh)?;
+    let names: Vec<String> = moves.iter().map(|m| format!("handle {}", m.name)).collect();
+    let from: Vec<Point3<f64>> = moves.iter().map(|m| m.from).collect();
+    let (on, off) = points_on(mesh, &index, &from, &names)?;
+    let handles: Vec<Handle> = on
+        .iter()
+        .map(|c| Handle { corners: mesh.triangles[c.triangle], weights: c.barycentric })
+        .collect();
+    let fixed_names: Vec<String> = (1..=fixed.len()).map(|k| format!("fixed point {k}")).collect();
+    let (pinned, _) = points_on(mesh, &index, fixed, &fixed_names)?;
+    let mut is_fixed = vec![false; mesh.vertices.len()];
+    for c in &pinned {
+        is_fixed[nearest_corner(mesh, c)] = true;
+    }
+    if let Some(d) = opts.fixed_beyond {
+        for (v, p) in mesh.vertices.iter().enumerate() {
+            if on.iter().all(|c| (c.point - p).norm() > d) {
+                is_fixed[v] = true;
+            }
+        }
+    }
+    let fixed_vertices: Vec<usize> = (0..mesh.vertices.len()).filter(|&v| is_fixed[v]).collect();
+    let targets: Vec<Point3<f64>> = moves.iter().map(|m| m.to).collect();
+    let mut lap = Laplacian::new(mesh, opts.weights, &handles, &fixed_vertices, opts.handle_weight)?;
+    let result = lap.deform(&targets, opts.rotation_aware)?;
+    let mut out = mesh.clone();
+    out.vertices = result.points.clone();
+    let u: Vec<Vector3<f64>> = out.vertices.iter().zip(&mesh.vertices).map(|(a, b)| a - b).collect();
+    out.data.set_point(crate::mesh::DataArray::vectors("displacement", &u));
+    Ok(SurfaceDeformation {
+        mesh: out,
+        handles: handles.len(),
+        fixed: fixed_vertices.len(),
+        merged_vertices,
+        max_handle_off_surface: off,
+        options: *opts,
+        setup_seconds: lap.setup_seconds,
+        result: Deformed {
+            seconds: t.elapsed().as_secs_f64(),
+            ..result
+        },
+    })
+}
+
+/// Each point's closest point on the surface, and the largest distance;
+/// refuses a point off it (`names` say which in the message).
+fn points_on(
+    mesh: &TriMesh,
+    index: &TriangleIndex,
+    points: &[Point3<f64>],
+    names: &[String],
+) -> Result<(Vec<crate::geometry::Closest>, f64)> {
+    let diagonal = crate::mesh::bounds(&mesh.vertices).map_or(0.0, |(lo, hi)| (hi - lo).norm());
+    let mut worst: f64 = 0.0;
+    let closest = points
+        .iter()
+        .zip(names)
+        .map(|(p, name)| {
+            if !p.iter().all(|x| x.is_finite()) {
+                return Err(Error::input(format!("{name} has a non-finite coordinate")));
+            }
+            let c = index.closest_point(p);
+            if c.distance > OFF_SURFACE * diagonal {
+                return Err(Error::input(format!(
+                    "{name} is {:.3} off the surface ({} % of its {diagonal:.1} diagonal at most): \
+                     another frame, unit or surface?",
+                    c.distance,
+                    OFF_SURFACE * 100.0
+                )));
+            }
+            worst = worst.max(c.distance);
+            Ok(c)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok((closest, worst))
+}
+
+/// The corner of a closest point's triangle nearest it.
+fn nearest_corner(mesh: &TriMesh, c: &crate::geometry::Closest) -> usize {
+    let t = mesh.triangles[c.triangle];
+    *t.iter()
+        .min_by(|&&a, &&b| (mesh.vertices[a] - c.point).norm().total_cmp(&(mesh.vertices[b] - c.point).norm()))
+        .expect("three corners")
 }

@@ -22,6 +22,7 @@
 //!   §2.2.2, eqs. 4–8).
 //! - [`pca`]: a PCA model of landmark displacements with shape
 //!   parameters (seed 003 §2.4, eqs. 6–11).
+//! - [`prediction`]: seed 003's face prediction, PCA then Laplacian.
 //! - [`laplacian`]: Laplacian surface deformation, uniform and cotangent,
 //!   plain and rotation-aware (seed 003 §2.5–2.6, eqs. 12–26).
 
@@ -37,6 +38,7 @@ pub mod laplacian;
 mod lanes;
 pub mod mls;
 pub mod pca;
+pub mod prediction;
 pub mod resolution;
 pub mod score;
 pub mod tps;

@@ -126,6 +126,19 @@ impl Model {
         })
     }
 
+    /// One line: patients, landmarks, modes, explained variance, √λ.
+    pub fn summary(&self) -> String {
+        let sd: Vec<String> = self.variances.iter().map(|l| format!("{:.3}", l.sqrt())).collect();
+        format!(
+            "{} patients, {} landmarks, {} modes explaining {:.1} % of the variance (sd {})",
+            self.patients,
+            self.landmarks.len(),
+            self.modes.len(),
+            100.0 * self.explained,
+            sd.join(", ")
+        )
+    }
+
     /// s = s̄ + Σ β_i v_i (eq. 10), as one displacement per landmark.
     pub fn displacements(&self, shape: &Shape) -> Result<Vec<Vector3<f64>>> {
         let b = self.coefficients(shape)?;
@@ -262,6 +275,44 @@ impl Model {
         }
         ordered(&self.landmarks, landmarks, what)
     }
+}
+
+/// The pairs a list names: a CSV with the columns `pre` and `post`, each
+/// row two landmark files (paths relative to the list's folder; their face
+/// landmarks, surface `face`, `skin` or none), the patient named by its pre
+/// file.
+pub fn read_pairs(list: &Path) -> Result<Vec<Pair>> {
+    let text = std::fs::read_to_string(list)
+        .map_err(|e| Error::input(format!("{}: {e}", list.display())))?;
+    let bad = |msg: String| Error::input(format!("{}: {msg}", list.display()));
+    let (_, cols, lines) = crate::io::landmarks::csv_table(&text)
+        .ok_or_else(|| bad("empty: a pair list has a header `pre,post` and one row per patient".into()))?;
+    let (Some(pre), Some(post)) = (
+        cols.iter().position(|c| c == "pre"),
+        cols.iter().position(|c| c == "post"),
+    ) else {
+        return Err(bad(format!("line 1: the header is `{}`, not `pre,post`", cols.join(","))));
+    };
+    let folder = list.parent().unwrap_or(Path::new("."));
+    lines
+        .iter()
+        .map(|(n, line)| {
+            let f = crate::io::landmarks::csv_fields(line);
+            let (Some(a), Some(b)) = (f.get(pre), f.get(post)) else {
+                return Err(bad(format!("line {n}: {} fields, not a pre and a post file", f.len())));
+            };
+            let (a, b) = (folder.join(a), folder.join(b));
+            // A database's files hold skull landmarks too: the face's are the pair.
+            let face = |p: &Path| -> Result<Vec<Landmark>> {
+                Ok(crate::io::landmarks::read_csv(p)?.into_iter().filter(Landmark::on_face).collect())
+            };
+            Ok(Pair {
+                name: a.display().to_string(),
+                pre: face(&a)?,
+                post: face(&b)?,
+            })
+        })
+        .collect()
 }
 
 /// The points named `names`, in that order; refuses a missing or repeated name.
