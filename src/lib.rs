@@ -32,6 +32,7 @@ pub mod osteotomy;
 pub mod phantom;
 pub mod report;
 pub mod rng;
+pub mod treatment;
 pub mod wrap;
 
 pub use error::{Error, Result};

@@ -102,7 +102,8 @@ fn constraint_weight_and_refusals() {
     let err = |r: masque::Result<Laplacian>| r.err().expect("refused").to_string();
     let one = at_vertices(&[3]);
     assert!(err(Laplacian::new(&mesh, Weights::Uniform, &at_vertices(&[3, 9999]), &[], 1.0)).contains("441 vertices"));
-    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &one, &[], 0.0)).contains("> 0"));
+    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &one, &[], 0.0)).contains("in (0, 1e4]"));
+    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &one, &[], 1e8)).contains("round-off"));
     // A fixed vertex under a handle is left to the handle.
     let mut lap = Laplacian::new(&mesh, Weights::Uniform, &one, &[3, 4], 1e3).unwrap();
     let up = mesh.vertices[3] + Vector3::new(0.0, 0.0, 5.0);
@@ -169,4 +170,42 @@ fn a_handle_inside_a_triangle_lands_its_point() {
     let d = lap.deform(&[target, mesh.vertices[0]], None).unwrap();
     assert!((at(&d.points) - target).norm() < 1e-3, "{}", (at(&d.points) - target).norm());
     assert!(d.max_handle_miss < 1e-3);
+}
+
+/// deform_surface refuses targets in another unit, frame or mirror image,
+/// and counts as fixed only the vertices it holds.
+#[test]
+fn surface_targets_are_checked_and_fixed_vertices_counted() {
+    use masque::morph::laplacian::{deform_surface, Move, SurfaceOptions};
+    let mesh = sheet(21);
+    let picks = [30usize, 50, 200, 260, 380, 110];
+    // A bump on the sheet keeps the handles off one plane.
+    let moves: Vec<Move> = picks
+        .iter()
+        .map(|&i| Move { name: format!("h{i}"), from: mesh.vertices[i], to: mesh.vertices[i] + Vector3::new(0.0, 0.0, 2.0) })
+        .collect();
+    let opts = SurfaceOptions::default();
+    assert!(deform_surface(&mesh, &moves, &[], &opts).is_ok());
+    let map = |f: &dyn Fn(Point3<f64>) -> Point3<f64>| -> Vec<Move> {
+        moves.iter().map(|m| Move { to: f(m.to), ..m.clone() }).collect()
+    };
+    let err = |m: Vec<Move>| deform_surface(&mesh, &m, &[], &opts).err().expect("refused").to_string();
+    assert!(err(map(&|p| Point3::from(p.coords * 1e-3))).contains("another unit"));
+    // A mirror image needs handles that span 3D: on a sphere.
+    let mut ball = masque::mesh::generate::icosphere(3);
+    ball.vertices.iter_mut().for_each(|v| *v = Point3::from(v.coords * 50.0));
+    let around: Vec<Move> = [0usize, 100, 200, 300, 400, 500]
+        .iter()
+        .map(|&i| Move { name: format!("b{i}"), from: ball.vertices[i], to: Point3::new(-ball.vertices[i].x, ball.vertices[i].y, ball.vertices[i].z) })
+        .collect();
+    let e = deform_surface(&ball, &around, &[], &opts).err().expect("refused").to_string();
+    assert!(e.contains("mirror"), "{e}");
+    assert!(err(map(&|p| p + Vector3::new(1e6, 0.0, 0.0))).contains("outside the surface's box"));
+    // Fixed beyond 1 mm: every vertex but the handles' triangles' corners.
+    let tight = SurfaceOptions { fixed_beyond: Some(1e-6), ..opts };
+    let d = deform_surface(&mesh, &moves, &[], &tight).unwrap();
+    let moved = d.mesh.vertices.iter().zip(&mesh.vertices).filter(|(a, b)| a != b).count();
+    // The count is of vertices that did not move.
+    assert!(mesh.vertices.len() - moved >= d.fixed && moved > 0 && d.fixed > 0);
+    assert!(d.warnings.iter().any(|w| w.contains("only the handles' triangles")), "{:?}", d.warnings);
 }

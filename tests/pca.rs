@@ -117,6 +117,16 @@ fn save_load_and_refusals() {
     assert!(e.contains("pogonion") && e.contains("not trained on"), "{e}");
     other.pop();
     assert!(err(model.predict(&pairs[0].pre[..9], &Shape::T(0.0))).contains("lack the landmark L9"));
+    // A face in metres, a patient in metres, no variation at all.
+    let metres: Vec<Landmark> = pairs[0].pre.iter().map(|l| landmark(l.name.clone(), Point3::from(l.point.coords * 1e-3))).collect();
+    assert!(err(model.predict(&metres, &Shape::T(0.0))).contains("another unit"));
+    let mut mixed = pairs.clone();
+    mixed[7].post = metres.clone();
+    assert!(Model::train(&mixed, 0.95).unwrap_err().to_string().contains("P7"));
+    let still: Vec<Pair> = pairs.iter().map(|p| Pair { post: p.pre.clone(), ..p.clone() }).collect();
+    assert!(Model::train(&still, 0.95).unwrap_err().to_string().contains("do not vary"));
+    let same: Vec<Pair> = (0..5).map(|_| pairs[0].clone()).collect();
+    assert!(Model::train(&same, 0.95).unwrap_err().to_string().contains("do not vary"));
     let mut short = pairs.clone();
     short[5].post.pop();
     assert!(Model::train(&short, 0.95).unwrap_err().to_string().contains("P5"));

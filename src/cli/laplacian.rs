@@ -28,7 +28,7 @@ pub struct DeformArgs {
     #[arg(long)]
     pub rotation_aware: Option<usize>,
     /// Hold every vertex farther than this from all handles where it is (input units).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub fixed_beyond: Option<f64>,
 }
 
@@ -73,13 +73,17 @@ pub fn laplacian(a: LaplacianArgs) -> anyhow::Result<()> {
     io::check_output(&a.out, Output::Surface)?;
     refuse_inputs(&a.out, &[Some(&a.mesh), Some(&a.handles), Some(&a.targets), a.fixed.as_ref()])?;
     let mesh = io::read_surface(&a.mesh)?;
-    let moves = pair_by_name(&landmarks::read_csv(&a.handles)?, &landmarks::read_csv(&a.targets)?)
-        .map_err(|e| e.in_file(&a.targets))?;
+    let moves = pair_by_name(&landmarks::read_csv(&a.handles)?, &landmarks::read_csv(&a.targets)?).map_err(|e| {
+        e.in_context(&format!("{} and {}", a.handles.display(), a.targets.display()))
+    })?;
     let fixed: Vec<_> = match &a.fixed {
         Some(f) => landmarks::read_csv(f)?.into_iter().map(|l| l.point).collect(),
         None => Vec::new(),
     };
     let r = deform_surface(&mesh, &moves, &fixed, &a.deform.options()).map_err(|e| e.in_file(&a.mesh))?;
+    for w in &r.warnings {
+        eprintln!("warning: {w}");
+    }
     super::prepare_output(&a.out, None)?;
     io::write_surface(&a.out, &r.mesh)?;
     if a.json {
@@ -95,6 +99,24 @@ pub enum PcaCommand {
     Train(PcaTrainArgs),
     /// Predict a patient's face after the treatment: the model's displacements, then Laplacian deformation.
     Predict(PcaPredictArgs),
+    /// The phantom treatment study: PCA + Laplacian against FEM on patients whose outcome is the osteotomy FEM.
+    Study(PcaStudyArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct PcaStudyArgs {
+    #[arg(long, default_value_t = 48)]
+    pub patients: usize,
+    /// Icosphere level of the phantom patients.
+    #[arg(long, default_value_t = 4)]
+    pub level: usize,
+    #[arg(long, default_value_t = 2026)]
+    pub seed: u64,
+    /// The table (.md) and beside it report.json.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -143,7 +165,38 @@ pub fn pca(c: PcaCommand) -> anyhow::Result<()> {
     match c {
         PcaCommand::Train(a) => train(a),
         PcaCommand::Predict(a) => predict(a),
+        PcaCommand::Study(a) => study(a),
     }
+}
+
+fn study(a: PcaStudyArgs) -> anyhow::Result<()> {
+    use masque::treatment::{treatment_study, TreatmentOptions};
+    if let Some(o) = &a.out {
+        io::check_output(o, Output::Table)?;
+    }
+    let opts = TreatmentOptions {
+        patients: a.patients,
+        level: a.level,
+        seed: a.seed,
+        ..Default::default()
+    };
+    let quiet = a.json;
+    let r = treatment_study(&opts, &|line| {
+        if !quiet {
+            eprintln!("{line}")
+        }
+    })?;
+    if let Some(o) = &a.out {
+        let report = super::prepare_output(o, None)?;
+        io::write_text(o, &r.table())?;
+        io::write_text(&report, &serde_json::to_string_pretty(&r)?)?;
+    }
+    if a.json {
+        return super::print_json(&r);
+    }
+    print!("{}", r.table());
+    println!("({} patients, {:.1} s)", r.rows.len(), r.seconds);
+    Ok(())
 }
 
 fn train(a: PcaTrainArgs) -> anyhow::Result<()> {
@@ -171,10 +224,14 @@ fn predict(a: PcaPredictArgs) -> anyhow::Result<()> {
         (t, None) => Shape::T(t.unwrap_or(0.0)),
     };
     let model = Model::load(&a.model)?;
+    model.check_shape(&shape).map_err(|e| e.in_file(&a.model))?;
     let face = io::read_surface(&a.face)?;
     let landmarks = landmarks::read_csv(&a.landmarks)?;
     let p = predict_face(&model, &face, &landmarks, &shape, &a.deform.options())
         .map_err(|e| e.in_file(&a.landmarks))?;
+    for w in &p.deformation.warnings {
+        eprintln!("warning: {w}");
+    }
     super::prepare_output(&a.out, None)?;
     io::write_surface(&a.out, &p.deformation.mesh)?;
     if let Some(l) = &a.landmarks_out {

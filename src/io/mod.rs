@@ -199,6 +199,12 @@ impl Output {
 
 /// Refuse an output path whose extension is not one of `kind`'s.
 pub fn check_output(path: &Path, kind: Output) -> Result<()> {
+    if path.is_dir() {
+        return Err(Error::input(format!(
+            "{}: a folder, not a file: give the output file's name",
+            path.display()
+        )));
+    }
     let ext = extension(path);
     let known = kind.extensions();
     if known.contains(&ext.as_str()) {

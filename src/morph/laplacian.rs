@@ -68,6 +68,12 @@ pub const MIN_COTANGENT: f64 = 1e-3;
 /// The seed's constraint weight W (eq. 23).
 pub const DEFAULT_CONSTRAINT_WEIGHT: f64 = 1.0;
 
+/// W at most this: W² is added to LᵀL's diagonal, whose entries are about
+/// 1, and beyond ~1e6 the handle rows drown the Laplacian's in round-off
+/// (at W = 1e8 a face was wrecked, vertices 400 mm off, with the handles
+/// on their targets). 1e4 already holds a handle to 1e-8 of its motion.
+pub const MAX_HANDLE_WEIGHT: f64 = 1e4;
+
 /// A deformed surface's vertices and how closely the handles held.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Deformed {
@@ -154,8 +160,11 @@ impl Laplacian {
     ) -> Result<Self> {
         let t = std::time::Instant::now();
         let n = mesh.vertices.len();
-        if !(weight > 0.0 && weight.is_finite()) {
-            return Err(Error::input(format!("handle weight {weight}: it must be > 0")));
+        if !(weight > 0.0 && weight <= MAX_HANDLE_WEIGHT) {
+            return Err(Error::input(format!(
+                "handle weight {weight}: it must be in (0, {MAX_HANDLE_WEIGHT:e}] (a larger one drowns the \
+                 Laplacian in round-off)"
+            )));
         }
         let corners: Vec<usize> = handles.iter().flat_map(|h| h.corners).collect();
         check_in_range(n, corners.iter().chain(fixed))?;
@@ -217,6 +226,12 @@ impl Laplacian {
             factor,
             setup_seconds: t.elapsed().as_secs_f64(),
         })
+    }
+
+    /// How many vertices are fixed (those asked for, less the handles'
+    /// corners).
+    pub fn fixed_count(&self) -> usize {
+        self.fixed.len()
     }
 
     /// V′ of eq. 23 (`rotation_aware` None) or of the rotation-aware eq. 24
@@ -540,8 +555,17 @@ pub struct Move {
 pub fn pair_by_name(from: &[Landmark], to: &[Landmark]) -> Result<Vec<Move>> {
     let once = |list: &[Landmark], what: &str| -> Result<()> {
         for (k, l) in list.iter().enumerate() {
-            if list[..k].iter().any(|m| m.name == l.name) {
-                return Err(Error::input(format!("the {what} name {} twice", l.name)));
+            if let Some(m) = list[..k].iter().find(|m| m.name == l.name) {
+                let on = |l: &Landmark| l.surface.clone().unwrap_or_else(|| "none".into());
+                return Err(Error::input(match on(m) != on(l) {
+                    true => format!(
+                        "the {what} name {} twice, on the surfaces {} and {}: give one surface's rows",
+                        l.name,
+                        on(m),
+                        on(l)
+                    ),
+                    false => format!("the {what} name {} twice", l.name),
+                }));
             }
         }
         Ok(())
@@ -592,7 +616,11 @@ pub struct SurfaceDeformation {
     #[serde(skip)]
     pub mesh: TriMesh,
     pub handles: usize,
+    /// The vertices held: those asked for, less the corners of the
+    /// handles' triangles (which stay free).
     pub fixed: usize,
+    /// What the result may suffer from.
+    pub warnings: Vec<String>,
     /// Duplicate vertices joined first (an STL soup).
     pub merged_vertices: usize,
     /// The largest distance a handle point lay off the surface.
@@ -673,8 +701,40 @@ pub fn deform_surface(
     }
     let fixed_vertices: Vec<usize> = (0..mesh.vertices.len()).filter(|&v| is_fixed[v]).collect();
     let targets: Vec<Point3<f64>> = moves.iter().map(|m| m.to).collect();
+    check_targets(mesh, moves)?;
     let mut lap = Laplacian::new(mesh, opts.weights, &handles, &fixed_vertices, opts.handle_weight)?;
     let result = lap.deform(&targets, opts.rotation_aware)?;
+    let mut warnings = Vec::new();
+    let corner = |v: usize| handles.iter().any(|h| h.corners.contains(&v));
+    let conflicts = pinned.iter().filter(|c| corner(nearest_corner(mesh, c))).count();
+    if conflicts > 0 {
+        warnings.push(format!(
+            "{conflicts} fixed point(s) fall on a handle's triangle: those vertices follow the handle, not held"
+        ));
+    }
+    let free = mesh.vertices.len() - lap.fixed_count();
+    let corners = (0..mesh.vertices.len()).filter(|&v| corner(v)).count();
+    if free <= corners {
+        warnings.push(
+            "the fixed region leaves only the handles' triangles free: the surface cannot follow them \
+             (a larger --fixed-beyond, or fewer fixed points)"
+                .into(),
+        );
+    }
+    let diagonal = crate::mesh::bounds(&mesh.vertices).map_or(0.0, |(lo, hi)| (hi - lo).norm());
+    if off > 1e-3 * diagonal {
+        warnings.push(format!(
+            "handles lay up to {off:.3} off the surface: each was taken at its closest point on it"
+        ));
+    }
+    if let Some(turn) = turn_degrees(moves).filter(|&a| a > 90.0) {
+        warnings.push(format!(
+            "the targets are turned {turn:.0}° from the handles: another frame (LPS for RAS)?"
+        ));
+    }
+    if opts.rotation_aware.is_some() && handles.len() + lap.fixed_count() < 3 {
+        warnings.push("fewer than 3 handles and fixed vertices: the rotation-aware similarity is the identity".into());
+    }
     let mut out = mesh.clone();
     out.vertices = result.points.clone();
     let u: Vec<Vector3<f64>> = out.vertices.iter().zip(&mesh.vertices).map(|(a, b)| a - b).collect();
@@ -682,7 +742,8 @@ pub fn deform_surface(
     Ok(SurfaceDeformation {
         mesh: out,
         handles: handles.len(),
-        fixed: fixed_vertices.len(),
+        fixed: lap.fixed_count(),
+        warnings,
         merged_vertices,
         max_handle_off_surface: off,
         options: *opts,
@@ -692,6 +753,74 @@ pub fn deform_surface(
             ..result
         },
     })
+}
+
+/// Targets in the surface's units and frame: none farther than the
+/// surface's diagonal from its bounding box, their spread about their
+/// centroid within [½, 2] × the handles', and (with four handles or more,
+/// not coplanar) not a mirror image of them (swapped left and right names,
+/// an LPS file for RAS handles).
+fn check_targets(mesh: &TriMesh, moves: &[Move]) -> Result<()> {
+    let Some((lo, hi)) = crate::mesh::bounds(&mesh.vertices) else {
+        return Ok(());
+    };
+    let diagonal = (hi - lo).norm();
+    for m in moves {
+        let outside = (0..3)
+            .map(|k| (lo[k] - m.to[k]).max(m.to[k] - hi[k]).max(0.0))
+            .fold(0.0, f64::max);
+        if !(outside <= diagonal) {
+            return Err(Error::input(format!(
+                "the target of {} lies {:.1} outside the surface's box ({diagonal:.1} diagonal): another unit or frame?",
+                m.name, outside
+            )));
+        }
+    }
+    if moves.len() < 3 {
+        return Ok(());
+    }
+    let from: Vec<Point3<f64>> = moves.iter().map(|m| m.from).collect();
+    let to: Vec<Point3<f64>> = moves.iter().map(|m| m.to).collect();
+    let (f0, t0) = (centroid(&from), centroid(&to));
+    let spread = |p: &[Point3<f64>], c: Point3<f64>| p.iter().map(|p| (p - c).norm_squared()).sum::<f64>().sqrt();
+    let ratio = spread(&to, t0) / spread(&from, f0);
+    if !(0.5..=2.0).contains(&ratio) {
+        return Err(Error::input(format!(
+            "the targets spread {ratio:.3} times as far as the handles: another unit (metres for millimetres)?"
+        )));
+    }
+    let (mut pp, mut qp) = (Matrix3::zeros(), Matrix3::zeros());
+    for (f, t) in from.iter().zip(&to) {
+        let (a, b) = (f - f0, t - t0);
+        pp += a * a.transpose();
+        qp += b * a.transpose();
+    }
+    // The affine fit A = Σ q̃ p̃ᵀ (Σ p̃ p̃ᵀ)⁻¹, where the handles span 3D.
+    if 4.0 * pp.determinant() > 1e-3 * pp.trace().powi(3) {
+        if let Some(inv) = pp.try_inverse() {
+            if (qp * inv).determinant() < 0.0 {
+                return Err(Error::input(
+                    "the targets are a mirror image of the handles (left and right names swapped, or another \
+                     frame: LPS for RAS?)",
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The angle of the rotation that best maps the handles onto their
+/// targets (Kabsch), None with fewer than 3.
+fn turn_degrees(moves: &[Move]) -> Option<f64> {
+    if moves.len() < 3 {
+        return None;
+    }
+    let from: Vec<Point3<f64>> = moves.iter().map(|m| m.from).collect();
+    let to: Vec<Point3<f64>> = moves.iter().map(|m| m.to).collect();
+    let (f0, t0) = (centroid(&from), centroid(&to));
+    let c: Matrix3<f64> = from.iter().zip(&to).map(|(f, t)| (t - t0) * (f - f0).transpose()).sum();
+    let r = super::mls::best_rotations(&[c])[0]?;
+    Some(((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees())
 }
 
 /// Each point's closest point on the surface, and the largest distance;

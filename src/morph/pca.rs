@@ -57,10 +57,27 @@ pub struct Model {
     pub explained: f64,
     /// m, the patients trained on.
     pub patients: usize,
+    /// The mean centroid size of the patients' landmarks before (the root
+    /// mean square distance from their centroid): a face in other units
+    /// is refused against it.
+    pub scale: f64,
 }
 
+/// A configuration's centroid size: the root mean square distance of its
+/// points from their centroid.
+pub fn centroid_size(points: &[Point3<f64>]) -> f64 {
+    let n = points.len().max(1) as f64;
+    let c = points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n;
+    (points.iter().map(|p| (p.coords - c).norm_squared()).sum::<f64>() / n).sqrt()
+}
+
+/// Sizes within this factor of the model's (or of the patients' median)
+/// are one population in one unit.
+pub const SIZE_FACTOR: f64 = 2.0;
+
 /// How the shape parameters are set.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Shape {
     /// β_i = t √λ_i for every retained mode.
     T(f64),
@@ -90,6 +107,7 @@ impl Model {
             .iter()
             .map(|p| displacement(&names, p))
             .collect::<Result<_>>()?;
+        let scale = check_sizes(pairs)?;
         let (m, dim) = (samples.len(), 3 * names.len());
         let mean: Vec<f64> = (0..dim)
             .map(|k| samples.iter().map(|s| s[k]).sum::<f64>() / m as f64)
@@ -101,7 +119,14 @@ impl Model {
         let (u, s) = (svd.U(), svd.S().column_vector());
         let all: Vec<f64> = (0..s.nrows()).map(|i| s[i] * s[i] / (m - 1) as f64).collect();
         let total: f64 = all.iter().sum();
-        let significant = all.iter().filter(|&&l| l > 1e-12 * all[0].max(1e-300)).count();
+        // A variance at round-off of the coordinates is no mode.
+        let significant = all.iter().filter(|&&l| l > 1e-20 * scale * scale).count();
+        if significant == 0 {
+            return Err(Error::input(format!(
+                "the {m} patients' displacements do not vary (every patient moved alike, or not at all): \
+                 there is no mode to model"
+            )));
+        }
         let mut kept = 0;
         let mut reached = 0.0;
         while kept < significant && (kept == 0 || reached < explained * total) {
@@ -123,6 +148,7 @@ impl Model {
             variances: all[..kept].to_vec(),
             explained: if total > 0.0 { reached / total } else { 1.0 },
             patients: m,
+            scale,
         })
     }
 
@@ -155,6 +181,13 @@ impl Model {
     /// landmarks are matched by name and must be the model's.
     pub fn predict(&self, pre: &[Landmark], shape: &Shape) -> Result<Vec<Landmark>> {
         let points = self.ordered(pre, "the face's landmarks")?;
+        let size = centroid_size(&points);
+        if !(size <= SIZE_FACTOR * self.scale && size * SIZE_FACTOR >= self.scale) {
+            return Err(Error::input(format!(
+                "the face's landmarks span {size:.4} (centroid size), the model's patients {:.4}: another unit?",
+                self.scale
+            )));
+        }
         let d = self.displacements(shape)?;
         Ok(self
             .landmarks
@@ -221,6 +254,17 @@ impl Model {
         if self.variances.len() != self.modes.len() || self.variances.iter().any(|l| !(*l > 0.0 && l.is_finite())) {
             return Err("the variances are not one positive value per mode".into());
         }
+        if self.modes.is_empty() {
+            return Err("no modes".into());
+        }
+        if !(self.scale > 0.0 && self.scale.is_finite()) {
+            return Err(format!("scale {}: it must be > 0", self.scale));
+        }
+        for (k, n) in self.landmarks.iter().enumerate() {
+            if self.landmarks[..k].contains(n) {
+                return Err(format!("the landmark {n} is listed twice"));
+            }
+        }
         if !self.mean.iter().chain(self.modes.iter().flatten()).all(|x| x.is_finite()) {
             return Err("a non-finite value".into());
         }
@@ -234,6 +278,12 @@ impl Model {
             }
         }
         Ok(())
+    }
+
+    /// Whether a shape fits the model: one parameter per mode, each within
+    /// ±[`MAX_T`].
+    pub fn check_shape(&self, shape: &Shape) -> Result<()> {
+        self.coefficients(shape).map(|_| ())
     }
 
     /// The b_i of a shape, checked against the model and ±[`MAX_T`].
@@ -294,6 +344,7 @@ pub fn read_pairs(list: &Path) -> Result<Vec<Pair>> {
         return Err(bad(format!("line 1: the header is `{}`, not `pre,post`", cols.join(","))));
     };
     let folder = list.parent().unwrap_or(Path::new("."));
+    let mut seen: Vec<(String, String)> = Vec::new();
     lines
         .iter()
         .map(|(n, line)| {
@@ -301,18 +352,54 @@ pub fn read_pairs(list: &Path) -> Result<Vec<Pair>> {
             let (Some(a), Some(b)) = (f.get(pre), f.get(post)) else {
                 return Err(bad(format!("line {n}: {} fields, not a pre and a post file", f.len())));
             };
+            if a.is_empty() || b.is_empty() {
+                return Err(bad(format!("line {n}: an empty file name")));
+            }
+            let key = (a.to_string(), b.to_string());
+            if seen.contains(&key) {
+                return Err(bad(format!("line {n}: the pair {a}, {b} again (a patient counted twice)")));
+            }
+            seen.push(key);
             let (a, b) = (folder.join(a), folder.join(b));
+            for p in [&a, &b] {
+                if !p.is_file() {
+                    return Err(bad(format!("line {n}: {} does not exist", p.display())));
+                }
+            }
             // A database's files hold skull landmarks too: the face's are the pair.
             let face = |p: &Path| -> Result<Vec<Landmark>> {
                 Ok(crate::io::landmarks::read_csv(p)?.into_iter().filter(Landmark::on_face).collect())
             };
             Ok(Pair {
-                name: a.display().to_string(),
+                name: format!("{} → {}", a.display(), b.display()),
                 pre: face(&a)?,
                 post: face(&b)?,
             })
         })
         .collect()
+}
+
+/// The patients' sizes (centroid sizes of their landmarks before and
+/// after) within [`SIZE_FACTOR`] of their median and of each other: one
+/// unit. Returns the mean size before.
+fn check_sizes(pairs: &[Pair]) -> Result<f64> {
+    let size = |l: &[Landmark]| centroid_size(&l.iter().map(|l| l.point).collect::<Vec<_>>());
+    let before: Vec<f64> = pairs.iter().map(|p| size(&p.pre)).collect();
+    let mut sorted = before.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    let within = |a: f64, b: f64| a <= SIZE_FACTOR * b && b <= SIZE_FACTOR * a;
+    for (p, &b) in pairs.iter().zip(&before) {
+        let after = size(&p.post);
+        if !within(b, median) || !within(after, b) {
+            return Err(Error::input(format!(
+                "{}: its landmarks span {b:.4} before and {after:.4} after (centroid size), the patients' median \
+                 {median:.4}: another unit?",
+                p.name
+            )));
+        }
+    }
+    Ok(before.iter().sum::<f64>() / before.len() as f64)
 }
 
 /// The points named `names`, in that order; refuses a missing or repeated name.

@@ -12,6 +12,8 @@ use crate::mesh::TriMesh;
 /// A predicted face: its landmarks and the deformation that made it.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Prediction {
+    /// The shape parameters it was made with.
+    pub shape: Shape,
     #[serde(skip)]
     pub landmarks: Vec<Landmark>,
     pub deformation: SurfaceDeformation,
@@ -44,5 +46,5 @@ pub fn predict_face(
         })
         .collect();
     let deformation = deform_surface(face, &moves, &[], opts)?;
-    Ok(Prediction { landmarks: predicted, deformation })
+    Ok(Prediction { shape: shape.clone(), landmarks: predicted, deformation })
 }
