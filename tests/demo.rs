@@ -93,6 +93,17 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
         assert!(p[2].as_f64().unwrap() < 1.0, "{h}");
     }
     assert!(Path::new(h["picture"].as_str().unwrap()).exists());
+    // Treatment (seed 003): FEM from the true plan far closer to the truth
+    // than PCA + Laplacian (measured: 0.032 against 0.658 mm mean), the best
+    // t no worse than t = 0, both pictures written.
+    let t = &r["treatment"];
+    let mean = |m: &str| t[m]["mean_abs"].as_f64().unwrap();
+    assert_eq!(t["patients"], 6);
+    assert!(mean("fem") < 0.1 && mean("pca_mean") > 3.0 * mean("fem"), "{t}");
+    assert!(mean("pca_best") <= mean("pca_mean") && mean("pca_mean") < 1.5, "{t}");
+    for p in t["pictures"].as_array().unwrap() {
+        assert!(Path::new(p.as_str().unwrap()).exists());
+    }
 
     // The same figures from the library on the demo's own database: the
     // Le Fort I plan on S00 gives the report's skin displacement and ratios.

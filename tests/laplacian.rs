@@ -209,3 +209,26 @@ fn surface_targets_are_checked_and_fixed_vertices_counted() {
     assert!(mesh.vertices.len() - moved >= d.fixed && moved > 0 && d.fixed > 0);
     assert!(d.warnings.iter().any(|w| w.contains("only the handles' triangles")), "{:?}", d.warnings);
 }
+
+/// Coincident vertices of a connected mesh stay apart (a slit: an opened
+/// oral fissure's lips); only a triangle soup is joined.
+#[test]
+fn a_slit_is_not_joined() {
+    use masque::morph::laplacian::{deform_surface, Move, SurfaceOptions};
+    let a = sheet(11);
+    let mut two = a.clone();
+    let k = two.vertices.len();
+    // The second sheet is the first mirrored about x = 150: its column there
+    // lies on the first's, vertex on vertex.
+    two.vertices.extend(a.vertices.iter().map(|p| Point3::new(300.0 - p.x, p.y, p.z)));
+    two.triangles.extend(a.triangles.iter().map(|t| [t[0] + k, t[2] + k, t[1] + k]));
+    let coincident = (0..k).filter(|&i| a.vertices.iter().any(|q| *q == two.vertices[k + i])).count();
+    assert_eq!(coincident, 11);
+    let moves: Vec<Move> = [12usize, 60, k + 12, k + 60]
+        .iter()
+        .map(|&i| Move { name: format!("h{i}"), from: two.vertices[i], to: two.vertices[i] + Vector3::new(0.0, 0.0, 1.0) })
+        .collect();
+    let d = deform_surface(&two, &moves, &[], &SurfaceOptions::default()).unwrap();
+    assert_eq!(d.mesh.vertices.len(), two.vertices.len());
+    assert_eq!(d.merged_vertices, 0);
+}

@@ -38,6 +38,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     print_matching(&report);
     print_reconstruction(&report);
     print_osteotomy(&report);
+    print_treatment(&report);
     print_fem(&report);
     print_geometry(&report);
     println!("report: {}", a.out.join("report.json").display());
@@ -187,6 +188,22 @@ fn print_osteotomy(report: &Report) {
         o.sweep.len(),
         o.sweep_seconds
     );
+}
+
+fn print_treatment(report: &Report) {
+    let t = &report.treatment;
+    println!("Treatment prediction (seed 003): {} phantom patients after a mandibular opening, lower third", t.patients);
+    for (what, m) in [
+        ("FEM, true plan, population ν", &t.fem),
+        ("PCA + Laplacian, t = 0", &t.pca_mean),
+        ("PCA + Laplacian, best t", &t.pca_best),
+    ] {
+        println!(
+            "  {what}: mean |dev| {:.3} mm, 95th pct {:.3} mm, seed's figure (5 best ranges) {:.2} mm, worst {:.2} mm, {:.3} s per prediction",
+            m.mean_abs, m.p95_abs, m.best_five_range, m.worst_range, m.seconds_per_prediction
+        );
+    }
+    println!("  ({:.1} s)", t.seconds);
 }
 
 fn print_fem(report: &Report) {

@@ -43,6 +43,7 @@ pub fn report(r: &Report, out: &Path) -> String {
     osteotomy(&mut s, r, out);
     eface(&mut s, r, out);
     dowel(&mut s, r, out);
+    treatment(&mut s, r, out);
     fem(&mut s, r, out);
     geometry(&mut s, r, out);
     s
@@ -205,6 +206,25 @@ fn matching(s: &mut String, r: &Report, _out: &Path) {
         s,
         "\nTargets (issue 6): skull ≤ 0.1 mm, mask ≤ 0.2 mm, no inverted tets."
     );
+}
+
+fn treatment(s: &mut String, r: &Report, out: &Path) {
+    let t = &r.treatment;
+    let _ = writeln!(s, "\n## Treatment prediction, seed 003 ({:.1} s)\n", t.seconds);
+    let _ = writeln!(
+        s,
+        "{} phantom patients, each with a mandibular opening of 1.5–4.5° and its own Poisson ratio; the truth is \
+         the osteotomy FEM. FEM prediction from the true plan with the population's ν, against seed 003's PCA of the \
+         face landmarks' displacements (the others' in groups of three) and Laplacian deformation. Deviation of the \
+         predicted lower third from the true one.\n",
+        t.patients
+    );
+    let _ = writeln!(s, "{}", t.table);
+    let _ = writeln!(s, "The first patient's predicted faces (FEM, then PCA at t = 0), coloured by the deviation (−2 to 2 mm):\n");
+    for p in &t.pictures {
+        let f = rel(p, out);
+        let _ = writeln!(s, "![{f}]({f})");
+    }
 }
 
 fn osteotomy(s: &mut String, r: &Report, out: &Path) {

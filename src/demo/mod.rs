@@ -19,11 +19,16 @@ pub mod matching;
 pub mod osteotomy;
 pub mod phantom;
 pub mod reconstruction;
+pub mod treatment;
 pub mod wrap;
 
 use crate::error::{Error, Result};
 use serde::Serialize;
 use std::path::Path;
+
+/// Patients of the treatment stage (quick, full).
+pub const TREATMENT_QUICK: usize = 6;
+pub const TREATMENT_FULL: usize = 12;
 
 /// Every stage's figures (`report.json`).
 #[derive(Serialize)]
@@ -35,6 +40,7 @@ pub struct Report {
     pub osteotomy: osteotomy::OsteotomyStage,
     pub eface: eface::EfaceStage,
     pub dowel: dowel::DowelStage,
+    pub treatment: treatment::TreatmentStage,
     pub fem: fem::FemStage,
     pub geometry: geometry::GeometryStage,
 }
@@ -68,6 +74,11 @@ pub fn run(out: &Path, quick: bool, say: &(dyn Fn(String) + Sync)) -> Result<Rep
             .into(),
     );
     let dowel = dowel::dowel_stage(out, &reconstruction.loo, say)?;
+    say(
+        "[treatment] seed 003: PCA + Laplacian against FEM on phantom patients after a mandibular opening"
+            .into(),
+    );
+    let treatment = treatment::treatment_stage(out, if quick { TREATMENT_QUICK } else { TREATMENT_FULL }, say)?;
     say("[fem] patch test, manufactured solution, Lamé thick sphere".into());
     let fem = fem::fem_stage(out, quick)?;
     say("[geometry] sphere distances, mask signed distance grid, ICP".into());
@@ -80,6 +91,7 @@ pub fn run(out: &Path, quick: bool, say: &(dyn Fn(String) + Sync)) -> Result<Rep
         osteotomy,
         eface,
         dowel,
+        treatment,
         fem,
         geometry,
     };

@@ -657,8 +657,8 @@ impl SurfaceDeformation {
 /// handle held (a handle's corners stay free); the mesh carries the point
 /// array `displacement`. Refuses a handle or fixed point off the surface
 /// (more than [`OFF_SURFACE`] of its diagonal) and a non-positive
-/// `fixed_beyond`. Duplicate vertices (an STL soup's) are joined first: the
-/// result has the joined vertices.
+/// `fixed_beyond`. An STL soup (no vertex shared between triangles) has
+/// its duplicate vertices joined first: the result has the joined vertices.
 pub fn deform_surface(
     mesh: &TriMesh,
     moves: &[Move],
@@ -674,9 +674,14 @@ pub fn deform_surface(
             return Err(Error::input(format!("fixed beyond {d}: it must be > 0")));
         }
     }
-    // An STL soup's corners joined: the Laplacian needs the connectivity.
+    // An STL soup's corners joined (the Laplacian needs the connectivity);
+    // a connected mesh is kept as it is: coincident vertices there can be a
+    // slit on purpose (an opened oral fissure's two lips).
     let mut merged = mesh.clone();
-    let merged_vertices = crate::mesh::topology::merge_duplicate_vertices(&mut merged, 0.0);
+    let merged_vertices = match is_soup(mesh) {
+        true => crate::mesh::topology::merge_duplicate_vertices(&mut merged, 0.0),
+        false => 0,
+    };
     let mesh = &merged;
     let index = TriangleIndex::new(mesh)?;
     let names: Vec<String> = moves.iter().map(|m| format!("handle {}", m.name)).collect();
@@ -753,6 +758,12 @@ pub fn deform_surface(
             ..result
         },
     })
+}
+
+/// No vertex is shared by two triangle corners: an STL triangle soup.
+fn is_soup(mesh: &TriMesh) -> bool {
+    let mut used = vec![false; mesh.vertices.len()];
+    mesh.triangles.iter().flatten().all(|&v| !std::mem::replace(&mut used[v], true))
 }
 
 /// Targets in the surface's units and frame: none farther than the

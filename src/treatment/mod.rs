@@ -130,10 +130,24 @@ pub struct MethodSummary {
     pub seconds_per_prediction: f64,
 }
 
+/// The first patient's faces, each prediction carrying its signed
+/// deviation from the truth (point array `deviation`, zero outside the
+/// lower third).
+#[derive(Clone, Debug)]
+pub struct Example {
+    pub id: String,
+    pub before: TriMesh,
+    pub truth: TriMesh,
+    pub fem: TriMesh,
+    pub pca: TriMesh,
+}
+
 /// The study's table.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct TreatmentReport {
     pub options: TreatmentOptions,
+    #[serde(skip)]
+    pub example: Option<Example>,
     pub rows: Vec<PatientRow>,
     pub fem: MethodSummary,
     pub pca_mean: MethodSummary,
@@ -211,14 +225,16 @@ pub fn treatment_study(opts: &TreatmentOptions, say: &dyn Fn(String)) -> Result<
             (a, nu)
         })
         .collect();
+    // Each patient on its own (the same bits in any order).
     let patients: Vec<Patient> = params
-        .iter()
+        .par_iter()
         .zip(&plans)
         .map(|(p, &(angle, nu))| patient(p, angle, nu, opts))
         .collect::<Result<_>>()?;
     say(format!("  {} patients ready ({:.1} s); PCA + Laplacian in groups of {} …", patients.len(), t0.elapsed().as_secs_f64(), opts.group));
     let groups: Vec<Vec<usize>> = (0..patients.len()).collect::<Vec<_>>().chunks(opts.group).map(<[usize]>::to_vec).collect();
     let mut rows = Vec::new();
+    let mut example = None;
     for g in &groups {
         let training: Vec<Pair> = (0..patients.len())
             .filter(|k| !g.contains(k))
@@ -227,6 +243,9 @@ pub fn treatment_study(opts: &TreatmentOptions, say: &dyn Fn(String)) -> Result<
         let model = Model::train(&training, DEFAULT_EXPLAINED)?;
         for &k in g {
             rows.push(evaluate(&patients[k], &model, opts)?);
+            if k == 0 {
+                example = Some(example_faces(&patients[0], &model, opts)?);
+            }
         }
     }
     let summary = |f: &dyn Fn(&PatientRow) -> (Deviation, f64)| summarise(&rows, f);
@@ -235,6 +254,7 @@ pub fn treatment_study(opts: &TreatmentOptions, say: &dyn Fn(String)) -> Result<
         pca_mean: summary(&|r| (r.pca_mean, r.pca_seconds)),
         pca_best: summary(&|r| (r.pca_best, r.pca_seconds)),
         rows,
+        example,
         options: opts.clone(),
         seconds: t0.elapsed().as_secs_f64(),
     })
@@ -353,10 +373,32 @@ fn evaluate(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<Patie
     })
 }
 
+/// The first patient's faces with their deviations (the PCA one at t = 0).
+fn example_faces(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<Example> {
+    let truth = TriangleIndex::new(&p.truth)?;
+    let with_deviation = |face: &TriMesh| {
+        let mut d = vec![0.0; face.vertices.len()];
+        for (&v, x) in p.region.iter().zip(signed_distances(face, &p.region, &p.truth, &truth)) {
+            d[v] = x;
+        }
+        let mut m = face.clone();
+        m.data.set_point(crate::mesh::DataArray::scalars("deviation", d));
+        m
+    };
+    let pca = predict_face(model, &p.before, &p.pair.pre, &Shape::T(0.0), &opts.deformation)?;
+    Ok(Example {
+        id: p.id.clone(),
+        before: p.before.clone(),
+        truth: p.truth.clone(),
+        fem: with_deviation(&p.fem),
+        pca: with_deviation(&pca.deformation.mesh),
+    })
+}
+
 /// The signed distance of each region vertex of `face` to the true face
 /// (positive on the side its normals face).
-fn deviation(face: &TriMesh, region: &[usize], truth: &TriMesh, index: &TriangleIndex) -> Deviation {
-    let d: Vec<f64> = region
+fn signed_distances(face: &TriMesh, region: &[usize], truth: &TriMesh, index: &TriangleIndex) -> Vec<f64> {
+    region
         .iter()
         .map(|&v| {
             let p = face.vertices[v];
@@ -366,7 +408,12 @@ fn deviation(face: &TriMesh, region: &[usize], truth: &TriMesh, index: &Triangle
             let n = (b - a).cross(&(e - a));
             c.distance * (p - c.point).dot(&n).signum()
         })
-        .collect();
+        .collect()
+}
+
+/// [`signed_distances`] summarised.
+fn deviation(face: &TriMesh, region: &[usize], truth: &TriMesh, index: &TriangleIndex) -> Deviation {
+    let d = signed_distances(face, region, truth, index);
     let mut abs: Vec<f64> = d.iter().map(|x| x.abs()).collect();
     abs.sort_by(f64::total_cmp);
     Deviation {
