@@ -1592,4 +1592,8 @@ fn laplacian_and_pca_commands() {
     let (c, _, e) = run(&["pca", "predict", "--model", s(&d.join("pairs.csv")), "--face", s(&sphere), "--landmarks", s(&handles), "--out", s(&d.join("x.vtp"))]);
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("not a masque PCA model"), "{e}");
+    // A study too small for its groups.
+    let (c, _, e) = run(&["pca", "study", "--patients", "4"]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("at least two patients besides a group"), "{e}");
 }

@@ -197,6 +197,7 @@ fn print_treatment(report: &Report) {
         ("FEM, true plan, population ν", &t.fem),
         ("PCA + Laplacian, t = 0", &t.pca_mean),
         ("PCA + Laplacian, best t", &t.pca_best),
+        ("PCA + Laplacian, β fitted to the outcome", &t.pca_fitted),
     ] {
         println!(
             "  {what}: mean |dev| {:.3} mm, 95th pct {:.3} mm, seed's figure (5 best ranges) {:.2} mm, worst {:.2} mm, {:.3} s per prediction",

@@ -15,6 +15,7 @@ pub struct TreatmentStage {
     pub fem: MethodSummary,
     pub pca_mean: MethodSummary,
     pub pca_best: MethodSummary,
+    pub pca_fitted: MethodSummary,
     /// The study's table (markdown).
     pub table: String,
     pub pictures: Vec<String>,
@@ -54,6 +55,7 @@ pub fn treatment_stage(out: &Path, patients: usize, say: &(dyn Fn(String) + Sync
         fem: r.fem,
         pca_mean: r.pca_mean,
         pca_best: r.pca_best,
+        pca_fitted: r.pca_fitted,
         table: r.table(),
         pictures,
         seconds: r.seconds,

@@ -22,7 +22,8 @@
 //!   parameter t is swept ([`TreatmentOptions::t`]): t = 0 (the mean
 //!   displacement, what one predicts without the outcome) and the best t
 //!   for each patient, chosen against the truth as the seed chose its five
-//!   best-matching cases.
+//!   best-matching cases; and with each mode's parameter fitted to the true
+//!   displacement (its projection, clamped to ±3): the model's best.
 //!
 //! The deviation is measured on the lower third of the face (the face
 //! patch below subnasale, in front of the gonia): at each vertex of the
@@ -114,6 +115,9 @@ pub struct PatientRow {
     pub pca_mean: Deviation,
     pub pca_best: Deviation,
     pub best_t: f64,
+    /// With each mode's parameter the projection of the true displacement
+    /// (clamped to ±3): the best the model can do for this patient.
+    pub pca_fitted: Deviation,
     pub fem_seconds: f64,
     pub pca_seconds: f64,
 }
@@ -152,6 +156,7 @@ pub struct TreatmentReport {
     pub fem: MethodSummary,
     pub pca_mean: MethodSummary,
     pub pca_best: MethodSummary,
+    pub pca_fitted: MethodSummary,
     pub seconds: f64,
 }
 
@@ -165,6 +170,7 @@ impl TreatmentReport {
             ("FEM, true plan, population ν", &self.fem),
             ("PCA + Laplacian, t = 0 (mean)", &self.pca_mean),
             ("PCA + Laplacian, best t per patient", &self.pca_best),
+            ("PCA + Laplacian, β fitted to the outcome", &self.pca_fitted),
         ] {
             s += &format!(
                 "| {name} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |\n",
@@ -253,6 +259,7 @@ pub fn treatment_study(opts: &TreatmentOptions, say: &dyn Fn(String)) -> Result<
         fem: summary(&|r| (r.fem, r.fem_seconds)),
         pca_mean: summary(&|r| (r.pca_mean, r.pca_seconds)),
         pca_best: summary(&|r| (r.pca_best, r.pca_seconds)),
+        pca_fitted: summary(&|r| (r.pca_fitted, r.pca_seconds)),
         rows,
         example,
         options: opts.clone(),
@@ -354,6 +361,9 @@ fn evaluate(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<Patie
         .into_iter()
         .min_by(|a, b| a.1.range().total_cmp(&b.1.range()))
         .unwrap_or((0.0, pca_mean));
+    let fitted = model.fit(&p.pair)?.iter().map(|b| b.clamp(-3.0, 3.0)).collect();
+    let f = predict_face(model, &p.before, &p.pair.pre, &Shape::PerMode(fitted), &opts.deformation)?;
+    let pca_fitted = deviation(&f.deformation.mesh, &p.region, &p.truth, &truth);
     let max_motion = p
         .region
         .iter()
@@ -368,6 +378,7 @@ fn evaluate(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<Patie
         pca_mean,
         pca_best,
         best_t,
+        pca_fitted,
         fem_seconds: p.fem_seconds,
         pca_seconds,
     })
