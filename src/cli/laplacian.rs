@@ -51,13 +51,13 @@ pub struct LaplacianArgs {
     /// The surface to deform (any surface format).
     #[arg(long)]
     pub mesh: PathBuf,
-    /// The handles: points on the surface (landmark CSV name,x,y,z); each moves its nearest vertex.
+    /// The handles: points on the surface (landmark CSV name,x,y,z); each is held at its closest point on the surface (its triangle's corners by their barycentric weights).
     #[arg(long)]
     pub handles: PathBuf,
     /// Where each handle goes (landmark CSV, the same names).
     #[arg(long)]
     pub targets: PathBuf,
-    /// Points of a region to hold (landmark CSV): the vertex nearest each stays where it is.
+    /// Points of a region to hold (landmark CSV): the vertex nearest each stays where it is (unless it is a corner of a handle's triangle).
     #[arg(long)]
     pub fixed: Option<PathBuf>,
     #[command(flatten)]
