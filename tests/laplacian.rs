@@ -104,6 +104,12 @@ fn constraint_weight_and_refusals() {
     assert!(err(Laplacian::new(&mesh, Weights::Uniform, &at_vertices(&[3, 9999]), &[], 1.0)).contains("441 vertices"));
     assert!(err(Laplacian::new(&mesh, Weights::Uniform, &one, &[], 0.0)).contains("in (0, 1e4]"));
     assert!(err(Laplacian::new(&mesh, Weights::Uniform, &one, &[], 1e8)).contains("round-off"));
+    // Corner weights that are not barycentric, corners that are no triangle.
+    let t = mesh.triangles[5];
+    let skew = Handle { corners: t, weights: [0.7, 0.7, -0.4] };
+    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[skew], &[], 1.0)).contains("not barycentric"));
+    let apart = Handle { corners: [0, 200, 440], weights: [0.2, 0.3, 0.5] };
+    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[apart], &[], 1.0)).contains("not joined by edges"));
     // A fixed vertex under a handle is left to the handle.
     let mut lap = Laplacian::new(&mesh, Weights::Uniform, &one, &[3, 4], 1e3).unwrap();
     let up = mesh.vertices[3] + Vector3::new(0.0, 0.0, 5.0);

@@ -24,7 +24,7 @@ pub struct DeformArgs {
     /// W of eq. 23: how strongly the handles hold their targets (the seed's 1; larger holds them closer).
     #[arg(long, default_value_t = 1.0)]
     pub handle_weight: f64,
-    /// The rotation-aware variant (eqs. 24–25) with this many per-vertex iterations (0: the handles' similarity only).
+    /// The rotation-aware variant (eqs. 24–25): δ turned by the handles' similarity, then this many per-vertex iterations (0: the similarity only).
     #[arg(long)]
     pub rotation_aware: Option<usize>,
     /// Hold every vertex farther than this from all handles where it is (input units).
@@ -80,7 +80,8 @@ pub fn laplacian(a: LaplacianArgs) -> anyhow::Result<()> {
         Some(f) => landmarks::read_csv(f)?.into_iter().map(|l| l.point).collect(),
         None => Vec::new(),
     };
-    let r = deform_surface(&mesh, &moves, &fixed, &a.deform.options()).map_err(|e| e.in_file(&a.mesh))?;
+    let r = deform_surface(&mesh, &moves, &fixed, &a.deform.options())
+        .map_err(|e| e.in_context(&format!("{} with {}", a.mesh.display(), a.handles.display())))?;
     for w in &r.warnings {
         eprintln!("warning: {w}");
     }
@@ -228,7 +229,7 @@ fn predict(a: PcaPredictArgs) -> anyhow::Result<()> {
     let face = io::read_surface(&a.face)?;
     let landmarks = landmarks::read_csv(&a.landmarks)?;
     let p = predict_face(&model, &face, &landmarks, &shape, &a.deform.options())
-        .map_err(|e| e.in_file(&a.landmarks))?;
+        .map_err(|e| e.in_context(&format!("{} with {}", a.face.display(), a.landmarks.display())))?;
     for w in &p.deformation.warnings {
         eprintln!("warning: {w}");
     }

@@ -840,7 +840,8 @@ fn polar<L: Lanes>(x: &[[f64; 9]; CHUNK], out: &mut [[f64; 9]; CHUNK], converged
                 step = d.mul_add(d, step);
                 m[k] = active.select_gt(half, next, m[k]);
             }
-            active = step.select_gt(tolerance, active, zero);
+            // A NaN step stays active (and ends unconverged: the SVD's).
+            active = tolerance.select_gt(step, zero, active);
             if active.sum() == 0.0 {
                 break;
             }

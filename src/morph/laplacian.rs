@@ -32,8 +32,8 @@
 //! only. The rotation-aware variant (eqs. 24–25) solves with T_i δ_i for a
 //! transformation T_i per vertex, in two stages:
 //! - eq. 25 as the seed computes it, from the control points: the
-//!   similarity s R that best maps the handles' and the fixed vertices' rest
-//!   positions onto their targets (Procrustes: R the polar factor of
+//!   similarity s R that best maps the handles' rest positions onto their
+//!   targets (Procrustes: R the polar factor of
 //!   Σ (u_c − ū)(v_c − v̄)ᵀ, s = tr(Rᵀ Σ …) / Σ ‖v_c − v̄‖²), the same for
 //!   every vertex: a rigid motion or uniform scaling of every handle is then
 //!   reproduced exactly;
@@ -147,8 +147,10 @@ impl Laplacian {
     /// L of `mesh` with these weights, and the factor of
     /// L_FᵀL_F + W² Σ_h b_h b_hᵀ (b_h a handle's corner weights) for these
     /// `handles` and `fixed` vertices; a fixed vertex that is a handle's
-    /// corner is left free. Refuses a vertex out of range, handle weights
-    /// that are not finite, W ≤ 0, and a connected part of the surface with
+    /// corner is left free. Refuses a vertex out of range, a handle whose
+    /// corners are not a triangle's (or one vertex) or whose weights are not
+    /// barycentric (each ≥ 0, summing to 1), W outside (0,
+    /// [`MAX_HANDLE_WEIGHT`]], and a connected part of the surface with
     /// neither handles nor fixed vertices (its position would be
     /// undetermined).
     pub fn new(
@@ -168,8 +170,14 @@ impl Laplacian {
         }
         let corners: Vec<usize> = handles.iter().flat_map(|h| h.corners).collect();
         check_in_range(n, corners.iter().chain(fixed))?;
-        if handles.iter().any(|h| !h.weights.iter().all(|w| w.is_finite())) {
-            return Err(Error::input("a handle's corner weights are not finite"));
+        if let Some(h) = handles.iter().find(|h| {
+            let sum: f64 = h.weights.iter().sum();
+            !(h.weights.iter().all(|&w| w >= -1e-9) && (sum - 1.0).abs() <= 1e-6)
+        }) {
+            return Err(Error::input(format!(
+                "a handle's corner weights {:?} are not barycentric (each ≥ 0, summing to 1)",
+                h.weights
+            )));
         }
         let mut is_fixed = vec![false; n];
         fixed.iter().for_each(|&x| is_fixed[x] = true);
@@ -177,6 +185,16 @@ impl Laplacian {
         let fixed: Vec<usize> = (0..n).filter(|&v| is_fixed[v]).collect();
         let constrained: Vec<usize> = corners.iter().chain(&fixed).copied().collect();
         let ring = edge_neighbours(n, &mesh.triangles);
+        for h in handles {
+            let d = h.distinct();
+            let joined = |a: usize, b: usize| ring[a].binary_search(&b).is_ok();
+            if d.iter().any(|&(a, _)| d.iter().any(|&(b, _)| a != b && !joined(a, b))) {
+                return Err(Error::input(format!(
+                    "a handle's corners {:?} are not joined by edges: not a triangle of the surface",
+                    h.corners
+                )));
+            }
+        }
         check_every_part_held(&ring, &constrained)?;
         let rows = match weights {
             Weights::Uniform => uniform_rows(&ring),
@@ -202,7 +220,8 @@ impl Laplacian {
                     let (ka, kb) = (unknown[a].expect("free"), unknown[b].expect("free"));
                     if ka <= kb {
                         let column = &row_idx[col_ptr[kb]..col_ptr[kb + 1]];
-                        let at = column.binary_search(&ka).expect("in the pattern");
+                        // In the pattern: the corners are edge neighbours (checked).
+                        let at = column.binary_search(&ka).expect("corners are edge neighbours");
                         values[col_ptr[kb] + at] += weight * weight * wa * wb;
                     }
                 }
@@ -310,23 +329,20 @@ impl Laplacian {
         points
     }
 
-    /// The similarity s R that best maps the constrained vertices' rest
-    /// positions onto their targets (eq. 25 from the control points; module
-    /// docs); the identity when they do not determine a rotation.
+    /// The similarity s R that best maps the handles' rest positions onto
+    /// their targets (eq. 25 from the control points; module docs); the
+    /// identity with fewer than 3 handles or when they do not determine a
+    /// rotation.
     fn constraints_similarity(&self, targets: &[Point3<f64>]) -> Matrix3<f64> {
-        let rest: Vec<Point3<f64>> = self
-            .handles
-            .iter()
-            .map(|h| h.at(&self.rest))
-            .chain(self.fixed.iter().map(|&x| self.rest[x]))
-            .collect();
-        let targets: Vec<Point3<f64>> =
-            targets.iter().copied().chain(self.fixed.iter().map(|&x| self.rest[x])).collect();
+        let rest: Vec<Point3<f64>> = self.handles.iter().map(|h| h.at(&self.rest)).collect();
+        if rest.len() < 3 {
+            return Matrix3::identity();
+        }
         let k = rest.len() as f64;
-        let (v0, u0) = (centroid(&rest), centroid(&targets));
+        let (v0, u0) = (centroid(&rest), centroid(targets));
         let mut c = Matrix3::zeros();
         let mut spread = 0.0;
-        for (v, u) in rest.iter().zip(&targets) {
+        for (v, u) in rest.iter().zip(targets) {
             c += (u - u0) * (v - v0).transpose();
             spread += (v - v0).norm_squared();
         }
@@ -656,8 +672,9 @@ impl SurfaceDeformation {
 /// vertices nearest `fixed` and those beyond `fixed_beyond` from every
 /// handle held (a handle's corners stay free); the mesh carries the point
 /// array `displacement`. Refuses a handle or fixed point off the surface
-/// (more than [`OFF_SURFACE`] of its diagonal) and a non-positive
-/// `fixed_beyond`. An STL soup (no vertex shared between triangles) has
+/// (more than [`OFF_SURFACE`] of its diagonal), a non-positive
+/// `fixed_beyond`, and targets that [`check_targets`] finds in another unit
+/// or frame. An STL soup (no vertex shared between triangles) has
 /// its duplicate vertices joined first: the result has the joined vertices.
 pub fn deform_surface(
     mesh: &TriMesh,
@@ -794,6 +811,9 @@ fn check_targets(mesh: &TriMesh, moves: &[Move]) -> Result<()> {
     let to: Vec<Point3<f64>> = moves.iter().map(|m| m.to).collect();
     let (f0, t0) = (centroid(&from), centroid(&to));
     let spread = |p: &[Point3<f64>], c: Point3<f64>| p.iter().map(|p| (p - c).norm_squared()).sum::<f64>().sqrt();
+    if !(spread(&from, f0) > 0.0) {
+        return Err(Error::input("the handles all lie at one point"));
+    }
     let ratio = spread(&to, t0) / spread(&from, f0);
     if !(0.5..=2.0).contains(&ratio) {
         return Err(Error::input(format!(

@@ -89,7 +89,9 @@ impl Model {
     /// Algorithm 1 on the pairs, keeping the fewest modes whose variances
     /// reach `explained` of the total. Refuses fewer than 2 pairs, a pair
     /// whose pre and post landmarks differ from the first pair's names,
-    /// non-finite coordinates, and `explained` outside (0, 1].
+    /// non-finite coordinates, `explained` outside (0, 1], a patient whose
+    /// size is not the others' (another unit: [`SIZE_FACTOR`]), and
+    /// displacements that do not vary.
     pub fn train(pairs: &[Pair], explained: f64) -> Result<Model> {
         if !(explained > 0.0 && explained <= 1.0) {
             return Err(Error::input(format!(
@@ -256,6 +258,15 @@ impl Model {
         }
         if self.modes.is_empty() {
             return Err("no modes".into());
+        }
+        if self.variances.windows(2).any(|w| w[1] > w[0]) {
+            return Err("the variances are not in decreasing order".into());
+        }
+        if !(self.explained > 0.0 && self.explained <= 1.0 + 1e-12) || self.patients < 2 {
+            return Err(format!(
+                "explained {} and patients {}: not a trained model's",
+                self.explained, self.patients
+            ));
         }
         if !(self.scale > 0.0 && self.scale.is_finite()) {
             return Err(format!("scale {}: it must be > 0", self.scale));

@@ -36,7 +36,7 @@ use crate::geometry::TriangleIndex;
 use crate::io::landmarks::Landmark;
 use crate::mesh::{labels, TriMesh};
 use crate::morph::laplacian::{SurfaceOptions, Weights};
-use crate::morph::pca::{Model, Pair, Shape, DEFAULT_EXPLAINED};
+use crate::morph::pca::{Model, Pair, Shape, DEFAULT_EXPLAINED, MAX_T};
 use crate::morph::prediction::predict_face;
 use crate::osteotomy::outcome::predict;
 use crate::osteotomy::plan::Plan;
@@ -341,7 +341,8 @@ fn lower_third(skin: &TriMesh, subnasale_z: f64, gonion_y: f64) -> Vec<usize> {
     (0..inside.len()).filter(|&v| inside[v]).collect()
 }
 
-/// One patient's deviations: FEM, PCA at t = 0 and at its best t.
+/// One patient's deviations: FEM, PCA at t = 0, at its best t and with β
+/// fitted to its outcome.
 fn evaluate(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<PatientRow> {
     let truth = TriangleIndex::new(&p.truth)?;
     let fem = deviation(&p.fem, &p.region, &p.truth, &truth);
@@ -361,7 +362,7 @@ fn evaluate(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<Patie
         .into_iter()
         .min_by(|a, b| a.1.range().total_cmp(&b.1.range()))
         .unwrap_or((0.0, pca_mean));
-    let fitted = model.fit(&p.pair)?.iter().map(|b| b.clamp(-3.0, 3.0)).collect();
+    let fitted = model.fit(&p.pair)?.iter().map(|b| b.clamp(-MAX_T, MAX_T)).collect();
     let f = predict_face(model, &p.before, &p.pair.pre, &Shape::PerMode(fitted), &opts.deformation)?;
     let pca_fitted = deviation(&f.deformation.mesh, &p.region, &p.truth, &truth);
     let max_motion = p
@@ -407,7 +408,8 @@ fn example_faces(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<
 }
 
 /// The signed distance of each region vertex of `face` to the true face
-/// (positive on the side its normals face).
+/// (positive on the side the closest triangle's normal faces: at an edge or
+/// a vertex of the truth the sign can be either; |d| is exact).
 fn signed_distances(face: &TriMesh, region: &[usize], truth: &TriMesh, index: &TriangleIndex) -> Vec<f64> {
     region
         .iter()
@@ -428,8 +430,8 @@ fn deviation(face: &TriMesh, region: &[usize], truth: &TriMesh, index: &Triangle
     let mut abs: Vec<f64> = d.iter().map(|x| x.abs()).collect();
     abs.sort_by(f64::total_cmp);
     Deviation {
-        min: d.iter().copied().fold(0.0, f64::min),
-        max: d.iter().copied().fold(0.0, f64::max),
+        min: d.iter().copied().reduce(f64::min).unwrap_or(0.0),
+        max: d.iter().copied().reduce(f64::max).unwrap_or(0.0),
         mean_abs: abs.iter().sum::<f64>() / abs.len().max(1) as f64,
         p95_abs: abs.get((abs.len() * 95 / 100).min(abs.len().saturating_sub(1))).copied().unwrap_or(0.0),
     }
