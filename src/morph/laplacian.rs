@@ -45,6 +45,7 @@
 //!   error from 7.4 to 4.9 mm; they refine the first stage where the
 //!   handles do not move as one.
 
+use super::rotation::{best_rotations, procrustes};
 use crate::error::{Error, Result};
 use crate::fem::solver::Cholesky;
 use crate::mesh::topology::edge_neighbours;
@@ -338,16 +339,9 @@ impl Laplacian {
         if rest.len() < 3 {
             return Matrix3::identity();
         }
-        let k = rest.len() as f64;
-        let (v0, u0) = (centroid(&rest), centroid(targets));
-        let mut c = Matrix3::zeros();
-        let mut spread = 0.0;
-        for (v, u) in rest.iter().zip(targets) {
-            c += (u - u0) * (v - v0).transpose();
-            spread += (v - v0).norm_squared();
-        }
-        match (super::mls::best_rotations(&[c / k])[0], spread > 0.0) {
-            (Some(r), true) => r * ((r.transpose() * c).trace() / spread),
+        let p = procrustes(&rest, targets);
+        match (best_rotations(&[p.c])[0], p.spread > 0.0) {
+            (Some(r), true) => r * ((r.transpose() * p.c).trace() / p.spread),
             _ => Matrix3::identity(),
         }
     }
@@ -369,7 +363,7 @@ impl Laplacian {
             })
             .collect();
         let covariances: Vec<Matrix3<f64>> = cov.iter().map(|c| c.0).collect();
-        let rotations = super::mls::best_rotations(&covariances);
+        let rotations = best_rotations(&covariances);
         (0..self.rest.len())
             .into_par_iter()
             .map(|i| match (rotations[i], cov[i].1 > 0.0) {
@@ -383,9 +377,6 @@ impl Laplacian {
     }
 }
 
-fn centroid(p: &[Point3<f64>]) -> Point3<f64> {
-    Point3::from(p.iter().map(|p| p.coords).sum::<Vector3<f64>>() / p.len().max(1) as f64)
-}
 
 /// Each handle corner and fixed vertex in range.
 fn check_in_range<'a>(n: usize, vertices: impl Iterator<Item = &'a usize>) -> Result<()> {
@@ -807,29 +798,21 @@ fn check_targets(mesh: &TriMesh, moves: &[Move]) -> Result<()> {
     if moves.len() < 3 {
         return Ok(());
     }
-    let from: Vec<Point3<f64>> = moves.iter().map(|m| m.from).collect();
-    let to: Vec<Point3<f64>> = moves.iter().map(|m| m.to).collect();
-    let (f0, t0) = (centroid(&from), centroid(&to));
-    let spread = |p: &[Point3<f64>], c: Point3<f64>| p.iter().map(|p| (p - c).norm_squared()).sum::<f64>().sqrt();
-    if !(spread(&from, f0) > 0.0) {
+    let (from, to) = ends(moves);
+    let p = procrustes(&from, &to);
+    if !(p.spread > 0.0) {
         return Err(Error::input("the handles all lie at one point"));
     }
-    let ratio = spread(&to, t0) / spread(&from, f0);
+    let ratio = (procrustes(&to, &to).spread / p.spread).sqrt();
     if !(0.5..=2.0).contains(&ratio) {
         return Err(Error::input(format!(
             "the targets spread {ratio:.3} times as far as the handles: another unit (metres for millimetres)?"
         )));
     }
-    let (mut pp, mut qp) = (Matrix3::zeros(), Matrix3::zeros());
-    for (f, t) in from.iter().zip(&to) {
-        let (a, b) = (f - f0, t - t0);
-        pp += a * a.transpose();
-        qp += b * a.transpose();
-    }
     // The affine fit A = Σ q̃ p̃ᵀ (Σ p̃ p̃ᵀ)⁻¹, where the handles span 3D.
-    if 4.0 * pp.determinant() > 1e-3 * pp.trace().powi(3) {
-        if let Some(inv) = pp.try_inverse() {
-            if (qp * inv).determinant() < 0.0 {
+    if 4.0 * p.pp.determinant() > 1e-3 * p.spread.powi(3) {
+        if let Some(inv) = p.pp.try_inverse() {
+            if (p.c * inv).determinant() < 0.0 {
                 return Err(Error::input(
                     "the targets are a mirror image of the handles (left and right names swapped, or another \
                      frame: LPS for RAS?)",
@@ -846,12 +829,14 @@ fn turn_degrees(moves: &[Move]) -> Option<f64> {
     if moves.len() < 3 {
         return None;
     }
-    let from: Vec<Point3<f64>> = moves.iter().map(|m| m.from).collect();
-    let to: Vec<Point3<f64>> = moves.iter().map(|m| m.to).collect();
-    let (f0, t0) = (centroid(&from), centroid(&to));
-    let c: Matrix3<f64> = from.iter().zip(&to).map(|(f, t)| (t - t0) * (f - f0).transpose()).sum();
-    let r = super::mls::best_rotations(&[c])[0]?;
+    let (from, to) = ends(moves);
+    let r = best_rotations(&[procrustes(&from, &to).c])[0]?;
     Some(((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees())
+}
+
+/// The handles' points and their targets.
+fn ends(moves: &[Move]) -> (Vec<Point3<f64>>, Vec<Point3<f64>>) {
+    moves.iter().map(|m| (m.from, m.to)).unzip()
 }
 
 /// Each point's closest point on the surface, and the largest distance;

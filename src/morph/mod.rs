@@ -40,6 +40,7 @@ pub mod mls;
 pub mod pca;
 pub mod prediction;
 pub mod resolution;
+mod rotation;
 pub mod score;
 pub mod tps;
 pub mod volume;
