@@ -17,15 +17,30 @@ use std::time::Instant;
 fn face(side: usize) -> TriMesh {
     let vertices = (0..side * side)
         .map(|k| {
-            let (a, b) = ((k / side) as f64 / (side - 1) as f64, (k % side) as f64 / (side - 1) as f64);
-            let (theta, phi) = (std::f64::consts::PI * (a - 0.5) * 0.9, std::f64::consts::PI * (b - 0.5) * 0.9);
-            Point3::new(75.0 * phi.sin() * theta.cos(), 110.0 * theta.sin(), 95.0 * phi.cos() * theta.cos())
+            let (a, b) = (
+                (k / side) as f64 / (side - 1) as f64,
+                (k % side) as f64 / (side - 1) as f64,
+            );
+            let (theta, phi) = (
+                std::f64::consts::PI * (a - 0.5) * 0.9,
+                std::f64::consts::PI * (b - 0.5) * 0.9,
+            );
+            Point3::new(
+                75.0 * phi.sin() * theta.cos(),
+                110.0 * theta.sin(),
+                95.0 * phi.cos() * theta.cos(),
+            )
         })
         .collect();
     let mut triangles = Vec::new();
     for r in 0..side - 1 {
         for c in 0..side - 1 {
-            let (a, b, d, e) = (r * side + c, r * side + c + 1, (r + 1) * side + c, (r + 1) * side + c + 1);
+            let (a, b, d, e) = (
+                r * side + c,
+                r * side + c + 1,
+                (r + 1) * side + c,
+                (r + 1) * side + c + 1,
+            );
             triangles.push([a, b, e]);
             triangles.push([a, e, d]);
         }
@@ -51,7 +66,9 @@ fn main() {
         handles
             .iter()
             .enumerate()
-            .map(|(k, &i)| mesh.vertices[i] + s * Vector3::new((k as f64).sin(), 2.0, (k as f64).cos()))
+            .map(|(k, &i)| {
+                mesh.vertices[i] + s * Vector3::new((k as f64).sin(), 2.0, (k as f64).cos())
+            })
             .collect()
     };
     println!("| weights | variant | vertices | handles | fixed | threads | setup + solve (s) | re-solve (ms) |");
@@ -78,7 +95,11 @@ fn main() {
             }
             println!(
                 "| {weights:?} | {} | {n} | {} | {} | {} | {:.3} | {:.1} |",
-                if aware.is_some() { "rotation-aware" } else { "plain" },
+                if aware.is_some() {
+                    "rotation-aware"
+                } else {
+                    "plain"
+                },
                 handles.len(),
                 fixed.len(),
                 rayon::current_num_threads(),

@@ -1535,12 +1535,31 @@ fn laplacian_and_pca_commands() {
         std::fs::write(d.join(name), t).unwrap();
         d.join(name)
     };
-    let at = [("a", [50.0, 0.0, 0.0]), ("b", [0.0, 50.0, 0.0]), ("c", [0.0, 0.0, 50.0]), ("d", [-50.0, 0.0, 0.0])];
-    let moved: Vec<(&str, [f64; 3])> = at.iter().map(|(n, p)| (*n, [p[0] + 3.0, p[1], p[2] - 2.0])).collect();
+    let at = [
+        ("a", [50.0, 0.0, 0.0]),
+        ("b", [0.0, 50.0, 0.0]),
+        ("c", [0.0, 0.0, 50.0]),
+        ("d", [-50.0, 0.0, 0.0]),
+    ];
+    let moved: Vec<(&str, [f64; 3])> = at
+        .iter()
+        .map(|(n, p)| (*n, [p[0] + 3.0, p[1], p[2] - 2.0]))
+        .collect();
     let handles = write("handles.csv", &at);
     let targets = write("targets.csv", &moved);
     let out = d.join("moved.vtp");
-    let (c, o, e) = run(&["laplacian", "--mesh", s(&sphere), "--handles", s(&handles), "--targets", s(&targets), "--out", s(&out), "--json"]);
+    let (c, o, e) = run(&[
+        "laplacian",
+        "--mesh",
+        s(&sphere),
+        "--handles",
+        s(&handles),
+        "--targets",
+        s(&targets),
+        "--out",
+        s(&out),
+        "--json",
+    ]);
     assert_eq!(c, 0, "{e}");
     let j: serde_json::Value = serde_json::from_str(&o).unwrap();
     assert_eq!(j["handles"], 4);
@@ -1559,37 +1578,106 @@ fn laplacian_and_pca_commands() {
     // A handle off the surface, a target without a handle: exit 2, no output.
     let far = write("far.csv", &[("a", [90.0, 0.0, 0.0])]);
     let extra = write("extra.csv", &[("a", [1.0, 0.0, 0.0]), ("zz", [0.0; 3])]);
-    for (h, t, want) in [(&far, &far, "off the surface"), (&handles, &extra, "zz names no handle")] {
+    for (h, t, want) in [
+        (&far, &far, "off the surface"),
+        (&handles, &extra, "zz names no handle"),
+    ] {
         let bad = d.join("bad.vtp");
-        let (c, _, e) = run(&["laplacian", "--mesh", s(&sphere), "--handles", s(h), "--targets", s(t), "--out", s(&bad)]);
+        let (c, _, e) = run(&[
+            "laplacian",
+            "--mesh",
+            s(&sphere),
+            "--handles",
+            s(h),
+            "--targets",
+            s(t),
+            "--out",
+            s(&bad),
+        ]);
         assert_eq!(c, 2, "{e}");
         assert!(e.contains(want), "{e}");
         assert!(!bad.exists());
     }
     // PCA: two patients moved differently; t = 0 predicts the mean.
-    let post2: Vec<(&str, [f64; 3])> = at.iter().map(|(n, p)| (*n, [p[0] + 1.0, p[1], p[2]])).collect();
+    let post2: Vec<(&str, [f64; 3])> = at
+        .iter()
+        .map(|(n, p)| (*n, [p[0] + 1.0, p[1], p[2]]))
+        .collect();
     write("post2.csv", &post2);
-    std::fs::write(d.join("pairs.csv"), "pre,post\nhandles.csv,targets.csv\nhandles.csv,post2.csv\n").unwrap();
+    std::fs::write(
+        d.join("pairs.csv"),
+        "pre,post\nhandles.csv,targets.csv\nhandles.csv,post2.csv\n",
+    )
+    .unwrap();
     let model = d.join("model.json");
-    let (c, o, e) = run(&["pca", "train", "--pairs", s(&d.join("pairs.csv")), "--out", s(&model)]);
+    let (c, o, e) = run(&[
+        "pca",
+        "train",
+        "--pairs",
+        s(&d.join("pairs.csv")),
+        "--out",
+        s(&model),
+    ]);
     assert_eq!(c, 0, "{e}");
     assert!(o.contains("2 patients, 4 landmarks, 1 modes"), "{o}");
     let pred = d.join("pred.vtp");
     let lm = d.join("pred.csv");
-    let (c, _, e) = run(&["pca", "predict", "--model", s(&model), "--face", s(&sphere), "--landmarks", s(&handles),
-        "--t", "0", "--handle-weight", "1e4", "--out", s(&pred), "--landmarks-out", s(&lm)]);
+    let (c, _, e) = run(&[
+        "pca",
+        "predict",
+        "--model",
+        s(&model),
+        "--face",
+        s(&sphere),
+        "--landmarks",
+        s(&handles),
+        "--t",
+        "0",
+        "--handle-weight",
+        "1e4",
+        "--out",
+        s(&pred),
+        "--landmarks-out",
+        s(&lm),
+    ]);
     assert_eq!(c, 0, "{e}");
     let got = masque::io::landmarks::read_csv(&lm).unwrap();
-    assert!((got[0].point - nalgebra::Point3::new(52.0, 0.0, -1.0)).norm() < 1e-9, "{:?}", got[0]);
+    assert!(
+        (got[0].point - nalgebra::Point3::new(52.0, 0.0, -1.0)).norm() < 1e-9,
+        "{:?}",
+        got[0]
+    );
     for args in [vec!["--t", "4"], vec!["--beta", "1,2"]] {
         let bad = d.join("bad2.vtp");
-        let mut a = vec!["pca", "predict", "--model", s(&model), "--face", s(&sphere), "--landmarks", s(&handles), "--out", s(&bad)];
+        let mut a = vec![
+            "pca",
+            "predict",
+            "--model",
+            s(&model),
+            "--face",
+            s(&sphere),
+            "--landmarks",
+            s(&handles),
+            "--out",
+            s(&bad),
+        ];
         a.extend(args);
         let (c, _, e) = run(&a);
         assert_eq!(c, 2, "{e}");
         assert!(!bad.exists());
     }
-    let (c, _, e) = run(&["pca", "predict", "--model", s(&d.join("pairs.csv")), "--face", s(&sphere), "--landmarks", s(&handles), "--out", s(&d.join("x.vtp"))]);
+    let (c, _, e) = run(&[
+        "pca",
+        "predict",
+        "--model",
+        s(&d.join("pairs.csv")),
+        "--face",
+        s(&sphere),
+        "--landmarks",
+        s(&handles),
+        "--out",
+        s(&d.join("x.vtp")),
+    ]);
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("not a masque PCA model"), "{e}");
     // A study too small for its groups.

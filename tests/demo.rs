@@ -99,8 +99,14 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
     let t = &r["treatment"];
     let mean = |m: &str| t[m]["mean_abs"].as_f64().unwrap();
     assert_eq!(t["patients"], 6);
-    assert!(mean("fem") < 0.1 && mean("pca_mean") > 3.0 * mean("fem"), "{t}");
-    assert!(mean("pca_best") <= mean("pca_mean") && mean("pca_mean") < 1.5, "{t}");
+    assert!(
+        mean("fem") < 0.1 && mean("pca_mean") > 3.0 * mean("fem"),
+        "{t}"
+    );
+    assert!(
+        mean("pca_best") <= mean("pca_mean") && mean("pca_mean") < 1.5,
+        "{t}"
+    );
     for p in t["pictures"].as_array().unwrap() {
         assert!(Path::new(p.as_str().unwrap()).exists());
     }

@@ -179,13 +179,21 @@ fn hole_repair_and_mls_are_the_same_for_any_thread_count() {
 fn laplacian_and_curvature_are_the_same_for_any_thread_count() {
     use masque::morph::laplacian::{Handle, Laplacian, Weights};
     let s = generate::icosphere(4);
-    let s = masque::mesh::TriMesh::new(s.vertices.iter().map(|p| Point3::from(p.coords * 50.0)).collect(), s.triangles);
+    let s = masque::mesh::TriMesh::new(
+        s.vertices
+            .iter()
+            .map(|p| Point3::from(p.coords * 50.0))
+            .collect(),
+        s.triangles,
+    );
     let run = || {
         let handles: Vec<Handle> = (0..40).map(|k| Handle::vertex(k * 61)).collect();
         let targets: Vec<Point3<f64>> = (0..40)
             .map(|k| s.vertices[k * 61] + Vector3::new(0.02 * s.vertices[k * 61].y, 1.0, 0.0))
             .collect();
-        let fixed: Vec<usize> = (0..s.vertices.len()).filter(|&v| s.vertices[v].z < -30.0).collect();
+        let fixed: Vec<usize> = (0..s.vertices.len())
+            .filter(|&v| s.vertices[v].z < -30.0)
+            .collect();
         let mut lap = Laplacian::new(&s, Weights::Cotangent, &handles, &fixed, 1.0).unwrap();
         let d = lap.deform(&targets, Some(3)).unwrap().points;
         (d, masque::geometry::curvature::mean_curvature(&s))

@@ -827,7 +827,11 @@ fn cylinder(r: f64, l: f64, around: usize, along: usize) -> TriMesh {
         for j in 0..around {
             // Alternate rows turned by half a step: equilateral-ish triangles.
             let t = (j as f64 + 0.5 * (k % 2) as f64) / around as f64 * std::f64::consts::TAU;
-            vertices.push(Point3::new(r * t.cos(), r * t.sin(), l * k as f64 / (along - 1) as f64));
+            vertices.push(Point3::new(
+                r * t.cos(),
+                r * t.sin(),
+                l * k as f64 / (along - 1) as f64,
+            ));
         }
     }
     let id = |k: usize, j: usize| k * around + j % around;
@@ -860,7 +864,10 @@ fn quadric_mean_curvature_of_spheres_and_cylinders() {
             *v = Point3::from(v.coords * radius);
         }
         let h = mean_curvature(&s);
-        let worst = h.iter().map(|h| (h * radius - 1.0).abs()).fold(0.0, f64::max);
+        let worst = h
+            .iter()
+            .map(|h| (h * radius - 1.0).abs())
+            .fold(0.0, f64::max);
         assert!(worst < 0.02, "sphere level {level}: {worst}");
         s.flip();
         assert!(mean_curvature(&s).iter().all(|h| h * radius < -0.98));
@@ -870,11 +877,20 @@ fn quadric_mean_curvature_of_spheres_and_cylinders() {
         let h = mean_curvature(&c);
         let err = |k: usize| (2.0 * h[k] * radius - 1.0).abs();
         let ends = |k: usize| k < around || k >= h.len() - around;
-        let worst = (0..h.len()).filter(|&k| !ends(k)).map(err).fold(0.0, f64::max);
-        let worst_ends = (0..h.len()).filter(|&k| ends(k)).map(err).fold(0.0, f64::max);
+        let worst = (0..h.len())
+            .filter(|&k| !ends(k))
+            .map(err)
+            .fold(0.0, f64::max);
+        let worst_ends = (0..h.len())
+            .filter(|&k| ends(k))
+            .map(err)
+            .fold(0.0, f64::max);
         // Measured: 0.49 % inside, 3.0 % on the open ends (a one-sided
         // two-ring fit).
         assert!(worst < 0.02, "cylinder r = {radius}: {worst}");
-        assert!(worst_ends < 0.04, "cylinder r = {radius}, ends: {worst_ends}");
+        assert!(
+            worst_ends < 0.04,
+            "cylinder r = {radius}, ends: {worst_ends}"
+        );
     }
 }

@@ -11,13 +11,22 @@ fn sheet(n: usize) -> TriMesh {
     let vertices = (0..n * n)
         .map(|k| {
             let (x, y) = ((k % n) as f64 * step, (k / n) as f64 * step);
-            Point3::new(x, y, 20.0 * (x / 40.0).sin() * (y / 55.0).cos() + 0.001 * x * y)
+            Point3::new(
+                x,
+                y,
+                20.0 * (x / 40.0).sin() * (y / 55.0).cos() + 0.001 * x * y,
+            )
         })
         .collect();
     let mut triangles = Vec::new();
     for r in 0..n - 1 {
         for c in 0..n - 1 {
-            let (a, b, d, e) = (r * n + c, r * n + c + 1, (r + 1) * n + c, (r + 1) * n + c + 1);
+            let (a, b, d, e) = (
+                r * n + c,
+                r * n + c + 1,
+                (r + 1) * n + c,
+                (r + 1) * n + c + 1,
+            );
             triangles.push([a, b, e]);
             triangles.push([a, e, d]);
         }
@@ -65,7 +74,10 @@ fn rigid_motions_of_the_handles() {
     let mesh = sheet(41);
     let t = Vector3::new(12.0, -7.0, 30.0);
     let shift = |p: &Point3<f64>| p + t;
-    let r = Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(Vector3::new(0.3, 1.0, 0.5)), 20f64.to_radians());
+    let r = Rotation3::from_axis_angle(
+        &nalgebra::Unit::new_normalize(Vector3::new(0.3, 1.0, 0.5)),
+        20f64.to_radians(),
+    );
     let turn = move |p: &Point3<f64>| Point3::from(r * p.coords) + t;
     for weights in [Weights::Uniform, Weights::Cotangent] {
         let moved = rigid_error(&mesh, weights, &shift, None);
@@ -101,15 +113,33 @@ fn constraint_weight_and_refusals() {
     assert!(m1 > m10 && m10 > m100 && m100 < 0.01 * m1);
     let err = |r: masque::Result<Laplacian>| r.err().expect("refused").to_string();
     let one = at_vertices(&[3]);
-    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &at_vertices(&[3, 9999]), &[], 1.0)).contains("441 vertices"));
+    assert!(err(Laplacian::new(
+        &mesh,
+        Weights::Uniform,
+        &at_vertices(&[3, 9999]),
+        &[],
+        1.0
+    ))
+    .contains("441 vertices"));
     assert!(err(Laplacian::new(&mesh, Weights::Uniform, &one, &[], 0.0)).contains("in (0, 1e4]"));
     assert!(err(Laplacian::new(&mesh, Weights::Uniform, &one, &[], 1e8)).contains("round-off"));
     // Corner weights that are not barycentric, corners that are no triangle.
     let t = mesh.triangles[5];
-    let skew = Handle { corners: t, weights: [0.7, 0.7, -0.4] };
-    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[skew], &[], 1.0)).contains("not barycentric"));
-    let apart = Handle { corners: [0, 200, 440], weights: [0.2, 0.3, 0.5] };
-    assert!(err(Laplacian::new(&mesh, Weights::Uniform, &[apart], &[], 1.0)).contains("not joined by edges"));
+    let skew = Handle {
+        corners: t,
+        weights: [0.7, 0.7, -0.4],
+    };
+    assert!(
+        err(Laplacian::new(&mesh, Weights::Uniform, &[skew], &[], 1.0)).contains("not barycentric")
+    );
+    let apart = Handle {
+        corners: [0, 200, 440],
+        weights: [0.2, 0.3, 0.5],
+    };
+    assert!(
+        err(Laplacian::new(&mesh, Weights::Uniform, &[apart], &[], 1.0))
+            .contains("not joined by edges")
+    );
     // A fixed vertex under a handle is left to the handle.
     let mut lap = Laplacian::new(&mesh, Weights::Uniform, &one, &[3, 4], 1e3).unwrap();
     let up = mesh.vertices[3] + Vector3::new(0.0, 0.0, 5.0);
@@ -118,9 +148,21 @@ fn constraint_weight_and_refusals() {
     // Two sheets, handles on one only.
     let mut two = mesh.clone();
     let k = two.vertices.len();
-    two.vertices.extend(mesh.vertices.iter().map(|p| p + Vector3::new(500.0, 0.0, 0.0)));
-    two.triangles.extend(mesh.triangles.iter().map(|t| t.map(|v| v + k)));
-    assert!(err(Laplacian::new(&two, Weights::Cotangent, &at_vertices(&h), &[], 1.0)).contains("1 of the surface's 2 connected parts"));
+    two.vertices.extend(
+        mesh.vertices
+            .iter()
+            .map(|p| p + Vector3::new(500.0, 0.0, 0.0)),
+    );
+    two.triangles
+        .extend(mesh.triangles.iter().map(|t| t.map(|v| v + k)));
+    assert!(err(Laplacian::new(
+        &two,
+        Weights::Cotangent,
+        &at_vertices(&h),
+        &[],
+        1.0
+    ))
+    .contains("1 of the surface's 2 connected parts"));
     // … or fixed vertices on the other.
     let far: Vec<usize> = (k..k + 5).collect();
     assert!(Laplacian::new(&two, Weights::Cotangent, &at_vertices(&h), &far, 1.0).is_ok());
@@ -152,14 +194,23 @@ fn a_fixed_region_is_eliminated_exactly() {
         // The fixed vertices as handles too, at the same stiff W.
         let all: Vec<usize> = handles.iter().chain(&fixed).copied().collect();
         let mut soft = Laplacian::new(&mesh, weights, &at_vertices(&all), &[], 1e4).unwrap();
-        let u: Vec<Point3<f64>> = targets.iter().copied().chain(fixed.iter().map(|&x| mesh.vertices[x])).collect();
+        let u: Vec<Point3<f64>> = targets
+            .iter()
+            .copied()
+            .chain(fixed.iter().map(|&x| mesh.vertices[x]))
+            .collect();
         let stiff = soft.deform(&u, None).unwrap();
         let worst = (0..n)
             .filter(|v| !fixed.contains(v))
             .map(|v| (stiff.points[v] - exact.points[v]).norm())
             .fold(0.0, f64::max);
-        let moved = (0..n).map(|v| (exact.points[v] - mesh.vertices[v]).norm()).fold(0.0, f64::max);
-        assert!(moved > 1.0 && worst < 1e-6 * moved, "{weights:?}: {worst} of {moved}");
+        let moved = (0..n)
+            .map(|v| (exact.points[v] - mesh.vertices[v]).norm())
+            .fold(0.0, f64::max);
+        assert!(
+            moved > 1.0 && worst < 1e-6 * moved,
+            "{weights:?}: {worst} of {moved}"
+        );
     }
 }
 
@@ -169,12 +220,22 @@ fn a_fixed_region_is_eliminated_exactly() {
 fn a_handle_inside_a_triangle_lands_its_point() {
     let mesh = sheet(21);
     let t = mesh.triangles[100];
-    let h = Handle { corners: t, weights: [0.2, 0.5, 0.3] };
-    let at = |v: &[Point3<f64>]| Point3::from(v[t[0]].coords * 0.2 + v[t[1]].coords * 0.5 + v[t[2]].coords * 0.3);
+    let h = Handle {
+        corners: t,
+        weights: [0.2, 0.5, 0.3],
+    };
+    let at = |v: &[Point3<f64>]| {
+        Point3::from(v[t[0]].coords * 0.2 + v[t[1]].coords * 0.5 + v[t[2]].coords * 0.3)
+    };
     let target = at(&mesh.vertices) + Vector3::new(1.0, 2.0, 4.0);
-    let mut lap = Laplacian::new(&mesh, Weights::Cotangent, &[h, Handle::vertex(0)], &[], 1e3).unwrap();
+    let mut lap =
+        Laplacian::new(&mesh, Weights::Cotangent, &[h, Handle::vertex(0)], &[], 1e3).unwrap();
     let d = lap.deform(&[target, mesh.vertices[0]], None).unwrap();
-    assert!((at(&d.points) - target).norm() < 1e-3, "{}", (at(&d.points) - target).norm());
+    assert!(
+        (at(&d.points) - target).norm() < 1e-3,
+        "{}",
+        (at(&d.points) - target).norm()
+    );
     assert!(d.max_handle_miss < 1e-3);
 }
 
@@ -188,32 +249,71 @@ fn surface_targets_are_checked_and_fixed_vertices_counted() {
     // A bump on the sheet keeps the handles off one plane.
     let moves: Vec<Move> = picks
         .iter()
-        .map(|&i| Move { name: format!("h{i}"), from: mesh.vertices[i], to: mesh.vertices[i] + Vector3::new(0.0, 0.0, 2.0) })
+        .map(|&i| Move {
+            name: format!("h{i}"),
+            from: mesh.vertices[i],
+            to: mesh.vertices[i] + Vector3::new(0.0, 0.0, 2.0),
+        })
         .collect();
     let opts = SurfaceOptions::default();
     assert!(deform_surface(&mesh, &moves, &[], &opts).is_ok());
     let map = |f: &dyn Fn(Point3<f64>) -> Point3<f64>| -> Vec<Move> {
-        moves.iter().map(|m| Move { to: f(m.to), ..m.clone() }).collect()
+        moves
+            .iter()
+            .map(|m| Move {
+                to: f(m.to),
+                ..m.clone()
+            })
+            .collect()
     };
-    let err = |m: Vec<Move>| deform_surface(&mesh, &m, &[], &opts).err().expect("refused").to_string();
+    let err = |m: Vec<Move>| {
+        deform_surface(&mesh, &m, &[], &opts)
+            .err()
+            .expect("refused")
+            .to_string()
+    };
     assert!(err(map(&|p| Point3::from(p.coords * 1e-3))).contains("another unit"));
     // A mirror image needs handles that span 3D: on a sphere.
     let mut ball = masque::mesh::generate::icosphere(3);
-    ball.vertices.iter_mut().for_each(|v| *v = Point3::from(v.coords * 50.0));
+    ball.vertices
+        .iter_mut()
+        .for_each(|v| *v = Point3::from(v.coords * 50.0));
     let around: Vec<Move> = [0usize, 100, 200, 300, 400, 500]
         .iter()
-        .map(|&i| Move { name: format!("b{i}"), from: ball.vertices[i], to: Point3::new(-ball.vertices[i].x, ball.vertices[i].y, ball.vertices[i].z) })
+        .map(|&i| Move {
+            name: format!("b{i}"),
+            from: ball.vertices[i],
+            to: Point3::new(-ball.vertices[i].x, ball.vertices[i].y, ball.vertices[i].z),
+        })
         .collect();
-    let e = deform_surface(&ball, &around, &[], &opts).err().expect("refused").to_string();
+    let e = deform_surface(&ball, &around, &[], &opts)
+        .err()
+        .expect("refused")
+        .to_string();
     assert!(e.contains("mirror"), "{e}");
     assert!(err(map(&|p| p + Vector3::new(1e6, 0.0, 0.0))).contains("outside the surface's box"));
     // Fixed beyond 1 mm: every vertex but the handles' triangles' corners.
-    let tight = SurfaceOptions { fixed_beyond: Some(1e-6), ..opts };
+    let tight = SurfaceOptions {
+        fixed_beyond: Some(1e-6),
+        ..opts
+    };
     let d = deform_surface(&mesh, &moves, &[], &tight).unwrap();
-    let moved = d.mesh.vertices.iter().zip(&mesh.vertices).filter(|(a, b)| a != b).count();
+    let moved = d
+        .mesh
+        .vertices
+        .iter()
+        .zip(&mesh.vertices)
+        .filter(|(a, b)| a != b)
+        .count();
     // The count is of vertices that did not move.
     assert!(mesh.vertices.len() - moved >= d.fixed && moved > 0 && d.fixed > 0);
-    assert!(d.warnings.iter().any(|w| w.contains("only the handles' triangles")), "{:?}", d.warnings);
+    assert!(
+        d.warnings
+            .iter()
+            .any(|w| w.contains("only the handles' triangles")),
+        "{:?}",
+        d.warnings
+    );
 }
 
 /// Coincident vertices of a connected mesh stay apart (a slit: an opened
@@ -226,13 +326,24 @@ fn a_slit_is_not_joined() {
     let k = two.vertices.len();
     // The second sheet is the first mirrored about x = 150: its column there
     // lies on the first's, vertex on vertex.
-    two.vertices.extend(a.vertices.iter().map(|p| Point3::new(300.0 - p.x, p.y, p.z)));
-    two.triangles.extend(a.triangles.iter().map(|t| [t[0] + k, t[2] + k, t[1] + k]));
-    let coincident = (0..k).filter(|&i| a.vertices.iter().any(|q| *q == two.vertices[k + i])).count();
+    two.vertices.extend(
+        a.vertices
+            .iter()
+            .map(|p| Point3::new(300.0 - p.x, p.y, p.z)),
+    );
+    two.triangles
+        .extend(a.triangles.iter().map(|t| [t[0] + k, t[2] + k, t[1] + k]));
+    let coincident = (0..k)
+        .filter(|&i| a.vertices.iter().any(|q| *q == two.vertices[k + i]))
+        .count();
     assert_eq!(coincident, 11);
     let moves: Vec<Move> = [12usize, 60, k + 12, k + 60]
         .iter()
-        .map(|&i| Move { name: format!("h{i}"), from: two.vertices[i], to: two.vertices[i] + Vector3::new(0.0, 0.0, 1.0) })
+        .map(|&i| Move {
+            name: format!("h{i}"),
+            from: two.vertices[i],
+            to: two.vertices[i] + Vector3::new(0.0, 0.0, 1.0),
+        })
         .collect();
     let d = deform_surface(&two, &moves, &[], &SurfaceOptions::default()).unwrap();
     assert_eq!(d.mesh.vertices.len(), two.vertices.len());

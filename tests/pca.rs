@@ -6,7 +6,11 @@ use masque::rng::SplitMix;
 use nalgebra::{Point3, Vector3};
 
 fn landmark(name: String, point: Point3<f64>) -> Landmark {
-    Landmark { name, surface: None, point }
+    Landmark {
+        name,
+        surface: None,
+        point,
+    }
 }
 
 /// 30 patients, 10 landmarks: displacement = mean + a u + b w (two fixed
@@ -35,7 +39,12 @@ fn study() -> (Vec<Pair>, Vec<f64>, Vec<f64>, Vec<f64>) {
         .map(|j| {
             let (a, b) = (4.0 * normal(), 1.5 * normal());
             let pre: Vec<Landmark> = (0..10)
-                .map(|i| landmark(format!("L{i}"), Point3::new(10.0 * i as f64, 5.0 * normal(), 3.0 * normal())))
+                .map(|i| {
+                    landmark(
+                        format!("L{i}"),
+                        Point3::new(10.0 * i as f64, 5.0 * normal(), 3.0 * normal()),
+                    )
+                })
                 .collect();
             let post = pre
                 .iter()
@@ -48,7 +57,11 @@ fn study() -> (Vec<Pair>, Vec<f64>, Vec<f64>, Vec<f64>) {
                     landmark(l.name.clone(), l.point + Vector3::new(s(0), s(1), s(2)))
                 })
                 .collect();
-            Pair { name: format!("P{j}"), pre, post }
+            Pair {
+                name: format!("P{j}"),
+                pre,
+                post,
+            }
         })
         .collect();
     (pairs, mean, u, w)
@@ -73,15 +86,27 @@ fn the_model_finds_the_modes_and_predicts() {
             .sum();
         assert!(inside > 0.999, "{inside}");
     }
-    assert!(model.variances[0] > 4.0 && model.variances[0] < 40.0, "{:?}", model.variances);
+    assert!(
+        model.variances[0] > 4.0 && model.variances[0] < 40.0,
+        "{:?}",
+        model.variances
+    );
     let mean = model.predict(&pairs[0].pre, &Shape::T(0.0)).unwrap();
     for (k, (p, pre)) in mean.iter().zip(&pairs[0].pre).enumerate() {
-        let want = pairs.iter().map(|q| q.post[k].point - q.pre[k].point).sum::<Vector3<f64>>() / 30.0;
+        let want = pairs
+            .iter()
+            .map(|q| q.post[k].point - q.pre[k].point)
+            .sum::<Vector3<f64>>()
+            / 30.0;
         assert!((p.point - pre.point - want).norm() < 1e-9);
     }
     let b = model.fit(&pairs[3]).unwrap();
     let own = model.predict(&pairs[3].pre, &Shape::PerMode(b)).unwrap();
-    let worst = own.iter().zip(&pairs[3].post).map(|(a, b)| (a.point - b.point).norm()).fold(0.0, f64::max);
+    let worst = own
+        .iter()
+        .zip(&pairs[3].post)
+        .map(|(a, b)| (a.point - b.point).norm())
+        .fold(0.0, f64::max);
     assert!(worst < 0.05, "{worst}");
     // All modes kept at 100 %.
     assert!(Model::train(&pairs, 1.0).unwrap().modes.len() > 2);
@@ -101,35 +126,69 @@ fn save_load_and_refusals() {
     let text = std::fs::read_to_string(&path).unwrap();
     let bad = dir.join("bad.json");
     std::fs::write(&bad, text.replacen("masque-pca-1", "other", 1)).unwrap();
-    assert!(Model::load(&bad).unwrap_err().to_string().contains("format"));
+    assert!(Model::load(&bad)
+        .unwrap_err()
+        .to_string()
+        .contains("format"));
     std::fs::write(&bad, &text[..text.len() / 2]).unwrap();
-    assert!(Model::load(&bad).unwrap_err().to_string().contains("bad.json"));
+    assert!(Model::load(&bad)
+        .unwrap_err()
+        .to_string()
+        .contains("bad.json"));
     let mut skew = model.clone();
     skew.modes[1] = skew.modes[0].clone();
     std::fs::write(&bad, serde_json::to_string(&skew).unwrap()).unwrap();
-    assert!(Model::load(&bad).unwrap_err().to_string().contains("orthonormal"));
+    assert!(Model::load(&bad)
+        .unwrap_err()
+        .to_string()
+        .contains("orthonormal"));
     let err = |r: masque::Result<Vec<Landmark>>| r.unwrap_err().to_string();
     assert!(err(model.predict(&pairs[0].pre, &Shape::T(3.5))).contains("[−3, 3]"));
     assert!(err(model.predict(&pairs[0].pre, &Shape::PerMode(vec![1.0]))).contains("2 modes"));
     let mut other = pairs[0].pre.clone();
     other[4].name = "pogonion".into();
     let e = err(model.predict(&other, &Shape::T(0.0)));
-    assert!(e.contains("pogonion") && e.contains("not trained on"), "{e}");
+    assert!(
+        e.contains("pogonion") && e.contains("not trained on"),
+        "{e}"
+    );
     other.pop();
     assert!(err(model.predict(&pairs[0].pre[..9], &Shape::T(0.0))).contains("lack the landmark L9"));
     // A face in metres, a patient in metres, no variation at all.
-    let metres: Vec<Landmark> = pairs[0].pre.iter().map(|l| landmark(l.name.clone(), Point3::from(l.point.coords * 1e-3))).collect();
+    let metres: Vec<Landmark> = pairs[0]
+        .pre
+        .iter()
+        .map(|l| landmark(l.name.clone(), Point3::from(l.point.coords * 1e-3)))
+        .collect();
     assert!(err(model.predict(&metres, &Shape::T(0.0))).contains("another unit"));
     let mut mixed = pairs.clone();
     mixed[7].post = metres.clone();
-    assert!(Model::train(&mixed, 0.95).unwrap_err().to_string().contains("P7"));
-    let still: Vec<Pair> = pairs.iter().map(|p| Pair { post: p.pre.clone(), ..p.clone() }).collect();
-    assert!(Model::train(&still, 0.95).unwrap_err().to_string().contains("do not vary"));
+    assert!(Model::train(&mixed, 0.95)
+        .unwrap_err()
+        .to_string()
+        .contains("P7"));
+    let still: Vec<Pair> = pairs
+        .iter()
+        .map(|p| Pair {
+            post: p.pre.clone(),
+            ..p.clone()
+        })
+        .collect();
+    assert!(Model::train(&still, 0.95)
+        .unwrap_err()
+        .to_string()
+        .contains("do not vary"));
     let same: Vec<Pair> = (0..5).map(|_| pairs[0].clone()).collect();
-    assert!(Model::train(&same, 0.95).unwrap_err().to_string().contains("do not vary"));
+    assert!(Model::train(&same, 0.95)
+        .unwrap_err()
+        .to_string()
+        .contains("do not vary"));
     let mut short = pairs.clone();
     short[5].post.pop();
-    assert!(Model::train(&short, 0.95).unwrap_err().to_string().contains("P5"));
+    assert!(Model::train(&short, 0.95)
+        .unwrap_err()
+        .to_string()
+        .contains("P5"));
     assert!(Model::train(&pairs[..1], 0.95).is_err());
     std::fs::remove_dir_all(&dir).ok();
 }

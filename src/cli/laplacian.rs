@@ -71,17 +71,41 @@ pub struct LaplacianArgs {
 
 pub fn laplacian(a: LaplacianArgs) -> anyhow::Result<()> {
     io::check_output(&a.out, Output::Surface)?;
-    refuse_inputs(&a.out, &[Some(&a.mesh), Some(&a.handles), Some(&a.targets), a.fixed.as_ref()])?;
+    refuse_inputs(
+        &a.out,
+        &[
+            Some(&a.mesh),
+            Some(&a.handles),
+            Some(&a.targets),
+            a.fixed.as_ref(),
+        ],
+    )?;
     let mesh = io::read_surface(&a.mesh)?;
-    let moves = pair_by_name(&landmarks::read_csv(&a.handles)?, &landmarks::read_csv(&a.targets)?).map_err(|e| {
-        e.in_context(&format!("{} and {}", a.handles.display(), a.targets.display()))
+    let moves = pair_by_name(
+        &landmarks::read_csv(&a.handles)?,
+        &landmarks::read_csv(&a.targets)?,
+    )
+    .map_err(|e| {
+        e.in_context(&format!(
+            "{} and {}",
+            a.handles.display(),
+            a.targets.display()
+        ))
     })?;
     let fixed: Vec<_> = match &a.fixed {
-        Some(f) => landmarks::read_csv(f)?.into_iter().map(|l| l.point).collect(),
+        Some(f) => landmarks::read_csv(f)?
+            .into_iter()
+            .map(|l| l.point)
+            .collect(),
         None => Vec::new(),
     };
-    let r = deform_surface(&mesh, &moves, &fixed, &a.deform.options())
-        .map_err(|e| e.in_context(&format!("{} with {}", a.mesh.display(), a.handles.display())))?;
+    let r = deform_surface(&mesh, &moves, &fixed, &a.deform.options()).map_err(|e| {
+        e.in_context(&format!(
+            "{} with {}",
+            a.mesh.display(),
+            a.handles.display()
+        ))
+    })?;
     for w in &r.warnings {
         eprintln!("warning: {w}");
     }
@@ -228,8 +252,13 @@ fn predict(a: PcaPredictArgs) -> anyhow::Result<()> {
     model.check_shape(&shape).map_err(|e| e.in_file(&a.model))?;
     let face = io::read_surface(&a.face)?;
     let landmarks = landmarks::read_csv(&a.landmarks)?;
-    let p = predict_face(&model, &face, &landmarks, &shape, &a.deform.options())
-        .map_err(|e| e.in_context(&format!("{} with {}", a.face.display(), a.landmarks.display())))?;
+    let p = predict_face(&model, &face, &landmarks, &shape, &a.deform.options()).map_err(|e| {
+        e.in_context(&format!(
+            "{} with {}",
+            a.face.display(),
+            a.landmarks.display()
+        ))
+    })?;
     for w in &p.deformation.warnings {
         eprintln!("warning: {w}");
     }
@@ -248,7 +277,11 @@ fn predict(a: PcaPredictArgs) -> anyhow::Result<()> {
 
 /// An output that is one of the inputs is refused.
 fn refuse_inputs(out: &Path, inputs: &[Option<&PathBuf>]) -> masque::Result<()> {
-    match inputs.iter().flatten().find(|i| super::morph::same_file(i, out)) {
+    match inputs
+        .iter()
+        .flatten()
+        .find(|i| super::morph::same_file(i, out))
+    {
         Some(input) => Err(masque::Error::input(format!(
             "{} is an input ({}): write the output elsewhere",
             out.display(),

@@ -210,7 +210,11 @@ fn matching(s: &mut String, r: &Report, _out: &Path) {
 
 fn treatment(s: &mut String, r: &Report, out: &Path) {
     let t = &r.treatment;
-    let _ = writeln!(s, "\n## Treatment prediction, seed 003 ({:.1} s)\n", t.seconds);
+    let _ = writeln!(
+        s,
+        "\n## Treatment prediction, seed 003 ({:.1} s)\n",
+        t.seconds
+    );
     let _ = writeln!(
         s,
         "{} phantom patients, each with a mandibular opening of 1.5–4.5° and its own Poisson ratio; the truth is \

@@ -78,7 +78,15 @@ pub fn run(out: &Path, quick: bool, say: &(dyn Fn(String) + Sync)) -> Result<Rep
         "[treatment] seed 003: PCA + Laplacian against FEM on phantom patients after a mandibular opening"
             .into(),
     );
-    let treatment = treatment::treatment_stage(out, if quick { TREATMENT_QUICK } else { TREATMENT_FULL }, say)?;
+    let treatment = treatment::treatment_stage(
+        out,
+        if quick {
+            TREATMENT_QUICK
+        } else {
+            TREATMENT_FULL
+        },
+        say,
+    )?;
     say("[fem] patch test, manufactured solution, Lamé thick sphere".into());
     let fem = fem::fem_stage(out, quick)?;
     say("[geometry] sphere distances, mask signed distance grid, ICP".into());

@@ -23,8 +23,15 @@ pub struct TreatmentStage {
 }
 
 /// `patients` phantom patients in groups of three.
-pub fn treatment_stage(out: &Path, patients: usize, say: &(dyn Fn(String) + Sync)) -> Result<TreatmentStage> {
-    let opts = TreatmentOptions { patients, ..Default::default() };
+pub fn treatment_stage(
+    out: &Path,
+    patients: usize,
+    say: &(dyn Fn(String) + Sync),
+) -> Result<TreatmentStage> {
+    let opts = TreatmentOptions {
+        patients,
+        ..Default::default()
+    };
     let r = treatment_study(&opts, &|l| say(format!("  {l}")))?;
     let dir = out.join("treatment");
     std::fs::create_dir_all(&dir).map_err(|e| crate::error::Error::io(&dir, e))?;
@@ -42,7 +49,11 @@ pub fn treatment_stage(out: &Path, patients: usize, say: &(dyn Fn(String) + Sync
             render_both(
                 face,
                 Some(Field::Point(&signed)),
-                &RenderOptions { size: 400, range: Some((-2.0, 2.0)), ..Default::default() },
+                &RenderOptions {
+                    size: 400,
+                    range: Some((-2.0, 2.0)),
+                    ..Default::default()
+                },
             )?
             .write_png(&png)?;
             pictures.push(png.display().to_string());

@@ -67,7 +67,10 @@ pub fn csv_table(text: &str) -> Option<(&str, Vec<String>, Vec<(usize, &str)>)> 
         .filter(|(_, l)| !l.trim().is_empty())
         .map(|(k, l)| (k + 1, l));
     let (_, header) = lines.next()?;
-    let cols = csv_fields(header).iter().map(|c| c.to_lowercase()).collect();
+    let cols = csv_fields(header)
+        .iter()
+        .map(|c| c.to_lowercase())
+        .collect();
     Some((header, cols, lines.collect()))
 }
 

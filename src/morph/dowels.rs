@@ -372,7 +372,8 @@ mod tests {
         ];
         let depths = parse_depths("landmark,depth,sd\na,5,1\nb,10\nc,2.5,0.5\nd,7,\n").unwrap();
         // A spreadsheet's quoted export reads the same.
-        let quoted = "\"Landmark\",\"depth\",\"sd\"\n\"a\",\"5\",\"1\"\n\"b\",10\nc,2.5,0.5\nd,7,\n";
+        let quoted =
+            "\"Landmark\",\"depth\",\"sd\"\n\"a\",\"5\",\"1\"\n\"b\",10\nc,2.5,0.5\nd,7,\n";
         assert_eq!(parse_depths(quoted).unwrap(), depths);
         let mut flipped = sphere.clone();
         for t in flipped.triangles.iter_mut() {

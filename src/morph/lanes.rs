@@ -626,7 +626,9 @@ impl Handles {
         match (path, spread) {
             // SAFETY: a path is chosen only where the CPU has it.
             #[cfg(target_arch = "x86_64")]
-            (Path::Avx512, _) => unsafe { avx512::moments(self, w, inv_radius, v, spread, &mut out) },
+            (Path::Avx512, _) => unsafe {
+                avx512::moments(self, w, inv_radius, v, spread, &mut out)
+            },
             #[cfg(target_arch = "x86_64")]
             (Path::Avx2, _) => unsafe { avx2::moments(self, w, inv_radius, v, spread, &mut out) },
             (_, true) => moments::<f64x4, true>(self, w, inv_radius, v, &mut out),
@@ -651,7 +653,10 @@ impl Handles {
 
 /// The orthogonal polar factors of a chunk's matrices (see [`polar`]), and
 /// whether each converged.
-pub(crate) fn polar_factors(path: Path, x: &[[f64; 9]; CHUNK]) -> ([[f64; 9]; CHUNK], [bool; CHUNK]) {
+pub(crate) fn polar_factors(
+    path: Path,
+    x: &[[f64; 9]; CHUNK],
+) -> ([[f64; 9]; CHUNK], [bool; CHUNK]) {
     let (mut out, mut converged) = ([[0.0; 9]; CHUNK], [false; CHUNK]);
     match path {
         // SAFETY: a path is chosen only where the CPU has it.
@@ -809,7 +814,11 @@ const POLAR_TOLERANCE: f64 = 1e-8;
 /// converged it, so its result is the one it would have alone; `converged`
 /// is false for a lane still moving after [`POLAR_STEPS`] steps.
 #[inline(always)]
-fn polar<L: Lanes>(x: &[[f64; 9]; CHUNK], out: &mut [[f64; 9]; CHUNK], converged: &mut [bool; CHUNK]) {
+fn polar<L: Lanes>(
+    x: &[[f64; 9]; CHUNK],
+    out: &mut [[f64; 9]; CHUNK],
+    converged: &mut [bool; CHUNK],
+) {
     let (zero, one, half) = (L::splat(0.0), L::splat(1.0), L::splat(0.5));
     let tolerance = L::splat(POLAR_TOLERANCE * POLAR_TOLERANCE);
     for first in (0..CHUNK).step_by(L::N) {

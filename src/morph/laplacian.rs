@@ -48,9 +48,9 @@
 use super::rotation::{best_rotations, procrustes};
 use crate::error::{Error, Result};
 use crate::fem::solver::Cholesky;
-use crate::mesh::topology::edge_neighbours;
 use crate::geometry::TriangleIndex;
 use crate::io::landmarks::Landmark;
+use crate::mesh::topology::edge_neighbours;
 use crate::mesh::TriMesh;
 use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
@@ -100,7 +100,10 @@ pub struct Handle {
 impl Handle {
     /// A vertex as a handle.
     pub fn vertex(v: usize) -> Handle {
-        Handle { corners: [v; 3], weights: [1.0, 0.0, 0.0] }
+        Handle {
+            corners: [v; 3],
+            weights: [1.0, 0.0, 0.0],
+        }
     }
 
     /// Its distinct corners with their summed weights.
@@ -117,7 +120,13 @@ impl Handle {
 
     /// The point on a surface with these vertices.
     fn at(&self, v: &[Point3<f64>]) -> Point3<f64> {
-        Point3::from(self.corners.iter().zip(&self.weights).map(|(&c, &w)| v[c].coords * w).sum::<Vector3<f64>>())
+        Point3::from(
+            self.corners
+                .iter()
+                .zip(&self.weights)
+                .map(|(&c, &w)| v[c].coords * w)
+                .sum::<Vector3<f64>>(),
+        )
     }
 }
 
@@ -189,7 +198,9 @@ impl Laplacian {
         for h in handles {
             let d = h.distinct();
             let joined = |a: usize, b: usize| ring[a].binary_search(&b).is_ok();
-            if d.iter().any(|&(a, _)| d.iter().any(|&(b, _)| a != b && !joined(a, b))) {
+            if d.iter()
+                .any(|&(a, _)| d.iter().any(|&(b, _)| a != b && !joined(a, b)))
+            {
                 return Err(Error::input(format!(
                     "a handle's corners {:?} are not joined by edges: not a triangle of the surface",
                     h.corners
@@ -211,7 +222,10 @@ impl Laplacian {
         }
         let columns = free_columns(&rows, &free, n);
         let delta = apply(&rows, &mesh.vertices, |_| true);
-        let held = apply(&rows, &mesh.vertices, |j| unknown[j].is_none()).into_iter().map(|h| -h).collect();
+        let held = apply(&rows, &mesh.vertices, |j| unknown[j].is_none())
+            .into_iter()
+            .map(|h| -h)
+            .collect();
         let (col_ptr, row_idx, mut values) = normal_matrix(&rows, &columns, &unknown);
         for h in handles {
             // W² b bᵀ: the corners are edge neighbours, in LᵀL's pattern.
@@ -222,7 +236,9 @@ impl Laplacian {
                     if ka <= kb {
                         let column = &row_idx[col_ptr[kb]..col_ptr[kb + 1]];
                         // In the pattern: the corners are edge neighbours (checked).
-                        let at = column.binary_search(&ka).expect("corners are edge neighbours");
+                        let at = column
+                            .binary_search(&ka)
+                            .expect("corners are edge neighbours");
                         values[col_ptr[kb] + at] += weight * weight * wa * wb;
                     }
                 }
@@ -258,7 +274,11 @@ impl Laplacian {
     /// with the constraints' similarity and then that many per-vertex
     /// iterations (module docs), for one target per handle (in the order
     /// given to [`Laplacian::new`]).
-    pub fn deform(&mut self, targets: &[Point3<f64>], rotation_aware: Option<usize>) -> Result<Deformed> {
+    pub fn deform(
+        &mut self,
+        targets: &[Point3<f64>],
+        rotation_aware: Option<usize>,
+    ) -> Result<Deformed> {
         let t = std::time::Instant::now();
         if targets.len() != self.handles.len() {
             return Err(Error::input(format!(
@@ -306,7 +326,11 @@ impl Laplacian {
         let lt: Vec<Vector3<f64>> = self
             .columns
             .par_iter()
-            .map(|col| col.iter().map(|&(i, l)| (delta[i] + self.held[i]) * l).sum())
+            .map(|col| {
+                col.iter()
+                    .map(|&(i, l)| (delta[i] + self.held[i]) * l)
+                    .sum()
+            })
             .collect();
         for (k, v) in lt.iter().enumerate() {
             for d in 0..3 {
@@ -376,7 +400,6 @@ impl Laplacian {
             .collect()
     }
 }
-
 
 /// Each handle corner and fixed vertex in range.
 fn check_in_range<'a>(n: usize, vertices: impl Iterator<Item = &'a usize>) -> Result<()> {
@@ -448,7 +471,10 @@ fn cotangent_rows(mesh: &TriMesh, ring: &[Vec<usize>]) -> Vec<Vec<(usize, f64)>>
     for t in &mesh.triangles {
         for k in 0..3 {
             let (o, a, b) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
-            let (u, v) = (mesh.vertices[a] - mesh.vertices[o], mesh.vertices[b] - mesh.vertices[o]);
+            let (u, v) = (
+                mesh.vertices[a] - mesh.vertices[o],
+                mesh.vertices[b] - mesh.vertices[o],
+            );
             let cross = u.cross(&v).norm();
             let cot = if cross > 0.0 { u.dot(&v) / cross } else { 0.0 };
             for (x, y) in [(a, b), (b, a)] {
@@ -496,7 +522,12 @@ fn apply(
     used: impl Fn(usize) -> bool + Sync,
 ) -> Vec<Vector3<f64>> {
     rows.par_iter()
-        .map(|r| r.iter().filter(|e| used(e.0)).map(|&(j, l)| v[j].coords * l).sum())
+        .map(|r| {
+            r.iter()
+                .filter(|e| used(e.0))
+                .map(|&(j, l)| v[j].coords * l)
+                .sum()
+        })
         .collect()
 }
 
@@ -529,7 +560,10 @@ fn normal_matrix(
                     }
                 }
                 touched.sort_unstable();
-                let out = touched.iter().map(|&j| (j, std::mem::take(&mut acc[j]))).collect();
+                let out = touched
+                    .iter()
+                    .map(|&j| (j, std::mem::take(&mut acc[j])))
+                    .collect();
                 touched.clear();
                 out
             },
@@ -580,11 +614,18 @@ pub fn pair_by_name(from: &[Landmark], to: &[Landmark]) -> Result<Vec<Move>> {
     once(from, "handles")?;
     once(to, "targets")?;
     if let Some(t) = to.iter().find(|t| !from.iter().any(|f| f.name == t.name)) {
-        return Err(Error::input(format!("the target {} names no handle", t.name)));
+        return Err(Error::input(format!(
+            "the target {} names no handle",
+            t.name
+        )));
     }
     from.iter()
         .map(|f| match to.iter().find(|t| t.name == f.name) {
-            Some(t) => Ok(Move { name: f.name.clone(), from: f.point, to: t.point }),
+            Some(t) => Ok(Move {
+                name: f.name.clone(),
+                from: f.point,
+                to: t.point,
+            }),
             None => Err(Error::input(format!("the handle {} has no target", f.name))),
         })
         .collect()
@@ -697,9 +738,14 @@ pub fn deform_surface(
     let (on, off) = points_on(mesh, &index, &from, &names)?;
     let handles: Vec<Handle> = on
         .iter()
-        .map(|c| Handle { corners: mesh.triangles[c.triangle], weights: c.barycentric })
+        .map(|c| Handle {
+            corners: mesh.triangles[c.triangle],
+            weights: c.barycentric,
+        })
         .collect();
-    let fixed_names: Vec<String> = (1..=fixed.len()).map(|k| format!("fixed point {k}")).collect();
+    let fixed_names: Vec<String> = (1..=fixed.len())
+        .map(|k| format!("fixed point {k}"))
+        .collect();
     let (pinned, _) = points_on(mesh, &index, fixed, &fixed_names)?;
     let mut is_fixed = vec![false; mesh.vertices.len()];
     for c in &pinned {
@@ -715,11 +761,20 @@ pub fn deform_surface(
     let fixed_vertices: Vec<usize> = (0..mesh.vertices.len()).filter(|&v| is_fixed[v]).collect();
     let targets: Vec<Point3<f64>> = moves.iter().map(|m| m.to).collect();
     check_targets(mesh, moves)?;
-    let mut lap = Laplacian::new(mesh, opts.weights, &handles, &fixed_vertices, opts.handle_weight)?;
+    let mut lap = Laplacian::new(
+        mesh,
+        opts.weights,
+        &handles,
+        &fixed_vertices,
+        opts.handle_weight,
+    )?;
     let result = lap.deform(&targets, opts.rotation_aware)?;
     let mut warnings = Vec::new();
     let corner = |v: usize| handles.iter().any(|h| h.corners.contains(&v));
-    let conflicts = pinned.iter().filter(|c| corner(nearest_corner(mesh, c))).count();
+    let conflicts = pinned
+        .iter()
+        .filter(|c| corner(nearest_corner(mesh, c)))
+        .count();
     if conflicts > 0 {
         warnings.push(format!(
             "{conflicts} fixed point(s) fall on a handle's triangle: those vertices follow the handle, not held"
@@ -750,8 +805,14 @@ pub fn deform_surface(
     }
     let mut out = mesh.clone();
     out.vertices = result.points.clone();
-    let u: Vec<Vector3<f64>> = out.vertices.iter().zip(&mesh.vertices).map(|(a, b)| a - b).collect();
-    out.data.set_point(crate::mesh::DataArray::vectors("displacement", &u));
+    let u: Vec<Vector3<f64>> = out
+        .vertices
+        .iter()
+        .zip(&mesh.vertices)
+        .map(|(a, b)| a - b)
+        .collect();
+    out.data
+        .set_point(crate::mesh::DataArray::vectors("displacement", &u));
     Ok(SurfaceDeformation {
         mesh: out,
         handles: handles.len(),
@@ -771,7 +832,10 @@ pub fn deform_surface(
 /// No vertex is shared by two triangle corners: an STL triangle soup.
 fn is_soup(mesh: &TriMesh) -> bool {
     let mut used = vec![false; mesh.vertices.len()];
-    mesh.triangles.iter().flatten().all(|&v| !std::mem::replace(&mut used[v], true))
+    mesh.triangles
+        .iter()
+        .flatten()
+        .all(|&v| !std::mem::replace(&mut used[v], true))
 }
 
 /// Targets in the surface's units and frame: none farther than the
@@ -831,7 +895,12 @@ fn turn_degrees(moves: &[Move]) -> Option<f64> {
     }
     let (from, to) = ends(moves);
     let r = best_rotations(&[procrustes(&from, &to).c])[0]?;
-    Some(((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees())
+    Some(
+        ((r.trace() - 1.0) / 2.0)
+            .clamp(-1.0, 1.0)
+            .acos()
+            .to_degrees(),
+    )
 }
 
 /// The handles' points and their targets.
@@ -876,6 +945,10 @@ fn points_on(
 fn nearest_corner(mesh: &TriMesh, c: &crate::geometry::Closest) -> usize {
     let t = mesh.triangles[c.triangle];
     *t.iter()
-        .min_by(|&&a, &&b| (mesh.vertices[a] - c.point).norm().total_cmp(&(mesh.vertices[b] - c.point).norm()))
+        .min_by(|&&a, &&b| {
+            (mesh.vertices[a] - c.point)
+                .norm()
+                .total_cmp(&(mesh.vertices[b] - c.point).norm())
+        })
         .expect("three corners")
 }

@@ -268,7 +268,9 @@ impl Mls {
             // Rigid: the chunk's rotations together, in lanes; affine needs
             // one only where its fit is not determined, and finds it then.
             let batch = match self.opts.transform {
-                Transform::Rigid => rotations(path, &centred.map(|k| k.map_or(Matrix3::zeros(), |k| k.c))),
+                Transform::Rigid => {
+                    rotations(path, &centred.map(|k| k.map_or(Matrix3::zeros(), |k| k.c)))
+                }
                 Transform::Affine => [None; CHUNK],
             };
             std::array::from_fn::<_, CHUNK, _>(|l| {
@@ -726,10 +728,19 @@ mod tests {
         for path in Path::all() {
             let got = h.moments(path, Weight::Wendland, &[inv; CHUNK], &points, true)[5];
             let rigid = h.moments(path, Weight::Wendland, &[inv; CHUNK], &points, false)[5];
-            assert_eq!(Moments { pp: [0.0; 6], ..got }, rigid, "{path:?}");
+            assert_eq!(
+                Moments {
+                    pp: [0.0; 6],
+                    ..got
+                },
+                rigid,
+                "{path:?}"
+            );
             // Alone in its chunk (handles out of its reach skipped) or beside
             // a far point (fewer skipped): the same bits.
-            assert!(from.iter().any(|p| (p - v).norm() > 70.0 && (p - points[0]).norm() < 70.0));
+            assert!(from
+                .iter()
+                .any(|p| (p - v).norm() > 70.0 && (p - points[0]).norm() < 70.0));
             let alone = h.moments(path, Weight::Wendland, &[inv; CHUNK], &[v; CHUNK], true)[5];
             assert_eq!(alone, got, "{path:?}");
             let kth = h.kth_nearest(path, &points)[5];

@@ -68,7 +68,12 @@ pub struct Model {
 pub fn centroid_size(points: &[Point3<f64>]) -> f64 {
     let n = points.len().max(1) as f64;
     let c = points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n;
-    (points.iter().map(|p| (p.coords - c).norm_squared()).sum::<f64>() / n).sqrt()
+    (points
+        .iter()
+        .map(|p| (p.coords - c).norm_squared())
+        .sum::<f64>()
+        / n)
+        .sqrt()
 }
 
 /// Sizes within this factor of the model's (or of the patients' median)
@@ -119,7 +124,9 @@ impl Model {
             .thin_svd()
             .map_err(|e| Error::Numerical(format!("the displacements' SVD failed: {e:?}")))?;
         let (u, s) = (svd.U(), svd.S().column_vector());
-        let all: Vec<f64> = (0..s.nrows()).map(|i| s[i] * s[i] / (m - 1) as f64).collect();
+        let all: Vec<f64> = (0..s.nrows())
+            .map(|i| s[i] * s[i] / (m - 1) as f64)
+            .collect();
         let total: f64 = all.iter().sum();
         // A variance at round-off of the coordinates is no mode.
         let significant = all.iter().filter(|&&l| l > 1e-20 * scale * scale).count();
@@ -138,7 +145,10 @@ impl Model {
         let modes: Vec<Vec<f64>> = (0..kept)
             .map(|i| {
                 let v: Vec<f64> = (0..dim).map(|r| u[(r, i)]).collect();
-                let largest = v.iter().copied().fold(0.0, |a: f64, x| if x.abs() > a.abs() { x } else { a });
+                let largest = v
+                    .iter()
+                    .copied()
+                    .fold(0.0, |a: f64, x| if x.abs() > a.abs() { x } else { a });
                 v.iter().map(|x| x * largest.signum()).collect()
             })
             .collect();
@@ -156,7 +166,11 @@ impl Model {
 
     /// One line: patients, landmarks, modes, explained variance, √λ.
     pub fn summary(&self) -> String {
-        let sd: Vec<String> = self.variances.iter().map(|l| format!("{:.3}", l.sqrt())).collect();
+        let sd: Vec<String> = self
+            .variances
+            .iter()
+            .map(|l| format!("{:.3}", l.sqrt()))
+            .collect();
         format!(
             "{} patients, {} landmarks, {} modes explaining {:.1} % of the variance (sd {})",
             self.patients,
@@ -176,7 +190,9 @@ impl Model {
                 *s += b * l.sqrt() * v;
             }
         }
-        Ok(s.chunks(3).map(|d| Vector3::new(d[0], d[1], d[2])).collect())
+        Ok(s.chunks(3)
+            .map(|d| Vector3::new(d[0], d[1], d[2]))
+            .collect())
     }
 
     /// The patient's landmarks moved by the predicted displacements; the
@@ -213,7 +229,11 @@ impl Model {
             .iter()
             .zip(&self.variances)
             .map(|(v, l)| {
-                let dot: f64 = v.iter().zip(s.iter().zip(&self.mean)).map(|(v, (s, m))| v * (s - m)).sum();
+                let dot: f64 = v
+                    .iter()
+                    .zip(s.iter().zip(&self.mean))
+                    .map(|(v, (s, m))| v * (s - m))
+                    .sum();
                 dot / l.sqrt()
             })
             .collect())
@@ -253,7 +273,9 @@ impl Model {
                 self.modes.iter().map(Vec::len).collect::<Vec<_>>()
             ));
         }
-        if self.variances.len() != self.modes.len() || self.variances.iter().any(|l| !(*l > 0.0 && l.is_finite())) {
+        if self.variances.len() != self.modes.len()
+            || self.variances.iter().any(|l| !(*l > 0.0 && l.is_finite()))
+        {
             return Err("the variances are not one positive value per mode".into());
         }
         if self.modes.is_empty() {
@@ -276,7 +298,12 @@ impl Model {
                 return Err(format!("the landmark {n} is listed twice"));
             }
         }
-        if !self.mean.iter().chain(self.modes.iter().flatten()).all(|x| x.is_finite()) {
+        if !self
+            .mean
+            .iter()
+            .chain(self.modes.iter().flatten())
+            .all(|x| x.is_finite())
+        {
             return Err("a non-finite value".into());
         }
         for (i, a) in self.modes.iter().enumerate() {
@@ -284,7 +311,9 @@ impl Model {
                 let dot: f64 = a.iter().zip(b).map(|(x, y)| x * y).sum();
                 let want = if i == j { 1.0 } else { 0.0 };
                 if (dot - want).abs() > 1e-6 {
-                    return Err(format!("modes {i} and {j} are not orthonormal (dot {dot:.3e})"));
+                    return Err(format!(
+                        "modes {i} and {j} are not orthonormal (dot {dot:.3e})"
+                    ));
                 }
             }
         }
@@ -346,13 +375,17 @@ pub fn read_pairs(list: &Path) -> Result<Vec<Pair>> {
     let text = std::fs::read_to_string(list)
         .map_err(|e| Error::input(format!("{}: {e}", list.display())))?;
     let bad = |msg: String| Error::input(format!("{}: {msg}", list.display()));
-    let (_, cols, lines) = crate::io::landmarks::csv_table(&text)
-        .ok_or_else(|| bad("empty: a pair list has a header `pre,post` and one row per patient".into()))?;
+    let (_, cols, lines) = crate::io::landmarks::csv_table(&text).ok_or_else(|| {
+        bad("empty: a pair list has a header `pre,post` and one row per patient".into())
+    })?;
     let (Some(pre), Some(post)) = (
         cols.iter().position(|c| c == "pre"),
         cols.iter().position(|c| c == "post"),
     ) else {
-        return Err(bad(format!("line 1: the header is `{}`, not `pre,post`", cols.join(","))));
+        return Err(bad(format!(
+            "line 1: the header is `{}`, not `pre,post`",
+            cols.join(",")
+        )));
     };
     let folder = list.parent().unwrap_or(Path::new("."));
     let mut seen: Vec<(String, String)> = Vec::new();
@@ -361,14 +394,19 @@ pub fn read_pairs(list: &Path) -> Result<Vec<Pair>> {
         .map(|(n, line)| {
             let f = crate::io::landmarks::csv_fields(line);
             let (Some(a), Some(b)) = (f.get(pre), f.get(post)) else {
-                return Err(bad(format!("line {n}: {} fields, not a pre and a post file", f.len())));
+                return Err(bad(format!(
+                    "line {n}: {} fields, not a pre and a post file",
+                    f.len()
+                )));
             };
             if a.is_empty() || b.is_empty() {
                 return Err(bad(format!("line {n}: an empty file name")));
             }
             let key = (a.to_string(), b.to_string());
             if seen.contains(&key) {
-                return Err(bad(format!("line {n}: the pair {a}, {b} again (a patient counted twice)")));
+                return Err(bad(format!(
+                    "line {n}: the pair {a}, {b} again (a patient counted twice)"
+                )));
             }
             seen.push(key);
             let (a, b) = (folder.join(a), folder.join(b));
@@ -379,7 +417,10 @@ pub fn read_pairs(list: &Path) -> Result<Vec<Pair>> {
             }
             // A database's files hold skull landmarks too: the face's are the pair.
             let face = |p: &Path| -> Result<Vec<Landmark>> {
-                Ok(crate::io::landmarks::read_csv(p)?.into_iter().filter(Landmark::on_face).collect())
+                Ok(crate::io::landmarks::read_csv(p)?
+                    .into_iter()
+                    .filter(Landmark::on_face)
+                    .collect())
             };
             Ok(Pair {
                 name: format!("{} → {}", a.display(), b.display()),
@@ -421,7 +462,9 @@ fn ordered(names: &[String], landmarks: &[Landmark], what: &str) -> Result<Vec<P
             let mut found = landmarks.iter().filter(|l| &l.name == n);
             match (found.next(), found.next()) {
                 (Some(l), None) if l.point.iter().all(|x| x.is_finite()) => Ok(l.point),
-                (Some(_), None) => Err(Error::input(format!("{what}: {n} has a non-finite coordinate"))),
+                (Some(_), None) => Err(Error::input(format!(
+                    "{what}: {n} has a non-finite coordinate"
+                ))),
                 (None, _) => Err(Error::input(format!("{what} lack the landmark {n}"))),
                 (Some(_), Some(_)) => Err(Error::input(format!("{what} name {n} twice"))),
             }

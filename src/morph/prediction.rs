@@ -42,9 +42,17 @@ pub fn predict_face(
                 .find(|l| l.name == p.name)
                 .expect("predict checked the names")
                 .point;
-            Move { name: p.name.clone(), from, to: p.point }
+            Move {
+                name: p.name.clone(),
+                from,
+                to: p.point,
+            }
         })
         .collect();
     let deformation = deform_surface(face, &moves, &[], opts)?;
-    Ok(Prediction { shape: shape.clone(), landmarks: predicted, deformation })
+    Ok(Prediction {
+        shape: shape.clone(),
+        landmarks: predicted,
+        deformation,
+    })
 }

@@ -22,7 +22,11 @@ pub(super) fn rotations(path: Path, c: &[Matrix3<f64>; CHUNK]) -> [Option<Matrix
     let start = std::array::from_fn(|l| {
         // Row-major, scaled to ‖X‖_F = 1; a lane without is the identity
         // (one step).
-        let x = if polar[l] { c[l] / c[l].norm() } else { Matrix3::identity() };
+        let x = if polar[l] {
+            c[l] / c[l].norm()
+        } else {
+            Matrix3::identity()
+        };
         std::array::from_fn(|k| x[(k / 3, k % 3)])
     });
     let (x, converged) = polar_factors(path, &start);
@@ -37,7 +41,8 @@ pub(super) fn best_rotations(c: &[Matrix3<f64>]) -> Vec<Option<Matrix3<f64>>> {
     let path = Path::best();
     c.par_chunks(CHUNK)
         .flat_map_iter(|chunk| {
-            let full = std::array::from_fn(|l| chunk.get(l).copied().unwrap_or_else(Matrix3::zeros));
+            let full =
+                std::array::from_fn(|l| chunk.get(l).copied().unwrap_or_else(Matrix3::zeros));
             rotations(path, &full).into_iter().take(chunk.len())
         })
         .collect()
@@ -96,7 +101,11 @@ pub(super) fn procrustes(p: &[Point3<f64>], q: &[Point3<f64>]) -> Procrustes {
         c += y * x.transpose();
         pp += x * x.transpose();
     }
-    Procrustes { c, spread: pp.trace(), pp }
+    Procrustes {
+        c,
+        spread: pp.trace(),
+        pp,
+    }
 }
 
 #[cfg(test)]
@@ -148,7 +157,11 @@ mod tests {
             for l in 0..CHUNK {
                 let want = svd_rotation(&c[l]).unwrap();
                 let r = got[l].unwrap();
-                assert!((r - want).norm() < 1e-9, "{path:?} lane {l}: {}", (r - want).norm());
+                assert!(
+                    (r - want).norm() < 1e-9,
+                    "{path:?} lane {l}: {}",
+                    (r - want).norm()
+                );
                 assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-12);
                 assert!((r.determinant() - 1.0).abs() < 1e-12);
             }
@@ -160,7 +173,11 @@ mod tests {
             let (x, converged) = polar_factors(path, &start);
             for l in 0..6 {
                 assert!(has_polar_factor(&c[l]) && converged[l], "{path:?} lane {l}");
-                assert_eq!(Matrix3::from_row_slice(&x[l]), got[l].unwrap(), "{path:?} lane {l}");
+                assert_eq!(
+                    Matrix3::from_row_slice(&x[l]),
+                    got[l].unwrap(),
+                    "{path:?} lane {l}"
+                );
             }
             // The same matrix among others: the same bits.
             let alone = rotation(path, &c[3]).unwrap();
@@ -168,5 +185,4 @@ mod tests {
         }
         assert_eq!(rotation(Path::best(), &Matrix3::zeros()), None);
     }
-
 }

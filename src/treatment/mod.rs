@@ -221,12 +221,16 @@ pub fn treatment_study(opts: &TreatmentOptions, say: &dyn Fn(String)) -> Result<
             opts.patients, opts.group
         )));
     }
-    say(format!("treatment study: {} phantom patients (level {}), FEM truth and prediction …", opts.patients, opts.level));
+    say(format!(
+        "treatment study: {} phantom patients (level {}), FEM truth and prediction …",
+        opts.patients, opts.level
+    ));
     let params = subject_params(opts.patients, opts.seed);
     let mut draw = SplitMix(opts.seed ^ 0x7e47_3e47);
     let plans: Vec<(f64, f64)> = (0..opts.patients)
         .map(|_| {
-            let a = opts.angle_degrees.0 + draw.next_f64() * (opts.angle_degrees.1 - opts.angle_degrees.0);
+            let a = opts.angle_degrees.0
+                + draw.next_f64() * (opts.angle_degrees.1 - opts.angle_degrees.0);
             let nu = opts.nu.0 + draw.next_f64() * (opts.nu.1 - opts.nu.0);
             (a, nu)
         })
@@ -237,8 +241,17 @@ pub fn treatment_study(opts: &TreatmentOptions, say: &dyn Fn(String)) -> Result<
         .zip(&plans)
         .map(|(p, &(angle, nu))| patient(p, angle, nu, opts))
         .collect::<Result<_>>()?;
-    say(format!("  {} patients ready ({:.1} s); PCA + Laplacian in groups of {} …", patients.len(), t0.elapsed().as_secs_f64(), opts.group));
-    let groups: Vec<Vec<usize>> = (0..patients.len()).collect::<Vec<_>>().chunks(opts.group).map(<[usize]>::to_vec).collect();
+    say(format!(
+        "  {} patients ready ({:.1} s); PCA + Laplacian in groups of {} …",
+        patients.len(),
+        t0.elapsed().as_secs_f64(),
+        opts.group
+    ));
+    let groups: Vec<Vec<usize>> = (0..patients.len())
+        .collect::<Vec<_>>()
+        .chunks(opts.group)
+        .map(<[usize]>::to_vec)
+        .collect();
     let mut rows = Vec::new();
     let mut example = None;
     for g in &groups {
@@ -290,13 +303,37 @@ patch = 5
 }
 
 /// Generate a patient, solve its true outcome and the FEM prediction.
-fn patient(p: &crate::phantom::SubjectParams, angle: f64, nu: f64, opts: &TreatmentOptions) -> Result<Patient> {
-    let subject = generate_subject(p, GenOptions { level: opts.level, ..Default::default() }, opts.seed);
-    let face: Vec<Landmark> = subject.landmarks.iter().filter(|l| l.on_face()).cloned().collect();
+fn patient(
+    p: &crate::phantom::SubjectParams,
+    angle: f64,
+    nu: f64,
+    opts: &TreatmentOptions,
+) -> Result<Patient> {
+    let subject = generate_subject(
+        p,
+        GenOptions {
+            level: opts.level,
+            ..Default::default()
+        },
+        opts.seed,
+    );
+    let face: Vec<Landmark> = subject
+        .landmarks
+        .iter()
+        .filter(|l| l.on_face())
+        .cloned()
+        .collect();
     let quiet = |_: String| {};
     let truth = predict(&subject.mask, &p.id, &plan(angle, nu)?, &face, None, &quiet)?;
     let t = std::time::Instant::now();
-    let fem = predict(&subject.mask, &p.id, &plan(angle, opts.nu_model)?, &[], None, &quiet)?;
+    let fem = predict(
+        &subject.mask,
+        &p.id,
+        &plan(angle, opts.nu_model)?,
+        &[],
+        None,
+        &quiet,
+    )?;
     let fem_seconds = t.elapsed().as_secs_f64();
     let at = |l: &crate::osteotomy::landmarks::LandmarkMotion, after: bool| Landmark {
         name: l.name.clone(),
@@ -304,16 +341,33 @@ fn patient(p: &crate::phantom::SubjectParams, angle: f64, nu: f64, opts: &Treatm
         point: nalgebra::Point3::from(if after { l.after } else { l.before }),
     };
     let before = truth.skin_before.clone();
-    let subnasale = face.iter().find(|l| l.name == "subnasale").map(|l| l.point.z);
-    let gonion_y = subject.landmarks.iter().filter(|l| l.name.starts_with("gonion")).map(|l| l.point.y).fold(f64::MIN, f64::max);
-    let region = lower_third(&before, subnasale.ok_or_else(|| Error::input("the phantom has no subnasale"))?, gonion_y);
+    let subnasale = face
+        .iter()
+        .find(|l| l.name == "subnasale")
+        .map(|l| l.point.z);
+    let gonion_y = subject
+        .landmarks
+        .iter()
+        .filter(|l| l.name.starts_with("gonion"))
+        .map(|l| l.point.y)
+        .fold(f64::MIN, f64::max);
+    let region = lower_third(
+        &before,
+        subnasale.ok_or_else(|| Error::input("the phantom has no subnasale"))?,
+        gonion_y,
+    );
     Ok(Patient {
         id: p.id.clone(),
         angle,
         nu,
         pair: Pair {
             name: p.id.clone(),
-            pre: truth.report.landmarks.iter().map(|l| at(l, false)).collect(),
+            pre: truth
+                .report
+                .landmarks
+                .iter()
+                .map(|l| at(l, false))
+                .collect(),
             post: truth.report.landmarks.iter().map(|l| at(l, true)).collect(),
         },
         truth: truth.skin_after,
@@ -347,23 +401,48 @@ fn evaluate(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<Patie
     let truth = TriangleIndex::new(&p.truth)?;
     let fem = deviation(&p.fem, &p.region, &p.truth, &truth);
     let t = std::time::Instant::now();
-    let mean = predict_face(model, &p.before, &p.pair.pre, &Shape::T(0.0), &opts.deformation)?;
+    let mean = predict_face(
+        model,
+        &p.before,
+        &p.pair.pre,
+        &Shape::T(0.0),
+        &opts.deformation,
+    )?;
     let pca_seconds = t.elapsed().as_secs_f64();
     let pca_mean = deviation(&mean.deformation.mesh, &p.region, &p.truth, &truth);
     let swept: Vec<(f64, Deviation)> = opts
         .t
         .par_iter()
         .map(|&t| {
-            let f = predict_face(model, &p.before, &p.pair.pre, &Shape::T(t), &opts.deformation)?;
-            Ok((t, deviation(&f.deformation.mesh, &p.region, &p.truth, &truth)))
+            let f = predict_face(
+                model,
+                &p.before,
+                &p.pair.pre,
+                &Shape::T(t),
+                &opts.deformation,
+            )?;
+            Ok((
+                t,
+                deviation(&f.deformation.mesh, &p.region, &p.truth, &truth),
+            ))
         })
         .collect::<Result<_>>()?;
     let (best_t, pca_best) = swept
         .into_iter()
         .min_by(|a, b| a.1.range().total_cmp(&b.1.range()))
         .unwrap_or((0.0, pca_mean));
-    let fitted = model.fit(&p.pair)?.iter().map(|b| b.clamp(-MAX_T, MAX_T)).collect();
-    let f = predict_face(model, &p.before, &p.pair.pre, &Shape::PerMode(fitted), &opts.deformation)?;
+    let fitted = model
+        .fit(&p.pair)?
+        .iter()
+        .map(|b| b.clamp(-MAX_T, MAX_T))
+        .collect();
+    let f = predict_face(
+        model,
+        &p.before,
+        &p.pair.pre,
+        &Shape::PerMode(fitted),
+        &opts.deformation,
+    )?;
     let pca_fitted = deviation(&f.deformation.mesh, &p.region, &p.truth, &truth);
     let max_motion = p
         .region
@@ -390,14 +469,25 @@ fn example_faces(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<
     let truth = TriangleIndex::new(&p.truth)?;
     let with_deviation = |face: &TriMesh| {
         let mut d = vec![0.0; face.vertices.len()];
-        for (&v, x) in p.region.iter().zip(signed_distances(face, &p.region, &p.truth, &truth)) {
+        for (&v, x) in p
+            .region
+            .iter()
+            .zip(signed_distances(face, &p.region, &p.truth, &truth))
+        {
             d[v] = x;
         }
         let mut m = face.clone();
-        m.data.set_point(crate::mesh::DataArray::scalars("deviation", d));
+        m.data
+            .set_point(crate::mesh::DataArray::scalars("deviation", d));
         m
     };
-    let pca = predict_face(model, &p.before, &p.pair.pre, &Shape::T(0.0), &opts.deformation)?;
+    let pca = predict_face(
+        model,
+        &p.before,
+        &p.pair.pre,
+        &Shape::T(0.0),
+        &opts.deformation,
+    )?;
     Ok(Example {
         id: p.id.clone(),
         before: p.before.clone(),
@@ -410,7 +500,12 @@ fn example_faces(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<
 /// The signed distance of each region vertex of `face` to the true face
 /// (positive on the side the closest triangle's normal faces: at an edge or
 /// a vertex of the truth the sign can be either; |d| is exact).
-fn signed_distances(face: &TriMesh, region: &[usize], truth: &TriMesh, index: &TriangleIndex) -> Vec<f64> {
+fn signed_distances(
+    face: &TriMesh,
+    region: &[usize],
+    truth: &TriMesh,
+    index: &TriangleIndex,
+) -> Vec<f64> {
     region
         .iter()
         .map(|&v| {
@@ -425,7 +520,12 @@ fn signed_distances(face: &TriMesh, region: &[usize], truth: &TriMesh, index: &T
 }
 
 /// [`signed_distances`] summarised.
-fn deviation(face: &TriMesh, region: &[usize], truth: &TriMesh, index: &TriangleIndex) -> Deviation {
+fn deviation(
+    face: &TriMesh,
+    region: &[usize],
+    truth: &TriMesh,
+    index: &TriangleIndex,
+) -> Deviation {
     let d = signed_distances(face, region, truth, index);
     let mut abs: Vec<f64> = d.iter().map(|x| x.abs()).collect();
     abs.sort_by(f64::total_cmp);
@@ -433,7 +533,10 @@ fn deviation(face: &TriMesh, region: &[usize], truth: &TriMesh, index: &Triangle
         min: d.iter().copied().reduce(f64::min).unwrap_or(0.0),
         max: d.iter().copied().reduce(f64::max).unwrap_or(0.0),
         mean_abs: abs.iter().sum::<f64>() / abs.len().max(1) as f64,
-        p95_abs: abs.get((abs.len() * 95 / 100).min(abs.len().saturating_sub(1))).copied().unwrap_or(0.0),
+        p95_abs: abs
+            .get((abs.len() * 95 / 100).min(abs.len().saturating_sub(1)))
+            .copied()
+            .unwrap_or(0.0),
     }
 }
 
