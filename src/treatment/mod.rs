@@ -261,9 +261,10 @@ pub fn treatment_study(opts: &TreatmentOptions, say: &dyn Fn(String)) -> Result<
             .collect();
         let model = Model::train(&training, DEFAULT_EXPLAINED)?;
         for &k in g {
-            rows.push(evaluate(&patients[k], &model, opts)?);
+            let (row, mean_face) = evaluate(&patients[k], &model, opts)?;
+            rows.push(row);
             if k == 0 {
-                example = Some(example_faces(&patients[0], &model, opts)?);
+                example = Some(example_faces(&patients[0], &mean_face)?);
             }
         }
     }
@@ -396,8 +397,8 @@ fn lower_third(skin: &TriMesh, subnasale_z: f64, gonion_y: f64) -> Vec<usize> {
 }
 
 /// One patient's deviations: FEM, PCA at t = 0, at its best t and with β
-/// fitted to its outcome.
-fn evaluate(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<PatientRow> {
+/// fitted to its outcome; and its face predicted at t = 0.
+fn evaluate(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<(PatientRow, TriMesh)> {
     let truth = TriangleIndex::new(&p.truth)?;
     let fem = deviation(&p.fem, &p.region, &p.truth, &truth);
     let t = std::time::Instant::now();
@@ -414,6 +415,9 @@ fn evaluate(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<Patie
         .t
         .par_iter()
         .map(|&t| {
+            if t == 0.0 {
+                return Ok((t, pca_mean)); // solved above
+            }
             let f = predict_face(
                 model,
                 &p.before,
@@ -449,7 +453,7 @@ fn evaluate(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<Patie
         .iter()
         .map(|&v| (p.truth.vertices[v] - p.before.vertices[v]).norm())
         .fold(0.0, f64::max);
-    Ok(PatientRow {
+    let row = PatientRow {
         id: p.id.clone(),
         angle_degrees: p.angle,
         nu: p.nu,
@@ -461,11 +465,12 @@ fn evaluate(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<Patie
         pca_fitted,
         fem_seconds: p.fem_seconds,
         pca_seconds,
-    })
+    };
+    Ok((row, mean.deformation.mesh))
 }
 
 /// The first patient's faces with their deviations (the PCA one at t = 0).
-fn example_faces(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<Example> {
+fn example_faces(p: &Patient, pca: &TriMesh) -> Result<Example> {
     let truth = TriangleIndex::new(&p.truth)?;
     let with_deviation = |face: &TriMesh| {
         let mut d = vec![0.0; face.vertices.len()];
@@ -481,19 +486,12 @@ fn example_faces(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<
             .set_point(crate::mesh::DataArray::scalars("deviation", d));
         m
     };
-    let pca = predict_face(
-        model,
-        &p.before,
-        &p.pair.pre,
-        &Shape::T(0.0),
-        &opts.deformation,
-    )?;
     Ok(Example {
         id: p.id.clone(),
         before: p.before.clone(),
         truth: p.truth.clone(),
         fem: with_deviation(&p.fem),
-        pca: with_deviation(&pca.deformation.mesh),
+        pca: with_deviation(pca),
     })
 }
 
