@@ -1685,3 +1685,58 @@ fn laplacian_and_pca_commands() {
     assert_eq!(c, 2, "{e}");
     assert!(e.contains("at least two patients besides a group"), "{e}");
 }
+
+/// `masque features` on a phantom face: 29 points in a CSV and a picture;
+/// a sphere (no face) and parallel axes exit 2 and write nothing.
+#[test]
+fn features_command() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let db = d.join("db");
+    // Level 3's edges (about 5 mm) are too coarse for the lips' curvature.
+    let (c, _, e) = run(&[
+        "phantom",
+        "--subjects",
+        "1",
+        "--level",
+        "4",
+        "--out",
+        s(&db),
+    ]);
+    assert_eq!(c, 0, "{e}");
+    let face = db.join("S00").join("face.stl");
+    let (out, png) = (d.join("t.csv"), d.join("t.png"));
+    let (c, o, e) = run(&[
+        "features",
+        "--face",
+        s(&face),
+        "--out",
+        s(&out),
+        "--png",
+        s(&png),
+    ]);
+    assert_eq!(c, 0, "{e}");
+    assert!(o.contains("29 points"), "{o}");
+    let rows = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(rows.lines().count(), 30, "{rows}");
+    assert!(rows.contains("\nc1,") && rows.contains("\nf5,"));
+    assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+    let sphere = d.join("sphere.stl");
+    write_sphere(&sphere, 80.0, [0.0; 3], 4);
+    let bad = d.join("bad.csv");
+    let (c, _, e) = run(&["features", "--face", s(&sphere), "--out", s(&bad)]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("sphere.stl") && e.contains("curvature"), "{e}");
+    let (c, _, e) = run(&[
+        "features",
+        "--face",
+        s(&face),
+        "--out",
+        s(&bad),
+        "--up",
+        "+y",
+    ]);
+    assert_eq!(c, 2, "{e}");
+    assert!(e.contains("perpendicular"), "{e}");
+    assert!(!bad.exists());
+}

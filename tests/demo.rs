@@ -110,6 +110,15 @@ fn the_quick_demo_runs_and_its_figures_are_the_librarys() {
     for p in t["pictures"].as_array().unwrap() {
         assert!(Path::new(p.as_str().unwrap()).exists());
     }
+    // Seed 003's feature template drawn on the example patient.
+    assert!(
+        t["pictures"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|p| p.as_str().unwrap().ends_with("_features.png")),
+        "{t}"
+    );
 
     // The same figures from the library on the demo's own database: the
     // Le Fort I plan on S00 gives the report's skin displacement and ratios.

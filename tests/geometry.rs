@@ -894,3 +894,46 @@ fn quadric_mean_curvature_of_spheres_and_cylinders() {
         );
     }
 }
+
+/// Plane sections (seed 003 §2.3's contours): a sphere's is one closed
+/// circle on the plane, also where the plane passes through vertices; an
+/// open cylinder cut through its axis gives two open lines of its length;
+/// a plane that misses gives nothing.
+#[test]
+fn plane_sections_of_spheres_and_cylinders() {
+    use masque::geometry::section::plane_section;
+    let s = sphere(1.0, Point3::origin(), 4);
+    for z in [0.3, 0.0, -0.95] {
+        let cut = plane_section(&s, &Point3::new(0.0, 0.0, z), &Vector3::z());
+        assert_eq!(cut.len(), 1, "z = {z}");
+        let c = &cut[0];
+        assert!(c.closed, "z = {z}");
+        for p in c.points() {
+            assert!((p.z - z).abs() < 1e-12 && p.coords.norm() <= 1.0 + 1e-12);
+        }
+        let circle = std::f64::consts::TAU * (1.0 - z * z).sqrt();
+        let err = (c.length() / circle - 1.0).abs();
+        assert!(
+            err < 0.01,
+            "z = {z}: length {} against {circle}",
+            c.length()
+        );
+        // The crossings are shared edges: no two equal, each consecutive
+        // pair in one triangle.
+        let mut edges: Vec<[usize; 2]> = c.crossings.iter().map(|x| x.edge).collect();
+        edges.sort();
+        edges.dedup();
+        assert_eq!(edges.len(), c.crossings.len());
+    }
+    let cyl = cylinder(2.0, 10.0, 24, 11);
+    let cut = plane_section(&cyl, &Point3::new(0.0, 0.0, 0.0), &Vector3::x());
+    assert_eq!(cut.len(), 2);
+    for c in &cut {
+        assert!(!c.closed);
+        // The rows are staggered: the line zigzags a little.
+        assert!((c.length() - 10.0).abs() < 0.01, "{}", c.length());
+        assert!(c.points().iter().all(|p| p.x.abs() < 1e-12));
+    }
+    assert!(plane_section(&s, &Point3::new(0.0, 0.0, 2.0), &Vector3::z()).is_empty());
+    assert!(plane_section(&s, &Point3::origin(), &Vector3::zeros()).is_empty());
+}

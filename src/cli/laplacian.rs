@@ -6,6 +6,7 @@ use masque::io::{self, landmarks, Output};
 use masque::morph::laplacian::{deform_surface, pair_by_name, SurfaceOptions, Weights};
 use masque::morph::pca::{read_pairs, Model, Shape, DEFAULT_EXPLAINED};
 use masque::morph::prediction::predict_face;
+use masque::treatment::Features;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -137,6 +138,9 @@ pub struct PcaStudyArgs {
     pub level: usize,
     #[arg(long, default_value_t = 2026)]
     pub seed: u64,
+    /// The model's points: the phantom's 23 face landmarks, or seed 003's curvature feature template (29 points on nose and lips; patients where it is not found are left out).
+    #[arg(long, value_enum, default_value_t = Features::Landmarks)]
+    pub features: Features,
     /// The table (.md) and beside it report.json.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -203,6 +207,7 @@ fn study(a: PcaStudyArgs) -> anyhow::Result<()> {
         patients: a.patients,
         level: a.level,
         seed: a.seed,
+        features: a.features,
         ..Default::default()
     };
     let quiet = a.json;

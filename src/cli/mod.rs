@@ -3,6 +3,7 @@
 mod convert;
 mod craniofacial;
 mod demo;
+mod features;
 mod generate;
 mod geometry;
 mod holes;
@@ -52,6 +53,8 @@ pub enum Command {
     Holes(holes::HolesArgs),
     /// A tissue-depth table (landmark, mean, SD along the skull normals) from a database's subjects.
     Depths(mls::DepthsArgs),
+    /// Seed 003 §2.3: the curvature feature template (29 points on nose, lips and chin) of a face.
+    Features(features::FeaturesArgs),
     /// Seed 003 eqs. 12–26: deform a surface by handles moved to targets (Laplacian coordinates kept), a region held.
     Laplacian(laplacian::LaplacianArgs),
     /// Seed 003 §2.4: a PCA model of landmark displacements after a treatment (train), and a face predicted with it (predict).
@@ -112,6 +115,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Mls(a) => mls::mls(a),
         Command::Depths(a) => mls::depths(a),
         Command::Holes(a) => holes::holes(a),
+        Command::Features(a) => features::features(a),
         Command::Laplacian(a) => laplacian::laplacian(a),
         Command::Pca(c) => laplacian::pca(c),
         Command::Eface(a) => morph::eface(a),

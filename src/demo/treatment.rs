@@ -4,6 +4,7 @@
 //! patient's predicted faces coloured by their deviation from the truth.
 
 use crate::error::Result;
+use crate::morph::features::{feature_template, picture as features_picture, TemplateOptions};
 use crate::report::{render_both, Field, RenderOptions};
 use crate::treatment::{treatment_study, MethodSummary, TreatmentOptions};
 use serde::Serialize;
@@ -59,6 +60,22 @@ pub fn treatment_stage(
             pictures.push(png.display().to_string());
         }
         crate::io::write_surface(&dir.join(format!("{}_truth.vtp", e.id)), &e.truth)?;
+        // Seed 003's curvature feature template on the same face (its lips
+        // closed), beside the landmarks the study's model is made of.
+        let closed = crate::mesh::topology::close_slits(&e.before);
+        let opts = TemplateOptions::default();
+        match feature_template(&closed, &opts) {
+            Ok(t) => {
+                let png = dir.join(format!("{}_features.png", e.id));
+                features_picture(&closed, &t, &opts.frame)?.write_png(&png)?;
+                crate::io::landmarks::write_csv(
+                    &dir.join(format!("{}_features.csv", e.id)),
+                    &t.points,
+                )?;
+                pictures.push(png.display().to_string());
+            }
+            Err(err) => say(format!("  {}: no feature template ({err})", e.id)),
+        }
     }
     crate::io::write_text(&dir.join("study.md"), &r.table())?;
     Ok(TreatmentStage {

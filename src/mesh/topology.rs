@@ -261,6 +261,48 @@ pub fn tet_components(mesh: &TetMesh) -> (Vec<usize>, usize) {
     cell_components(&mesh.tets, mesh.vertices.len())
 }
 
+/// No vertex is shared by two triangle corners: an STL triangle soup.
+pub fn is_soup(mesh: &TriMesh) -> bool {
+    let mut used = vec![false; mesh.vertices.len()];
+    mesh.triangles
+        .iter()
+        .flatten()
+        .all(|&v| !std::mem::replace(&mut used[v], true))
+}
+
+/// Join a triangle soup's equal corners (what connectivity needs: a
+/// Laplacian, a curvature, a section); a mesh whose triangles already
+/// share vertices is kept as it is, since coincident vertices there can be
+/// a slit on purpose (an opened oral fissure's two lips). Returns the
+/// number of vertices removed.
+pub fn merge_soup(mesh: &mut TriMesh) -> usize {
+    match is_soup(mesh) {
+        true => merge_duplicate_vertices(mesh, 0.0),
+        false => 0,
+    }
+}
+
+/// The surface with its slits closed: coincident vertices merged, then the
+/// triangles that come in pairs on the same three vertices (a slit's two
+/// sheets, an opened fissure's lips at rest) left out, so the surface is
+/// what a scan of it closed would see. Patches and data are dropped; the
+/// vertices keep their indices' order (merged ones removed).
+pub fn close_slits(mesh: &TriMesh) -> TriMesh {
+    let mut m = TriMesh::new(mesh.vertices.clone(), mesh.triangles.clone());
+    merge_duplicate_vertices(&mut m, 0.0);
+    let key = |t: &[usize; 3]| {
+        let mut k = *t;
+        k.sort_unstable();
+        k
+    };
+    let mut count: HashMap<[usize; 3], usize> = HashMap::with_capacity(m.triangles.len());
+    for t in &m.triangles {
+        *count.entry(key(t)).or_default() += 1;
+    }
+    m.triangles.retain(|t| count[&key(t)] == 1);
+    m
+}
+
 /// Merge vertices closer than `tol` (exactly equal ones when `tol == 0`), as
 /// needed for STL triangle soups. Triangles that collapse are dropped.
 /// Returns the number of vertices removed.

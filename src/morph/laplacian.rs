@@ -727,10 +727,7 @@ pub fn deform_surface(
     // a connected mesh is kept as it is: coincident vertices there can be a
     // slit on purpose (an opened oral fissure's two lips).
     let mut merged = mesh.clone();
-    let merged_vertices = match is_soup(mesh) {
-        true => crate::mesh::topology::merge_duplicate_vertices(&mut merged, 0.0),
-        false => 0,
-    };
+    let merged_vertices = crate::mesh::topology::merge_soup(&mut merged);
     let mesh = &merged;
     let index = TriangleIndex::new(mesh)?;
     let names: Vec<String> = moves.iter().map(|m| format!("handle {}", m.name)).collect();
@@ -827,15 +824,6 @@ pub fn deform_surface(
             ..result
         },
     })
-}
-
-/// No vertex is shared by two triangle corners: an STL triangle soup.
-fn is_soup(mesh: &TriMesh) -> bool {
-    let mut used = vec![false; mesh.vertices.len()];
-    mesh.triangles
-        .iter()
-        .flatten()
-        .all(|&v| !std::mem::replace(&mut used[v], true))
 }
 
 /// Targets in the surface's units and frame: none farther than the

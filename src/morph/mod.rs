@@ -20,6 +20,8 @@
 //!   §3.3).
 //! - [`dense`]: smoothness-constrained dense surface registration (seed 000
 //!   §2.2.2, eqs. 4–8).
+//! - [`features`]: seed 003's curvature feature template, 29 points on
+//!   the nose, lips and chin (§2.3).
 //! - [`pca`]: a PCA model of landmark displacements with shape
 //!   parameters (seed 003 §2.4, eqs. 6–11).
 //! - [`prediction`]: seed 003's face prediction, PCA then Laplacian.
@@ -32,6 +34,7 @@ pub mod dense;
 pub mod dowel;
 pub mod dowels;
 pub mod eface;
+pub mod features;
 pub mod holes;
 pub mod implicit;
 mod lanes;

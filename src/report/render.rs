@@ -622,3 +622,25 @@ pub fn warp(surface: &TriMesh, name: &str, scale: f64) -> Result<TriMesh> {
     out.validate(name)?;
     Ok(out)
 }
+
+/// `surface` with a small sphere (radius `radius`) at each point, and one
+/// colour per triangle: `tone` for the surface, each point's own colour for
+/// its sphere; render it with [`Field::Tone`] to show where points are.
+pub fn with_markers(
+    surface: &TriMesh,
+    tone: [u8; 3],
+    points: &[(Point3<f64>, [u8; 3])],
+    radius: f64,
+) -> (TriMesh, Vec<[u8; 3]>) {
+    let ball = crate::mesh::generate::icosphere(1);
+    let mut vertices = surface.vertices.clone();
+    let mut triangles = surface.triangles.clone();
+    let mut colours = vec![tone; surface.triangles.len()];
+    for (p, colour) in points {
+        let base = vertices.len();
+        vertices.extend(ball.vertices.iter().map(|v| p + v.coords * radius));
+        triangles.extend(ball.triangles.iter().map(|t| t.map(|v| v + base)));
+        colours.extend(std::iter::repeat_n(*colour, ball.triangles.len()));
+    }
+    (TriMesh::new(vertices, triangles), colours)
+}

@@ -35,6 +35,7 @@ use crate::error::{Error, Result};
 use crate::geometry::TriangleIndex;
 use crate::io::landmarks::Landmark;
 use crate::mesh::{labels, TriMesh};
+use crate::morph::features::{feature_template, TemplateOptions};
 use crate::morph::laplacian::{SurfaceOptions, Weights};
 use crate::morph::pca::{Model, Pair, Shape, DEFAULT_EXPLAINED, MAX_T};
 use crate::morph::prediction::predict_face;
@@ -63,6 +64,22 @@ pub struct TreatmentOptions {
     pub t: Vec<f64>,
     /// The Laplacian deformation's settings.
     pub deformation: SurfaceOptions,
+    /// The points the model is made of and the face is deformed by.
+    pub features: Features,
+}
+
+/// The points of seed 003's model: its curvature feature template, or the
+/// phantom's anatomical face landmarks (the default: the template is found
+/// on 26 of the 48 default patients, whose thin lips leave too few
+/// curvature extrema on the others, and covers the lips but not the chin).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+pub enum Features {
+    /// Seed 003 §2.3's 29 points on the nose, lips and chin
+    /// ([`crate::morph::features`]), found on the face before the treatment
+    /// and carried by the true displacement (the same material point after).
+    Template,
+    /// The phantom's 23 face landmarks, before and after.
+    Landmarks,
 }
 
 impl Default for TreatmentOptions {
@@ -82,6 +99,7 @@ impl Default for TreatmentOptions {
                 rotation_aware: None,
                 fixed_beyond: Some(40.0),
             },
+            features: Features::Landmarks,
         }
     }
 }
@@ -153,6 +171,8 @@ pub struct TreatmentReport {
     #[serde(skip)]
     pub example: Option<Example>,
     pub rows: Vec<PatientRow>,
+    /// Patients whose feature template was not found ([`Features::Template`]).
+    pub left_out: Vec<LeftOut>,
     pub fem: MethodSummary,
     pub pca_mean: MethodSummary,
     pub pca_best: MethodSummary,
@@ -177,6 +197,27 @@ impl TreatmentReport {
                 m.best_five_range, m.mean_abs, m.p95_abs, m.worst_range, m.seconds_per_prediction
             );
         }
+        s += &format!(
+            "\nModel points: {}. {} patients predicted",
+            match self.options.features {
+                Features::Template => "seed 003's curvature feature template (29)",
+                Features::Landmarks => "the phantom's face landmarks (23)",
+            },
+            self.rows.len()
+        );
+        if self.left_out.is_empty() {
+            s += ".\n";
+        } else {
+            s += &format!(
+                "; {} left out, their template not found: {}.\n",
+                self.left_out.len(),
+                self.left_out
+                    .iter()
+                    .map(|l| l.id.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
         s += "\n| patient | angle (°) | ν | lower-face motion (mm) | FEM range / mean | PCA t = 0 range / mean | best t | PCA best range / mean |\n|---|---|---|---|---|---|---|---|\n";
         for r in &self.rows {
             s += &format!(
@@ -196,6 +237,13 @@ impl TreatmentReport {
         }
         s
     }
+}
+
+/// A patient the study could not use, and why.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct LeftOut {
+    pub id: String,
+    pub reason: String,
 }
 
 /// One patient's faces and landmarks, before and after.
@@ -236,11 +284,26 @@ pub fn treatment_study(opts: &TreatmentOptions, say: &dyn Fn(String)) -> Result<
         })
         .collect();
     // Each patient on its own (the same bits in any order).
-    let patients: Vec<Patient> = params
+    let found: Vec<_> = params
         .par_iter()
         .zip(&plans)
         .map(|(p, &(angle, nu))| patient(p, angle, nu, opts))
         .collect::<Result<_>>()?;
+    let (patients, left_out): (Vec<_>, Vec<_>) = found.into_iter().partition(|p| p.is_ok());
+    let patients: Vec<Patient> = patients.into_iter().flatten().collect();
+    let left_out: Vec<LeftOut> = left_out.into_iter().filter_map(|p| p.err()).collect();
+    for l in &left_out {
+        say(format!("  {} left out: {}", l.id, l.reason));
+    }
+    if patients.len() < opts.group + 2 {
+        return Err(Error::input(format!(
+            "{} of {} patients left (the others' feature templates were not found): a model \
+             needs at least two patients besides a group of {}",
+            patients.len(),
+            opts.patients,
+            opts.group
+        )));
+    }
     say(format!(
         "  {} patients ready ({:.1} s); PCA + Laplacian in groups of {} …",
         patients.len(),
@@ -275,6 +338,7 @@ pub fn treatment_study(opts: &TreatmentOptions, say: &dyn Fn(String)) -> Result<
         pca_best: summary(&|r| (r.pca_best, r.pca_seconds)),
         pca_fitted: summary(&|r| (r.pca_fitted, r.pca_seconds)),
         rows,
+        left_out,
         example,
         options: opts.clone(),
         seconds: t0.elapsed().as_secs_f64(),
@@ -309,7 +373,7 @@ fn patient(
     angle: f64,
     nu: f64,
     opts: &TreatmentOptions,
-) -> Result<Patient> {
+) -> Result<std::result::Result<Patient, LeftOut>> {
     let subject = generate_subject(
         p,
         GenOptions {
@@ -342,6 +406,27 @@ fn patient(
         point: nalgebra::Point3::from(if after { l.after } else { l.before }),
     };
     let before = truth.skin_before.clone();
+    let pair = match opts.features {
+        Features::Landmarks => Pair {
+            name: p.id.clone(),
+            pre: truth
+                .report
+                .landmarks
+                .iter()
+                .map(|l| at(l, false))
+                .collect(),
+            post: truth.report.landmarks.iter().map(|l| at(l, true)).collect(),
+        },
+        Features::Template => match template_pair(&p.id, &before, &truth.skin_after) {
+            Ok(pair) => pair,
+            Err(e) => {
+                return Ok(Err(LeftOut {
+                    id: p.id.clone(),
+                    reason: e.to_string(),
+                }))
+            }
+        },
+    };
     let subnasale = face
         .iter()
         .find(|l| l.name == "subnasale")
@@ -357,25 +442,47 @@ fn patient(
         subnasale.ok_or_else(|| Error::input("the phantom has no subnasale"))?,
         gonion_y,
     );
-    Ok(Patient {
+    Ok(Ok(Patient {
         id: p.id.clone(),
         angle,
         nu,
-        pair: Pair {
-            name: p.id.clone(),
-            pre: truth
-                .report
-                .landmarks
-                .iter()
-                .map(|l| at(l, false))
-                .collect(),
-            post: truth.report.landmarks.iter().map(|l| at(l, true)).collect(),
-        },
+        pair,
         truth: truth.skin_after,
         fem: fem.skin_after,
         fem_seconds,
         before,
         region,
+    }))
+}
+
+/// Seed 003's template on the face before, and the same material points
+/// after (`after` is `before` displaced: the same triangles).
+fn template_pair(id: &str, before: &TriMesh, after: &TriMesh) -> Result<Pair> {
+    // The face as a scan of the closed lips sees it (the plan's opened
+    // fissure is a slit in `before`).
+    let closed = crate::mesh::topology::close_slits(before);
+    let template = feature_template(&closed, &TemplateOptions::default())
+        .map_err(|e| e.in_context(&format!("patient {id}")))?;
+    let index = TriangleIndex::new(before)?;
+    let carried = template
+        .points
+        .iter()
+        .map(|l| {
+            let c = index.closest_point(&l.point);
+            let corners = before.triangles[c.triangle].map(|v| after.vertices[v].coords);
+            let moved = corners[0] * c.barycentric[0]
+                + corners[1] * c.barycentric[1]
+                + corners[2] * c.barycentric[2];
+            Landmark {
+                point: nalgebra::Point3::from(moved),
+                ..l.clone()
+            }
+        })
+        .collect();
+    Ok(Pair {
+        name: id.to_string(),
+        pre: template.points,
+        post: carried,
     })
 }
 
