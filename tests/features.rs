@@ -65,7 +65,7 @@ fn the_template_is_where_the_anatomy_is() {
 }
 
 /// The face turned and moved, with its frame turned alike, gives the same
-/// points turned and moved; a frame whose axes are parallel, and a sphere
+/// points turned and moved, and inside out the same points; a frame whose axes are parallel, and a sphere
 /// (no nose, no lips), are refused.
 #[test]
 fn the_template_follows_the_frame_and_refuses_what_is_no_face() {
@@ -95,6 +95,18 @@ fn the_template_follows_the_frame_and_refuses_what_is_no_face() {
         })
         .fold(0.0, f64::max);
     assert!(worst < 1e-6, "{worst}");
+    // Inside out (an STL wound the other way): the same points.
+    let mut flipped = face.clone();
+    flipped.flip();
+    let f = feature_template(&flipped, &TemplateOptions::default()).unwrap();
+    assert!(f.inside_out && !t.inside_out);
+    let worst = t
+        .points
+        .iter()
+        .zip(&f.points)
+        .map(|(a, b)| (a.point - b.point).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "inside out: {worst}");
     let parallel = TemplateOptions {
         frame: Frame {
             anterior: Vector3::y(),

@@ -53,7 +53,7 @@ pub enum Command {
     Holes(holes::HolesArgs),
     /// A tissue-depth table (landmark, mean, SD along the skull normals) from a database's subjects.
     Depths(mls::DepthsArgs),
-    /// Seed 003 §2.3: the curvature feature template (29 points on nose, lips and chin) of a face.
+    /// Seed 003 §2.3: the curvature feature template (29 points from the nose to below the lower lip) of a face.
     Features(features::FeaturesArgs),
     /// Seed 003 eqs. 12–26: deform a surface by handles moved to targets (Laplacian coordinates kept), a region held.
     Laplacian(laplacian::LaplacianArgs),

@@ -1,11 +1,16 @@
-//! Seed 003's curvature feature template (§2.3, Fig. 5): 29 points on the
-//! nose, lips and chin found from the mean curvature along profiles of the
+//! Seed 003's curvature feature template (§2.3, Fig. 5): 29 points from
+//! the nose to below the lower lip found from the mean curvature along profiles of the
 //! face, the points seed 003's PCA model and Laplacian handles are made of.
 //!
 //! The face is in a frame (seed Fig. 4: pre and post aligned) with an
 //! anterior and an up axis; lateral = anterior × up. The steps, numbered
 //! as the seed's:
-//! 1. A, the nose tip, is the most anterior vertex.
+//! 1. A, the nose tip: the seed's most anterior vertex, taken as the most
+//!    anterior point of the vertical section through the centroid of the
+//!    vertices within σ ([`TemplateOptions::smoothing`]) of the front. On a
+//!    single tip that is the tip (to within an edge crossing); on a broad or
+//!    bilobed one (two vertices equally far forward on either side) it is
+//!    the midline's front.
 //! 2. The vertical profile through A (the section by the plane through A
 //!    normal to lateral, [`crate::geometry::section`]) is walked down from
 //!    A. Along it the mean curvature ([`crate::geometry::curvature`],
@@ -112,11 +117,16 @@ pub struct FeatureTemplate {
     /// The 29 points, in the order of the module docs.
     #[serde(skip)]
     pub points: Vec<Landmark>,
-    /// A, the most anterior vertex.
+    /// A (module docs, step 1).
     pub nose_tip: [f64; 3],
-    /// Side-profile points taken at the centre's height (no extremum of
-    /// their kind near it).
+    /// Points not at a curvature extremum: side-profile points taken at the
+    /// centre's height (no extremum of their kind near it), a point 2 where
+    /// its profile has no point midway, G or H where the horizontal profile
+    /// has no point midway (its profile then starts at E or F).
     pub fallbacks: Vec<String>,
+    /// Whether the surface was inside out (its normal at the nose tip facing
+    /// back): its curvature's sign was turned.
+    pub inside_out: bool,
     /// The prominence the centre profile's extrema were found at (a
     /// fraction of its curvature range; [`PROMINENCE`] unless its lips were
     /// too faint for it).
@@ -133,8 +143,8 @@ enum Kind {
     Max,
 }
 
-/// A profile resampled from its start: points, arc lengths, smoothed
-/// curvature.
+/// A profile resampled from its start: points every step of arc length,
+/// and the smoothed curvature at each.
 struct Walk {
     points: Vec<Point3<f64>>,
     curvature: Vec<f64>,
@@ -151,10 +161,19 @@ pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<Featur
     if mesh.triangles.is_empty() {
         return Err(Error::input("the face has no triangles"));
     }
-    let h = mean_curvature(&mesh);
+    let mut h = mean_curvature(&mesh);
     let step = opts.smoothing / 8.0;
     let tol = 1e-9 * crate::mesh::bounds(&mesh.vertices).map_or(0.0, |(lo, hi)| (hi - lo).norm());
     let a = nose_tip(&mesh, &frame, opts.smoothing, tol);
+    // Concave and convex are the outward normal's: an inside-out surface
+    // (its triangles wound the other way, its normal at the nose tip facing
+    // back) has its curvature's sign turned.
+    let index = crate::geometry::TriangleIndex::new(&mesh)?;
+    let [p, q, r] = mesh.triangles[index.closest_point(&a).triangle].map(|v| mesh.vertices[v]);
+    let inside_out = (q - p).cross(&(r - p)).dot(&frame.anterior) < 0.0;
+    if inside_out {
+        h.iter_mut().for_each(|x| *x = -*x);
+    }
     let up = |p: &Point3<f64>| p.coords.dot(&frame.up);
     let lat = |p: &Point3<f64>| p.coords.dot(&frame.lateral());
     let profile = |start: &Point3<f64>, normal: Vector3<f64>, toward: Vector3<f64>, what: &str| {
@@ -186,7 +205,7 @@ pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<Featur
         })
     };
     // Step 2: the centre profile.
-    let centre = profile(&a, frame.lateral(), -frame.up, "vertical")?;
+    let centre = profile(&a, frame.lateral(), -frame.up, "centre")?;
     let found = sequence(&centre, &mut prominence).ok_or_else(|| {
         Error::input(format!(
             "the vertical profile through the nose tip {a:.1?} has fewer than four curvature \
@@ -233,51 +252,24 @@ pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<Featur
         put(side.to_string(), e);
         sides.push((side.to_lowercase(), e));
         let mid = if side == "E" { "g" } else { "h" };
+        if g.is_none() {
+            fallbacks.push(mid.to_uppercase()); // G or H at E or F
+        }
         sides.push((mid.to_string(), g.unwrap_or(e)));
     }
     // Step 4: the side profiles, in the order e, g, h, f.
     sides.swap(2, 3);
     let span = (heights[0] - heights[3]).abs();
     for (name, start) in &sides {
-        let w = profile(start, frame.lateral(), -frame.up, "side")?;
-        let mut chosen: Vec<Point3<f64>> = Vec::with_capacity(4);
-        let mut from = 0;
-        for (k, (&kind, &height)) in KINDS.iter().zip(&heights).enumerate() {
-            let near = extrema(&w.curvature, prominence)
-                .into_iter()
-                .filter(|&(i, kd)| kd == kind && i >= from)
-                .map(|(i, _)| i)
-                .filter(|&i| (up(&w.points[i]) - height).abs() <= WINDOW * span)
-                .min_by(|&i, &j| {
-                    let d = |i: usize| (up(&w.points[i]) - height).abs();
-                    d(i).total_cmp(&d(j))
-                });
-            let i = match near {
-                Some(i) => i,
-                None => {
-                    fallbacks.push(format!("{name}{}", [1, 3, 4, 5][k]));
-                    w.index_at_height(&up, height, from).ok_or_else(|| {
-                        Error::input(format!(
-                            "the vertical profile through {} ends above the lips",
-                            name.to_uppercase()
-                        ))
-                    })?
-                }
-            };
-            from = i;
-            chosen.push(w.points[i]);
-        }
-        let mid = at(&w, 0.5 * (up(&chosen[0]) + up(&chosen[1])), 0).unwrap_or(chosen[0]);
-        for (k, p) in [chosen[0], mid, chosen[1], chosen[2], chosen[3]]
-            .into_iter()
-            .enumerate()
-        {
+        let w = profile(start, frame.lateral(), -frame.up, &name.to_uppercase())?;
+        let (five, missed) = side_points(&w, name, &heights, span, prominence, &up)?;
+        fallbacks.extend(missed);
+        for (k, p) in five.into_iter().enumerate() {
             put(format!("{name}{}", k + 1), p);
         }
     }
     // Points between two resampled samples are on their chord: put them on
     // the surface.
-    let index = crate::geometry::TriangleIndex::new(&mesh)?;
     for l in &mut points {
         l.point = index.closest_point(&l.point).point;
     }
@@ -286,7 +278,69 @@ pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<Featur
         nose_tip: a.coords.into(),
         fallbacks,
         prominence,
+        inside_out,
     })
+}
+
+/// Step 4 on one side profile `w` (module docs): its points 1–5, and the
+/// names of those taken at the centre's height. Each of 1, 3, 4, 5 is the
+/// extremum of its kind nearest the centre's `heights`, within [`WINDOW`] of
+/// `span`, below the one before it; 2 is the profile's point midway
+/// between 1 and 3.
+fn side_points(
+    w: &Walk,
+    name: &str,
+    heights: &[f64; 4],
+    span: f64,
+    prominence: f64,
+    up: &dyn Fn(&Point3<f64>) -> f64,
+) -> Result<([Point3<f64>; 5], Vec<String>)> {
+    let ext = extrema(&w.curvature, prominence);
+    let mut missed = Vec::new();
+    let mut chosen = [0usize; 4];
+    let mut from = 0;
+    for (k, (&kind, &height)) in KINDS.iter().zip(heights).enumerate() {
+        let below = |i: usize| k == 0 || up(&w.points[i]) < up(&w.points[from]);
+        let near = ext
+            .iter()
+            .filter(|&&(i, kd)| kd == kind && i > from && below(i))
+            .map(|&(i, _)| i)
+            .filter(|&i| (up(&w.points[i]) - height).abs() <= WINDOW * span)
+            .min_by(|&i, &j| {
+                let d = |i: usize| (up(&w.points[i]) - height).abs();
+                d(i).total_cmp(&d(j))
+            });
+        let i = match near {
+            Some(i) => i,
+            None => {
+                missed.push(format!("{name}{}", [1, 3, 4, 5][k]));
+                let level = if k == 0 {
+                    height
+                } else {
+                    height.min(up(&w.points[from]))
+                };
+                w.index_at_height(up, level, from)
+                    .map(|i| i.max(if k == 0 { 0 } else { from + 1 }))
+                    .filter(|&i| i < w.points.len())
+                    .ok_or_else(|| {
+                        Error::input(format!(
+                            "the vertical profile through {} ends above its point {} (height \
+                             {height:.1})",
+                            name.to_uppercase(),
+                            [1, 3, 4, 5][k]
+                        ))
+                    })?
+            }
+        };
+        chosen[k] = i;
+        from = i;
+    }
+    let [p1, p3, p4, p5] = chosen.map(|i| w.points[i]);
+    let p2 = w.at_height(up, 0.5 * (up(&p1) + up(&p3)), chosen[0]);
+    if p2.is_none() {
+        missed.push(format!("{name}2"));
+    }
+    Ok(([p1, p2.unwrap_or(p1), p3, p4, p5], missed))
 }
 
 /// The centre profile's points 1, 3, 4, 5 (module docs, step 2): the first
@@ -302,7 +356,8 @@ fn sequence(w: &Walk, prominence: &mut f64) -> Option<[usize; 4]> {
         else {
             continue;
         };
-        if let Some(four) = ext.get(first..first + 4) {
+        let four = ext.get(first..first + 4);
+        if let Some(four) = four.filter(|f| f.iter().map(|e| e.1).eq(KINDS)) {
             *prominence = p;
             return Some([four[0].0, four[1].0, four[2].0, four[3].0]);
         }
@@ -310,10 +365,9 @@ fn sequence(w: &Walk, prominence: &mut f64) -> Option<[usize; 4]> {
     None
 }
 
-/// A (step 1): the most anterior vertex, unless the nose's tip is broad or
-/// bilobed (two vertices equally far forward on either side): then the
-/// most anterior point of the vertical section through the centroid of
-/// the cap of vertices within `cap` of the front.
+/// A (step 1): the most anterior point of the vertical section through
+/// the centroid of the used vertices within `cap` of the front (the most
+/// anterior vertex where the section is empty).
 fn nose_tip(mesh: &TriMesh, frame: &Frame, cap: f64, tol: f64) -> Point3<f64> {
     let ant = |p: &Point3<f64>| p.coords.dot(&frame.anterior);
     let mut used = vec![false; mesh.vertices.len()];
@@ -356,13 +410,21 @@ fn nose_tip(mesh: &TriMesh, frame: &Frame, cap: f64, tol: f64) -> Point3<f64> {
 fn extrema(g: &[f64], prominence: f64) -> Vec<(usize, Kind)> {
     let mut ext: Vec<(usize, Kind)> = Vec::new();
     for i in 1..g.len().saturating_sub(1) {
-        let kind = if g[i] > g[i - 1] && g[i] >= g[i + 1] {
+        // A flat run is one extremum, at its start, judged by the next
+        // different value.
+        let Some(&next) = g[i + 1..].iter().find(|&&x| x != g[i]) else {
+            break;
+        };
+        let kind = if g[i] > g[i - 1] && g[i] > next {
             Kind::Max
-        } else if g[i] < g[i - 1] && g[i] <= g[i + 1] {
+        } else if g[i] < g[i - 1] && g[i] < next {
             Kind::Min
         } else {
             continue;
         };
+        if ext.last().is_some_and(|e| e.1 == kind) {
+            continue; // across a NaN gap: keep the first
+        }
         ext.push((i, kind));
     }
     let finite = g.iter().copied().filter(|x| x.is_finite());
@@ -437,7 +499,7 @@ impl Walk {
 /// The profile among `lines` nearest `start`, walked from there toward
 /// `toward` for `reach`, resampled every `step` with its curvature
 /// interpolated from `h` and smoothed by a Gaussian of σ = `sigma`. None
-/// when no line passes within a step of `start` or the walk is one sample.
+/// when there is no line or the walk is one sample.
 #[allow(clippy::too_many_arguments)]
 fn walk(
     lines: &[Polyline],
@@ -511,8 +573,8 @@ fn without_folds(ordered: &[(Point3<f64>, f64)], tol: f64) -> Vec<(Point3<f64>, 
     out
 }
 
-/// The segment (line, index, parameter) of `lines` nearest `p`, if within
-/// reach of the mesh's precision.
+/// The segment (line, index, parameter) of `lines` nearest `p` (None when
+/// there are no lines).
 fn nearest_segment<'a>(
     lines: &'a [Polyline],
     p: &Point3<f64>,

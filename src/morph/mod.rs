@@ -21,7 +21,7 @@
 //! - [`dense`]: smoothness-constrained dense surface registration (seed 000
 //!   §2.2.2, eqs. 4–8).
 //! - [`features`]: seed 003's curvature feature template, 29 points on
-//!   the nose, lips and chin (§2.3).
+//!   the nose to below the lower lip (§2.3).
 //! - [`pca`]: a PCA model of landmark displacements with shape
 //!   parameters (seed 003 §2.4, eqs. 6–11).
 //! - [`prediction`]: seed 003's face prediction, PCA then Laplacian.

@@ -74,7 +74,7 @@ pub struct TreatmentOptions {
 /// curvature extrema on the others, and covers the lips but not the chin).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
 pub enum Features {
-    /// Seed 003 §2.3's 29 points on the nose, lips and chin
+    /// Seed 003 §2.3's 29 points from the nose to below the lower lip
     /// ([`crate::morph::features`]), found on the face before the treatment
     /// and carried by the true displacement (the same material point after).
     Template,
@@ -417,12 +417,12 @@ fn patient(
                 .collect(),
             post: truth.report.landmarks.iter().map(|l| at(l, true)).collect(),
         },
-        Features::Template => match template_pair(&p.id, &before, &truth.skin_after) {
+        Features::Template => match template_pair(&p.id, &before, &truth.skin_after)? {
             Ok(pair) => pair,
-            Err(e) => {
+            Err(reason) => {
                 return Ok(Err(LeftOut {
                     id: p.id.clone(),
-                    reason: e.to_string(),
+                    reason,
                 }))
             }
         },
@@ -455,35 +455,52 @@ fn patient(
     }))
 }
 
-/// Seed 003's template on the face before, and the same material points
-/// after (`after` is `before` displaced: the same triangles).
-fn template_pair(id: &str, before: &TriMesh, after: &TriMesh) -> Result<Pair> {
-    // The face as a scan of the closed lips sees it (the plan's opened
-    // fissure is a slit in `before`).
+/// The template is found on the face as a scan of the closed lips sees it
+/// (the plan's opened fissure is a slit in `before`): Ok(Err(why)) where it
+/// is not. A point on the closed lip line moves by the mean of its two
+/// lips' displacements (the slit's coincident vertices).
+fn template_pair(
+    id: &str,
+    before: &TriMesh,
+    after: &TriMesh,
+) -> Result<std::result::Result<Pair, String>> {
     let closed = crate::mesh::topology::close_slits(before);
-    let template = feature_template(&closed, &TemplateOptions::default())
-        .map_err(|e| e.in_context(&format!("patient {id}")))?;
+    let template = match feature_template(&closed, &TemplateOptions::default()) {
+        Ok(t) => t,
+        Err(e) => return Ok(Err(e.to_string())),
+    };
+    let key = |p: &nalgebra::Point3<f64>| [p.x + 0.0, p.y + 0.0, p.z + 0.0].map(f64::to_bits);
+    let mut coincident: std::collections::HashMap<[u64; 3], Vec<usize>> = Default::default();
+    for (v, p) in before.vertices.iter().enumerate() {
+        coincident.entry(key(p)).or_default().push(v);
+    }
+    let moved = |v: usize| {
+        let group = &coincident[&key(&before.vertices[v])];
+        group
+            .iter()
+            .map(|&w| after.vertices[w] - before.vertices[w])
+            .sum::<nalgebra::Vector3<f64>>()
+            / group.len() as f64
+    };
     let index = TriangleIndex::new(before)?;
     let carried = template
         .points
         .iter()
         .map(|l| {
             let c = index.closest_point(&l.point);
-            let corners = before.triangles[c.triangle].map(|v| after.vertices[v].coords);
-            let moved = corners[0] * c.barycentric[0]
-                + corners[1] * c.barycentric[1]
-                + corners[2] * c.barycentric[2];
+            let tri = before.triangles[c.triangle];
+            let d: nalgebra::Vector3<f64> = (0..3).map(|k| moved(tri[k]) * c.barycentric[k]).sum();
             Landmark {
-                point: nalgebra::Point3::from(moved),
+                point: l.point + d,
                 ..l.clone()
             }
         })
         .collect();
-    Ok(Pair {
+    Ok(Ok(Pair {
         name: id.to_string(),
         pre: template.points,
         post: carried,
-    })
+    }))
 }
 
 /// The vertices of the face patch below `subnasale_z` and in front of
