@@ -65,7 +65,8 @@ fn the_template_is_where_the_anatomy_is() {
 }
 
 /// The face turned and moved, with its frame turned alike, gives the same
-/// points turned and moved, and inside out the same points; a frame whose axes are parallel, and a sphere
+/// points turned and moved, inside out and in metres the same points; a
+/// face in metres with σ in mm, the back of the head as its front, a frame whose axes are parallel, and a sphere
 /// (no nose, no lips), are refused.
 #[test]
 fn the_template_follows_the_frame_and_refuses_what_is_no_face() {
@@ -107,6 +108,38 @@ fn the_template_follows_the_frame_and_refuses_what_is_no_face() {
         .map(|(a, b)| (a.point - b.point).norm())
         .fold(0.0, f64::max);
     assert!(worst < 1e-6, "inside out: {worst}");
+    // In metres with σ in metres: the same points, scaled; with σ left at
+    // 1 (mm) it is refused as another unit.
+    let mut metres = face.clone();
+    for p in &mut metres.vertices {
+        *p = Point3::from(p.coords * 0.001);
+    }
+    let in_m = TemplateOptions {
+        smoothing: 0.001,
+        ..Default::default()
+    };
+    let m = feature_template(&metres, &in_m).unwrap();
+    let worst = t
+        .points
+        .iter()
+        .zip(&m.points)
+        .map(|(a, b)| (a.point.coords * 0.001 - b.point.coords).norm() * 1000.0)
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "in metres: {worst} mm");
+    let e = feature_template(&metres, &TemplateOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("Another unit"), "{e}");
+    // The back of the head taken for the front: refused.
+    let back = TemplateOptions {
+        frame: Frame {
+            anterior: -Vector3::y(),
+            up: Vector3::z(),
+        },
+        ..Default::default()
+    };
+    let e = feature_template(&face, &back).unwrap_err().to_string();
+    assert!(e.contains("frame"), "{e}");
     let parallel = TemplateOptions {
         frame: Frame {
             anterior: Vector3::y(),

@@ -243,7 +243,8 @@ fn a_handle_inside_a_triangle_lands_its_point() {
 /// and counts as fixed only the vertices it holds.
 #[test]
 fn surface_targets_are_checked_and_fixed_vertices_counted() {
-    use masque::morph::laplacian::{deform_surface, Move, SurfaceOptions};
+    use masque::morph::laplacian::Weights;
+    use masque::morph::surface::{deform_surface, Move, SurfaceOptions};
     let mesh = sheet(21);
     let picks = [30usize, 50, 200, 260, 380, 110];
     // A bump on the sheet keeps the handles off one plane.
@@ -320,7 +321,8 @@ fn surface_targets_are_checked_and_fixed_vertices_counted() {
 /// oral fissure's lips); only a triangle soup is joined.
 #[test]
 fn a_slit_is_not_joined() {
-    use masque::morph::laplacian::{deform_surface, Move, SurfaceOptions};
+    use masque::morph::laplacian::Weights;
+    use masque::morph::surface::{deform_surface, Move, SurfaceOptions};
     let a = sheet(11);
     let mut two = a.clone();
     let k = two.vertices.len();

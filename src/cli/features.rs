@@ -49,7 +49,6 @@ pub fn features(a: FeaturesArgs) -> anyhow::Result<()> {
     let opts = TemplateOptions {
         frame,
         smoothing: a.smoothing,
-        ..Default::default()
     };
     let face = io::read_surface(&a.face)?;
     let t = feature_template(&face, &opts).map_err(|e| e.in_file(&a.face))?;

@@ -3,9 +3,10 @@
 //! face after the treatment).
 
 use masque::io::{self, landmarks, Output};
-use masque::morph::laplacian::{deform_surface, pair_by_name, SurfaceOptions, Weights};
+use masque::morph::laplacian::Weights;
 use masque::morph::pca::{read_pairs, Model, Shape, DEFAULT_EXPLAINED};
 use masque::morph::prediction::predict_face;
+use masque::morph::surface::{deform_surface, pair_by_name, SurfaceOptions};
 use masque::treatment::Features;
 use std::path::{Path, PathBuf};
 

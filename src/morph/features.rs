@@ -36,7 +36,12 @@
 //!
 //! That is 7 + 2 + 4 × 5 = 29 points, the seed's count. Names: `c1`–`c7`
 //! (centre), `E`, `F`, and `e1`–`e5`, `g1`–`g5`, `h1`–`h5`, `f1`–`f5`. The
-//! smoothing and reach are lengths in the face's units (defaults for mm).
+//! smoothing σ is a length in the face's units (1 for mm); each profile is
+//! walked [`REACH`] σ. Refused: a face whose size is not a face's in σ
+//! ([`SIZE_IN_SIGMAS`]: another unit), a nose tip that does not stand out
+//! between E and F ([`PROTRUSION`], [`ASYMMETRY`]) and centre points that
+//! are not one below the other under it (the frame's axes wrong: an ear,
+//! a cheek or the back of a head taken for a nose).
 
 use crate::error::{Error, Result};
 use crate::geometry::curvature::mean_curvature;
@@ -51,6 +56,17 @@ pub const PROMINENCE: f64 = 0.02;
 /// How far a side profile's feature may be from the centre's height, as a
 /// fraction of the centre's span from point 1 to point 5.
 pub const WINDOW: f64 = 0.25;
+/// How far each profile is walked, in smoothing lengths σ (120 mm at the
+/// default 1 mm).
+pub const REACH: f64 = 120.0;
+/// The face's bounding diagonal, in σ, outside which its units and σ's
+/// disagree (a face is 200–300 mm across; σ = 1 mm for mm).
+pub const SIZE_IN_SIGMAS: (f64, f64) = (40.0, 5000.0);
+/// A nose stands out of the face: A at least this fraction of its distance
+/// to E and F (laterally) in front of them, and E and F no more than
+/// [`ASYMMETRY`] times as far from A as each other.
+pub const PROTRUSION: f64 = 0.25;
+pub const ASYMMETRY: f64 = 2.5;
 
 /// The face's axes.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -97,8 +113,6 @@ pub struct TemplateOptions {
     pub frame: Frame,
     /// The Gaussian's σ along a profile.
     pub smoothing: f64,
-    /// How far each profile is walked from its start.
-    pub reach: f64,
 }
 
 impl Default for TemplateOptions {
@@ -106,7 +120,6 @@ impl Default for TemplateOptions {
         TemplateOptions {
             frame: Frame::default(),
             smoothing: 1.0,
-            reach: 120.0,
         }
     }
 }
@@ -153,13 +166,27 @@ struct Walk {
 /// Seed 003 §2.3 on `face` (module docs). A soup is joined first.
 pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<FeatureTemplate> {
     let frame = opts.frame.checked()?;
-    if !(opts.smoothing > 0.0 && opts.reach > 0.0) {
-        return Err(Error::input("the smoothing and reach must be > 0"));
+    let sigma = opts.smoothing;
+    if !(sigma > 0.0 && sigma.is_finite()) {
+        return Err(Error::input(format!(
+            "smoothing {sigma}: it must be a finite length > 0 (1 for a face in mm)"
+        )));
     }
     let mut mesh = face.clone();
     crate::mesh::topology::merge_soup(&mut mesh);
     if mesh.triangles.is_empty() {
         return Err(Error::input("the face has no triangles"));
+    }
+    let diagonal = crate::mesh::bounds(&mesh.vertices).map_or(0.0, |(lo, hi)| (hi - lo).norm());
+    if !(SIZE_IN_SIGMAS.0 * sigma..=SIZE_IN_SIGMAS.1 * sigma).contains(&diagonal) {
+        return Err(Error::input(format!(
+            "the face is {diagonal:.4} across, {:.0} × the smoothing {sigma}: a face is \
+             {}–{} × (200–300 mm at the default 1 mm). Another unit (metres)? Give \
+             --smoothing in the face's units.",
+            diagonal / sigma,
+            SIZE_IN_SIGMAS.0,
+            SIZE_IN_SIGMAS.1
+        )));
     }
     let mut h = mean_curvature(&mesh);
     let step = opts.smoothing / 8.0;
@@ -183,7 +210,7 @@ pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<Featur
             &h,
             start,
             &toward,
-            opts.reach,
+            REACH * sigma,
             step,
             opts.smoothing,
             tol,
@@ -197,13 +224,6 @@ pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<Featur
     let mut prominence = PROMINENCE;
     let mut points = Vec::with_capacity(29);
     let mut fallbacks = Vec::new();
-    let mut put = |name: String, p: Point3<f64>| {
-        points.push(Landmark {
-            name,
-            surface: Some("face".into()),
-            point: p,
-        })
-    };
     // Step 2: the centre profile.
     let centre = profile(&a, frame.lateral(), -frame.up, "centre")?;
     let found = sequence(&centre, &mut prominence).ok_or_else(|| {
@@ -230,7 +250,7 @@ pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<Featur
         )));
     };
     for (k, p) in [p1, p2, p3, p4, p5, p6, p7].into_iter().enumerate() {
-        put(format!("c{}", k + 1), p);
+        points.push(face_point(format!("c{}", k + 1), p));
     }
     let heights = [up(&p1), up(&p3), up(&p4), up(&p5)];
     // Step 3: E and F on the horizontal profile, G and H midway.
@@ -249,7 +269,7 @@ pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<Featur
             })?;
         let e = w.points[crease];
         let g = w.at_lateral(&lat, 0.5 * (lat(&a) + lat(&e)));
-        put(side.to_string(), e);
+        points.push(face_point(side.to_string(), e));
         sides.push((side.to_lowercase(), e));
         let mid = if side == "E" { "g" } else { "h" };
         if g.is_none() {
@@ -257,6 +277,7 @@ pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<Featur
         }
         sides.push((mid.to_string(), g.unwrap_or(e)));
     }
+    check_face(&a, &points, &frame)?;
     // Step 4: the side profiles, in the order e, g, h, f.
     sides.swap(2, 3);
     let span = (heights[0] - heights[3]).abs();
@@ -265,7 +286,7 @@ pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<Featur
         let (five, missed) = side_points(&w, name, &heights, span, prominence, &up)?;
         fallbacks.extend(missed);
         for (k, p) in five.into_iter().enumerate() {
-            put(format!("{name}{}", k + 1), p);
+            points.push(face_point(format!("{name}{}", k + 1), p));
         }
     }
     // Points between two resampled samples are on their chord: put them on
@@ -280,6 +301,51 @@ pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<Featur
         prominence,
         inside_out,
     })
+}
+
+/// A template point named `name` at `p`, on the face.
+fn face_point(name: String, p: Point3<f64>) -> Landmark {
+    Landmark {
+        name,
+        surface: Some("face".into()),
+        point: p,
+    }
+}
+
+/// Refuse what is not a nose and lips under it (module docs): the centre
+/// points 1, 3, 4, 5 one below the other under A, A standing out in front
+/// of E and F, E and F about as far from it on either side.
+fn check_face(a: &Point3<f64>, points: &[Landmark], frame: &Frame) -> Result<()> {
+    let at = |name: &str| points.iter().find(|l| l.name == name).map(|l| l.point);
+    let (Some(e), Some(f)) = (at("E"), at("F")) else {
+        return Ok(());
+    };
+    let up = |p: &Point3<f64>| p.coords.dot(&frame.up);
+    let ant = |p: &Point3<f64>| p.coords.dot(&frame.anterior);
+    let lat = |p: &Point3<f64>| (p - a).dot(&frame.lateral()).abs();
+    let centre: Vec<f64> = ["c1", "c3", "c4", "c5"]
+        .iter()
+        .filter_map(|n| at(n))
+        .map(|p| up(&p))
+        .collect();
+    let descending = centre.windows(2).all(|w| w[1] < w[0]) && centre[0] < up(a);
+    let stands_out = ant(a) - ant(&e).max(ant(&f)) >= PROTRUSION * lat(&e).min(lat(&f));
+    let symmetric = lat(&e).max(lat(&f)) <= ASYMMETRY * lat(&e).min(lat(&f));
+    if descending && stands_out && symmetric {
+        return Ok(());
+    }
+    Err(Error::input(format!(
+        "the \"nose tip\" found at {:.1?} is no nose with lips under it ({}): is the frame \
+         right (--anterior, --up; a skull or the back of a head has no face)?",
+        a.coords.as_slice(),
+        if !descending {
+            "the lips' points are not one below the other under it"
+        } else if !stands_out {
+            "it does not stand out in front of the alar creases E and F"
+        } else {
+            "the alar creases E and F are not either side of it"
+        }
+    )))
 }
 
 /// Step 4 on one side profile `w` (module docs): its points 1–5, and the
@@ -324,8 +390,9 @@ fn side_points(
                     .filter(|&i| i < w.points.len())
                     .ok_or_else(|| {
                         Error::input(format!(
-                            "the vertical profile through {} ends above its point {} (height \
-                             {height:.1})",
+                            "the vertical profile through {} ends (the surface's edge, a hole?) \
+                             before the height of the centre's point {} ({height:.1}): a face \
+                             cropped or open there, or the frame wrong (--anterior, --up)?",
                             name.to_uppercase(),
                             [1, 3, 4, 5][k]
                         ))

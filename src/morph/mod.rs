@@ -27,6 +27,8 @@
 //! - [`prediction`]: seed 003's face prediction, PCA then Laplacian.
 //! - [`laplacian`]: Laplacian surface deformation, uniform and cotangent,
 //!   plain and rotation-aware (seed 003 §2.5–2.6, eqs. 12–26).
+//! - [`surface`]: the Laplacian driven by named landmark handles on a
+//!   surface, set up once and deformed to many targets.
 
 pub mod baselines;
 pub mod compare;
@@ -45,6 +47,7 @@ pub mod prediction;
 pub mod resolution;
 mod rotation;
 pub mod score;
+pub mod surface;
 pub mod tps;
 pub mod volume;
 

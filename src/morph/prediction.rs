@@ -3,8 +3,8 @@
 //! landmarks, carried to the whole face by Laplacian deformation
 //! ([`super::laplacian`], eq. 26) with the landmarks as handles.
 
-use super::laplacian::{deform_surface, Move, SurfaceDeformation, SurfaceOptions};
 use super::pca::{Model, Shape};
+use super::surface::{SurfaceDeformation, SurfaceDeformer, SurfaceOptions};
 use crate::error::Result;
 use crate::io::landmarks::Landmark;
 use crate::mesh::TriMesh;
@@ -19,10 +19,63 @@ pub struct Prediction {
     pub deformation: SurfaceDeformation,
 }
 
+/// A patient's face set up for prediction: its face landmarks (those the
+/// model knows) as the Laplacian's handles, factored once; each
+/// [`Predictor::predict`] is a re-solve.
+pub struct Predictor<'a> {
+    model: &'a Model,
+    landmarks: Vec<Landmark>,
+    deformer: SurfaceDeformer,
+}
+
+impl<'a> Predictor<'a> {
+    /// Landmarks on another surface (`skull`) are left out; the model
+    /// refuses a set that is not its own.
+    pub fn new(
+        model: &'a Model,
+        face: &TriMesh,
+        landmarks: &[Landmark],
+        opts: &SurfaceOptions,
+    ) -> Result<Predictor<'a>> {
+        // A file of skull and face landmarks (a database's) gives its face ones.
+        let landmarks: Vec<Landmark> = landmarks.iter().filter(|l| l.on_face()).cloned().collect();
+        let order = model.predict(&landmarks, &Shape::T(0.0))?;
+        let handles: Vec<(String, nalgebra::Point3<f64>)> = order
+            .iter()
+            .map(|p| {
+                let from = landmarks
+                    .iter()
+                    .find(|l| l.name == p.name)
+                    .expect("predict checked the names")
+                    .point;
+                (p.name.clone(), from)
+            })
+            .collect();
+        let deformer = SurfaceDeformer::new(face, &handles, &[], opts)?;
+        Ok(Predictor {
+            model,
+            landmarks,
+            deformer,
+        })
+    }
+
+    /// The face after the treatment the model learned, with these shape
+    /// parameters: each landmark moved by its predicted displacement and
+    /// the face deformed onto them.
+    pub fn predict(&mut self, shape: &Shape) -> Result<Prediction> {
+        let predicted = self.model.predict(&self.landmarks, shape)?;
+        let targets: Vec<nalgebra::Point3<f64>> = predicted.iter().map(|p| p.point).collect();
+        let deformation = self.deformer.deform(&targets)?;
+        Ok(Prediction {
+            shape: shape.clone(),
+            landmarks: predicted,
+            deformation,
+        })
+    }
+}
+
 /// The face after the treatment the model learned, with these shape
-/// parameters: each landmark moved by its predicted displacement and the
-/// face deformed onto them. Landmarks on another surface (`skull`) are
-/// left out.
+/// parameters: one [`Predictor`], one prediction.
 pub fn predict_face(
     model: &Model,
     face: &TriMesh,
@@ -30,29 +83,5 @@ pub fn predict_face(
     shape: &Shape,
     opts: &SurfaceOptions,
 ) -> Result<Prediction> {
-    // A file of skull and face landmarks (a database's) gives its face ones.
-    let landmarks: Vec<Landmark> = landmarks.iter().filter(|l| l.on_face()).cloned().collect();
-    let landmarks = &landmarks[..];
-    let predicted = model.predict(landmarks, shape)?;
-    let moves: Vec<Move> = predicted
-        .iter()
-        .map(|p| {
-            let from = landmarks
-                .iter()
-                .find(|l| l.name == p.name)
-                .expect("predict checked the names")
-                .point;
-            Move {
-                name: p.name.clone(),
-                from,
-                to: p.point,
-            }
-        })
-        .collect();
-    let deformation = deform_surface(face, &moves, &[], opts)?;
-    Ok(Prediction {
-        shape: shape.clone(),
-        landmarks: predicted,
-        deformation,
-    })
+    Predictor::new(model, face, landmarks, opts)?.predict(shape)
 }

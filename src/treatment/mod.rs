@@ -36,9 +36,10 @@ use crate::geometry::TriangleIndex;
 use crate::io::landmarks::Landmark;
 use crate::mesh::{labels, TriMesh};
 use crate::morph::features::{feature_template, TemplateOptions};
-use crate::morph::laplacian::{SurfaceOptions, Weights};
+use crate::morph::laplacian::Weights;
 use crate::morph::pca::{Model, Pair, Shape, DEFAULT_EXPLAINED, MAX_T};
-use crate::morph::prediction::predict_face;
+use crate::morph::prediction::Predictor;
+use crate::morph::surface::SurfaceOptions;
 use crate::osteotomy::outcome::predict;
 use crate::osteotomy::plan::Plan;
 use crate::phantom::{generate_subject, subject_params, GenOptions};
@@ -525,36 +526,29 @@ fn lower_third(skin: &TriMesh, subnasale_z: f64, gonion_y: f64) -> Vec<usize> {
 fn evaluate(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<(PatientRow, TriMesh)> {
     let truth = TriangleIndex::new(&p.truth)?;
     let fem = deviation(&p.fem, &p.region, &p.truth, &truth);
+    // One set-up (the landmarks' handles, the factor) for every prediction
+    // of this patient: the sweep re-solves. The time is a single
+    // prediction's, set-up included.
     let t = std::time::Instant::now();
-    let mean = predict_face(
-        model,
-        &p.before,
-        &p.pair.pre,
-        &Shape::T(0.0),
-        &opts.deformation,
-    )?;
+    let mut predictor = Predictor::new(model, &p.before, &p.pair.pre, &opts.deformation)?;
+    let mean = predictor.predict(&Shape::T(0.0))?;
     let pca_seconds = t.elapsed().as_secs_f64();
     let pca_mean = deviation(&mean.deformation.mesh, &p.region, &p.truth, &truth);
-    let swept: Vec<(f64, Deviation)> = opts
+    let faces: Vec<(f64, Option<TriMesh>)> = opts
         .t
-        .par_iter()
-        .map(|&t| {
-            if t == 0.0 {
-                return Ok((t, pca_mean)); // solved above
-            }
-            let f = predict_face(
-                model,
-                &p.before,
-                &p.pair.pre,
-                &Shape::T(t),
-                &opts.deformation,
-            )?;
-            Ok((
-                t,
-                deviation(&f.deformation.mesh, &p.region, &p.truth, &truth),
-            ))
+        .iter()
+        .map(|&t| match t == 0.0 {
+            true => Ok((t, None)), // solved above
+            false => Ok((t, Some(predictor.predict(&Shape::T(t))?.deformation.mesh))),
         })
         .collect::<Result<_>>()?;
+    let swept: Vec<(f64, Deviation)> = faces
+        .par_iter()
+        .map(|(t, face)| match face {
+            None => (*t, pca_mean),
+            Some(f) => (*t, deviation(f, &p.region, &p.truth, &truth)),
+        })
+        .collect();
     let (best_t, pca_best) = swept
         .into_iter()
         .min_by(|a, b| a.1.range().total_cmp(&b.1.range()))
@@ -564,13 +558,7 @@ fn evaluate(p: &Patient, model: &Model, opts: &TreatmentOptions) -> Result<(Pati
         .iter()
         .map(|b| b.clamp(-MAX_T, MAX_T))
         .collect();
-    let f = predict_face(
-        model,
-        &p.before,
-        &p.pair.pre,
-        &Shape::PerMode(fitted),
-        &opts.deformation,
-    )?;
+    let f = predictor.predict(&Shape::PerMode(fitted))?;
     let pca_fitted = deviation(&f.deformation.mesh, &p.region, &p.truth, &truth);
     let max_motion = p
         .region
