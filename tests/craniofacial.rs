@@ -46,7 +46,13 @@ fn transport_reproduces_rest_and_rigid_translation_exactly() {
     let volume = masque::io::read_tet_mesh(&m.skull_volume).unwrap();
     let nodes = skull_nodes(&mask, &volume, "S00").unwrap();
     assert!(nodes.mask.len() > 50);
-    let mut t = Transport::new(mask.vertices.clone(), &mask.tets, &nodes.mask).unwrap();
+    let mut t = Transport::new(
+        mask.vertices.clone(),
+        &mask.tets,
+        &nodes.mask,
+        masque::craniofacial::transport::POISSON,
+    )
+    .unwrap();
     let rest: Vec<Point3<f64>> = nodes.mask.iter().map(|&v| mask.vertices[v]).collect();
     let (moved, inverted) = t.solve(&rest).unwrap();
     let worst = moved
@@ -190,6 +196,24 @@ fn leave_one_out_holds_table_1_and_resumes() {
         (third.units_computed, third.folds == first.folds),
         (0, true)
     );
+    // Another Poisson ratio: the matchings reused, every transport (3 folds
+    // × 2 templates) and fold made anew, other figures.
+    let soft = LooOptions {
+        poisson: 0.3,
+        ..coarse()
+    };
+    let (fourth, _) = leave_one_out(
+        &members,
+        &soft,
+        &Cache::new(&out.join("cache")).unwrap(),
+        &|_| {},
+    )
+    .unwrap();
+    assert_eq!(fourth.units_computed, 9, "{}", fourth.units_reused);
+    assert_eq!(fourth.poisson, 0.3);
+    for (a, b) in fourth.folds.iter().zip(&first.folds) {
+        assert!(a.predicted_to_true != b.predicted_to_true, "{a:?}");
+    }
 }
 
 fn masque(args: &[&str]) -> (i32, String) {
@@ -231,6 +255,13 @@ fn bad_databases_and_inputs_are_refused_before_any_work() {
     let members = database(&db, 2);
     let s = |p: &Path| p.to_str().unwrap().to_string();
     let out = dir.path().join("out");
+    // A Poisson ratio no material has: refused before any matching.
+    for nu in ["0.5", "-1.2"] {
+        let (code, err) = masque(&["loo", "--db", &s(&db), "--out", &s(&out), "--poisson", nu]);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains("Poisson"), "{err}");
+        assert!(!out.exists());
+    }
     // A subject's file missing.
     let face = members.list[1].face.clone();
     std::fs::rename(&face, dir.path().join("kept.stl")).unwrap();

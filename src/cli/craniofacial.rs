@@ -157,6 +157,9 @@ pub struct ReconstructArgs {
     /// Condition on a body-mass index: w_i ∝ exp(−(BMI_i − b)²/(2·3²)).
     #[arg(long)]
     pub bmi: Option<f64>,
+    /// The tissue's Poisson ratio in the transports (in (−1, 0.5)).
+    #[arg(long, default_value_t = masque::craniofacial::transport::POISSON, allow_negative_numbers = true)]
+    pub poisson: f64,
     /// Output folder: face.vtp, face.stl, transported/, face.png, report.json (cache/ kept for reruns).
     #[arg(long)]
     pub out: PathBuf,
@@ -184,6 +187,7 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
         wrap: a.wrap,
         align: a.align,
         units: units_arg(&a.units)?,
+        poisson: a.poisson,
         ..Default::default()
     };
     let cache_dir = a.cache.clone().unwrap_or_else(|| a.out.join("cache"));
@@ -258,6 +262,9 @@ pub struct LooArgs {
     /// mls-rigid, mls-affine, rbf (each fold's depth table from the other subjects; no cache).
     #[arg(long, default_value = "fem")]
     pub method: String,
+    /// The tissue's Poisson ratio in the transports (in (−1, 0.5); the seed's tissue 0.45). Each ν has its own cached units.
+    #[arg(long, default_value_t = masque::craniofacial::transport::POISSON, allow_negative_numbers = true)]
+    pub poisson: f64,
     #[arg(long)]
     pub force: bool,
     #[arg(long)]
@@ -273,6 +280,7 @@ pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
     let opts = LooOptions {
         reference: a.reference.clone(),
         subjects: list(&a.subjects),
+        poisson: a.poisson,
         ..Default::default()
     };
     let cache_dir = a.cache.clone().unwrap_or_else(|| a.out.join("cache"));

@@ -141,6 +141,8 @@ pub struct Summary {
 #[derive(Clone, Debug, Serialize)]
 pub struct LooReport {
     pub reference: String,
+    /// The tissue's Poisson ratio in the transports.
+    pub poisson: f64,
     pub subjects: usize,
     pub folds: Vec<Fold>,
     pub summary: Summary,
@@ -153,12 +155,26 @@ pub struct LooReport {
     pub units_computed: usize,
 }
 
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct LooOptions {
     pub reference: Option<String>,
     pub subjects: Option<Vec<String>>,
     pub templates: TemplateOptions,
     pub skull: SkullOptions,
+    /// The tissue's Poisson ratio in the transports.
+    pub poisson: f64,
+}
+
+impl Default for LooOptions {
+    fn default() -> Self {
+        LooOptions {
+            reference: None,
+            subjects: None,
+            templates: TemplateOptions::default(),
+            skull: SkullOptions::default(),
+            poisson: super::transport::POISSON,
+        }
+    }
 }
 
 /// The region of interest on the reference face (shared by every
@@ -307,6 +323,8 @@ pub fn leave_one_out(
     say: &(dyn Fn(&str) + Sync),
 ) -> Result<(LooReport, Vec<TriMesh>)> {
     let t0 = Instant::now();
+    // A ν outside (−1, ½) refused now, not after the matchings.
+    crate::fem::Material::new(1.0, opts.poisson)?;
     let reference = opts
         .reference
         .clone()
@@ -352,7 +370,7 @@ pub fn leave_one_out(
     // Transports: every template i ≠ k onto every fold's skull k.
     let t = Instant::now();
     let jobs = transport_jobs(&r, &folds);
-    let transported = transport_faces(&r, &jobs, &skulls, cache, say)?;
+    let transported = transport_faces(&r, &jobs, &skulls, opts.poisson, cache, say)?;
     timings.transports_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let (report_folds, maps): (Vec<_>, Vec<_>) = units::each(folds.len(), |s| {
@@ -374,6 +392,7 @@ pub fn leave_one_out(
     timings.total_s = t0.elapsed().as_secs_f64();
     let (reused, computed) = cache.counts();
     let report = LooReport {
+        poisson: opts.poisson,
         summary: summarise(&report_folds, &reference),
         reference,
         subjects: members.list.len(),
@@ -681,10 +700,10 @@ impl LooReport {
         let _ = writeln!(s, "# Leave-one-out (seed 001 §5, Table 1)\n");
         let _ = writeln!(
             s,
-            "{} subjects, reference {}; D = ((1/|Γ|) ∫_Γ d²(x, Γ0))^½, area-weighted, mm. \
+            "{} subjects, reference {}, tissue ν = {}; D = ((1/|Γ|) ∫_Γ d²(x, Γ0))^½, area-weighted, mm. \
              Rows: (1) database skulls → unknown skull, (2) database faces → unknown face, \
              (3) transported faces → unknown face, (4) database faces → predicted face (min / mean / max).\n",
-            self.subjects, self.reference
+            self.subjects, self.reference, self.poisson
         );
         let _ = writeln!(s, "| fold | (1) skulls | (2) faces | (3) transported | (4) → predicted | D(pred→true) | D(true→pred) | rank | ROI mean \\|e\\| | ROI ≤2.5 mm | ROI ≤1 mm | spread r | ≤2 spreads |");
         let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");

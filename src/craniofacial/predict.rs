@@ -145,11 +145,13 @@ struct TransportMeta {
 /// The transports of the pairs `jobs` = (template index, skull index),
 /// grouped by template so that each template's stiffness is factorised once
 /// (and not at all when all its transports are cached). `say` gets a line
-/// per factorised template.
+/// per factorised template. `poisson` is the tissue's ratio (part of each
+/// unit's key).
 pub fn transport_faces(
     r: &Reference,
     jobs: &[(usize, usize)],
     skulls: &[SkullTarget],
+    poisson: f64,
     cache: &Cache,
     say: &(dyn Fn(&str) + Sync),
 ) -> Result<Vec<Transported>> {
@@ -167,7 +169,7 @@ pub fn transport_faces(
                 .with(&r.mask_key)
                 .with(&tkey)
                 .with(&s.key)
-                .with(&format!("nu {POISSON}"));
+                .with(&format!("nu {poisson}"));
             let name = format!("transport_{id}_onto_{}", s.name);
             let (meta, values) = cache.unit(&name, &key, || {
                 if transport.is_none() {
@@ -176,6 +178,7 @@ pub fn transport_faces(
                         r.template_positions(i),
                         &r.templates.mesh.tets,
                         &r.skull.mask,
+                        poisson,
                     )?);
                 }
                 let (moved, inverted) = transport.as_mut().unwrap().solve(&s.targets)?;
@@ -318,6 +321,8 @@ pub struct ReconstructOptions {
     /// not the reference's: a larger skull carries thicker-looking tissue
     /// when scaled down and back).
     pub units: Units,
+    /// The tissue's Poisson ratio in the transports.
+    pub poisson: f64,
 }
 
 /// The units of an unknown skull under `--align`: a factor to the
@@ -376,6 +381,7 @@ impl Default for ReconstructOptions {
             wrap: false,
             align: false,
             units: Units::Auto,
+            poisson: POISSON,
         }
     }
 }
@@ -409,6 +415,8 @@ pub fn reconstruct(
     cache: &Cache,
     say: &(dyn Fn(&str) + Sync),
 ) -> Result<Reconstruction> {
+    // A ν outside (−1, ½) refused now, not after the matchings.
+    crate::fem::Material::new(1.0, opts.poisson)?;
     let reference = opts
         .reference
         .clone()
@@ -438,7 +446,14 @@ pub fn reconstruct(
     )?;
     let n = r.templates.info.len();
     let jobs: Vec<(usize, usize)> = (0..n).map(|i| (i, 0)).collect();
-    let mut transported = transport_faces(&r, &jobs, std::slice::from_ref(&target), cache, say)?;
+    let mut transported = transport_faces(
+        &r,
+        &jobs,
+        std::slice::from_ref(&target),
+        opts.poisson,
+        cache,
+        say,
+    )?;
     // The skull's own size: its tissue depths kept in millimetres.
     let own_size = match &alignment {
         Some(a) if a.size != 1.0 => Some(OwnSize::new(&r, a, &target.targets)?),

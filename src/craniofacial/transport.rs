@@ -11,8 +11,9 @@ use crate::fem::{to_vectors, Dirichlet, Elasticity, Material};
 use crate::mesh::quality::tet_signed_volume;
 use nalgebra::Point3;
 
-/// Poisson's ratio of the soft tissue in the transport. With displacement
-/// data only, the solution does not depend on Young's modulus.
+/// Poisson's ratio of the soft tissue in the transport, by default (`--poisson`
+/// sets another). With displacement data only, the solution does not depend
+/// on Young's modulus.
 pub const POISSON: f64 = 0.45;
 
 /// One template's factorised transport.
@@ -26,11 +27,16 @@ pub struct Transport {
 }
 
 impl Transport {
-    /// Assemble K on the template's `positions`, eliminate the `skull`
-    /// nodes' dofs and factorise.
-    pub fn new(positions: Vec<Point3<f64>>, tets: &[[usize; 4]], skull: &[usize]) -> Result<Self> {
+    /// Assemble K on the template's `positions` with Poisson's ratio
+    /// `poisson`, eliminate the `skull` nodes' dofs and factorise.
+    pub fn new(
+        positions: Vec<Point3<f64>>,
+        tets: &[[usize; 4]],
+        skull: &[usize],
+        poisson: f64,
+    ) -> Result<Self> {
         let mut elasticity = Elasticity::new(positions.len(), tets)?;
-        let lame = vec![Material::new(1.0, POISSON)?.lame(); tets.len()];
+        let lame = vec![Material::new(1.0, poisson)?.lame(); tets.len()];
         let stiffness = elasticity.assemble(&positions, &lame, 0.0)?;
         let mut eliminated = stiffness.clone();
         let mut rhs = vec![0.0; elasticity.n_dofs()];
