@@ -1,0 +1,102 @@
+"""The study runner on a real multi-process Dask cluster (issue 21).
+
+A 3-subject level-4 phantom; the ν = 0.45 row equals `masque loo`'s summary;
+a worker process killed while a task runs leaves the same results; a rerun
+computes nothing; a bad study file exits 2 naming the problem.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from study import graph, spec
+from study.__main__ import main
+from study.run import run
+
+ROOT = Path(__file__).resolve().parents[2]
+MASQUE = os.environ.get("MASQUE", str(ROOT / "target" / "release" / "masque"))
+
+
+@pytest.fixture(scope="module")
+def db(tmp_path_factory):
+    if not Path(MASQUE).is_file():
+        pytest.skip(f"no masque binary at {MASQUE} (cargo build --release)")
+    d = tmp_path_factory.mktemp("db") / "db"
+    subprocess.run([MASQUE, "phantom", "--subjects", "3", "--level", "4", "--out", str(d)],
+                   check=True, capture_output=True)
+    return d
+
+
+def study_file(tmp, db, **extra):
+    lines = [f'database = "{db}"', f'masque = "{MASQUE}"', "poisson = [0.3, 0.45]"]
+    lines += [f"{k} = {v}" for k, v in extra.items()]
+    p = tmp / "s.toml"
+    p.write_text("\n".join(lines) + "\n")
+    return p
+
+
+def test_plan_counts_and_bad_files(tmp_path, db, capsys):
+    s = spec.load(study_file(tmp_path, db))
+    nodes = graph.build(s, tmp_path / "out")
+    kinds = [n.kind for n in nodes]
+    # 2 matchings (S00 onto S01, S02), 2 folds × 2 ν, a table per ν.
+    assert (kinds.count("match"), kinds.count("fold"), kinds.count("table")) == (2, 4, 2)
+    assert main(["plan", str(study_file(tmp_path, db))]) == 0
+    assert "8 nodes" in capsys.readouterr().out
+    (tmp_path / "typo.toml").write_text(f'database = "{db}"\npoison = [0.3]\n')
+    assert main(["plan", str(tmp_path / "typo.toml")]) == 2
+    assert "unknown key(s) poison" in capsys.readouterr().err
+    bad = study_file(tmp_path, db).read_text().replace("[0.3, 0.45]", "[0.3, 0.5]")
+    (tmp_path / "nu.toml").write_text(bad)
+    assert main(["plan", str(tmp_path / "nu.toml")]) == 2
+    assert "outside (-1, 0.5)" in capsys.readouterr().err
+
+
+def test_a_killed_worker_changes_nothing(tmp_path, db):
+    from distributed import Client, LocalCluster
+
+    s = spec.load(study_file(tmp_path, db))
+    clean = run(s, tmp_path / "clean", say=lambda _: None)
+    direct = json.loads(subprocess.run(
+        [MASQUE, "loo", "--db", str(db), "--out", str(tmp_path / "loo"), "--json"],
+        check=True, capture_output=True, text=True).stdout)
+    row = next(r for r in clean if r["poisson"] == 0.45)
+    assert f"{row['D_pred_true_mean']:.4f}" == f"{direct['summary']['predicted_to_true']['mean']:.4f}"
+    assert len(clean) == 2
+
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
+    client = Client(cluster)
+    pids = list(client.run(os.getpid).values())
+    killed = []
+
+    def kill_one():
+        # Once a masque command runs under a worker, end that worker.
+        deadline = time.time() + 60
+        while time.time() < deadline and not killed:
+            for pid in pids:
+                children = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout
+                if children.strip():
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(pid)
+                    return
+            time.sleep(0.05)
+
+    t = threading.Thread(target=kill_one)
+    t.start()
+    again = run(s, tmp_path / "killed", scheduler=cluster.scheduler_address, say=lambda _: None)
+    t.join()
+    client.close()
+    cluster.close()
+    assert killed, "no worker was running a task"
+    assert again == clean
+    # A rerun into the same folder: every node complete, nothing run.
+    t0 = time.time()
+    assert run(s, tmp_path / "killed", say=lambda _: None) == clean
+    assert time.time() - t0 < 30
