@@ -100,3 +100,27 @@ def test_a_killed_worker_changes_nothing(tmp_path, db):
     t0 = time.time()
     assert run(s, tmp_path / "killed", say=lambda _: None) == clean
     assert time.time() - t0 < 30
+
+
+def test_a_failing_node_stops_only_what_depends_on_it(tmp_path, db):
+    # A masque that fails on one fold (bad data there): that fold and its
+    # table fail, reported with the command and its stderr; the other ν's
+    # row is still made.
+    fake = tmp_path / "masque"
+    fake.write_text(
+        "#!/bin/sh\n"
+        'case "$*" in *"--subjects S02 --poisson 0.3 "*) '
+        'echo "error: S02/face.stl: truncated" >&2; exit 2;; esac\n'
+        f'exec "{MASQUE}" "$@"\n'
+    )
+    fake.chmod(0o755)
+    p = study_file(tmp_path, db).read_text().replace(f'masque = "{MASQUE}"', f'masque = "{fake}"')
+    (tmp_path / "s.toml").write_text(p)
+    s = spec.load(tmp_path / "s.toml")
+    lines = []
+    rows = run(s, tmp_path / "out", say=lines.append)
+    assert [r["poisson"] for r in rows] == [0.45]
+    md = (tmp_path / "out" / "results.md").read_text()
+    assert "FAILED fold S00_nu0.3_S02" in md and "S02/face.stl: truncated" in md, md
+    assert "--subjects S02 --poisson 0.3" in md
+    assert any("2 failed" in line for line in lines), lines
