@@ -165,125 +165,33 @@ struct Walk {
 
 /// Seed 003 §2.3 on `face` (module docs). A soup is joined first.
 pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<FeatureTemplate> {
-    let frame = opts.frame.checked()?;
-    let sigma = opts.smoothing;
-    if !(sigma > 0.0 && sigma.is_finite()) {
-        return Err(Error::input(format!(
-            "smoothing {sigma}: it must be a finite length > 0 (1 for a face in mm)"
-        )));
-    }
-    let mut mesh = face.clone();
-    crate::mesh::topology::merge_soup(&mut mesh);
-    if mesh.triangles.is_empty() {
-        return Err(Error::input("the face has no triangles"));
-    }
-    let diagonal = crate::mesh::bounds(&mesh.vertices).map_or(0.0, |(lo, hi)| (hi - lo).norm());
-    if !(SIZE_IN_SIGMAS.0 * sigma..=SIZE_IN_SIGMAS.1 * sigma).contains(&diagonal) {
-        return Err(Error::input(format!(
-            "the face is {diagonal:.4} across, {:.0} × the smoothing {sigma}: a face is \
-             {}–{} × (200–300 mm at the default 1 mm). Another unit (metres)? Give \
-             --smoothing in the face's units.",
-            diagonal / sigma,
-            SIZE_IN_SIGMAS.0,
-            SIZE_IN_SIGMAS.1
-        )));
-    }
-    let mut h = mean_curvature(&mesh);
-    let step = opts.smoothing / 8.0;
-    let tol = 1e-9 * crate::mesh::bounds(&mesh.vertices).map_or(0.0, |(lo, hi)| (hi - lo).norm());
-    let a = nose_tip(&mesh, &frame, opts.smoothing, tol);
-    // Concave and convex are the outward normal's: an inside-out surface
-    // (its triangles wound the other way, its normal at the nose tip facing
-    // back) has its curvature's sign turned.
-    let index = crate::geometry::TriangleIndex::new(&mesh)?;
-    let [p, q, r] = mesh.triangles[index.closest_point(&a).triangle].map(|v| mesh.vertices[v]);
-    let inside_out = (q - p).cross(&(r - p)).dot(&frame.anterior) < 0.0;
-    if inside_out {
-        h.iter_mut().for_each(|x| *x = -*x);
-    }
-    let up = |p: &Point3<f64>| p.coords.dot(&frame.up);
-    let lat = |p: &Point3<f64>| p.coords.dot(&frame.lateral());
-    let profile = |start: &Point3<f64>, normal: Vector3<f64>, toward: Vector3<f64>, what: &str| {
-        let lines = join_coincident(plane_section(&mesh, start, &normal), tol);
-        walk(
-            &lines,
-            &h,
-            start,
-            &toward,
-            REACH * sigma,
-            step,
-            opts.smoothing,
-            tol,
-        )
-        .ok_or_else(|| {
-            Error::input(format!(
-                "the {what} profile has no surface to walk: is the frame right (anterior, up)?"
-            ))
-        })
+    let s = Face::prepare(face, opts)?;
+    let a = nose_tip(&s.mesh, &s.frame, s.sigma, s.tol);
+    let inside_out = s.inside_out_at(&a);
+    let s = Face {
+        curvature: match inside_out {
+            true => s.curvature.iter().map(|x| -x).collect(),
+            false => s.curvature,
+        },
+        ..s
     };
-    let mut prominence = PROMINENCE;
-    let mut points = Vec::with_capacity(29);
-    let mut fallbacks = Vec::new();
-    // Step 2: the centre profile.
-    let centre = profile(&a, frame.lateral(), -frame.up, "centre")?;
-    let found = sequence(&centre, &mut prominence).ok_or_else(|| {
-        Error::input(format!(
-            "the vertical profile through the nose tip {a:.1?} has fewer than four curvature \
-             extrema below it (subnasale, the lips): is it a face, meshed finely enough \
-             (edges of 2–3 mm at most), and the frame right (anterior, up)? Thin lips can \
-             leave too few."
-        ))
-    })?;
-    let [p1, p3, p4, p5] = found.map(|i| centre.points[i]);
-    let at = |w: &Walk, height: f64, from: usize| w.at_height(&up, height, from);
-    let p2 = at(&centre, 0.5 * (up(&p1) + up(&p3)), found[0]);
-    let p6 = at(&centre, 2.0 * up(&p4) - up(&p1), found[2]);
-    let p7 = at(&centre, 2.0 * up(&p4) - up(&p2.unwrap_or(p1)), found[2]);
-    let (Some(p2), Some(p6), Some(p7)) = (p2, p6, p7) else {
-        return Err(Error::input(format!(
-            "the vertical profile through the nose tip ends above points 6 and 7 (the mirror \
-             images of 1 and 2 about 4; 1, 3, 4, 5 found at heights {:.1}, {:.1}, {:.1}, {:.1})",
-            up(&p1),
-            up(&p3),
-            up(&p4),
-            up(&p5)
-        )));
-    };
-    for (k, p) in [p1, p2, p3, p4, p5, p6, p7].into_iter().enumerate() {
-        points.push(face_point(format!("c{}", k + 1), p));
-    }
-    let heights = [up(&p1), up(&p3), up(&p4), up(&p5)];
-    // Step 3: E and F on the horizontal profile, G and H midway.
-    let mut sides = Vec::new();
-    for (side, sign) in [("E", -1.0), ("F", 1.0)] {
-        let w = profile(&a, frame.up, frame.lateral() * sign, "horizontal")?;
-        let crease = extrema(&w.curvature, prominence)
-            .into_iter()
-            .find(|&(i, k)| k == Kind::Min && w.curvature[i] < 0.0)
-            .map(|(i, _)| i)
-            .ok_or_else(|| {
-                Error::input(format!(
-                    "the horizontal profile through the nose tip has no curvature minimum on \
-                     side {side} (the alar crease)"
-                ))
-            })?;
-        let e = w.points[crease];
-        let g = w.at_lateral(&lat, 0.5 * (lat(&a) + lat(&e)));
-        points.push(face_point(side.to_string(), e));
-        sides.push((side.to_lowercase(), e));
-        let mid = if side == "E" { "g" } else { "h" };
-        if g.is_none() {
-            fallbacks.push(mid.to_uppercase()); // G or H at E or F
-        }
-        sides.push((mid.to_string(), g.unwrap_or(e)));
-    }
-    check_face(&a, &points, &frame)?;
-    // Step 4: the side profiles, in the order e, g, h, f.
-    sides.swap(2, 3);
+    let (centre, heights, prominence) = s.centre_points(&a)?;
+    let mut points: Vec<Landmark> = centre
+        .iter()
+        .enumerate()
+        .map(|(k, &p)| face_point(format!("c{}", k + 1), p))
+        .collect();
+    let (creases, sides, mut fallbacks) = s.alar_points(&a, prominence)?;
+    points.extend(
+        creases
+            .iter()
+            .map(|(name, p)| face_point(name.to_string(), *p)),
+    );
+    check_face(&a, &points, &s.frame)?;
     let span = (heights[0] - heights[3]).abs();
     for (name, start) in &sides {
-        let w = profile(start, frame.lateral(), -frame.up, &name.to_uppercase())?;
-        let (five, missed) = side_points(&w, name, &heights, span, prominence, &up)?;
+        let w = s.profile(start, s.frame.lateral(), -s.frame.up, &name.to_uppercase())?;
+        let (five, missed) = side_points(&w, name, &heights, span, prominence, &|p| s.up(p))?;
         fallbacks.extend(missed);
         for (k, p) in five.into_iter().enumerate() {
             points.push(face_point(format!("{name}{}", k + 1), p));
@@ -292,7 +200,7 @@ pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<Featur
     // Points between two resampled samples are on their chord: put them on
     // the surface.
     for l in &mut points {
-        l.point = index.closest_point(&l.point).point;
+        l.point = s.index.closest_point(&l.point).point;
     }
     Ok(FeatureTemplate {
         points,
@@ -301,6 +209,167 @@ pub fn feature_template(face: &TriMesh, opts: &TemplateOptions) -> Result<Featur
         prominence,
         inside_out,
     })
+}
+
+/// The face as the steps read it: joined, checked, its curvature.
+struct Face {
+    mesh: TriMesh,
+    index: crate::geometry::TriangleIndex,
+    curvature: Vec<f64>,
+    frame: Frame,
+    sigma: f64,
+    tol: f64,
+}
+
+impl Face {
+    /// Checks (frame, σ, size in σ), the soup joined, the mean curvature.
+    fn prepare(face: &TriMesh, opts: &TemplateOptions) -> Result<Face> {
+        let frame = opts.frame.checked()?;
+        let sigma = opts.smoothing;
+        if !(sigma > 0.0 && sigma.is_finite()) {
+            return Err(Error::input(format!(
+                "smoothing {sigma}: it must be a finite length > 0 (1 for a face in mm)"
+            )));
+        }
+        let mut mesh = face.clone();
+        crate::mesh::topology::merge_soup(&mut mesh);
+        if mesh.triangles.is_empty() {
+            return Err(Error::input("the face has no triangles"));
+        }
+        let diagonal = crate::mesh::bounds(&mesh.vertices).map_or(0.0, |(lo, hi)| (hi - lo).norm());
+        if !(SIZE_IN_SIGMAS.0 * sigma..=SIZE_IN_SIGMAS.1 * sigma).contains(&diagonal) {
+            return Err(Error::input(format!(
+                "the face is {diagonal:.4} across, {:.0} × the smoothing {sigma}: a face is \
+                 {}–{} × (200–300 mm at the default 1 mm). Another unit (metres)? Give \
+                 --smoothing in the face's units.",
+                diagonal / sigma,
+                SIZE_IN_SIGMAS.0,
+                SIZE_IN_SIGMAS.1
+            )));
+        }
+        Ok(Face {
+            index: crate::geometry::TriangleIndex::new(&mesh)?,
+            curvature: mean_curvature(&mesh),
+            mesh,
+            frame,
+            sigma,
+            tol: 1e-9 * diagonal,
+        })
+    }
+
+    fn up(&self, p: &Point3<f64>) -> f64 {
+        p.coords.dot(&self.frame.up)
+    }
+
+    /// Concave and convex are the outward normal's: a surface whose normal
+    /// at the nose tip faces back is inside out (wound the other way).
+    fn inside_out_at(&self, a: &Point3<f64>) -> bool {
+        let t = self.mesh.triangles[self.index.closest_point(a).triangle];
+        let [p, q, r] = t.map(|v| self.mesh.vertices[v]);
+        (q - p).cross(&(r - p)).dot(&self.frame.anterior) < 0.0
+    }
+
+    /// The section through `start` normal to `normal`, walked toward
+    /// `toward` for [`REACH`] σ.
+    fn profile(
+        &self,
+        start: &Point3<f64>,
+        normal: Vector3<f64>,
+        toward: Vector3<f64>,
+        what: &str,
+    ) -> Result<Walk> {
+        let lines = join_coincident(plane_section(&self.mesh, start, &normal), self.tol);
+        walk(
+            &lines,
+            &self.curvature,
+            start,
+            &toward,
+            REACH * self.sigma,
+            self.sigma / 8.0,
+            self.sigma,
+            self.tol,
+        )
+        .ok_or_else(|| {
+            Error::input(format!(
+                "the {what} profile has no surface to walk: is the frame right (anterior, up)?"
+            ))
+        })
+    }
+
+    /// Step 2: c1–c7 on the centre profile, the heights of 1, 3, 4, 5, and
+    /// the prominence they were found at.
+    fn centre_points(&self, a: &Point3<f64>) -> Result<([Point3<f64>; 7], [f64; 4], f64)> {
+        let centre = self.profile(a, self.frame.lateral(), -self.frame.up, "centre")?;
+        let mut prominence = PROMINENCE;
+        let found = sequence(&centre, &mut prominence).ok_or_else(|| {
+            Error::input(format!(
+                "the vertical profile through the nose tip {a:.1?} has fewer than four curvature \
+                 extrema below it (subnasale, the lips): is it a face, meshed finely enough \
+                 (edges of 2–3 mm at most), and the frame right (anterior, up)? Thin lips can \
+                 leave too few."
+            ))
+        })?;
+        let up = |p: &Point3<f64>| self.up(p);
+        let [p1, p3, p4, p5] = found.map(|i| centre.points[i]);
+        let heights = [up(&p1), up(&p3), up(&p4), up(&p5)];
+        let p2 = centre.crossing(&up, 0.5 * (heights[0] + heights[1]), found[0]);
+        let p6 = centre.crossing(&up, 2.0 * heights[2] - heights[0], found[2]);
+        let p7 = centre.crossing(&up, 2.0 * heights[2] - up(&p2.unwrap_or(p1)), found[2]);
+        let (Some(p2), Some(p6), Some(p7)) = (p2, p6, p7) else {
+            return Err(Error::input(format!(
+                "the vertical profile through the nose tip ends above points 6 and 7 (the mirror \
+                 images of 1 and 2 about 4; 1, 3, 4, 5 found at heights {:.1}, {:.1}, {:.1}, {:.1})",
+                heights[0], heights[1], heights[2], heights[3]
+            )));
+        };
+        Ok(([p1, p2, p3, p4, p5, p6, p7], heights, prominence))
+    }
+
+    /// Step 3: E and F, the first concave minima either side of A on the
+    /// horizontal profile; the side profiles' starts in the order e, g, h, f
+    /// (G and H midway); the names of G or H taken at E or F.
+    #[allow(clippy::type_complexity)]
+    fn alar_points(
+        &self,
+        a: &Point3<f64>,
+        prominence: f64,
+    ) -> Result<(
+        [(&'static str, Point3<f64>); 2],
+        Vec<(String, Point3<f64>)>,
+        Vec<String>,
+    )> {
+        let lat = |p: &Point3<f64>| p.coords.dot(&self.frame.lateral());
+        let mut creases = Vec::with_capacity(2);
+        let mut mids = Vec::with_capacity(2);
+        let mut fallbacks = Vec::new();
+        for (side, mid, sign) in [("E", "g", -1.0), ("F", "h", 1.0)] {
+            let w = self.profile(a, self.frame.up, self.frame.lateral() * sign, "horizontal")?;
+            let crease = extrema(&w.curvature, prominence)
+                .into_iter()
+                .find(|&(i, k)| k == Kind::Min && w.curvature[i] < 0.0)
+                .map(|(i, _)| i)
+                .ok_or_else(|| {
+                    Error::input(format!(
+                        "the horizontal profile through the nose tip has no curvature minimum on \
+                         side {side} (the alar crease)"
+                    ))
+                })?;
+            let e = w.points[crease];
+            let g = w.crossing(&lat, 0.5 * (lat(a) + lat(&e)), 0);
+            if g.is_none() {
+                fallbacks.push(mid.to_uppercase()); // G or H at E or F
+            }
+            creases.push((side, e));
+            mids.push((mid.to_string(), g.unwrap_or(e)));
+        }
+        let sides = vec![
+            ("e".to_string(), creases[0].1),
+            mids[0].clone(),
+            mids[1].clone(),
+            ("f".to_string(), creases[1].1),
+        ];
+        Ok(([creases[0], creases[1]], sides, fallbacks))
+    }
 }
 
 /// A template point named `name` at `p`, on the face.
@@ -385,7 +454,7 @@ fn side_points(
                 } else {
                     height.min(up(&w.points[from]))
                 };
-                w.index_at_height(up, level, from)
+                w.crossing_index(up, level, from)
                     .map(|i| i.max(if k == 0 { 0 } else { from + 1 }))
                     .filter(|&i| i < w.points.len())
                     .ok_or_else(|| {
@@ -403,7 +472,7 @@ fn side_points(
         from = i;
     }
     let [p1, p3, p4, p5] = chosen.map(|i| w.points[i]);
-    let p2 = w.at_height(up, 0.5 * (up(&p1) + up(&p3)), chosen[0]);
+    let p2 = w.crossing(up, 0.5 * (up(&p1) + up(&p3)), chosen[0]);
     if p2.is_none() {
         missed.push(format!("{name}2"));
     }
@@ -512,54 +581,36 @@ fn extrema(g: &[f64], prominence: f64) -> Vec<(usize, Kind)> {
 }
 
 impl Walk {
-    /// The first sample at or after `from` whose height is `height`
-    /// (crossing it), interpolated between samples.
-    fn at_height(
+    /// The first sample i at or after `from` where the coordinate `f` takes
+    /// `value` between samples i and i + 1.
+    fn crossing_index(
         &self,
-        up: &dyn Fn(&Point3<f64>) -> f64,
-        height: f64,
-        from: usize,
-    ) -> Option<Point3<f64>> {
-        self.crossing(up, height, from)
-    }
-
-    fn index_at_height(
-        &self,
-        up: &dyn Fn(&Point3<f64>) -> f64,
-        height: f64,
+        f: &dyn Fn(&Point3<f64>) -> f64,
+        value: f64,
         from: usize,
     ) -> Option<usize> {
         (from..self.points.len().saturating_sub(1)).find(|&i| {
-            let (a, b) = (
-                up(&self.points[i]) - height,
-                up(&self.points[i + 1]) - height,
-            );
+            let (a, b) = (f(&self.points[i]) - value, f(&self.points[i + 1]) - value);
             a == 0.0 || (a > 0.0) != (b > 0.0)
         })
     }
 
-    fn at_lateral(&self, lat: &dyn Fn(&Point3<f64>) -> f64, x: f64) -> Option<Point3<f64>> {
-        self.crossing(lat, x, 0)
-    }
-
-    /// Where the coordinate `f` first takes `value` after sample `from`.
+    /// Where the coordinate `f` first takes `value` at or after sample
+    /// `from`, interpolated between samples.
     fn crossing(
         &self,
         f: &dyn Fn(&Point3<f64>) -> f64,
         value: f64,
         from: usize,
     ) -> Option<Point3<f64>> {
-        for i in from..self.points.len().saturating_sub(1) {
-            let (p, q) = (self.points[i], self.points[i + 1]);
-            let (a, b) = (f(&p) - value, f(&q) - value);
-            if a == 0.0 {
-                return Some(p);
-            }
-            if (a > 0.0) != (b > 0.0) {
-                return Some(p + (q - p) * (a / (a - b)));
-            }
-        }
-        None
+        let i = self.crossing_index(f, value, from)?;
+        let (p, q) = (self.points[i], self.points[i + 1]);
+        let (a, b) = (f(&p) - value, f(&q) - value);
+        Some(if a == 0.0 {
+            p
+        } else {
+            p + (q - p) * (a / (a - b))
+        })
     }
 }
 
