@@ -8,7 +8,10 @@ import shutil
 import tomllib
 from pathlib import Path
 
-KEYS = {"database", "references", "poisson", "folds", "masque"}
+KEYS = {"database", "phantom", "references", "poisson", "methods", "folds", "folds_per_node", "masque"}
+PHANTOM_KEYS = {"subjects", "levels", "seed"}
+# masque loo --method: seed 001's transport and seed 002's dowel methods.
+METHODS = ("fem", "mls-rigid", "mls-affine", "rbf")
 
 
 class StudyError(Exception):
@@ -16,14 +19,35 @@ class StudyError(Exception):
 
 
 @dataclasses.dataclass(frozen=True)
+class Database:
+    """One database of the study: a folder given, or one `masque phantom`
+    makes (``level`` set; ``path`` is None until the graph places it)."""
+
+    label: str
+    subjects: tuple[str, ...]
+    path: Path | None = None
+    level: int | None = None
+    seed: int = 1
+
+
+@dataclasses.dataclass(frozen=True)
 class Study:
     path: Path
-    database: Path
-    subjects: tuple[str, ...]
+    databases: tuple[Database, ...]
     references: tuple[str, ...]
     poisson: tuple[float, ...]
+    methods: tuple[str, ...]
     folds: tuple[str, ...] | None
     masque: str
+    # Folds per `fold` node: one process factorises each template's
+    # stiffness once for all its folds, so fewer, larger nodes cost less in
+    # all and more, smaller ones spread wider.
+    folds_per_node: int = 5
+
+    @property
+    def subjects(self) -> tuple[str, ...]:
+        """The subject ids (every database of a study has the same)."""
+        return self.databases[0].subjects
 
     def folds_for(self, reference: str) -> tuple[str, ...]:
         """The folds of one reference: the given ones, or every other subject."""
@@ -49,6 +73,48 @@ def find_masque(given: str | None) -> str:
     return str(Path(exe).resolve()) if Path(exe).is_file() else exe
 
 
+def _int_list(path: Path, key: str, value, low: int, high: int) -> tuple[int, ...]:
+    if not isinstance(value, list) or not value or not all(
+        isinstance(v, int) and not isinstance(v, bool) for v in value
+    ):
+        raise StudyError(f"{path}: `{key}` must be a non-empty list of integers")
+    bad = [v for v in value if not low <= v <= high]
+    if bad:
+        raise StudyError(f"{path}: `{key}` {bad} outside {low}..{high}")
+    if len(set(value)) != len(value):
+        raise StudyError(f"{path}: `{key}` lists a value twice")
+    return tuple(value)
+
+
+def databases(path: Path, raw: dict) -> tuple[Database, ...]:
+    """The given database, or the phantom databases the study makes (one
+    per level)."""
+    if ("database" in raw) == ("phantom" in raw):
+        raise StudyError(f"{path}: give either `database` (a masque database folder) or a "
+                         "[phantom] table (subjects, levels, seed), not both or neither")
+    if "database" in raw:
+        database = (path.parent / raw["database"]).resolve()
+        if not (database / "db.toml").is_file():
+            raise StudyError(f"{path}: database {database} has no db.toml")
+        return (Database(label=database.name, subjects=subjects_of(database), path=database),)
+    p = raw["phantom"]
+    if not isinstance(p, dict):
+        raise StudyError(f"{path}: `phantom` must be a table: [phantom] subjects = 26, levels = [4]")
+    unknown = sorted(set(p) - PHANTOM_KEYS)
+    if unknown:
+        hint = ""
+        if set(unknown) & KEYS:
+            hint = ("; in TOML every key after [phantom] belongs to it: put the study's keys "
+                    "above the [phantom] table")
+        raise StudyError(f"{path}: unknown key(s) phantom.{', phantom.'.join(unknown)} "
+                         f"(known: {', '.join(sorted(PHANTOM_KEYS))}){hint}")
+    (n,) = _int_list(path, "phantom.subjects", [p.get("subjects", 26)], 1, 999)
+    levels = _int_list(path, "phantom.levels", p.get("levels", [4]), 2, 6)
+    (seed,) = _int_list(path, "phantom.seed", [p.get("seed", 1)], 0, 2**63 - 1)
+    ids = tuple(f"S{k:02}" for k in range(n))
+    return tuple(Database(label=f"level{lv}", subjects=ids, level=lv, seed=seed) for lv in levels)
+
+
 def load(path: Path) -> Study:
     """Read and check a study file; paths in it are relative to it."""
     path = Path(path)
@@ -62,14 +128,11 @@ def load(path: Path) -> Study:
     unknown = sorted(set(raw) - KEYS)
     if unknown:
         raise StudyError(f"{path}: unknown key(s) {', '.join(unknown)} (known: {', '.join(sorted(KEYS))})")
-    if "database" not in raw:
-        raise StudyError(f"{path}: `database` (a masque database folder) is missing")
-    database = (path.parent / raw["database"]).resolve()
-    if not (database / "db.toml").is_file():
-        raise StudyError(f"{path}: database {database} has no db.toml")
-    subjects = subjects_of(database)
+    dbs = databases(path, raw)
+    subjects = dbs[0].subjects
+    where = dbs[0].path or "the phantom"
     if len(subjects) < 3:
-        raise StudyError(f"{path}: database {database} has {len(subjects)} subjects; a leave-one-out needs 3")
+        raise StudyError(f"{path}: database {where} has {len(subjects)} subjects; a leave-one-out needs 3")
 
     def ids(key: str, default):
         value = raw.get(key, default)
@@ -79,11 +142,17 @@ def load(path: Path) -> Study:
             raise StudyError(f"{path}: `{key}` must be a non-empty list of subject ids")
         missing = [v for v in value if v not in subjects]
         if missing:
-            raise StudyError(f"{path}: `{key}` names {', '.join(missing)}, not in {database}")
+            raise StudyError(f"{path}: `{key}` names {', '.join(missing)}, not in {where}")
+        if len(set(value)) != len(value):
+            raise StudyError(f"{path}: `{key}` lists a subject twice")
         return tuple(value)
 
     references = ids("references", [subjects[0]])
     folds = ids("folds", None)
+    for r in references:
+        left = [s for s in (folds or subjects) if s != r]
+        if not left:
+            raise StudyError(f"{path}: reference {r} has no fold (the folds name only it)")
     poisson = raw.get("poisson", [0.45])
     if not isinstance(poisson, list) or not poisson or not all(
         isinstance(v, (int, float)) and not isinstance(v, bool) for v in poisson
@@ -94,12 +163,22 @@ def load(path: Path) -> Study:
         raise StudyError(f"{path}: Poisson ratio(s) {bad} outside (-1, 0.5)")
     if len(set(poisson)) != len(poisson):
         raise StudyError(f"{path}: `poisson` lists a value twice")
+    methods = raw.get("methods", ["fem"])
+    if not isinstance(methods, list) or not methods or not all(isinstance(m, str) for m in methods):
+        raise StudyError(f"{path}: `methods` must be a non-empty list of {', '.join(METHODS)}")
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        raise StudyError(f"{path}: unknown method(s) {', '.join(bad)} (known: {', '.join(METHODS)})")
+    if len(set(methods)) != len(methods):
+        raise StudyError(f"{path}: `methods` lists a method twice")
+    (per_node,) = _int_list(path, "folds_per_node", [raw.get("folds_per_node", 5)], 1, 10_000)
     return Study(
+        folds_per_node=per_node,
         path=path,
-        database=database,
-        subjects=subjects,
+        databases=dbs,
         references=references,
         poisson=tuple(float(v) for v in poisson),
+        methods=tuple(methods),
         folds=folds,
         masque=find_masque(str((path.parent / raw["masque"]).resolve()) if "masque" in raw else None),
     )

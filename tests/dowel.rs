@@ -32,6 +32,7 @@ fn every_method_brings_the_reference_face_closer_in_every_fold() {
     let loo = dowel_loo(
         &members,
         "S00",
+        None,
         &Method::ALL,
         &DowelOptions::default(),
         &|_| {},
@@ -60,6 +61,38 @@ fn every_method_brings_the_reference_face_closer_in_every_fold() {
             );
         }
     }
+    // One fold alone (as a study's node runs it) is the same fold.
+    let one = dowel_loo(
+        &members,
+        "S00",
+        Some(&["S02".to_string()]),
+        &Method::ALL,
+        &DowelOptions::default(),
+        &|_| {},
+    )
+    .unwrap();
+    assert_eq!(one.folds.len(), 1);
+    assert_eq!(one.folds[0].subject, "S02");
+    assert_eq!(
+        one.folds[0].predicted_to_true,
+        loo.folds[1].predicted_to_true
+    );
+    let refused = |ids: &[&str]| {
+        let ids: Vec<String> = ids.iter().map(|s| s.to_string()).collect();
+        dowel_loo(
+            &members,
+            "S00",
+            Some(&ids),
+            &Method::ALL,
+            &DowelOptions::default(),
+            &|_| {},
+        )
+        .unwrap_err()
+        .to_string()
+    };
+    assert!(refused(&["S09"]).contains("S09"));
+    assert!(refused(&["S01", "S01"]).contains("twice"));
+    assert!(refused(&["S00"]).contains("only the reference"));
 }
 
 /// `masque depths` then `masque mls` for each method: a surface with the

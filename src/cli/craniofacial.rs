@@ -306,9 +306,15 @@ fn dowel_loo_cmd(a: LooArgs, members: &Members) -> anyhow::Result<()> {
         .split(',')
         .map(|m| Method::parse(m.trim()))
         .collect::<masque::Result<Vec<_>>>()?;
-    if a.subjects.is_some() || a.cache.is_some() {
+    if a.cache.is_some() {
         return Err(masque::Error::input(
-            "--subjects and --cache are for --method fem: the dowel methods run every fold (seconds, nothing cached)",
+            "--cache is for --method fem: the dowel methods cache nothing (seconds for every fold)",
+        )
+        .into());
+    }
+    if a.poisson != masque::craniofacial::transport::POISSON {
+        return Err(masque::Error::input(
+            "--poisson is for --method fem: the dowel methods have no elastic tissue",
         )
         .into());
     }
@@ -318,9 +324,11 @@ fn dowel_loo_cmd(a: LooArgs, members: &Members) -> anyhow::Result<()> {
         .unwrap_or_else(|| members.list[0].id.clone());
     let folder = masque::io::own_study_folder(&a.out, "loo", a.force, &[], &[&a.db])?;
     super::say_replaced(&a.out, folder.replaced());
+    let subjects = list(&a.subjects);
     let r = dowel_loo(
         members,
         &reference,
+        subjects.as_deref(),
         &methods,
         &DowelOptions::default(),
         &say,

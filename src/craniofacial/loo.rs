@@ -329,7 +329,7 @@ pub fn leave_one_out(
         .reference
         .clone()
         .unwrap_or_else(|| members.list[0].id.clone());
-    let folds = fold_subjects(members, opts)?;
+    let folds = fold_subjects(members, opts.subjects.as_deref())?;
     if folds.iter().all(|k| *k == reference) {
         return Err(Error::input(format!(
             "the only fold asked for is the reference's own ({reference}), which the summary leaves out \
@@ -406,10 +406,10 @@ pub fn leave_one_out(
     Ok((report, maps))
 }
 
-/// The subjects left out in turn: `opts.subjects` (each once, each in the
+/// The subjects left out in turn: `subjects` (each once, each in the
 /// database) or every subject.
-fn fold_subjects(members: &Members, opts: &LooOptions) -> Result<Vec<String>> {
-    let Some(s) = &opts.subjects else {
+pub fn fold_subjects(members: &Members, subjects: Option<&[String]>) -> Result<Vec<String>> {
+    let Some(s) = subjects else {
         return Ok(members.ids());
     };
     if s.is_empty() {
@@ -421,7 +421,7 @@ fn fold_subjects(members: &Members, opts: &LooOptions) -> Result<Vec<String>> {
             return Err(Error::input(format!("--subjects names {id} twice")));
         }
     }
-    Ok(s.clone())
+    Ok(s.to_vec())
 }
 
 /// The skull matching of fold `k` and what it started from: S0 onto k's

@@ -50,6 +50,7 @@ pub fn dowel_stage(
     let loo = dowel_loo(
         &members,
         reference,
+        None,
         &Method::ALL,
         &DowelOptions::default(),
         &|l| say(format!("  {l}")),

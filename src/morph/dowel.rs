@@ -362,15 +362,26 @@ pub fn database_depths(members: &Members) -> Result<Vec<Depth>> {
 /// not used), the dowels on k's skull from its skull landmarks, and the
 /// reference's face (its mask's face, M0's connectivity, as the FEM
 /// reconstruction's) carried onto them by each method; D both ways against
-/// k's face, as `masque loo` measures it.
+/// k's face, as `masque loo` measures it. `subjects`: only these folds
+/// (each once, each in the database), or every subject but the reference.
 pub fn dowel_loo(
     members: &Members,
     reference: &str,
+    subjects: Option<&[String]>,
     methods: &[Method],
     opts: &DowelOptions,
     say: &(dyn Fn(&str) + Sync),
 ) -> Result<DowelLoo> {
     let r = members.get(reference)?;
+    let chosen = crate::craniofacial::loo::fold_subjects(members, subjects)?;
+    let left_out: Vec<usize> = (0..members.list.len())
+        .filter(|&k| members.list[k].id != reference && chosen.contains(&members.list[k].id))
+        .collect();
+    if left_out.is_empty() {
+        return Err(Error::input(format!(
+            "no fold to run: --subjects names only the reference {reference}"
+        )));
+    }
     let reference_face = face_of(&r.read_mask()?).surface;
     let reference_landmarks = crate::io::landmarks::read_csv(&r.landmarks)?;
     say("reading the subjects' skulls and faces");
@@ -379,14 +390,12 @@ pub fn dowel_loo(
     let mut folds = Vec::new();
     let mut first_fold_faces = Vec::new();
     let mut count = 0;
-    for (k, m) in members.list.iter().enumerate() {
-        if m.id == reference {
-            continue;
-        }
+    for &k in &left_out {
+        let m = &members.list[k];
         say(&format!(
             "[{}/{}] dowels onto {}",
             folds.len() + 1,
-            members.list.len() - 1,
+            left_out.len(),
             m.id
         ));
         let training: Vec<_> = (0..members.list.len())

@@ -46,10 +46,16 @@ def test_plan_counts_and_bad_files(tmp_path, db, capsys):
     s = spec.load(study_file(tmp_path, db))
     nodes = graph.build(s, tmp_path / "out")
     kinds = [n.kind for n in nodes]
-    # 2 matchings (S00 onto S01, S02), 2 folds × 2 ν, a table per ν.
-    assert (kinds.count("match"), kinds.count("fold"), kinds.count("table")) == (2, 4, 2)
+    # 2 matchings (S00 onto S01, S02), a fold node of both folds per ν
+    # (folds_per_node 5), a table per ν; one fold a node: 2 × 2 fold nodes,
+    # each ν's after the first ν's (its skull matching).
+    assert (kinds.count("match"), kinds.count("fold"), kinds.count("table")) == (2, 2, 2)
+    one = graph.build(spec.load(study_file(tmp_path, db, folds_per_node=1)), tmp_path / "out")
+    folds = [n for n in one if n.kind == "fold"]
+    assert [n.label for n in folds] == ["S00_nu0.3_S01", "S00_nu0.3_S02", "S00_nu0.45_S01", "S00_nu0.45_S02"]
+    assert folds[0].key in folds[2].deps and folds[1].key in folds[3].deps
     assert main(["plan", str(study_file(tmp_path, db))]) == 0
-    assert "8 nodes" in capsys.readouterr().out
+    assert "6 nodes" in capsys.readouterr().out
     (tmp_path / "typo.toml").write_text(f'database = "{db}"\npoison = [0.3]\n')
     assert main(["plan", str(tmp_path / "typo.toml")]) == 2
     assert "unknown key(s) poison" in capsys.readouterr().err
@@ -103,24 +109,82 @@ def test_a_killed_worker_changes_nothing(tmp_path, db):
 
 
 def test_a_failing_node_stops_only_what_depends_on_it(tmp_path, db):
-    # A masque that fails on one fold (bad data there): that fold and its
-    # table fail, reported with the command and its stderr; the other ν's
-    # row is still made.
+    # A masque that fails on one fold at the second ν (bad data there):
+    # that fold and its table fail, reported with the command and its
+    # stderr; the first ν's row is still made. (A fold failing at the first
+    # ν would also stop its later ν's: they read its skull matching.)
     fake = tmp_path / "masque"
     fake.write_text(
         "#!/bin/sh\n"
-        'case "$*" in *"--subjects S02 --poisson 0.3 "*) '
+        'case "$*" in *"--subjects S02 --poisson 0.45 "*) '
         'echo "error: S02/face.stl: truncated" >&2; exit 2;; esac\n'
         f'exec "{MASQUE}" "$@"\n'
     )
     fake.chmod(0o755)
-    p = study_file(tmp_path, db).read_text().replace(f'masque = "{MASQUE}"', f'masque = "{fake}"')
+    p = study_file(tmp_path, db, folds_per_node=1).read_text().replace(f'masque = "{MASQUE}"', f'masque = "{fake}"')
     (tmp_path / "s.toml").write_text(p)
     s = spec.load(tmp_path / "s.toml")
     lines = []
     rows = run(s, tmp_path / "out", say=lines.append)
-    assert [r["poisson"] for r in rows] == [0.45]
+    assert [r["poisson"] for r in rows] == [0.3]
     md = (tmp_path / "out" / "results.md").read_text()
-    assert "FAILED fold S00_nu0.3_S02" in md and "S02/face.stl: truncated" in md, md
-    assert "--subjects S02 --poisson 0.3" in md
+    assert "FAILED fold S00_nu0.45_S02" in md and "S02/face.stl: truncated" in md, md
+    assert "--subjects S02 --poisson 0.45" in md and "FAILED table S00_nu0.45" in md
     assert any("2 failed" in line for line in lines), lines
+
+
+def test_a_phantom_study_serial_with_the_dowel_methods(tmp_path):
+    # The study makes its database (masque phantom), runs one node after
+    # another (the serial baseline), and its rows equal masque loo's, FEM
+    # and RBF; a rerun computes nothing.
+    if not Path(MASQUE).is_file():
+        pytest.skip(f"no masque binary at {MASQUE} (cargo build --release)")
+    p = tmp_path / "s.toml"
+    p.write_text(f'masque = "{MASQUE}"\nmethods = ["fem", "rbf"]\n'
+                 "[phantom]\nsubjects = 3\nlevels = [3]\n")
+    s = spec.load(p)
+    assert [n.kind for n in graph.build(s, tmp_path / "out")].count("phantom") == 1
+    rows = run(s, tmp_path / "out", scheduler="serial", say=lambda _: None)
+    assert [(r["method"], r["folds"]) for r in rows] == [("fem", 2), ("rbf", 2)]
+    (db,) = (tmp_path / "out" / "units").glob("phantom_*/db")
+    loo = lambda *extra: json.loads(subprocess.run(  # noqa: E731
+        [MASQUE, "loo", "--db", str(db), "--out", str(tmp_path / f"loo{len(extra)}"), "--json", *extra],
+        check=True, capture_output=True, text=True).stdout)
+    fem, rbf = loo(), loo("--method", "rbf")
+    assert rows[0]["D_pred_true_mean"] == fem["summary"]["predicted_to_true"]["mean"]
+    assert rows[1]["D_pred_true_mean"] == rbf["summary"][0]["mean"]
+    lines = []
+    assert run(s, tmp_path / "out", scheduler="serial", say=lines.append) == rows
+    assert sum("done before" in line for line in lines) == 6, lines
+    timings = (tmp_path / "out" / "timings.csv").read_text()
+    assert timings.startswith("kind,label,seconds") and "phantom,level3,0.00" in timings
+
+
+def test_bad_phantom_and_method_keys(tmp_path, capsys):
+    for body, said in [
+        ("[phantom]\nsubjects = 3\nlevels = [9]\n", "outside 2..6"),
+        ('[phantom]\nsubjects = 3\nmethods = ["rbf"]\n', "put the study's keys above"),
+        ('methods = ["tps"]\n[phantom]\nsubjects = 3\n', "unknown method(s) tps"),
+        ('database = "x"\n[phantom]\nsubjects = 3\n', "not both or neither"),
+        ('references = ["S07"]\n[phantom]\nsubjects = 3\n', "names S07"),
+    ]:
+        (tmp_path / "s.toml").write_text(f'masque = "{sys.executable}"\n' + body)
+        assert main(["plan", str(tmp_path / "s.toml")]) == 2, body
+        assert said in capsys.readouterr().err, body
+
+
+def test_a_batch_job_script(tmp_path, capsys):
+    # --scheduler slurm: each batch job one worker of --threads-per-worker
+    # tasks; the script is printed, nothing submitted. Without memory the
+    # refusal says where to give it.
+    pytest.importorskip("dask_jobqueue")
+    (tmp_path / "s.toml").write_text(f'masque = "{sys.executable}"\n[phantom]\nsubjects = 3\n')
+    args = ["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"), "--scheduler", "slurm",
+            "--threads-per-worker", "2", "--print-job-script"]
+    assert main(args + ["--job-memory", "8GB", "--job-walltime", "02:00:00"]) == 0
+    script = capsys.readouterr().out
+    assert "#SBATCH --cpus-per-task=2" in script and "#SBATCH -t 02:00:00" in script, script
+    assert "--nthreads 2" in script
+    assert main(args) == 2
+    assert "--job-memory" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
