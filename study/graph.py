@@ -66,6 +66,11 @@ class Node:
         return base * 4.0 ** ((self.level or 4) - 4)
 
     @property
+    def db(self) -> str | None:
+        """The database folder the node reads (its --db)."""
+        return self.args[self.args.index("--db") + 1] if "--db" in self.args else None
+
+    @property
     def folds(self) -> int:
         """The folds a fold or table node runs (its --subjects)."""
         i = self.args.index("--subjects") if "--subjects" in self.args else -1

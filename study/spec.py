@@ -43,6 +43,8 @@ class Study:
     # stiffness once for all its folds, so fewer, larger nodes cost less in
     # all and more, smaller ones spread wider.
     folds_per_node: int = 5
+    # Things the study file says that do nothing (printed, not refused).
+    warnings: tuple[str, ...] = ()
 
     @property
     def subjects(self) -> tuple[str, ...]:
@@ -63,7 +65,8 @@ def subjects_of(database: Path) -> tuple[str, ...]:
 
 
 def find_masque(given: str | None) -> str:
-    """The masque binary: the study's `masque`, $MASQUE, or `masque` on PATH."""
+    """The masque binary: the study's `masque` (a path, relative to the
+    study file, or a name on PATH), $MASQUE, or `masque` on PATH."""
     exe = given or os.environ.get("MASQUE") or shutil.which("masque")
     if not exe or not (shutil.which(exe) or Path(exe).is_file()):
         raise StudyError(
@@ -73,17 +76,20 @@ def find_masque(given: str | None) -> str:
     return str(Path(exe).resolve()) if Path(exe).is_file() else exe
 
 
-def _int_list(path: Path, key: str, value, low: int, high: int) -> tuple[int, ...]:
-    if not isinstance(value, list) or not value or not all(
-        isinstance(v, int) and not isinstance(v, bool) for v in value
+def _int_list(path: Path, key: str, value, low: int, high: int, one: bool = False) -> tuple[int, ...]:
+    """Integers in low..high: a non-empty list, or with ``one`` a single one."""
+    values = [value] if one else value
+    if not isinstance(values, list) or not values or not all(
+        isinstance(v, int) and not isinstance(v, bool) for v in values
     ):
-        raise StudyError(f"{path}: `{key}` must be a non-empty list of integers")
-    bad = [v for v in value if not low <= v <= high]
+        raise StudyError(f"{path}: `{key}` must be " + ("an integer" if one else "a non-empty list of integers"))
+    bad = [v for v in values if not low <= v <= high]
     if bad:
-        raise StudyError(f"{path}: `{key}` {bad} outside {low}..{high}")
-    if len(set(value)) != len(value):
+        shown = bad[0] if one else bad
+        raise StudyError(f"{path}: `{key}` {shown} outside {low}..{high}")
+    if len(set(values)) != len(values):
         raise StudyError(f"{path}: `{key}` lists a value twice")
-    return tuple(value)
+    return tuple(values)
 
 
 def databases(path: Path, raw: dict) -> tuple[Database, ...]:
@@ -96,7 +102,8 @@ def databases(path: Path, raw: dict) -> tuple[Database, ...]:
         database = (path.parent / raw["database"]).resolve()
         if not (database / "db.toml").is_file():
             raise StudyError(f"{path}: database {database} has no db.toml")
-        return (Database(label=database.name, subjects=subjects_of(database), path=database),)
+        return (Database(label=database.name, subjects=subjects_of(database), path=database,
+                         level=level_of(database)),)
     p = raw["phantom"]
     if not isinstance(p, dict):
         raise StudyError(f"{path}: `phantom` must be a table: [phantom] subjects = 26, levels = [4]")
@@ -108,15 +115,28 @@ def databases(path: Path, raw: dict) -> tuple[Database, ...]:
                     "above the [phantom] table")
         raise StudyError(f"{path}: unknown key(s) phantom.{', phantom.'.join(unknown)} "
                          f"(known: {', '.join(sorted(PHANTOM_KEYS))}){hint}")
-    (n,) = _int_list(path, "phantom.subjects", [p.get("subjects", 26)], 1, 999)
-    levels = _int_list(path, "phantom.levels", p.get("levels", [4]), 2, 6)
-    (seed,) = _int_list(path, "phantom.seed", [p.get("seed", 1)], 0, 2**63 - 1)
+    (n,) = _int_list(path, "phantom.subjects", p.get("subjects", 26), 3, 999, one=True)
+    levels = p.get("levels", [4])
+    if isinstance(levels, list) and 2 in levels:
+        raise StudyError(f"{path}: `phantom.levels` 2 is too coarse for the transport (its faces come "
+                         "out 14 mm off, the folds' FEM figures mean nothing): use 3 to 6")
+    levels = _int_list(path, "phantom.levels", levels, 3, 6)
+    (seed,) = _int_list(path, "phantom.seed", p.get("seed", 1), 0, 2**63 - 1, one=True)
     ids = tuple(f"S{k:02}" for k in range(n))
     return tuple(Database(label=f"level{lv}", subjects=ids, level=lv, seed=seed) for lv in levels)
 
 
-def load(path: Path) -> Study:
-    """Read and check a study file; paths in it are relative to it."""
+def level_of(database: Path) -> int | None:
+    """The icosphere level a `masque phantom` database says it was made at."""
+    with open(database / "db.toml", "rb") as f:
+        generator = str(tomllib.load(f).get("generator", ""))
+    tail = generator.rsplit("icosphere level", 1)
+    return int(tail[1]) if len(tail) == 2 and tail[1].strip().isdigit() else None
+
+
+def load(path: Path, need_masque: bool = True) -> Study:
+    """Read and check a study file; paths in it are relative to it. Without
+    ``need_masque`` (a plan) a missing masque binary is not an error."""
     path = Path(path)
     try:
         with open(path, "rb") as f:
@@ -130,9 +150,9 @@ def load(path: Path) -> Study:
         raise StudyError(f"{path}: unknown key(s) {', '.join(unknown)} (known: {', '.join(sorted(KEYS))})")
     dbs = databases(path, raw)
     subjects = dbs[0].subjects
-    where = dbs[0].path or "the phantom"
+    where = f"database {dbs[0].path}" if dbs[0].path else "[phantom]"
     if len(subjects) < 3:
-        raise StudyError(f"{path}: database {where} has {len(subjects)} subjects; a leave-one-out needs 3")
+        raise StudyError(f"{path}: {where} has {len(subjects)} subjects; a leave-one-out needs 3")
 
     def ids(key: str, default):
         value = raw.get(key, default)
@@ -142,7 +162,8 @@ def load(path: Path) -> Study:
             raise StudyError(f"{path}: `{key}` must be a non-empty list of subject ids")
         missing = [v for v in value if v not in subjects]
         if missing:
-            raise StudyError(f"{path}: `{key}` names {', '.join(missing)}, not in {where}")
+            raise StudyError(f"{path}: `{key}` names {', '.join(missing)}, not in {where} "
+                             f"(subjects {subjects[0]}..{subjects[-1]})")
         if len(set(value)) != len(value):
             raise StudyError(f"{path}: `{key}` lists a subject twice")
         return tuple(value)
@@ -171,7 +192,20 @@ def load(path: Path) -> Study:
         raise StudyError(f"{path}: unknown method(s) {', '.join(bad)} (known: {', '.join(METHODS)})")
     if len(set(methods)) != len(methods):
         raise StudyError(f"{path}: `methods` lists a method twice")
-    (per_node,) = _int_list(path, "folds_per_node", [raw.get("folds_per_node", 5)], 1, 10_000)
+    (per_node,) = _int_list(path, "folds_per_node", raw.get("folds_per_node", 5), 1, 10_000, one=True)
+    warnings = []
+    if "fem" not in methods and "poisson" in raw:
+        warnings.append(f"{path}: `poisson` is for the fem method, which `methods` does not list")
+    masque = None
+    if "masque" in raw:
+        given = str(raw["masque"])
+        masque = str((path.parent / given).resolve()) if ("/" in given or given.startswith(".")) else given
+    try:
+        masque = find_masque(masque)
+    except StudyError:
+        if need_masque:
+            raise
+        masque = "masque"
     return Study(
         folds_per_node=per_node,
         path=path,
@@ -180,5 +214,6 @@ def load(path: Path) -> Study:
         poisson=tuple(float(v) for v in poisson),
         methods=tuple(methods),
         folds=folds,
-        masque=find_masque(str((path.parent / raw["masque"]).resolve()) if "masque" in raw else None),
+        masque=masque,
+        warnings=tuple(warnings),
     )

@@ -131,6 +131,9 @@ def test_a_failing_node_stops_only_what_depends_on_it(tmp_path, db):
     assert "FAILED fold S00_nu0.45_S02" in md and "S02/face.stl: truncated" in md, md
     assert "--subjects S02 --poisson 0.45" in md and "FAILED table S00_nu0.45" in md
     assert any("2 failed" in line for line in lines), lines
+    # From the command line: the same failures, exit 1 (the finished nodes reused).
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"), "--scheduler", "serial"]) == 1
+    assert "not run: it depends on fold_S00_nu0.45_S02" in (tmp_path / "out" / "results.md").read_text()
 
 
 def test_a_phantom_study_serial_with_the_dowel_methods(tmp_path):
@@ -162,7 +165,9 @@ def test_a_phantom_study_serial_with_the_dowel_methods(tmp_path):
 
 def test_bad_phantom_and_method_keys(tmp_path, capsys):
     for body, said in [
-        ("[phantom]\nsubjects = 3\nlevels = [9]\n", "outside 2..6"),
+        ("[phantom]\nsubjects = 3\nlevels = [9]\n", "outside 3..6"),
+        ("[phantom]\nsubjects = 3\nlevels = [2, 3]\n", "too coarse"),
+        ("folds_per_node = 0\n[phantom]\nsubjects = 3\n", "`folds_per_node` 0 outside 1..10000"),
         ('[phantom]\nsubjects = 3\nmethods = ["rbf"]\n', "put the study's keys above"),
         ('methods = ["tps"]\n[phantom]\nsubjects = 3\n', "unknown method(s) tps"),
         ('database = "x"\n[phantom]\nsubjects = 3\n', "not both or neither"),
@@ -185,6 +190,36 @@ def test_a_batch_job_script(tmp_path, capsys):
     script = capsys.readouterr().out
     assert "#SBATCH --cpus-per-task=2" in script and "#SBATCH -t 02:00:00" in script, script
     assert "--nthreads 2" in script
+    # Two tasks of 4 threads: 8 cores asked, 2 task slots.
+    assert main(args + ["--job-memory", "8GB", "--masque-threads", "4"]) == 0
+    script = capsys.readouterr().out
+    assert "#SBATCH --cpus-per-task=8" in script and "--nthreads 2" in script, script
     assert main(args) == 2
     assert "--job-memory" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_database_made_again_at_the_same_path_is_run_again(tmp_path):
+    # A node done on the old database is not reused for the new one (the
+    # study's output keys are paths; its stamps hold the inputs' sizes and
+    # times), and the new rows equal masque loo's on the new database.
+    if not Path(MASQUE).is_file():
+        pytest.skip(f"no masque binary at {MASQUE} (cargo build --release)")
+    db = tmp_path / "db"
+    make = lambda seed: subprocess.run(  # noqa: E731
+        [MASQUE, "phantom", "--subjects", "3", "--level", "3", "--seed", str(seed), "--out", str(db)],
+        check=True, capture_output=True)
+    make(1)
+    p = tmp_path / "s.toml"
+    p.write_text(f'database = "db"\nmasque = "{MASQUE}"\n')
+    s = spec.load(p)
+    first = run(s, tmp_path / "out", scheduler="serial", say=lambda _: None)
+    make(5)
+    lines = []
+    again = run(s, tmp_path / "out", scheduler="serial", say=lines.append)
+    assert not any("done before" in line for line in lines), lines
+    direct = json.loads(subprocess.run(
+        [MASQUE, "loo", "--db", str(db), "--out", str(tmp_path / "loo"), "--json"],
+        check=True, capture_output=True, text=True).stdout)
+    assert again[0]["D_pred_true_mean"] == direct["summary"]["predicted_to_true"]["mean"]
+    assert again[0]["D_pred_true_mean"] != first[0]["D_pred_true_mean"]
