@@ -17,6 +17,7 @@
 //! - [`osteotomy`]: surgical plans (bone segments, rigid motions, sliding regions) and the soft-tissue prediction;
 //! - [`phantom`]: synthetic craniofacial subjects, the embedded default data; [`report`]: PNG renders and plots;
 //! - [`demo`]: `masque demo`'s stages, each returning its figures;
+//! - [`limits`]: work needing more memory than the machine has is refused before it starts;
 //! - [`rng`]: the deterministic generator the phantom and the tests draw from (no dependency).
 
 pub mod craniofacial;
@@ -25,6 +26,7 @@ pub mod error;
 pub mod fem;
 pub mod geometry;
 pub mod io;
+pub mod limits;
 pub mod matching;
 pub mod mesh;
 pub mod morph;

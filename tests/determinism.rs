@@ -203,3 +203,179 @@ fn laplacian_and_curvature_are_the_same_for_any_thread_count() {
         assert!(in_pool(t, run) == one, "{t} threads");
     }
 }
+
+/// Runs `masque args` with RAYON_NUM_THREADS = `threads`; panics with its
+/// stderr when it fails.
+fn masque_with_threads(threads: usize, args: &[&str]) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_masque"))
+        .args(args)
+        .env("RAYON_NUM_THREADS", threads.to_string())
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "masque {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Every file under `dir`, by relative path: its bytes, or for a JSON
+/// report its value with the timings (keys naming seconds) taken out — the
+/// one thing that may differ between runs.
+fn outputs(dir: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    fn untimed(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(m) => {
+                // The timing keys the reports have: seconds, *_seconds,
+                // *_s and timings (a new one is added here by name).
+                m.retain(|k, _| {
+                    !(k == "seconds"
+                        || k == "timings"
+                        || k.ends_with("_seconds")
+                        || k.ends_with("_s"))
+                });
+                m.values_mut().for_each(untimed);
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(untimed),
+            _ => {}
+        }
+    }
+    let mut files = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+                continue;
+            }
+            let name = p.strip_prefix(dir).unwrap().display().to_string();
+            let bytes = std::fs::read(&p).unwrap();
+            let bytes = if name.ends_with(".json") {
+                let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+                untimed(&mut v);
+                serde_json::to_vec(&v).unwrap()
+            } else if name.ends_with(".md") {
+                // Markdown reports print the timings.
+                continue;
+            } else {
+                bytes
+            };
+            files.insert(name, bytes);
+        }
+    }
+    files
+}
+
+/// The five commands of issue 22 (`phantom`, `solve`, `match`, `wrap`,
+/// `osteotomy`) on small inputs write the same bytes with 1 and 2 threads:
+/// every mesh, volume and landmark file, and every JSON report but its
+/// timings.
+#[test]
+fn the_commands_write_the_same_bytes_for_1_and_2_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let plan = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("plans/lefort1_advance5.toml");
+    // Both runs write into the same folder (reports name their files),
+    // the first moved aside before the second.
+    let o = d.join("run");
+    let runs = |t: usize| -> std::path::PathBuf {
+        let o = o.clone();
+        let db = o.join("db");
+        let run = |args: &[String]| {
+            let a: Vec<&str> = args.iter().map(|x| x.as_str()).collect();
+            masque_with_threads(t, &a)
+        };
+        let v = |x: &[&str]| x.iter().map(|y| y.to_string()).collect::<Vec<_>>();
+        run(&v(&[
+            "phantom",
+            "--subjects",
+            "2",
+            "--level",
+            "3",
+            "--out",
+            &s(&db),
+        ]));
+        run(&v(&[
+            "generate",
+            "box",
+            "--max",
+            "10",
+            "10",
+            "20",
+            "--cells",
+            "3",
+            "3",
+            "6",
+            "--out",
+            &s(&o.join("bar.vtu")),
+        ]));
+        std::fs::write(o.join("problem.toml"), PROBLEM).unwrap();
+        run(&v(&[
+            "solve",
+            "--mesh",
+            &s(&o.join("bar.vtu")),
+            "--problem",
+            &s(&o.join("problem.toml")),
+            "--out",
+            &s(&o.join("solved.vtu")),
+        ]));
+        run(&v(&[
+            "match",
+            "--template",
+            &s(&db.join("S00/skull_volume.vtu")),
+            "--target-surface",
+            &s(&db.join("S01/skull.stl")),
+            "--out",
+            &s(&o.join("matched.vtu")),
+        ]));
+        run(&v(&[
+            "wrap",
+            "--input",
+            &s(&db.join("S00/skull_scan.stl")),
+            "--resolution",
+            "3",
+            "--out",
+            &s(&o.join("wrapped.vtp")),
+        ]));
+        run(&v(&[
+            "osteotomy",
+            "--mask",
+            &s(&db.join("S00/mask.vtu")),
+            "--plan",
+            &s(&plan),
+            "--landmarks",
+            &s(&db.join("S00/landmarks.csv")),
+            "--out",
+            &s(&o.join("osteotomy")),
+        ]));
+        o
+    };
+    let one = outputs(&runs(1));
+    std::fs::rename(&o, d.join("one")).unwrap();
+    let two = outputs(&runs(2));
+    assert_eq!(
+        one.keys().collect::<Vec<_>>(),
+        two.keys().collect::<Vec<_>>()
+    );
+    assert!(one.len() >= 12, "{:?}", one.keys());
+    for (name, bytes) in &one {
+        assert!(
+            two[name] == *bytes,
+            "{name} differs between 1 and 2 threads"
+        );
+    }
+}
+
+const PROBLEM: &str = r#"
+[materials.default]
+E = 0.003
+nu = 0.45
+[[dirichlet]]
+select = { half_space = { point = [0, 0, 0], normal = [0, 0, -1] } }
+[[traction]]
+select = { half_space = { point = [0, 0, 20], normal = [0, 0, 1] } }
+vector = [0.0001, 0, 0.0003]
+"#;

@@ -121,11 +121,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                     "refine: --times must be 1 to 4 (each multiplies the tets by 8)"
                 ));
             }
-            let mut m = masque::io::read_tet_mesh(&mesh)?;
-            for _ in 0..times {
-                m = masque::mesh::refine::subdivide(&m);
-            }
-            (m, out)
+            let m = masque::io::read_tet_mesh(&mesh)?;
+            (
+                masque::mesh::refine::subdivide_times(&m, times as u32)
+                    .map_err(|e| e.in_file(&mesh))?,
+                out,
+            )
         }
     };
     masque::io::write_tet_mesh(&out, &mesh)?;

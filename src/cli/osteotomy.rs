@@ -55,11 +55,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
     let mask_source = a.mask.display().to_string();
     let mut outcome = predict(&mask, &mask_source, &plan, &lms, sweep.as_ref(), &say)?;
-    super::say_replaced(
-        &a.out,
-        masque::io::own_folder(&a.out, "osteotomy", a.force)?,
-    );
-    outcome.write(&a.out, !a.no_render)?;
+    // Written whole or not at all (a killed run leaves the earlier folder).
+    let staged = masque::io::Staged::new(&a.out, "osteotomy", a.force)?;
+    outcome.write_as(staged.path(), &a.out, !a.no_render)?;
+    super::say_replaced(&a.out, staged.commit()?);
     if a.json {
         println!("{}", outcome.report_json()?);
         return Ok(());

@@ -73,13 +73,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         ..Default::default()
     };
     let quiet = a.json;
-    if let Some(dir) = &a.series {
-        super::say_replaced(dir, masque::io::own_folder(dir, "wrap --series", a.force)?);
-    }
+    // The series is written whole or not at all (a killed run leaves the
+    // earlier one), and --out last: once it is there, everything is.
+    let series = a
+        .series
+        .as_ref()
+        .map(|dir| masque::io::Staged::new(dir, "wrap --series", a.force))
+        .transpose()?;
     let series_error = std::sync::Mutex::new(None);
     let w = wrap::wrap(&ts, &opts, &|it, gamma| {
-        if let Some(dir) = &a.series {
-            let p = dir.join(format!("gamma_{:03}.vtp", it.iteration));
+        if let Some(staged) = &series {
+            let p = staged.path().join(format!("gamma_{:03}.vtp", it.iteration));
             if let Err(e) = masque::io::write_surface(&p, gamma) {
                 series_error.lock().unwrap().get_or_insert(e);
             }
@@ -103,21 +107,40 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         return Err(e.into());
     }
     let report_path = super::prepare_output(&a.out, a.report.as_deref())?;
-    masque::io::write_surface(&a.out, &w.surface)?;
     let json = serde_json::to_string_pretty(&w.report)?;
-    masque::io::write_text(&report_path, &json)?;
-    if let Some(dir) = &a.series {
-        let s = w.labelled_surface();
-        masque::io::write_surface(&dir.join("wrapped.vtp"), &s)?;
-        masque::io::write_tet_mesh(&dir.join("shell.vtu"), &w.shell)?;
-    }
-    if a.render {
+    let pictures = if a.render {
         let opts = masque::report::RenderOptions::default();
-        masque::report::render_both(&ts, None, &opts)?
-            .write_png(&masque::io::side_file(&a.out, "input.png"))?;
-        masque::report::render_both(&w.surface, None, &opts)?
-            .write_png(&masque::io::side_file(&a.out, "wrapped.png"))?;
+        Some([
+            masque::report::render_both(&ts, None, &opts)?,
+            masque::report::render_both(&w.surface, None, &opts)?,
+        ])
+    } else {
+        None
+    };
+    if let Some(staged) = &series {
+        let s = w.labelled_surface();
+        masque::io::write_surface(&staged.path().join("wrapped.vtp"), &s)?;
+        masque::io::write_tet_mesh(&staged.path().join("shell.vtu"), &w.shell)?;
     }
+    // Everything is made; now an earlier run's outputs go (a run killed
+    // from here on leaves no --out: nothing that looks finished).
+    let pngs = ["input.png", "wrapped.png"].map(|n| masque::io::side_file(&a.out, n));
+    for stale in [&a.out, &report_path].into_iter().chain(&pngs) {
+        if stale.is_file() {
+            std::fs::remove_file(stale).map_err(|e| masque::Error::io(stale, e))?;
+        }
+    }
+    if let Some(staged) = series {
+        let dir = staged.target().to_path_buf();
+        super::say_replaced(&dir, staged.commit()?);
+    }
+    masque::io::write_text(&report_path, &json)?;
+    if let Some(images) = pictures {
+        for (image, path) in images.iter().zip(&pngs) {
+            image.write_png(path)?;
+        }
+    }
+    masque::io::write_surface(&a.out, &w.surface)?;
     if a.json {
         println!("{json}");
         return Ok(());

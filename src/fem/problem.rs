@@ -128,16 +128,19 @@ impl Problem {
         for (what, s) in selections {
             s.resolve_files(base, &what)?;
         }
-        p.check_finite()?;
+        p.check_finite(source)?;
         Ok(p)
     }
 
     /// Every prescribed number finite (a NaN load gave an all-NaN
     /// solution reported as max |u| = 0).
-    fn check_finite(&self) -> Result<()> {
+    fn check_finite(&self, source: &str) -> Result<()> {
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
-        let bad =
-            |what: String, v: &[f64]| Err(Error::input(format!("{what}: {v:?} is not finite")));
+        let bad = |what: String, v: &[f64]| {
+            Err(Error::input(format!(
+                "{source}: {what}: {v:?} is not finite"
+            )))
+        };
         for (k, d) in self.dirichlet.iter().enumerate() {
             if !finite(&d.displacement) {
                 return bad(format!("dirichlet[{k}]: displacement"), &d.displacement);

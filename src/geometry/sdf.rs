@@ -337,14 +337,6 @@ pub struct Grid {
     pub exact: Option<Vec<bool>>,
 }
 
-/// Memory the machine can give now (MemAvailable), in bytes, if known.
-fn available_memory() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = s.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
-}
-
 impl Grid {
     /// Grid dimensions for the box [lo − margin, hi + margin] at spacing h.
     pub fn dims_for(
@@ -363,18 +355,11 @@ impl Grid {
         let dims = [0, 1, 2].map(|k| (ext[k] / h).ceil() as usize + 1);
         let n = dims.iter().map(|&d| d as u128).product::<u128>();
         let bytes = n * 8;
-        if let Some(avail) = available_memory() {
-            if bytes > avail as u128 / 2 {
-                return Err(Error::input(format!(
-                    "a {}×{}×{} grid needs {:.1} GiB, more than half of the {:.1} GiB available: use a larger spacing",
-                    dims[0],
-                    dims[1],
-                    dims[2],
-                    bytes as f64 / (1u64 << 30) as f64,
-                    avail as f64 / (1u64 << 30) as f64
-                )));
-            }
-        }
+        crate::limits::check_memory(
+            &format!("a {}×{}×{} grid", dims[0], dims[1], dims[2]),
+            bytes,
+            "use a larger spacing",
+        )?;
         Ok((dims, origin))
     }
 

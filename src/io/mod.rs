@@ -282,6 +282,124 @@ pub fn own_folder(dir: &Path, command: &str, force: bool) -> Result<bool> {
     Ok(existing)
 }
 
+/// An output folder written whole or not at all: the files go into a
+/// hidden sibling (`.<name>.partial-<pid>`), swapped in for the folder by
+/// [`Staged::commit`] once the last is written. A run killed before leaves
+/// the earlier output as it was (its sibling is removed by the next run);
+/// one that fails removes its sibling. The folder must be one
+/// [`own_folder`] would accept.
+pub struct Staged {
+    dir: PathBuf,
+    tmp: PathBuf,
+    existing: bool,
+    committed: bool,
+}
+
+impl Staged {
+    /// Check `dir` as [`own_folder`] does and make the staging sibling.
+    /// A missing parent folder is created. Refused: a `dir` that is a file,
+    /// or a non-empty folder another command wrote (unless `force`).
+    pub fn new(dir: &Path, command: &str, force: bool) -> Result<Staged> {
+        let (parent, name) = Self::parent_and_name(dir)?;
+        std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
+        Self::recover(dir, &parent, &name)?;
+        let existing = check_folder(dir, command, force)?;
+        let tmp = parent.join(format!(".{name}.partial-{}", std::process::id()));
+        if tmp.exists() {
+            std::fs::remove_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        }
+        std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        write_text(&tmp.join(FOLDER_MARKER), &format!("{command}\n"))?;
+        Ok(Staged {
+            dir: dir.to_path_buf(),
+            tmp,
+            existing,
+            committed: false,
+        })
+    }
+
+    fn parent_and_name(dir: &Path) -> Result<(PathBuf, String)> {
+        let name = dir
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .ok_or_else(|| Error::input(format!("{}: not a folder name", dir.display())))?;
+        let parent = match dir.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        Ok((parent, name))
+    }
+
+    /// What a killed run left: a folder moved aside by a commit that did
+    /// not finish goes back (when the folder is missing), and the staging
+    /// siblings of runs no longer alive are removed.
+    fn recover(dir: &Path, parent: &Path, name: &str) -> Result<()> {
+        let aside = parent.join(format!(".{name}.old"));
+        if aside.exists() {
+            if dir.exists() {
+                std::fs::remove_dir_all(&aside).map_err(|e| Error::io(&aside, e))?;
+            } else {
+                std::fs::rename(&aside, dir).map_err(|e| Error::io(dir, e))?;
+            }
+        }
+        let prefix = format!(".{name}.partial-");
+        for e in std::fs::read_dir(parent).map_err(|e| Error::io(parent, e))? {
+            let Ok(e) = e else { continue };
+            let file = e.file_name().to_string_lossy().to_string();
+            let Some(pid) = file.strip_prefix(&prefix) else {
+                continue;
+            };
+            let alive = Path::new("/proc").join(pid).exists() && pid != "self";
+            if !alive {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+        Ok(())
+    }
+
+    /// Where to write the files now.
+    pub fn path(&self) -> &Path {
+        &self.tmp
+    }
+
+    /// The folder the files will have once committed.
+    pub fn target(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Put the staged folder in place of the earlier output: the earlier
+    /// one renamed aside, the staged one renamed in, the earlier one
+    /// removed — at every moment one whole folder is at the target or
+    /// aside (restored by the next run). Whether there was an earlier one.
+    pub fn commit(mut self) -> Result<bool> {
+        let (parent, name) = Self::parent_and_name(&self.dir)?;
+        let aside = parent.join(format!(".{name}.old"));
+        let had = self.dir.exists();
+        if had {
+            std::fs::rename(&self.dir, &aside).map_err(|e| Error::io(&self.dir, e))?;
+        }
+        if let Err(e) = std::fs::rename(&self.tmp, &self.dir) {
+            if had {
+                let _ = std::fs::rename(&aside, &self.dir);
+            }
+            return Err(Error::io(&self.dir, e));
+        }
+        self.committed = true;
+        if had {
+            std::fs::remove_dir_all(&aside).map_err(|e| Error::io(&aside, e))?;
+        }
+        Ok(self.existing)
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_dir_all(&self.tmp);
+        }
+    }
+}
+
 /// A study's output folder, owned for one run ([`own_study_folder`]).
 /// Dropped before [`StudyFolder::done`] (the run failed), a folder this run
 /// created is removed again — but a kept path that holds something (a cache

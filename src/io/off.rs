@@ -49,7 +49,10 @@ pub fn read(path: &Path) -> Result<TriMesh> {
     let (l, t) = next("face count")?;
     let nf: usize = parse_num(Some(&t), path, l, "face count")?;
     let _ = next("edge count")?;
-    let mut vertices = Vec::with_capacity(nv);
+    // Counts come from the header: the memory reserved is bounded by what
+    // the file can hold (a vertex takes 6 bytes at least, a face 8), so a
+    // lying header is refused by the reads below, not by the allocator.
+    let mut vertices = Vec::with_capacity(nv.min(text.len() / 6));
     for _ in 0..nv {
         let mut c = [0.0; 3];
         for x in &mut c {
@@ -58,7 +61,7 @@ pub fn read(path: &Path) -> Result<TriMesh> {
         }
         vertices.push(Point3::new(c[0], c[1], c[2]));
     }
-    let mut triangles = Vec::with_capacity(nf);
+    let mut triangles = Vec::with_capacity(nf.min(text.len() / 8));
     for _ in 0..nf {
         let (l, t) = next("face")?;
         let k: usize = parse_num(Some(&t), path, l, "face vertex count")?;
@@ -69,7 +72,7 @@ pub fn read(path: &Path) -> Result<TriMesh> {
                 "face with fewer than 3 vertices",
             ));
         }
-        let mut poly = Vec::with_capacity(k);
+        let mut poly = Vec::with_capacity(k.min(text.len() / 2));
         for _ in 0..k {
             let (l, t) = next("face indices")?;
             let i: usize = parse_num(Some(&t), path, l, "vertex index")?;

@@ -231,6 +231,11 @@ fn read_element(
     if is_vertex && (0..3).any(|c| !xyz.contains(&Some(c))) {
         return Err(Error::parse(path, None, "vertex element lacks x, y or z"));
     }
+    if el.props.is_empty() {
+        // Nothing to read however many items it announces (a loop over a
+        // count of 10^15 would hang).
+        return Ok(());
+    }
     for _ in 0..el.count {
         let mut p = [0.0; 3];
         for (k, prop) in el.props.iter().enumerate() {

@@ -29,6 +29,33 @@ impl Midpoints<'_> {
     }
 }
 
+/// Refine `times` times ([`subdivide`]), refused before any work when the
+/// result would not fit in memory ([`crate::limits::check_memory`]).
+pub fn subdivide_times(mesh: &TetMesh, times: u32) -> crate::Result<TetMesh> {
+    // Per tet of the result: 4 indices and a region (36 bytes); per vertex
+    // (about tets / 5): 3 coordinates and each float point-data array,
+    // and the midpoint table (~60 bytes an edge, ~1.2 edges a vertex) —
+    // about 70 bytes a tet in all, the input mesh besides.
+    let tets = 8u128
+        .checked_pow(times)
+        .map_or(u128::MAX, |s| s.saturating_mul(mesh.tets.len() as u128));
+    let per_vertex = 24 + 8 * mesh.data.point.len() as u128 + 72;
+    let bytes = tets.saturating_mul(36 + per_vertex / 5);
+    crate::limits::check_memory(
+        &format!(
+            "{times} refinements of {} tets ({tets} tets)",
+            mesh.tets.len()
+        ),
+        bytes,
+        "refine fewer times, or only where needed (--box, --max-edge)",
+    )?;
+    let mut m = mesh.clone();
+    for _ in 0..times {
+        m = subdivide(&m);
+    }
+    Ok(m)
+}
+
 /// Refine once (8× the tets, about 7× the vertices). Floating-point point
 /// data is carried over, a new vertex taking the mean of its edge's ends
 /// (linear interpolation: a P1 field on the coarse mesh is the same field on

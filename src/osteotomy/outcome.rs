@@ -310,13 +310,18 @@ impl Outcome {
     /// after.png (with `render`) and report.json into `dir` (created);
     /// `report.files` lists them.
     pub fn write(&mut self, dir: &Path, render: bool) -> Result<()> {
+        self.write_as(dir, dir, render)
+    }
+
+    /// [`write`](Self::write) into `dir`, the report naming the files as in
+    /// `shown_as` (the folder `dir` becomes: [`crate::io::Staged`]).
+    pub fn write_as(&mut self, dir: &Path, shown_as: &Path, render: bool) -> Result<()> {
         use crate::io;
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         let mut files = Vec::new();
         let mut put = |name: &str| {
-            let p = dir.join(name);
-            files.push(p.display().to_string());
-            p
+            files.push(shown_as.join(name).display().to_string());
+            dir.join(name)
         };
         io::write_tet_mesh(&put("tissue.vtu"), &self.tissue)?;
         io::write_surface(&put("skin_before.vtp"), &self.skin_before)?;

@@ -60,6 +60,13 @@ pub struct Database {
 impl Database {
     pub fn read(dir: &Path) -> Result<Self> {
         let p = dir.join("db.toml");
+        if !p.is_file() {
+            return Err(Error::input(format!(
+                "{}: no database here (no db.toml): make one with `masque phantom`, or lay out \
+                 your subjects as the README's database section says",
+                dir.display()
+            )));
+        }
         let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
         let mut db: Database = toml::from_str(&text)
             .map_err(|e| Error::input(format!("{}: {}", p.display(), e.to_string().trim_end())))?;

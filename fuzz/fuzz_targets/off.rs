@@ -1,0 +1,11 @@
+//! The off surface reader: any bytes give a surface or a refusal.
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    masque_fuzz::with_file("off", data, |p| {
+        if let Some(m) = masque_fuzz::refused(masque::io::read_surface(p)) {
+            masque_fuzz::check_surface(&m);
+        }
+    });
+});

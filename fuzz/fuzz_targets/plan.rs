@@ -1,0 +1,9 @@
+//! The osteotomy plan (TOML): a checked plan or a refusal.
+#![no_main]
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    masque_fuzz::with_file("toml", data, |p| {
+        let _ = masque_fuzz::refused(masque::osteotomy::plan::Plan::read(p));
+    });
+});
