@@ -63,7 +63,7 @@ for t in "${targets[@]}"; do
   rc=$?
   set -e
   execs=$( (grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1) || true)
-  took=$( (grep -o 'Done [0-9]* runs in [0-9]* second' "$log" | grep -o '[0-9]* second' | grep -o '[0-9]*') || true)
+  took=$( (grep -o 'Done [0-9]* runs in [0-9]* second' "$log" | grep -o '[0-9]* second' | grep -o '[0-9]*' | tail -1) || true)
   found=$(find "fuzz/artifacts/$t" -type f -newer "$log.start" | wc -l)
   printf '%-10s %12s %10s %s\n' "$t" "${execs:-?}" "${took:-?}" "$found (rc $rc)"
 done

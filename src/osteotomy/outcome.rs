@@ -309,12 +309,9 @@ impl Outcome {
     /// (when there are landmarks), sweep.csv (with a sweep), before.png and
     /// after.png (with `render`) and report.json into `dir` (created);
     /// `report.files` lists them.
-    pub fn write(&mut self, dir: &Path, render: bool) -> Result<()> {
-        self.write_as(dir, dir, render)
-    }
-
-    /// [`write`](Self::write) into `dir`, the report naming the files as in
-    /// `shown_as` (the folder `dir` becomes: [`crate::io::Staged`]).
+    ///
+    /// The report names the files as in `shown_as`: the folder `dir`
+    /// becomes once committed ([`crate::io::Staged`]), or `dir` itself.
     pub fn write_as(&mut self, dir: &Path, shown_as: &Path, render: bool) -> Result<()> {
         use crate::io;
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
