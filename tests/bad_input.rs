@@ -206,12 +206,13 @@ fn every_bad_input_of_the_table_exits_2_naming_the_problem_and_writes_nothing() 
     // The README's table is these cases.
     let readme_path = Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md");
     let readme = std::fs::read_to_string(&readme_path).unwrap();
-    let (start, end) = (
-        readme
-            .find(BEGIN)
-            .expect("README: no bad-input table marker"),
-        readme.find(END).unwrap(),
-    );
+    let start = readme
+        .find(BEGIN)
+        .expect("README: no bad-input table marker");
+    let end = start
+        + readme[start..]
+            .find(END)
+            .expect("README: no end marker after the table's");
     let want = table();
     let have = &readme[start + BEGIN.len()..end];
     if have != want {
