@@ -58,6 +58,9 @@ const CASES: &[Case] = &[
     case("osteotomy", "missing label (skull_patch)", "osteotomy --mask {d}/db/S00/mask.vtu --plan {d}/plan_label.toml --out {d}/ost", "no boundary faces labelled skull_patch = 9", Some("plan_label.toml"), Some("ost")),
     case("osteotomy", "garbage plan", "osteotomy --mask {d}/db/S00/mask.vtu --plan {d}/garbage.toml --out {d}/ost", "expected", Some("garbage.toml"), Some("ost")),
     case("osteotomy", "NaN landmark", "osteotomy --mask {d}/db/S00/mask.vtu --plan {d}/plan.toml --landmarks {d}/nan.csv --out {d}/ost", "coordinate 'nan' is not finite", Some("nan.csv"), Some("ost")),
+    case("osteotomy", "Slicer markups with no control points", "osteotomy --mask {d}/db/S00/mask.vtu --plan {d}/plan.toml --landmarks {d}/empty.mrk.json --out {d}/ost", "no control points", Some("empty.mrk.json"), Some("ost")),
+    case("osteotomy", "Slicer markups in an unknown coordinate system", "osteotomy --mask {d}/db/S00/mask.vtu --plan {d}/plan.toml --landmarks {d}/ijk.mrk.json --out {d}/ost", "unknown coordinateSystem 'IJK'", Some("ijk.mrk.json"), Some("ost")),
+    case("osteotomy", "a MeshLab point not placed", "osteotomy --mask {d}/db/S00/mask.vtu --plan {d}/plan.toml --landmarks {d}/inactive.pp --out {d}/ost", "inactive (not placed in MeshLab)", Some("inactive.pp"), Some("ost")),
     case("osteotomy", "a typo in a sweep", "osteotomy --mask {d}/db/S00/mask.vtu --plan {d}/plan.toml --sweep maxila.translate.y=0:4:2 --out {d}/ost", "no segment named 'maxila'", None, Some("ost")),
     case("laplacian", "handles not on the mesh", "laplacian --mesh {d}/db/S00/face.stl --handles {d}/offmesh.csv --targets {d}/offmesh.csv --out {d}/lap.stl", "off the surface", Some("offmesh.csv"), Some("lap.stl")),
     case("features", "not a face", "features --face {d}/db/S00/skull.stl --out {d}/f.csv", "fewer than four curvature extrema", Some("skull.stl"), Some("f.csv")),
@@ -138,6 +141,13 @@ fn fixtures(d: &Path) {
     );
     w("garbage.toml", b"garbage");
     w("nan.csv", b"name,x,y,z\nnasion,nan,0,0\n");
+    for f in ["empty.mrk.json", "ijk.mrk.json"] {
+        let from = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/landmarks")
+            .join(f);
+        std::fs::copy(from, d.join(f)).unwrap();
+    }
+    w("inactive.pp", b"<!DOCTYPE PickedPoints>\n<PickedPoints>\n <point x=\"1\" y=\"2\" z=\"3\" active=\"0\" name=\"nasion\"/>\n</PickedPoints>\n");
     w("offmesh.csv", b"name,x,y,z\nfoo,1000,1000,1000\n");
     // S01's skull in metres.
     let mut s = masque::io::read_surface(&d.join("db/S01/skull.stl")).unwrap();

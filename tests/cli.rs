@@ -816,6 +816,8 @@ fn osteotomy_predicts_the_skin_and_refuses_bad_plans() {
         "skin_before.vtp",
         "skin_after.vtp",
         "landmarks.csv",
+        "landmarks_before.mrk.json",
+        "landmarks_after.mrk.json",
         "sweep.csv",
         "report.json",
         "before.png",
@@ -823,6 +825,49 @@ fn osteotomy_predicts_the_skin_and_refuses_bad_plans() {
     ] {
         assert!(out.join(f).exists(), "{f}");
     }
+    // The Slicer point lists hold the report's landmarks, before and after.
+    let after = masque::io::landmarks::read(&out.join("landmarks_after.mrk.json")).unwrap();
+    let reported = r["landmarks"].as_array().unwrap();
+    assert_eq!(after.len(), reported.len());
+    for (a, l) in after.iter().zip(reported) {
+        assert_eq!(a.name, l["name"].as_str().unwrap());
+        for k in 0..3 {
+            assert_eq!(a.point[k], l["after"][k].as_f64().unwrap(), "{}", a.name);
+        }
+    }
+    // The same landmarks given as a Slicer fiducial list (RAS, as Slicer
+    // 4.6 wrote them) move the same: read in LPS, they are the same points.
+    let fcsv = d.join("lms.fcsv");
+    let lms_ras: String = masque::io::landmarks::read(&lms)
+        .unwrap()
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            let p = l.point;
+            let desc = l.surface.as_deref().unwrap_or("");
+            format!(
+                "{i},{},{},{},0,0,0,1,1,1,0,{},{desc},\n",
+                -p.x, -p.y, p.z, l.name
+            )
+        })
+        .collect();
+    std::fs::write(&fcsv, format!("# CoordinateSystem = RAS\n{lms_ras}")).unwrap();
+    let (c, stdout2, e) = run(&[
+        "osteotomy",
+        "--mask",
+        s(&mask),
+        "--plan",
+        s(&plan),
+        "--landmarks",
+        s(&fcsv),
+        "--out",
+        s(&d.join("out_fcsv")),
+        "--no-render",
+        "--json",
+    ]);
+    assert_eq!(c, 0, "{e}");
+    let r2: serde_json::Value = serde_json::from_str(&stdout2).unwrap();
+    assert_eq!(r2["landmarks"], r["landmarks"]);
     // Bad plans: exit 2, the reason, no output folder.
     let bad = |name: &str, text: &str, want: &str| {
         let p = d.join(format!("{name}.toml"));

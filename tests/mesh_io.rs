@@ -429,3 +429,51 @@ fn ordered_prism_splits_conform_for_any_key() {
         assert!(topology::surface_topology(&b.surface).watertight);
     }
 }
+
+/// Every mesh format with a header says SPACE=LPS (Slicer's convention:
+/// `io::frame`), reads back unchanged, and a file whose header says
+/// SPACE=RAS is read in LPS: x and y negated, orientation kept.
+#[test]
+fn mesh_headers_name_lps_and_a_ras_file_is_read_in_lps() {
+    use masque::mesh::TriMesh;
+    use nalgebra::Point3;
+    let dir = tempfile::tempdir().unwrap();
+    let tri = TriMesh::new(
+        vec![
+            Point3::new(1.0, 2.0, 3.0),
+            Point3::new(4.0, 2.0, 3.0),
+            Point3::new(1.0, 6.0, 3.0),
+            Point3::new(1.0, 2.0, 7.0),
+        ],
+        vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+    );
+    for ext in ["stl", "obj", "ply", "vtk"] {
+        let p = dir.path().join(format!("t.{ext}"));
+        masque::io::write_surface(&p, &tri).unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        let head = String::from_utf8_lossy(&bytes[..bytes.len().min(400)]).into_owned();
+        assert!(head.contains("SPACE=LPS"), "{ext}: {head}");
+        let back = masque::io::read_surface(&p).unwrap();
+        if ext != "stl" {
+            // (an STL is a triangle soup: its vertices come per triangle)
+            for (a, b) in tri.vertices.iter().zip(&back.vertices) {
+                assert!((a - b).norm() < 1e-6, "{ext}: {a} read back as {b}");
+            }
+        }
+        // The same file saying RAS: each point with x and y negated.
+        let ras = dir.path().join(format!("r.{ext}"));
+        let mut b2 = bytes.clone();
+        let at = head.find("SPACE=LPS").unwrap() + 6;
+        b2[at..at + 3].copy_from_slice(b"RAS");
+        std::fs::write(&ras, &b2).unwrap();
+        let r = masque::io::read_surface(&ras).unwrap();
+        let vol = |m: &TriMesh| m.signed_volume();
+        for (a, b) in back.vertices.iter().zip(&r.vertices) {
+            assert_eq!(*b, Point3::new(-a.x, -a.y, a.z), "{ext}");
+        }
+        assert!(
+            (vol(&r) - vol(&back)).abs() < 1e-9,
+            "{ext}: orientation kept"
+        );
+    }
+}

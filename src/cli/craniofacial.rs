@@ -2,7 +2,7 @@
 
 use masque::craniofacial::cache::Cache;
 use masque::craniofacial::loo::{leave_one_out, LooOptions};
-use masque::craniofacial::predict::{reconstruct, ReconstructOptions, Units, Weighting, UNITS};
+use masque::craniofacial::predict::{reconstruct, ReconstructOptions, Units, Weighting};
 use masque::craniofacial::templates::{
     mean_weights, parse_weights, shape, TemplateOptions, Templates,
 };
@@ -186,7 +186,7 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
         },
         wrap: a.wrap,
         align: a.align,
-        units: units_arg(&a.units)?,
+        units: Units::parse(&a.units)?,
         poisson: a.poisson,
         ..Default::default()
     };
@@ -223,24 +223,6 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
         a.out.display()
     );
     Ok(())
-}
-
-/// `--units`: auto, reference, or one of [`UNITS`].
-fn units_arg(s: &str) -> masque::Result<Units> {
-    match s {
-        "auto" => Ok(Units::Auto),
-        "reference" => Ok(Units::Reference),
-        _ => UNITS
-            .iter()
-            .find(|(n, _)| *n == s)
-            .map(|(_, f)| Units::MmPer(*f))
-            .ok_or_else(|| {
-                masque::Error::input(format!(
-                    "--units {s}: give auto, reference or one of {}",
-                    UNITS.map(|u| u.0).join(", ")
-                ))
-            }),
-    }
 }
 
 #[derive(clap::Args, Debug)]

@@ -10,7 +10,7 @@ pub struct FeaturesArgs {
     /// The face (any surface format; a whole head will do).
     #[arg(long)]
     pub face: PathBuf,
-    /// The template's 29 points (landmark CSV name,x,y,z).
+    /// The template's 29 points (landmarks: .csv name,x,y,z, .mrk.json, .fcsv or .pp).
     #[arg(long)]
     pub out: PathBuf,
     /// Also a picture of the face with the points (PNG).
@@ -30,7 +30,7 @@ pub struct FeaturesArgs {
 }
 
 pub fn features(a: FeaturesArgs) -> anyhow::Result<()> {
-    io::check_output(&a.out, Output::Csv)?;
+    io::check_output(&a.out, Output::Landmarks)?;
     if let Some(p) = &a.png {
         io::check_output(p, Output::Png)?;
     }
@@ -58,7 +58,7 @@ pub fn features(a: FeaturesArgs) -> anyhow::Result<()> {
         .map(|_| picture(&face, &t, &frame))
         .transpose()?;
     super::prepare_output(&a.out, None)?;
-    landmarks::write_csv(&a.out, &t.points)?;
+    landmarks::write(&a.out, &t.points)?;
     if let (Some(p), Some(image)) = (&a.png, image) {
         image.write_png(p)?;
     }

@@ -27,8 +27,7 @@ pub enum Sign {
 /// The signed distance to `s` with the sign `sign` asks for.
 fn signed(s: &TriMesh, sign: Sign) -> masque::Result<SignedDistance> {
     match sign {
-        Sign::Auto => SignedDistance::new(s, SignMethod::Pseudonormal)
-            .or_else(|_| SignedDistance::new(s, SignMethod::WindingNumber)),
+        Sign::Auto => SignedDistance::auto(s),
         Sign::Winding => SignedDistance::new(s, SignMethod::WindingNumber),
         Sign::Pseudonormal => SignedDistance::new(s, SignMethod::Pseudonormal),
     }

@@ -53,13 +53,13 @@ pub struct LaplacianArgs {
     /// The surface to deform (any surface format).
     #[arg(long)]
     pub mesh: PathBuf,
-    /// The handles: points on the surface (landmark CSV name,x,y,z); each is held at its closest point on the surface (its triangle's corners by their barycentric weights).
+    /// The handles: points on the surface (landmarks: .csv name,x,y,z, .mrk.json, .fcsv or .pp); each is held at its closest point on the surface (its triangle's corners by their barycentric weights).
     #[arg(long)]
     pub handles: PathBuf,
-    /// Where each handle goes (landmark CSV, the same names).
+    /// Where each handle goes (landmarks, the same names).
     #[arg(long)]
     pub targets: PathBuf,
-    /// Points of a region to hold (landmark CSV): the vertex nearest each stays where it is (unless it is a corner of a handle's triangle).
+    /// Points of a region to hold (landmarks): the vertex nearest each stays where it is (unless it is a corner of a handle's triangle).
     #[arg(long)]
     pub fixed: Option<PathBuf>,
     #[command(flatten)]
@@ -83,22 +83,16 @@ pub fn laplacian(a: LaplacianArgs) -> anyhow::Result<()> {
         ],
     )?;
     let mesh = io::read_surface(&a.mesh)?;
-    let moves = pair_by_name(
-        &landmarks::read_csv(&a.handles)?,
-        &landmarks::read_csv(&a.targets)?,
-    )
-    .map_err(|e| {
-        e.in_context(&format!(
-            "{} and {}",
-            a.handles.display(),
-            a.targets.display()
-        ))
-    })?;
+    let moves = pair_by_name(&landmarks::read(&a.handles)?, &landmarks::read(&a.targets)?)
+        .map_err(|e| {
+            e.in_context(&format!(
+                "{} and {}",
+                a.handles.display(),
+                a.targets.display()
+            ))
+        })?;
     let fixed: Vec<_> = match &a.fixed {
-        Some(f) => landmarks::read_csv(f)?
-            .into_iter()
-            .map(|l| l.point)
-            .collect(),
+        Some(f) => landmarks::read(f)?.into_iter().map(|l| l.point).collect(),
         None => Vec::new(),
     };
     let r = deform_surface(&mesh, &moves, &fixed, &a.deform.options()).map_err(|e| {
@@ -170,7 +164,7 @@ pub struct PcaPredictArgs {
     /// The patient's face before the treatment (any surface format).
     #[arg(long)]
     pub face: PathBuf,
-    /// Its landmarks (CSV), the model's set.
+    /// Its landmarks (.csv, .mrk.json, .fcsv, .pp), the model's set.
     #[arg(long)]
     pub landmarks: PathBuf,
     /// One shape parameter for every mode: β_i = t √λ_i, t in [−3, 3] (0: the mean displacement).
@@ -184,7 +178,7 @@ pub struct PcaPredictArgs {
     /// The predicted face (any surface format).
     #[arg(long)]
     pub out: PathBuf,
-    /// Also write the predicted landmarks (CSV).
+    /// Also write the predicted landmarks (.csv, .mrk.json, .fcsv or .pp).
     #[arg(long)]
     pub landmarks_out: Option<PathBuf>,
     #[arg(long)]
@@ -244,7 +238,7 @@ fn train(a: PcaTrainArgs) -> anyhow::Result<()> {
 fn predict(a: PcaPredictArgs) -> anyhow::Result<()> {
     io::check_output(&a.out, Output::Surface)?;
     if let Some(l) = &a.landmarks_out {
-        io::check_output(l, Output::Csv)?;
+        io::check_output(l, Output::Landmarks)?;
     }
     let inputs = [Some(&a.model), Some(&a.face), Some(&a.landmarks)];
     for out in std::iter::once(&a.out).chain(a.landmarks_out.as_ref()) {
@@ -257,7 +251,7 @@ fn predict(a: PcaPredictArgs) -> anyhow::Result<()> {
     let model = Model::load(&a.model)?;
     model.check_shape(&shape).map_err(|e| e.in_file(&a.model))?;
     let face = io::read_surface(&a.face)?;
-    let landmarks = landmarks::read_csv(&a.landmarks)?;
+    let landmarks = landmarks::read(&a.landmarks)?;
     let p = predict_face(&model, &face, &landmarks, &shape, &a.deform.options()).map_err(|e| {
         e.in_context(&format!(
             "{} with {}",
@@ -272,7 +266,7 @@ fn predict(a: PcaPredictArgs) -> anyhow::Result<()> {
     io::write_surface(&a.out, &p.deformation.mesh)?;
     if let Some(l) = &a.landmarks_out {
         super::prepare_output(l, None)?;
-        landmarks::write_csv(l, &p.landmarks)?;
+        landmarks::write(l, &p.landmarks)?;
     }
     if a.json {
         return super::print_json(&p);

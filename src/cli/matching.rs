@@ -77,23 +77,6 @@ fn patch_label(s: &str) -> anyhow::Result<i32> {
     })?)
 }
 
-#[derive(serde::Serialize)]
-struct Report<'a> {
-    #[serde(flatten)]
-    matching: &'a masque::matching::MatchReport,
-    /// The pre-alignment (with `--align`), applied before matching.
-    alignment: Option<masque::geometry::icp::IcpReport>,
-    /// Exact distances between the matched boundary and the target surface(s).
-    boundary_to_target: masque::geometry::SurfaceDistances,
-    grid_spacing: f64,
-    /// Seconds to sample d_T on the grid (the descent's are `seconds`, the
-    /// nodes it made exact, `on_demand`, included).
-    grid_seconds: f64,
-    /// How far the grid was exact before the descent (`--grid-reach`).
-    grid_reach: Reach,
-    convergence_plot: String,
-}
-
 pub fn run(a: Args) -> anyhow::Result<()> {
     masque::io::check_output(&a.out, masque::io::Output::TetMesh)?;
     let template = masque::io::read_tet_mesh(&a.template)?;
@@ -160,15 +143,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     masque::io::write_tet_mesh(&a.out, &m.labelled_mesh())?;
     let plot = masque::io::side_file(&a.out, "convergence.png");
     m.report.convergence_plot().write_png(&plot)?;
-    let report = Report {
-        matching: &m.report,
-        alignment: sm.alignment.clone(),
-        boundary_to_target: dist.clone(),
-        grid_spacing: spacing,
-        grid_seconds: sm.grid_seconds,
-        grid_reach: sm.grid_reach,
-        convergence_plot: plot.display().to_string(),
-    };
+    let report = sm.report(Some(plot.display().to_string()));
     let json = serde_json::to_string_pretty(&report)?;
     masque::io::write_text(&report_path, &json)?;
     if a.json {

@@ -50,7 +50,7 @@ pub struct MlsArgs {
     /// The skull to reconstruct a face for (any surface format, same units as the depths).
     #[arg(long)]
     pub skull: PathBuf,
-    /// Its landmarks (CSV; rows with surface `skull` or none), paired with the reference's by name.
+    /// Its landmarks (.csv, .mrk.json, .fcsv or .pp; points with surface `skull` or none), paired with the reference's by name.
     #[arg(long)]
     pub skull_landmarks: PathBuf,
     /// Tissue depths (CSV landmark,depth[,sd]); default: the phantom population's table.
@@ -68,7 +68,7 @@ pub struct MlsArgs {
     /// The reconstructed face (any surface format).
     #[arg(long)]
     pub out: PathBuf,
-    /// Also write the dowels' ends as landmarks (CSV).
+    /// Also write the dowels' ends as landmarks (.csv, .mrk.json, .fcsv or .pp).
     #[arg(long)]
     pub dowels: Option<PathBuf>,
     #[arg(long)]
@@ -78,7 +78,7 @@ pub struct MlsArgs {
 pub fn mls(a: MlsArgs) -> anyhow::Result<()> {
     io::check_output(&a.out, Output::Surface)?;
     if let Some(d) = &a.dowels {
-        io::check_output(d, Output::Csv)?;
+        io::check_output(d, Output::Landmarks)?;
     }
     check_options(&a)?;
     let inputs = [
@@ -114,10 +114,10 @@ pub fn mls(a: MlsArgs) -> anyhow::Result<()> {
     };
     let face = io::read_surface(&a.reference)?;
     masque::geometry::TriangleIndex::new(&face).map_err(|e| e.in_file(&a.reference))?;
-    let ref_landmarks = landmarks::read_csv(&a.ref_landmarks)?;
+    let ref_landmarks = landmarks::read(&a.ref_landmarks)?;
     let skull = io::read_surface(&a.skull)?;
     masque::geometry::TriangleIndex::new(&skull).map_err(|e| e.in_file(&a.skull))?;
-    let skull_landmarks = landmarks::read_csv(&a.skull_landmarks)?;
+    let skull_landmarks = landmarks::read(&a.skull_landmarks)?;
     let opts = DowelOptions {
         method: a.method.method(),
         weight: match a.weight.unwrap_or(WeightArg::Wendland) {
@@ -157,7 +157,7 @@ pub fn mls(a: MlsArgs) -> anyhow::Result<()> {
                 point: d.end,
             })
             .collect();
-        landmarks::write_csv(path, &ends)?;
+        landmarks::write(path, &ends)?;
     }
     if a.json {
         return super::print_json(&r);

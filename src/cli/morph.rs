@@ -16,7 +16,7 @@ pub struct TpsArgs {
     /// The mesh to warp: a surface (stl, obj, ply, off, vtp, vtk) or a tet mesh (vtu, vtk).
     #[arg(long)]
     pub mesh: PathBuf,
-    /// Landmarks on the mesh (CSV: name,x,y,z).
+    /// Landmarks on the mesh (.csv name,x,y,z, .mrk.json, .fcsv or .pp).
     #[arg(long)]
     pub from: PathBuf,
     /// Where they go (CSV; paired with --from by name).
@@ -71,8 +71,8 @@ pub fn tps(a: TpsArgs) -> anyhow::Result<()> {
         KernelArg::ThinPlate => Kernel::ThinPlate,
         KernelArg::Biharmonic => Kernel::Biharmonic,
     };
-    let from = landmarks::read_csv(&a.from)?;
-    let to = landmarks::read_csv(&a.to)?;
+    let from = landmarks::read(&a.from)?;
+    let to = landmarks::read(&a.to)?;
     let (f, fit) = fit_landmarks(&from, &to, a.gamma, kernel)?;
     let far = |surface: &masque::mesh::TriMesh| -> anyhow::Result<()> {
         if let Some((name, d, diag)) = far_from_surface(surface, &from)? {
@@ -148,7 +148,7 @@ pub struct EfaceArgs {
     /// The patient's skull surface.
     #[arg(long)]
     pub patient_skull: PathBuf,
-    /// Landmarks on the template (CSV name,surface,x,y,z; surface `face` or `skull`).
+    /// Landmarks on the template (.csv name,surface,x,y,z, or .mrk.json/.fcsv with the surface `face` or `skull` as description).
     #[arg(long)]
     pub landmarks_template: PathBuf,
     /// The same landmarks on the patient (paired by name and surface).
@@ -195,8 +195,8 @@ pub fn eface(a: EfaceArgs) -> anyhow::Result<()> {
     eface::TemplateSurfaces::of(&template).map_err(|e| e.in_file(&a.template))?;
     let skin = io::read_surface(&a.patient_skin)?;
     let skull = io::read_surface(&a.patient_skull)?;
-    let tl = landmarks::read_csv(&a.landmarks_template)?;
-    let pl = landmarks::read_csv(&a.landmarks_patient)?;
+    let tl = landmarks::read(&a.landmarks_template)?;
+    let pl = landmarks::read(&a.landmarks_patient)?;
     let patient_mask = a
         .patient_mask
         .as_deref()

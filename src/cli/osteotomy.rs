@@ -13,10 +13,10 @@ pub struct Args {
     /// The surgical plan (TOML): segments, motions, sliding regions, materials.
     #[arg(long)]
     pub plan: PathBuf,
-    /// Output folder: tissue.vtu, skin_before.vtp, skin_after.vtp, landmarks.csv, report.json, PNGs.
+    /// Output folder: tissue.vtu, skin_before.vtp, skin_after.vtp, landmarks.csv, landmarks_before/after.mrk.json, report.json, PNGs.
     #[arg(long)]
     pub out: PathBuf,
-    /// Landmarks (CSV name,x,y,z or name,surface,x,y,z); overrides the plan's [landmarks].
+    /// Landmarks (.csv name,x,y,z or name,surface,x,y,z; Slicer .mrk.json or .fcsv; MeshLab .pp); overrides the plan's [landmarks].
     #[arg(long)]
     pub landmarks: Option<PathBuf>,
     /// Solve a series reusing the factorisation: "[SEGMENT.]translate.y=0:10:1" or "[SEGMENT.]rotate.angle=0:6:1".
@@ -38,7 +38,7 @@ fn read_landmarks(a: &Args, plan: &Plan) -> anyhow::Result<Vec<Landmark>> {
         (None, Some(l)) => plan.base.join(&l.file),
         (None, None) => return Ok(Vec::new()),
     };
-    Ok(landmarks::read_csv(&path)?)
+    Ok(landmarks::read(&path)?)
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {

@@ -188,7 +188,7 @@ struct Roi {
 
 fn region_of_interest(mask: &crate::mesh::TetMesh, landmarks: &Path) -> Result<Roi> {
     let face = &face_of(mask).surface;
-    let lm = crate::io::landmarks::read_csv(landmarks)?;
+    let lm = crate::io::landmarks::read(landmarks)?;
     let get = |name: &str| {
         lm.iter()
             .find(|l| l.name == name && l.surface.as_deref().is_none_or(|s| s == "face" || s == "skin"))

@@ -336,6 +336,26 @@ pub enum Units {
     Reference,
 }
 
+impl Units {
+    /// `auto`, `reference`, or one of [`UNITS`] (`--units` of `reconstruct`).
+    pub fn parse(s: &str) -> Result<Units> {
+        match s {
+            "auto" => Ok(Units::Auto),
+            "reference" => Ok(Units::Reference),
+            _ => UNITS
+                .iter()
+                .find(|(n, _)| *n == s)
+                .map(|(_, f)| Units::MmPer(*f))
+                .ok_or_else(|| {
+                    Error::input(format!(
+                        "--units {s}: give auto, reference or one of {}",
+                        UNITS.map(|u| u.0).join(", ")
+                    ))
+                }),
+        }
+    }
+}
+
 /// Length units a scan may come in, in millimetres per unit.
 pub const UNITS: [(&str, f64); 5] = [
     ("mm", 1.0),

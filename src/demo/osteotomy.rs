@@ -81,7 +81,7 @@ pub fn osteotomy_stage(
     let t0 = Instant::now();
     let s = &db.subject[0];
     let mask = crate::io::read_tet_mesh(&db.path(&s.mask))?;
-    let lms = landmarks::read_csv(&db.path(&s.landmarks))?;
+    let lms = landmarks::read(&db.path(&s.landmarks))?;
     let mut cases = Vec::new();
     let mut stuck = None;
     for (what, text) in [

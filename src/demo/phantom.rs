@@ -82,7 +82,7 @@ pub fn phantom_stage(
             d.push(face_discrepancy(&read_merged(&db, &s.face)?, &f0)?);
         }
         figures.push(mesh_figures(&db, s)?);
-        for (name, t) in tissue_thickness(&landmarks::read_csv(&db.path(&s.landmarks))?) {
+        for (name, t) in tissue_thickness(&landmarks::read(&db.path(&s.landmarks))?) {
             thickness.entry(name).or_default().push(t);
         }
         if k < 3 {

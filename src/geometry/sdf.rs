@@ -62,6 +62,13 @@ pub struct SignedDistance {
 }
 
 impl SignedDistance {
+    /// Pseudonormal signs where the surface allows them (closed, manifold:
+    /// exact and ~3× faster), else winding numbers.
+    pub fn auto(mesh: &TriMesh) -> Result<Self> {
+        Self::new(mesh, SignMethod::Pseudonormal)
+            .or_else(|_| Self::new(mesh, SignMethod::WindingNumber))
+    }
+
     /// `mesh` should have merged vertices (an STL soup is merged here).
     /// `Pseudonormal` requires a closed, manifold, oriented surface. An
     /// inward-oriented surface is turned outward first (`turned_outward`),

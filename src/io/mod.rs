@@ -1,4 +1,5 @@
-//! Reading and writing meshes, chosen by file extension.
+//! Reading and writing meshes, chosen by file extension, in masque's frame
+//! (`frame`: a file whose header says `SPACE=RAS` is converted to LPS).
 //!
 //! Surfaces: `.stl` (ascii/binary), `.obj`, `.ply` (ascii/binary), `.off`,
 //! `.vtp`, `.vtk` (legacy POLYDATA or UNSTRUCTURED_GRID of triangles).
@@ -6,6 +7,7 @@
 //! it writes a temporary file beside the target and renames it, so a crash
 //! never leaves a half-written result that looks complete.
 
+pub mod frame;
 pub mod landmarks;
 mod obj;
 mod off;
@@ -45,7 +47,7 @@ pub(crate) fn read_bytes(path: &Path) -> Result<Vec<u8>> {
 /// duplicated vertices: call `mesh::topology::merge_duplicate_vertices`).
 /// The result is validated (indices, finite coordinates).
 pub fn read_surface(path: &Path) -> Result<TriMesh> {
-    let mesh = match extension(path).as_str() {
+    let mut mesh = match extension(path).as_str() {
         "stl" => stl::read(path)?,
         "obj" => obj::read(path)?,
         "ply" => ply::read(path)?,
@@ -73,6 +75,7 @@ pub fn read_surface(path: &Path) -> Result<TriMesh> {
         return Err(Error::parse(path, None, "contains no triangles"));
     }
     mesh.validate(&path.display().to_string())?;
+    into_lps(declared_frame(path)?, &mut mesh.vertices, &mut mesh.data);
     Ok(mesh)
 }
 
@@ -86,7 +89,7 @@ pub fn read_tet_mesh(path: &Path) -> Result<TetMesh> {
 
 /// Read a tet mesh checking only topology (indices, finiteness), not volume signs.
 pub fn read_tet_mesh_unchecked(path: &Path) -> Result<TetMesh> {
-    let mesh = match extension(path).as_str() {
+    let mut mesh = match extension(path).as_str() {
         "vtu" | "vtk" => match read_vtk(path)? {
             VtkMesh::Volume(m) => m,
             VtkMesh::Surface(_) => {
@@ -110,6 +113,7 @@ pub fn read_tet_mesh_unchecked(path: &Path) -> Result<TetMesh> {
         return Err(Error::parse(path, None, "contains no tetrahedra"));
     }
     mesh.validate_topology(&path.display().to_string())?;
+    into_lps(declared_frame(path)?, &mut mesh.vertices, &mut mesh.data);
     Ok(mesh)
 }
 
@@ -180,6 +184,8 @@ pub enum Output {
     Table,
     /// A model or report: json.
     Json,
+    /// Landmarks: csv, mrk.json (Slicer markups), fcsv, pp (MeshLab).
+    Landmarks,
 }
 
 impl Output {
@@ -193,6 +199,7 @@ impl Output {
             Output::Csv => &["csv"],
             Output::Table => &["md", "txt", "csv"],
             Output::Json => &["json"],
+            Output::Landmarks => &["csv", "json", "fcsv", "pp"],
         }
     }
 }
@@ -592,4 +599,60 @@ pub(crate) fn parse_num<T: std::str::FromStr>(
     let tok = tok.ok_or_else(|| Error::parse(path, Some(line), format!("missing {what}")))?;
     tok.parse()
         .map_err(|_| Error::parse(path, Some(line), format!("'{tok}' is not a valid {what}")))
+}
+
+/// The patient frame a mesh file's header names (`io::frame`): the first
+/// line or 80 bytes of an STL, the leading comments of an OBJ or OFF, the
+/// header comments of a PLY, the title of a legacy VTK file; None for XML
+/// VTK and for a header that names none.
+fn declared_frame(path: &Path) -> Result<Option<frame::Frame>> {
+    use std::io::Read;
+    let mut head = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(4096).read_to_end(&mut head))
+        .map_err(|e| Error::io(path, e))?;
+    let text = String::from_utf8_lossy(&head);
+    let header: String = match extension(path).as_str() {
+        "stl" if text.trim_start().starts_with("solid") => {
+            text.lines().next().unwrap_or("").to_string()
+        }
+        "stl" => String::from_utf8_lossy(&head[..head.len().min(80)]).into_owned(),
+        "obj" | "off" => text
+            .lines()
+            .map(str::trim)
+            .take_while(|l| l.is_empty() || l.starts_with('#') || *l == "OFF")
+            .collect::<Vec<_>>()
+            .join("\n"),
+        "ply" => text
+            .lines()
+            .take_while(|l| l.trim() != "end_header")
+            .filter(|l| l.starts_with("comment"))
+            .collect::<Vec<_>>()
+            .join("\n"),
+        "vtk" => text.lines().nth(1).unwrap_or("").to_string(),
+        _ => String::new(),
+    };
+    Ok(frame::Frame::from_header(&header))
+}
+
+/// Points and three-component fields given in `frame`, in LPS.
+fn into_lps(
+    frame: Option<frame::Frame>,
+    vertices: &mut [nalgebra::Point3<f64>],
+    data: &mut crate::mesh::Attributes,
+) {
+    let Some(f @ frame::Frame::Ras) = frame else {
+        return;
+    };
+    vertices.iter_mut().for_each(|p| *p = f.to_lps(*p));
+    for a in data.point.iter_mut().chain(data.cell.iter_mut()) {
+        if a.components == 3 {
+            if let crate::mesh::DataValues::F64(v) = &mut a.values {
+                v.chunks_mut(3).for_each(|c| {
+                    c[0] = -c[0];
+                    c[1] = -c[1];
+                });
+            }
+        }
+    }
 }

@@ -62,9 +62,10 @@ pub fn read(path: &Path) -> Result<TriMesh> {
 pub fn write(w: &mut dyn Write, mesh: &TriMesh) -> std::io::Result<()> {
     writeln!(
         w,
-        "# written by masque: {} vertices, {} triangles",
+        "# written by masque: {} vertices, {} triangles\n# {}",
         mesh.vertices.len(),
-        mesh.triangles.len()
+        mesh.triangles.len(),
+        super::frame::SPACE_TAG
     )?;
     for p in &mesh.vertices {
         writeln!(w, "v {:?} {:?} {:?}", p.x, p.y, p.z)?;

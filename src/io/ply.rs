@@ -326,7 +326,7 @@ pub fn write(w: &mut dyn Write, mesh: &TriMesh, format: PlyFormat) -> std::io::R
     };
     write!(
         w,
-        "ply\nformat {fmt} 1.0\ncomment written by masque\nelement vertex {}\nproperty double x\nproperty double y\nproperty double z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        "ply\nformat {fmt} 1.0\ncomment written by masque\ncomment SPACE=LPS\nelement vertex {}\nproperty double x\nproperty double y\nproperty double z\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
         mesh.vertices.len(),
         mesh.triangles.len()
     )?;

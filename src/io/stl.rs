@@ -126,7 +126,7 @@ pub fn write(w: &mut dyn Write, mesh: &TriMesh, format: StlFormat) -> std::io::R
     match format {
         StlFormat::Binary => {
             let mut header = [0u8; 80];
-            let msg = b"binary STL written by masque";
+            let msg = b"binary STL written by masque. SPACE=LPS";
             header[..msg.len()].copy_from_slice(msg);
             w.write_all(&header)?;
             w.write_all(&(mesh.triangles.len() as u32).to_le_bytes())?;
@@ -146,7 +146,7 @@ pub fn write(w: &mut dyn Write, mesh: &TriMesh, format: StlFormat) -> std::io::R
             }
         }
         StlFormat::Ascii => {
-            writeln!(w, "solid masque")?;
+            writeln!(w, "solid masque SPACE=LPS")?;
             for t in 0..mesh.triangles.len() {
                 let n = unit_normal(mesh, t);
                 writeln!(w, "  facet normal {:e} {:e} {:e}", n[0], n[1], n[2])?;

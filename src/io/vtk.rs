@@ -244,11 +244,12 @@ fn export(path: &Path, vtk: Vtk) -> Result<()> {
 /// Version, title and byte order: legacy `.vtk` files are written as
 /// version 4.2, big endian (the legacy format's only byte order); XML as
 /// version 1.0, little endian.
+/// A legacy file's title carries the frame (`io::frame`) as Slicer reads it.
 fn header(title: &str, legacy: bool) -> (Version, String, ByteOrder) {
     if legacy {
         (
             Version::new((4, 2)),
-            title.to_string(),
+            format!("{title} {}", super::frame::SPACE_TAG),
             ByteOrder::BigEndian,
         )
     } else {

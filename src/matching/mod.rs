@@ -23,7 +23,7 @@ mod target;
 
 use descent::{Descent, Step, Target};
 
-pub use onto::{concatenate, match_onto, OntoOptions, SurfaceMatch};
+pub use onto::{concatenate, match_onto, OntoOptions, OntoReport, SurfaceMatch};
 pub use target::{match_on_grid, target_grid, GridMatch, GridSpacing, Reach};
 
 use crate::error::{Error, Result};

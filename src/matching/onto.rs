@@ -44,6 +44,41 @@ pub struct SurfaceMatch {
     pub grid_reach: Reach,
 }
 
+/// What `masque match --json` prints (and `masque.match` returns): the
+/// descent's report with the alignment, the exact distances and the grid.
+#[derive(serde::Serialize)]
+pub struct OntoReport<'a> {
+    #[serde(flatten)]
+    pub matching: &'a super::MatchReport,
+    /// The pre-alignment (with `align`), applied before matching.
+    pub alignment: Option<IcpReport>,
+    /// Exact distances between the matched boundary and the target surface(s).
+    pub boundary_to_target: Option<SurfaceDistances>,
+    pub grid_spacing: f64,
+    /// Seconds to sample d_T on the grid (the descent's are `seconds`, the
+    /// nodes it made exact, `on_demand`, included).
+    pub grid_seconds: f64,
+    /// How far the grid was exact before the descent.
+    pub grid_reach: Reach,
+    /// Where the convergence plot was written, if it was.
+    pub convergence_plot: Option<String>,
+}
+
+impl SurfaceMatch {
+    /// The report, naming the convergence plot if one was written.
+    pub fn report(&self, convergence_plot: Option<String>) -> OntoReport<'_> {
+        OntoReport {
+            matching: &self.matched.report,
+            alignment: self.alignment.clone(),
+            boundary_to_target: self.boundary_to_target.clone(),
+            grid_spacing: self.grid_spacing,
+            grid_seconds: self.grid_seconds,
+            grid_reach: self.grid_reach,
+            convergence_plot,
+        }
+    }
+}
+
 /// Match `template` onto the domain `target` whose boundary is `surfaces`
 /// (one surface: the face and the skull of a mask together). `progress`
 /// gets each iteration.

@@ -84,7 +84,7 @@ impl Subject {
             mask: crate::io::read_tet_mesh(&db.path(&s.mask))?,
             skin: crate::io::read_surface(&db.path(&s.face))?,
             skull: crate::io::read_surface(&db.path(&s.skull))?,
-            landmarks: crate::io::landmarks::read_csv(&db.path(&s.landmarks))?,
+            landmarks: crate::io::landmarks::read(&db.path(&s.landmarks))?,
         })
     }
 

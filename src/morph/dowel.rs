@@ -324,7 +324,7 @@ fn all_depths(members: &Members, skulls: &[TriMesh]) -> Result<Vec<Measured>> {
         .iter()
         .zip(skulls)
         .map(|(m, skull)| {
-            let lm = crate::io::landmarks::read_csv(&m.landmarks)?;
+            let lm = crate::io::landmarks::read(&m.landmarks)?;
             let s = Skull::new(skull).map_err(|e| e.in_file(&m.skull))?;
             let skin = TriangleIndex::new(&m.read_face()?).map_err(|e| e.in_file(&m.face))?;
             let (lo, hi) = skin.bounding_box();
@@ -383,7 +383,7 @@ pub fn dowel_loo(
         )));
     }
     let reference_face = face_of(&r.read_mask()?).surface;
-    let reference_landmarks = crate::io::landmarks::read_csv(&r.landmarks)?;
+    let reference_landmarks = crate::io::landmarks::read(&r.landmarks)?;
     say("reading the subjects' skulls and faces");
     let (skulls, faces, indices) = read_subjects(members)?;
     let measured = all_depths(members, &skulls)?;
@@ -403,7 +403,7 @@ pub fn dowel_loo(
             .map(|j| measured[j].clone())
             .collect();
         let table = depth_table(&training);
-        let lm = crate::io::landmarks::read_csv(&m.landmarks)?;
+        let lm = crate::io::landmarks::read(&m.landmarks)?;
         let mut fold = DowelFold {
             subject: m.id.clone(),
             predicted_to_true: Vec::new(),

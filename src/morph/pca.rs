@@ -417,7 +417,7 @@ pub fn read_pairs(list: &Path) -> Result<Vec<Pair>> {
             }
             // A database's files hold skull landmarks too: the face's are the pair.
             let face = |p: &Path| -> Result<Vec<Landmark>> {
-                Ok(crate::io::landmarks::read_csv(p)?
+                Ok(crate::io::landmarks::read(p)?
                     .into_iter()
                     .filter(Landmark::on_face)
                     .collect())

@@ -305,8 +305,8 @@ pub fn predict(
 }
 
 impl Outcome {
-    /// Write tissue.vtu, skin_before.vtp, skin_after.vtp, landmarks.csv
-    /// (when there are landmarks), sweep.csv (with a sweep), before.png and
+    /// Write tissue.vtu, skin_before.vtp, skin_after.vtp, landmarks.csv and
+    /// landmarks_before/after.mrk.json (when there are landmarks), sweep.csv (with a sweep), before.png and
     /// after.png (with `render`) and report.json into `dir` (created);
     /// `report.files` lists them.
     ///
@@ -324,7 +324,20 @@ impl Outcome {
         io::write_surface(&put("skin_before.vtp"), &self.skin_before)?;
         io::write_surface(&put("skin_after.vtp"), &self.skin_after)?;
         if !self.report.landmarks.is_empty() {
-            io::write_text(&put("landmarks.csv"), &landmark_csv(&self.report.landmarks))?;
+            let m = &self.report.landmarks;
+            io::write_text(&put("landmarks.csv"), &landmark_csv(m))?;
+            // The same points for 3D Slicer: one markups point list each.
+            let at = |p: fn(&LandmarkMotion) -> [f64; 3]| -> Vec<Landmark> {
+                m.iter()
+                    .map(|l| Landmark {
+                        name: l.name.clone(),
+                        surface: Some("face".into()),
+                        point: p(l).into(),
+                    })
+                    .collect()
+            };
+            io::landmarks::write(&put("landmarks_before.mrk.json"), &at(|l| l.before))?;
+            io::landmarks::write(&put("landmarks_after.mrk.json"), &at(|l| l.after))?;
         }
         if let Some((text, rows)) = &self.report.sweep {
             io::write_text(&put("sweep.csv"), &sweep_csv(text, rows))?;

@@ -1,27 +1,11 @@
 //! Landmarks as plain CSV: `name,x,y,z`, or `name,surface,x,y,z` (the
 //! phantom's `landmarks.csv`, surface `skull` or `face`), with a header
-//! line: the one reader ([`read_csv`]) and writer ([`write_csv`]) of the crate.
+//! line. The coordinates are the file's, taken as they are (no frame).
 
+use super::Landmark;
 use crate::error::{Error, Result};
 use nalgebra::Point3;
 use std::path::Path;
-
-#[derive(Clone, Debug, PartialEq)]
-pub struct Landmark {
-    pub name: String,
-    /// The surface it lies on, when the file says (`skull`, `face`, …).
-    pub surface: Option<String>,
-    pub point: Point3<f64>,
-}
-
-impl Landmark {
-    /// On the face: its surface is `face`, `skin` or not given.
-    pub fn on_face(&self) -> bool {
-        self.surface
-            .as_deref()
-            .is_none_or(|s| s.eq_ignore_ascii_case("face") || s.eq_ignore_ascii_case("skin"))
-    }
-}
 
 /// Write landmarks as CSV (6 decimals: a micrometre), with the `surface`
 /// column when any landmark has a surface.
@@ -46,7 +30,7 @@ pub fn to_csv(landmarks: &[Landmark]) -> String {
 
 /// Write a landmark CSV atomically.
 pub fn write_csv(path: &Path, landmarks: &[Landmark]) -> Result<()> {
-    super::write_text(path, &to_csv(landmarks))
+    crate::io::write_text(path, &to_csv(landmarks))
 }
 
 /// Read a landmark CSV. Errors name the file and line.
@@ -139,22 +123,13 @@ pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
     if out.is_empty() {
         return Err("the landmark file has a header but no landmarks".into());
     }
-    // A name (on one surface) given twice is ambiguous to every consumer.
-    let mut seen = std::collections::HashMap::new();
-    for (l, &line) in out.iter().zip(&line_of) {
-        if let Some(first) = seen.insert((l.name.as_str(), l.surface.as_deref()), line) {
-            return Err(match &l.surface {
-                Some(s) => format!(
-                    "lines {first} and {line}: the landmark '{}' (surface {s}) is given twice",
-                    l.name
-                ),
-                None => format!(
-                    "lines {first} and {line}: the landmark '{}' is given twice and the file has no surface \
-                     column: a skull and a face row? say which surface each row is on (name,surface,x,y,z)",
-                    l.name
-                ),
-            });
-        }
-    }
+    let lines: Vec<String> = line_of.iter().map(|n| n.to_string()).collect();
+    super::check_unique(
+        &out,
+        "line",
+        &lines,
+        "the file has no surface column: a skull and a face row? say which surface each row is on \
+         (name,surface,x,y,z)",
+    )?;
     Ok(out)
 }
