@@ -17,7 +17,7 @@ secs=${1:-60}
 shift || true
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-  targets=(stl obj ply off vtk vtu vtp landmarks plan problem tet_solve)
+  targets=(stl obj ply off vtk vtu vtp landmarks markups plan problem tet_solve)
 fi
 realdata=../shared/realdata
 seed() {  # seed <target> <files...>: copy the files that exist into its corpus
@@ -51,6 +51,8 @@ if [ ! -f "$seeds_made" ]; then
   rm -rf "$tmp"
   touch "$seeds_made"
 fi
+# (seeded every run: a corpus made before the target existed has none)
+seed markups tests/data/landmarks/*.json tests/data/landmarks/*.fcsv tests/data/landmarks/*.pp
 printf '%-10s %12s %10s %s\n' target executions seconds findings
 for t in "${targets[@]}"; do
   log=fuzz/artifacts/$t.log

@@ -3,28 +3,13 @@
 //! frame). A point MeshLab marks inactive (`active="0"`) was not placed.
 
 use super::{check_unique, finite_point, Landmark};
+use crate::io::vtk_read::Attrs;
 use quick_xml::events::Event;
 use quick_xml::Reader;
 
-/// One `<point>`'s attributes, unescaped.
-fn attributes(e: &quick_xml::events::BytesStart) -> Result<Vec<(String, String)>, String> {
-    let mut out = Vec::new();
-    for a in e.attributes() {
-        let a = a.map_err(|e| format!("malformed attribute: {e}"))?;
-        let v = a
-            .unescape_value()
-            .map_err(|e| format!("malformed attribute value: {e}"))?;
-        out.push((
-            String::from_utf8_lossy(a.key.as_ref()).into_owned(),
-            v.into_owned(),
-        ));
-    }
-    Ok(out)
-}
-
 /// One picked point, the `i`th (1-based) of the file.
-fn point(attrs: &[(String, String)], i: usize) -> Result<Landmark, String> {
-    let get = |k: &str| attrs.iter().find(|(a, _)| a == k).map(|(_, v)| v.trim());
+fn point(attrs: &Attrs, i: usize) -> Result<Landmark, String> {
+    let get = |k: &str| attrs.get(k).map(str::trim);
     let place = format!("point {i}");
     let name = get("name").unwrap_or("");
     if name.is_empty() {
@@ -56,7 +41,7 @@ pub fn parse_pp(text: &str) -> Result<Vec<Landmark>, String> {
         match r.read_event().map_err(|e| format!("malformed XML: {e}"))? {
             Event::Start(e) | Event::Empty(e) => match e.name().as_ref() {
                 b"PickedPoints" => root_seen = true,
-                b"point" if root_seen => out.push(point(&attributes(&e)?, out.len() + 1)?),
+                b"point" if root_seen => out.push(point(&Attrs::of(&e)?, out.len() + 1)?),
                 _ => {}
             },
             Event::Eof => break,

@@ -18,6 +18,7 @@ mod xml;
 
 pub use legacy::read_legacy;
 pub use xml::read_xml;
+pub(crate) use xml::Attrs;
 
 use crate::mesh::{DataArray, DataValues};
 

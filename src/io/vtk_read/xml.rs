@@ -48,10 +48,10 @@ impl Section {
 
 /// An element's attributes, values unescaped (`Name="a&amp;b"` is `a&b`).
 #[derive(Debug, Default)]
-struct Attrs(Vec<(String, String)>);
+pub(crate) struct Attrs(Vec<(String, String)>);
 
 impl Attrs {
-    fn of(e: &BytesStart) -> std::result::Result<Attrs, String> {
+    pub(crate) fn of(e: &BytesStart) -> std::result::Result<Attrs, String> {
         let mut out = Vec::new();
         for a in e.attributes() {
             let a = a.map_err(|e| format!("malformed attribute: {e}"))?;
@@ -65,7 +65,7 @@ impl Attrs {
         }
         Ok(Attrs(out))
     }
-    fn get(&self, k: &str) -> Option<&str> {
+    pub(crate) fn get(&self, k: &str) -> Option<&str> {
         self.0.iter().find(|(a, _)| a == k).map(|(_, v)| v.as_str())
     }
 }
