@@ -72,8 +72,14 @@ fn what_masque_writes_reads_back_in_every_format() {
     for (i, l) in lms.iter_mut().enumerate() {
         l.surface = Some(["skull", "face", "face"][i].into());
     }
+    lms[1].name = "Sn, \"subnasale\"".into(); // a comma and quotes, as Slicer quotes them
     for ext in ["csv", "mrk.json", "fcsv", "pp"] {
         let p = dir.path().join(format!("l.{ext}"));
+        let mut lms = lms.clone();
+        if ext == "pp" {
+            // (a .pp file has no surfaces: face landmarks only)
+            lms.iter_mut().for_each(|l| l.surface = None);
+        }
         landmarks::write(&p, &lms).unwrap();
         let back = landmarks::read(&p).unwrap();
         assert_eq!(back.len(), 3, "{ext}");
@@ -98,7 +104,7 @@ fn what_masque_writes_reads_back_in_every_format() {
     let m = &v["markups"][0];
     assert_eq!(m["type"], "Fiducial");
     assert_eq!(m["coordinateSystem"], "LPS");
-    assert_eq!(m["controlPoints"][1]["label"], "pronasale");
+    assert_eq!(m["controlPoints"][1]["label"], "Sn, \"subnasale\"");
     assert_eq!(m["controlPoints"][1]["positionStatus"], "defined");
     assert!(v["@schema"].as_str().unwrap().contains("markups-schema"));
     let fcsv = std::fs::read_to_string(dir.path().join("l.fcsv")).unwrap();
@@ -204,14 +210,42 @@ fn bad_landmark_files_are_refused_saying_why() {
 }
 
 #[test]
-fn a_pp_file_cannot_hold_one_name_on_two_surfaces() {
-    let l = |s: &str| Landmark {
-        name: "nasion".into(),
-        surface: Some(s.into()),
+fn what_a_reader_would_refuse_or_misread_is_not_written() {
+    let l = |n: &str, s: Option<&str>| Landmark {
+        name: n.into(),
+        surface: s.map(str::to_string),
         point: Point3::origin(),
     };
     let dir = tempfile::tempdir().unwrap();
-    let e = landmarks::write(&dir.path().join("x.pp"), &[l("skull"), l("face")]).unwrap_err();
-    assert!(e.to_string().contains("on two surfaces"), "{e}");
-    assert!(!dir.path().join("x.pp").exists());
+    let cases: Vec<(&str, Vec<Landmark>, &str)> = vec![
+        (
+            "x.pp",
+            vec![l("prosthion", Some("skull"))],
+            "a .pp file has no surfaces",
+        ),
+        ("x.mrk.json", vec![], "no landmarks to write"),
+        ("x.csv", vec![l("", None)], "no name"),
+        ("x.fcsv", vec![l("a\nb", None)], "a line break"),
+        ("x.csv", vec![l("a", None), l("a", None)], "is given twice"),
+    ];
+    for (name, lms, says) in cases {
+        let p = dir.path().join(name);
+        let e = landmarks::write(&p, &lms).unwrap_err().to_string();
+        assert!(e.contains(says) && e.contains(name), "{name}: {e}");
+        assert!(!p.exists(), "{name} was written");
+    }
+}
+
+#[test]
+fn quoted_fcsv_fields_hold_commas_and_quotes_as_slicer_writes_them() {
+    let text = "# Markups fiducial file version = 4.11\n# CoordinateSystem = LPS\n\
+                # columns = id,x,y,z,ow,ox,oy,oz,vis,sel,lock,label,desc,associatedNodeID\n\
+                n_0,1.5,-2,3.25,0,0,0,1,1,1,0,\"q\"\"x\",skull,\n\
+                n_1,4,5,6,0,0,0,1,1,1,0,\"Sn, subnasale\",face,\n";
+    let l = landmarks::parse_fcsv(text).unwrap();
+    assert_eq!(l[0].name, "q\"x");
+    assert_eq!(l[0].surface.as_deref(), Some("skull"));
+    assert_eq!(l[1].name, "Sn, subnasale");
+    assert_eq!(l[1].surface.as_deref(), Some("face"));
+    assert_eq!(l[1].point, Point3::new(4.0, 5.0, 6.0));
 }

@@ -31,7 +31,10 @@ Coordinates are millimetres in the files' frame, LPS where a file names one
 from __future__ import annotations
 
 import json as _json
+import math as _math
 import os as _os
+import tempfile as _tempfile
+import warnings as _warnings
 from typing import NamedTuple as _NamedTuple
 
 import numpy as _np
@@ -75,8 +78,10 @@ def _points(a, what):
     return _np.ascontiguousarray(a, dtype=_np.float64)
 
 
-def _cells(a, k, what):
+def _cells(a, k, what, integral_floats=False):
     a = _np.asarray(a)
+    if integral_floats and a.dtype.kind == "f" and a.size and _np.all(a == _np.round(a)):
+        a = a.astype(_np.int64)  # (meshio reads some files' connectivity as floats)
     if a.dtype.kind not in "iu":
         raise ValueError(
             f"{what}: {'triangles' if k == 3 else 'tets'} must be integer indices, not dtype {a.dtype}"
@@ -90,11 +95,22 @@ def _is_path(x):
     return isinstance(x, (str, bytes, _os.PathLike))
 
 
-def _meshio_cells(mesh, kind):
-    for block in mesh.cells:
-        if block.type == kind:
-            return block.data
-    return None
+#: meshio cell types a surface or a tet mesh cannot silently leave out
+_OTHER_CELLS = {
+    "triangle": ("quad", "polygon", "triangle6", "triangle7", "quad8", "quad9"),
+    "tetra": ("hexahedron", "wedge", "pyramid", "tetra10", "hexahedron20", "hexahedron27"),
+}
+
+
+def _meshio_cells(mesh, kind, what):
+    """All of a meshio mesh's cell blocks of `kind`, joined (a Gmsh mesh has
+    one per physical group); other cells of the same dimension refused."""
+    other = sorted({b.type for b in mesh.cells if b.type in _OTHER_CELLS[kind]})
+    if other:
+        raise ValueError(f"{what}: the meshio mesh has {', '.join(other)} cells: masque takes only "
+                         f"{'triangles' if kind == 'triangle' else 'tetrahedra'} (triangulate it first)")
+    blocks = [_np.asarray(b.data) for b in mesh.cells if b.type == kind]
+    return _np.concatenate(blocks) if blocks else None
 
 
 def _pyvista_cells(mesh, k):
@@ -112,21 +128,30 @@ def _mesh_arg(x, k, what):
     if _is_path(x):
         return _os.fsdecode(x)
     if type(x).__module__.startswith("meshio"):
-        cells = _meshio_cells(x, "triangle" if k == 3 else "tetra")
+        cells = _meshio_cells(x, "triangle" if k == 3 else "tetra", what)
         if cells is None:
             raise ValueError(f"{what}: the meshio mesh has no {'triangle' if k == 3 else 'tetra'} cells")
-        return (_points(x.points, what), _cells(cells, k, what))
+        return (_points(x.points, what), _cells(cells, k, what, integral_floats=True))
     if type(x).__module__.startswith("pyvista"):
         cells = _pyvista_cells(x, k)
         if cells is None:
             raise ValueError(f"{what}: the pyvista mesh has no {'triangles' if k == 3 else 'tetrahedra'}")
-        return (_points(x.points, what), _cells(cells, k, what))
+        return (_points(x.points, what), _cells(cells, k, what, integral_floats=True))
     if isinstance(x, (tuple, list)) and len(x) == 2:
         return (_points(x[0], what), _cells(x[1], k, what))
     raise ValueError(
         f"{what}: give a (points, {'triangles' if k == 3 else 'tets'}) pair, a meshio or pyvista mesh, "
         f"or a path (got {type(x).__name__})"
     )
+
+
+def _count(name, v, least=0):
+    """An integer option, refused below `least` (a ValueError naming it)."""
+    if isinstance(v, bool) or not isinstance(v, (int, _np.integer)):
+        raise ValueError(f"{name} must be an integer, not {v!r}")
+    if v < least:
+        raise ValueError(f"{name} must be at least {least}, not {v}")
+    return int(v)
 
 
 def _surface(x, what="surface"):
@@ -143,9 +168,13 @@ def _progress(progress, total, desc):
         return None, lambda: None
     if callable(progress):
         return progress, lambda: None
+    if progress is not True:
+        raise ValueError(f"progress: give True, False, None or a callable (iteration, max, value), not {progress!r}")
     try:
         from tqdm.auto import tqdm
-    except ImportError:  # no tqdm: no bar
+    except ImportError:
+        _warnings.warn("progress=True draws a bar with tqdm, which is not installed (pip install tqdm)",
+                       stacklevel=3)
         return None, lambda: None
     bar = tqdm(total=total, desc=desc)
 
@@ -225,6 +254,10 @@ def wrap(surface, *, iterations=200, patience=5, resolution=5, start_level=None,
          refactor_every=1, progress=None):
     """Sphere wrapping (``masque wrap``): a closed surface around a skull scan.
     Returns ``WrapResult(points, triangles, report)``."""
+    iterations, patience = _count("iterations", iterations, 1), _count("patience", patience, 1)
+    resolution, refactor_every = _count("resolution", resolution, 1), _count("refactor_every", refactor_every, 1)
+    if start_level is not None:
+        start_level = _count("start_level", start_level, 1)
     cb, close = _progress(progress, iterations, "wrap")
     try:
         p, t, r = _masque.wrap(
@@ -242,6 +275,9 @@ def match(template, target, *, outside_of=None, max_iter=400, spacing=None, metr
     onto the inside of the surface ``target`` (and outside ``outside_of``).
     Returns ``MatchResult(points, tets, point_data, report)``; ``point_data``
     holds ``displacement`` and ``signed_distance``."""
+    max_iter, refactor_every = _count("max_iter", max_iter, 1), _count("refactor_every", refactor_every, 1)
+    if isinstance(exclude_patch, (str, int)):
+        exclude_patch = [exclude_patch]
     cb, close = _progress(progress, max_iter, "match")
     try:
         p, t, d, r = _masque.match_(
@@ -278,15 +314,38 @@ def _landmark_list(landmarks):
     return _landmark_tuples(landmarks)
 
 
-def osteotomy(mask, plan, *, landmarks=None, sweep=None, out=None, render=False, force=False):
+def _plain(x, key="the plan"):
+    """A plan dict as JSON-able values: numpy values as Python's, a NaN or a
+    None (TOML has neither) refused naming its key."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v, f"{key}.{k}" if key != "the plan" else str(k)) for k, v in x.items()}
+    if isinstance(x, (list, tuple, _np.ndarray)):
+        return [_plain(v, key) for v in (x.tolist() if isinstance(x, _np.ndarray) else x)]
+    if isinstance(x, _np.generic):
+        x = x.item()
+    if x is None:
+        raise ValueError(f"plan: {key} is None (a plan has no empty values: leave the key out)")
+    if isinstance(x, float) and not _math.isfinite(x):
+        raise ValueError(f"plan: {key} = {x} is not finite")
+    return x
+
+
+def osteotomy(mask, plan, *, landmarks=None, sweep=None, out=None, render=True, force=False):
     """The soft-tissue prediction of a surgical plan (``masque osteotomy``).
     ``plan`` is a path to a plan TOML or a dict of its tables; ``landmarks``
     a path, a list of ``Landmark``/``(name, point)``, or a dict name → point.
     With ``out``, the folder the command writes. Returns the report."""
+    if isinstance(plan, str) and "\n" in plan:  # the text of a plan file
+        import tomllib
+
+        try:
+            plan = tomllib.loads(plan)
+        except tomllib.TOMLDecodeError as e:
+            raise ValueError(f"plan: the TOML text does not parse: {e}") from None
     if _is_path(plan):
         plan_path, plan_json = _os.fsdecode(plan), None
     elif isinstance(plan, dict):
-        plan_path, plan_json = None, _json.dumps(plan)
+        plan_path, plan_json = None, _json.dumps(_plain(plan))
     else:
         raise ValueError(f"plan: give a path or a dict, not {type(plan).__name__}")
     kw = {}
@@ -296,10 +355,18 @@ def osteotomy(mask, plan, *, landmarks=None, sweep=None, out=None, render=False,
         kw["landmarks_path"] = _os.fsdecode(landmarks)
     else:
         kw["landmarks"] = _landmark_list(landmarks)
-    r = _masque.osteotomy(
-        _tets(mask, "mask"), plan_path=plan_path, plan_json=plan_json, sweep=sweep,
-        out=None if out is None else _os.fsdecode(out), render=render, force=force, **kw,
-    )
+    try:
+        r, said = _masque.osteotomy(
+            _tets(mask, "mask"), plan_path=plan_path, plan_json=plan_json, sweep=sweep,
+            out=None if out is None else _os.fsdecode(out), render=render, force=force, **kw,
+        )
+    except ValueError as e:
+        if "face patches present: []" in str(e) and not _is_path(mask):
+            raise ValueError(f"{e} (a mask given as arrays or a mesh object has no boundary labels: "
+                             "pass the path of its .vtu)") from None
+        raise
+    for w in said:
+        _warnings.warn(w.removeprefix("warning: "), stacklevel=2)
     return _json.loads(r)
 
 
@@ -309,16 +376,24 @@ def reconstruct(db, skull, out, *, reference=None, weights="mean", bmi=None, wra
     folder ``out`` written as the command writes it. Returns
     ``Reconstruction(points, triangles, report)``."""
     kw = {} if poisson is None else {"poisson": poisson}
-    p, t, r = _masque.reconstruct(
-        _os.fsdecode(db), _os.fsdecode(skull), _os.fsdecode(out), reference=reference, weights=weights,
-        bmi=bmi, wrap=wrap, align=align, units=units, cache=None if cache is None else _os.fsdecode(cache),
-        force=force, **kw,
-    )
+    with _tempfile.TemporaryDirectory() as tmp:
+        if not _is_path(skull):  # arrays or a mesh object: through a file, as the command reads it
+            path = _os.path.join(tmp, "skull.vtp")
+            write_surface(path, skull)
+            skull = path
+        p, t, r = _masque.reconstruct(
+            _os.fsdecode(db), _os.fsdecode(skull), _os.fsdecode(out), reference=reference, weights=weights,
+            bmi=bmi, wrap=wrap, align=align, units=units, cache=None if cache is None else _os.fsdecode(cache),
+            force=force, **kw,
+        )
     return Reconstruction(p, t, _json.loads(r))
 
 
 def phantom(out, *, subjects=26, seed=1, level=5, layers=None, force=False):
     """Write a phantom database (``masque phantom``) to ``out``; its subjects."""
+    subjects, seed, level = _count("subjects", subjects, 1), _count("seed", seed), _count("level", level, 2)
+    if layers is not None:
+        layers = _count("layers", layers, 1)
     return _json.loads(
         _masque.phantom(_os.fsdecode(out), subjects=subjects, seed=seed, level=level, layers=layers, force=force)
     )
@@ -341,7 +416,7 @@ def to_meshio(points, cells, point_data=None):
     """A ``meshio.Mesh`` of triangles (m × 3 cells) or tetrahedra (m × 4)."""
     import meshio
 
-    cells = _np.asarray(cells)
+    cells = _cells(cells, 3 if _np.ndim(cells) == 2 and _np.shape(cells)[1] == 3 else 4, "to_meshio")
     kind = {3: "triangle", 4: "tetra"}[cells.shape[1]]
     return meshio.Mesh(_np.asarray(points), [(kind, cells)], point_data=dict(point_data or {}))
 
@@ -350,7 +425,7 @@ def to_pyvista(points, cells, point_data=None):
     """A ``pyvista.PolyData`` (triangles) or ``UnstructuredGrid`` (tetrahedra)."""
     import pyvista as pv
 
-    cells = _np.asarray(cells)
+    cells = _cells(cells, 3 if _np.ndim(cells) == 2 and _np.shape(cells)[1] == 3 else 4, "to_pyvista")
     k = cells.shape[1]
     flat = _np.hstack([_np.full((len(cells), 1), k), cells]).ravel()
     if k == 3:

@@ -92,12 +92,12 @@ def match(
 
 def osteotomy(
     mask: TetMesh,
-    plan: Union[PathLike, dict],
+    plan: Union[PathLike, dict, str],
     *,
     landmarks: Union[None, PathLike, LandmarksArg] = None,
     sweep: Optional[str] = None,
     out: Optional[PathLike] = None,
-    render: bool = False,
+    render: bool = True,
     force: bool = False,
 ) -> dict:
     """The skin after a surgical plan (masque osteotomy --json); the folder written with out."""

@@ -164,19 +164,46 @@ fn point_data<'py>(
     Ok(d)
 }
 
-/// Call a Python progress callback with the GIL (its errors are ignored:
-/// a progress bar must not stop the work).
-fn tell(progress: &Option<PyObject>, args: (usize, usize, f64)) {
-    if let Some(cb) = progress {
-        Python::with_gil(|py| {
-            let _ = cb.call1(py, args);
-        });
+/// A Python progress callback, called with the GIL; the first exception it
+/// raises stops the calls and is raised when the work is done.
+struct Progress {
+    callback: Option<PyObject>,
+    error: std::sync::Mutex<Option<PyErr>>,
+}
+
+impl Progress {
+    fn new(callback: Option<PyObject>) -> Self {
+        Progress {
+            callback,
+            error: std::sync::Mutex::new(None),
+        }
+    }
+
+    fn tell(&self, args: (usize, usize, f64)) {
+        let Some(cb) = &self.callback else { return };
+        let mut error = self.error.lock().unwrap();
+        if error.is_none() {
+            Python::with_gil(|py| {
+                if let Err(e) = cb.call1(py, args) {
+                    *error = Some(e);
+                }
+            });
+        }
+    }
+
+    fn finish(self) -> PyResult<()> {
+        match self.error.into_inner().unwrap() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
     }
 }
 
 #[pyfunction]
 fn read_surface(py: Python<'_>, path: PathBuf) -> PyResult<(Points<'_>, Cells<'_>)> {
-    let m = masque::io::read_surface(&path).map_err(py_err)?;
+    // Merged, as every command takes a surface (an STL is a triangle soup).
+    let mut m = masque::io::read_surface(&path).map_err(py_err)?;
+    topology::merge_duplicate_vertices(&mut m, 0.0);
     Ok((to_points(py, &m.vertices), to_cells(py, &m.triangles)))
 }
 
@@ -301,16 +328,15 @@ fn wrap<'py>(
         },
         ..Default::default()
     };
+    let progress = Progress::new(progress);
     let w = py
         .allow_threads(|| {
             wrap::wrap(&ts, &opts, &|it, _| {
-                tell(
-                    &progress,
-                    (it.iteration, opts.max_iterations, it.clamped_fraction),
-                );
+                progress.tell((it.iteration, opts.max_iterations, it.clamped_fraction));
             })
         })
         .map_err(py_err)?;
+    progress.finish()?;
     let report = json(&w.report)?;
     Ok((
         to_points(py, &w.surface.vertices),
@@ -387,6 +413,7 @@ fn match_<'py>(
         measure: true,
         reach,
     };
+    let progress = Progress::new(progress);
     let sm = py
         .allow_threads(|| {
             let o = SignedDistance::auto(&outer)?;
@@ -398,10 +425,11 @@ fn match_<'py>(
                 ),
             };
             match_onto(&template, &dom, &surfaces, &opts, &|it| {
-                tell(&progress, (it.iteration, max_iter, it.error));
+                progress.tell((it.iteration, max_iter, it.error));
             })
         })
         .map_err(py_err)?;
+    progress.finish()?;
     let report = json(&sm.report(None))?;
     let m = sm.matched.labelled_mesh();
     Ok((
@@ -429,7 +457,7 @@ fn osteotomy(
     out: Option<PathBuf>,
     render: bool,
     force: bool,
-) -> PyResult<String> {
+) -> PyResult<(String, Vec<String>)> {
     use masque::osteotomy::{predict, Plan, Sweep};
     let (mask_source, mesh) = match &mask {
         TetArg::Path(p) => (p.display().to_string(), mask.mesh("mask")?),
@@ -469,9 +497,16 @@ fn osteotomy(
     if let Some(o) = &out {
         masque::io::check_folder(o, "osteotomy", force).map_err(py_err)?;
     }
+    // What the command says on stderr: its warnings go to Python's.
+    let said = std::sync::Mutex::new(Vec::new());
     let text = py
         .allow_threads(|| {
-            let mut outcome = predict(&mesh, &mask_source, &plan, &lms, sweep.as_ref(), &|_| {})?;
+            let say = |s: String| {
+                if s.trim_start().starts_with("warning") {
+                    said.lock().unwrap().push(s.trim().to_string());
+                }
+            };
+            let mut outcome = predict(&mesh, &mask_source, &plan, &lms, sweep.as_ref(), &say)?;
             if let Some(o) = &out {
                 let staged = masque::io::Staged::new(o, "osteotomy", force)?;
                 outcome.write_as(staged.path(), o, render)?;
@@ -480,7 +515,7 @@ fn osteotomy(
             outcome.report_json()
         })
         .map_err(py_err)?;
-    Ok(text)
+    Ok((text, said.into_inner().unwrap()))
 }
 
 fn to_landmarks(l: Vec<(String, Option<String>, [f64; 3])>) -> PyResult<Vec<Landmark>> {

@@ -85,6 +85,18 @@ def test_meshio_objects_are_surfaces():
     assert back.cells[0].type == "triangle"
 
 
+def test_pyvista_objects_are_surfaces_and_tet_meshes(db, tmp_path):
+    pytest.importorskip("pyvista")
+    p, t = masque.read_surface(db / "S00" / "face.vtp")
+    q = np.array([[0.0, 0.0, 0.0], [0.0, 200.0, 0.0]])
+    poly = masque.to_pyvista(p, t)
+    np.testing.assert_array_equal(masque.signed_distance(poly, q), masque.signed_distance((p, t), q))
+    P, T, _ = masque.read_tet_mesh(db / "S00" / "mask.vtu")
+    grid = masque.to_pyvista(P, T)
+    masque.write_tet_mesh(tmp_path / "g.vtu", grid)
+    np.testing.assert_array_equal(masque.read_tet_mesh(tmp_path / "g.vtu")[1], T)
+
+
 # ------------------------------------------------------------ against the CLI
 
 
@@ -229,3 +241,56 @@ def test_reconstruct_equals_the_cli(db, tmp_path):
     np.testing.assert_array_equal(got.points, p)
     np.testing.assert_array_equal(got.triangles, t)
     assert (tmp_path / "py" / "face.vtp").read_bytes() == (tmp_path / "cli" / "face.vtp").read_bytes()
+
+
+def test_mesh_objects_and_options_users_pass(db, tmp_path):
+    meshio = pytest.importorskip("meshio")
+    p, t = masque.read_surface(db / "S00" / "face.stl")
+    assert len(p) == 642, "read_surface merges an STL soup, as every command does"
+    # A Gmsh-style mesh: the triangles in two blocks, joined; meshio's float connectivity accepted.
+    h = len(t) // 2
+    two = meshio.Mesh(p, [("triangle", t[:h]), ("triangle", t[h:].astype(float))])
+    assert masque.distance(two, (p, t))["hausdorff"] < 1e-9
+    quads = meshio.Mesh(p, [("triangle", t), ("quad", np.array([[0, 1, 2, 3]]))])
+    with pytest.raises(ValueError, match="quad cells"):
+        masque.distance(quads, (p, t))
+    vol = meshio.read(db / "S00" / "skull_volume.vtu")
+    r = masque.match(vol, db / "S01" / "skull.stl", max_iter=2)
+    assert r.report["iterations"] <= 2
+    with pytest.raises(ValueError, match="max_iter must be at least 1"):
+        masque.match(vol, db / "S01" / "skull.stl", max_iter=-1)
+    with pytest.raises(ValueError, match="subjects must be at least 1"):
+        masque.phantom(tmp_path / "x", subjects=-1)
+    # One patch name, not its letters (the skull volume has no boundary labels: refused).
+    with pytest.raises(ValueError, match="patch 1 is to be left out"):
+        masque.match(db / "S00" / "skull_volume.vtu", db / "S01" / "skull.stl", max_iter=2, exclude_patch="skull")
+    # A progress callback that raises: its exception, once the work is done.
+    def bad(*_):
+        raise RuntimeError("my callback")
+    with pytest.raises(RuntimeError, match="my callback"):
+        masque.match(db / "S00" / "skull_volume.vtu", db / "S01" / "skull.stl", max_iter=2, progress=bad)
+    with pytest.raises(ValueError, match="progress"):
+        masque.match(db / "S00" / "skull_volume.vtu", db / "S01" / "skull.stl", max_iter=2, progress="yes")
+
+
+def test_osteotomy_warns_as_the_cli_of_landmarks_off_the_skin(db):
+    plan = ROOT / "plans" / "lefort1_advance5.toml"
+    lms = masque.read_landmarks(db / "S00" / "landmarks.csv")
+    # Copied off Slicer's GUI (RAS) into an LPS computation: 10 mm and more off the skin.
+    wrong = {l.name: l.point * [-1, -1, 1] for l in lms if l.surface == "face"}
+    with pytest.warns(UserWarning, match="from the mask's skin"):
+        masque.osteotomy(db / "S00" / "mask.vtu", plan, landmarks=wrong, render=False)
+    # The plan as the text of its file, and a numpy value in a dict.
+    import tomllib
+
+    d = tomllib.loads(plan.read_text())
+    d["materials"]["default"]["E"] = np.float64(d["materials"]["default"]["E"])
+    a = masque.osteotomy(db / "S00" / "mask.vtu", d, render=False)
+    b = masque.osteotomy(db / "S00" / "mask.vtu", plan.read_text(), render=False)
+    assert a["max_skin_displacement"] == b["max_skin_displacement"]
+    d["materials"]["default"]["E"] = float("nan")
+    with pytest.raises(ValueError, match="not finite"):
+        masque.osteotomy(db / "S00" / "mask.vtu", d)
+    P, T, _ = masque.read_tet_mesh(db / "S00" / "mask.vtu")
+    with pytest.raises(ValueError, match="pass the path"):
+        masque.osteotomy((P, T), plan)

@@ -90,7 +90,7 @@ pub fn parse_depths(text: &str) -> std::result::Result<Vec<Depth>, String> {
         };
         let row = Depth {
             landmark: f[0].to_string(),
-            mean: number(f[1], "depth")?,
+            mean: number(&f[1], "depth")?,
             sd: match f.get(2) {
                 Some(s) if !s.is_empty() => Some(number(s, "sd")?),
                 _ => None,

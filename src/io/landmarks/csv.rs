@@ -20,10 +20,11 @@ pub fn to_csv(landmarks: &[Landmark]) -> String {
     for l in landmarks {
         let surface = match (with_surface, &l.surface) {
             (false, _) => String::new(),
-            (true, s) => format!("{},", s.as_deref().unwrap_or("")),
+            (true, s) => format!("{},", csv_quote(s.as_deref().unwrap_or(""))),
         };
         let p = l.point;
-        let _ = writeln!(out, "{},{surface}{:.6},{:.6},{:.6}", l.name, p.x, p.y, p.z);
+        let name = csv_quote(&l.name);
+        let _ = writeln!(out, "{name},{surface}{:.6},{:.6},{:.6}", p.x, p.y, p.z);
     }
     out
 }
@@ -58,17 +59,41 @@ pub fn csv_table(text: &str) -> Option<(&str, Vec<String>, Vec<(usize, &str)>)> 
     Some((header, cols, lines.collect()))
 }
 
-/// A line's comma-separated fields, trimmed, each without one pair of
-/// surrounding double quotes (as spreadsheets export them: `"landmark"`).
-pub fn csv_fields(line: &str) -> Vec<&str> {
-    line.split(',')
-        .map(|f| {
-            let f = f.trim();
-            f.strip_prefix('"')
-                .and_then(|f| f.strip_suffix('"'))
-                .map_or(f, str::trim)
-        })
-        .collect()
+/// A line's comma-separated fields, trimmed. A field in double quotes may
+/// hold commas and doubled quotes (`"Sn, subnasale"`, `"q""x"`: RFC 4180,
+/// as spreadsheets and Slicer's `.fcsv` writer quote them).
+pub fn csv_fields(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut field = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '"' if quoted && chars.peek() == Some(&'"') => {
+                chars.next();
+                field.push('"');
+            }
+            '"' if quoted => quoted = false,
+            '"' if field.trim().is_empty() => {
+                field.clear();
+                quoted = true;
+            }
+            ',' if !quoted => out.push(std::mem::take(&mut field).trim().to_string()),
+            c => field.push(c),
+        }
+    }
+    out.push(field.trim().to_string());
+    out
+}
+
+/// A field as [`csv_fields`] reads it back: quoted when it holds a comma,
+/// a quote or surrounding blanks.
+pub fn csv_quote(field: &str) -> String {
+    if field.contains([',', '"']) || field.trim() != field {
+        format!("\"{}\"", field.replace('"', "\"\""))
+    } else {
+        field.to_string()
+    }
 }
 
 pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
@@ -100,7 +125,7 @@ pub fn parse_csv(text: &str) -> std::result::Result<Vec<Landmark>, String> {
         }
         let get = |i: usize| {
             f.get(i)
-                .copied()
+                .map(String::as_str)
                 .ok_or_else(|| format!("line {}: too few fields", n))
         };
         let num = |i: usize| -> std::result::Result<f64, String> {

@@ -73,6 +73,14 @@ fn escape(s: &str) -> String {
 /// on two surfaces (a skull and a face row) is refused.
 pub fn to_pp(landmarks: &[Landmark]) -> Result<String, String> {
     use std::fmt::Write as _;
+    if let Some(l) = landmarks.iter().find(|l| !l.on_face()) {
+        return Err(format!(
+            "the landmark '{}' is on the {}, and a .pp file has no surfaces: read back, it would be a \
+             face landmark; write .mrk.json, .fcsv or .csv (or one .pp of face landmarks)",
+            l.name,
+            l.surface.as_deref().unwrap_or("")
+        ));
+    }
     for (k, l) in landmarks.iter().enumerate() {
         if landmarks[..k].iter().any(|o| o.name == l.name) {
             return Err(format!(

@@ -10,7 +10,7 @@ mod csv;
 mod meshlab;
 mod slicer;
 
-pub use csv::{csv_fields, csv_table, parse_csv, read_csv, to_csv, write_csv};
+pub use csv::{csv_fields, csv_quote, csv_table, parse_csv, read_csv, to_csv, write_csv};
 pub use meshlab::{parse_pp, to_pp};
 pub use slicer::{parse_fcsv, parse_mrk_json, to_fcsv, to_mrk_json};
 
@@ -91,9 +91,13 @@ pub fn read(path: &Path) -> Result<Vec<Landmark>> {
     parsed.map_err(|e| Error::input(format!("{}: {e}", path.display())))
 }
 
-/// Write landmarks in the format the extension names, atomically.
+/// Write landmarks in the format the extension names, atomically; what
+/// [`read`] would refuse (no landmark, a name empty, on two lines or given
+/// twice on one surface) is refused here.
 pub fn write(path: &Path, landmarks: &[Landmark]) -> Result<()> {
-    let text = match Format::of(path)? {
+    let format = Format::of(path)?;
+    check_writable(landmarks).map_err(|e| Error::input(format!("{}: {e}", path.display())))?;
+    let text = match format {
         Format::Csv => to_csv(landmarks),
         Format::MrkJson => to_mrk_json(landmarks),
         Format::Fcsv => to_fcsv(landmarks),
@@ -102,6 +106,36 @@ pub fn write(path: &Path, landmarks: &[Landmark]) -> Result<()> {
         }
     };
     super::write_text(path, &text)
+}
+
+/// What every reader needs of a landmark list.
+fn check_writable(landmarks: &[Landmark]) -> std::result::Result<(), String> {
+    if landmarks.is_empty() {
+        return Err("no landmarks to write".into());
+    }
+    for (i, l) in landmarks.iter().enumerate() {
+        if l.name.trim().is_empty() {
+            return Err(format!(
+                "landmark {}: no name (landmarks are paired by name)",
+                i + 1
+            ));
+        }
+        if l.name.contains(['\n', '\r'])
+            || l.surface
+                .as_deref()
+                .is_some_and(|s| s.contains(['\n', '\r']))
+        {
+            return Err(format!(
+                "landmark {}: a line break in its name or surface",
+                i + 1
+            ));
+        }
+        if !l.point.coords.iter().all(|x| x.is_finite()) {
+            return Err(format!("landmark '{}': a coordinate is not finite", l.name));
+        }
+    }
+    let places: Vec<String> = (1..=landmarks.len()).map(|i| i.to_string()).collect();
+    check_unique(landmarks, "landmark", &places, "none has a surface")
 }
 
 /// Refuse a name given twice on one surface (ambiguous to every consumer).

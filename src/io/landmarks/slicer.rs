@@ -77,6 +77,7 @@ fn control_point(p: &Value, k: usize, i: usize, frame: Frame) -> Result<Landmark
 /// Parse a markups JSON file: the control points of its point lists
 /// (`"type": "Fiducial"`), in LPS.
 pub fn parse_mrk_json(text: &str) -> Result<Vec<Landmark>, String> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let doc: Value = serde_json::from_str(text).map_err(|e| format!("not JSON: {e}"))?;
     let nodes = doc
         .get("markups")
@@ -250,7 +251,7 @@ pub fn parse_fcsv(text: &str) -> Result<Vec<Landmark>, String> {
                 .map_err(|_| format!("line {n}: '{s}' is not a number"))
         };
         let xyz = [num(x)?, num(y)?, num(z)?];
-        let field = |name: &str| col(name).and_then(|i| f.get(i)).copied().unwrap_or("");
+        let field = |name: &str| col(name).and_then(|i| f.get(i)).map_or("", String::as_str);
         let name = field("label").trim();
         if name.is_empty() {
             return Err(format!(
@@ -295,8 +296,8 @@ pub fn to_fcsv(landmarks: &[Landmark]) -> String {
             p.x,
             p.y,
             p.z,
-            l.name,
-            l.surface.as_deref().unwrap_or("")
+            super::csv_quote(&l.name),
+            super::csv_quote(l.surface.as_deref().unwrap_or(""))
         );
     }
     s
