@@ -74,20 +74,21 @@ fn cells<const K: usize>(
         .collect()
 }
 
-/// A surface argument: a path, or a `(points, triangles)` pair.
+/// A mesh argument: a path (a tet mesh's labels and fields kept), or a
+/// `(points, cells)` pair — triangles for a surface, tets for a volume.
 #[derive(FromPyObject)]
-enum SurfaceArg<'py> {
+enum MeshArg<'py> {
     Path(PathBuf),
     Arrays(PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, i64>),
 }
 
-impl SurfaceArg<'_> {
-    /// The surface, validated (finite coordinates, indices), vertices merged
-    /// as the CLI merges them.
-    fn mesh(&self, what: &str) -> PyResult<TriMesh> {
+impl MeshArg<'_> {
+    /// As a surface, validated (finite coordinates, indices), vertices
+    /// merged as the CLI merges them.
+    fn surface(&self, what: &str) -> PyResult<TriMesh> {
         let mut m = match self {
-            SurfaceArg::Path(p) => masque::io::read_surface(p).map_err(py_err)?,
-            SurfaceArg::Arrays(p, t) => {
+            MeshArg::Path(p) => masque::io::read_surface(p).map_err(py_err)?,
+            MeshArg::Arrays(p, t) => {
                 let v = points(p, what)?;
                 let t = cells::<3>(t, v.len(), what)?;
                 if t.is_empty() {
@@ -101,20 +102,12 @@ impl SurfaceArg<'_> {
         topology::merge_duplicate_vertices(&mut m, 0.0);
         Ok(m)
     }
-}
 
-/// A tet mesh argument: a path (labels and fields kept), or `(points, tets)`.
-#[derive(FromPyObject)]
-enum TetArg<'py> {
-    Path(PathBuf),
-    Arrays(PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, i64>),
-}
-
-impl TetArg<'_> {
-    fn mesh(&self, what: &str) -> PyResult<TetMesh> {
+    /// As a tet mesh, validated (indices, no inverted tet).
+    fn tets(&self, what: &str) -> PyResult<TetMesh> {
         match self {
-            TetArg::Path(p) => masque::io::read_tet_mesh(p).map_err(py_err),
-            TetArg::Arrays(p, t) => {
+            MeshArg::Path(p) => masque::io::read_tet_mesh(p).map_err(py_err),
+            MeshArg::Arrays(p, t) => {
                 let v = points(p, what)?;
                 let t = cells::<4>(t, v.len(), what)?;
                 if t.is_empty() {
@@ -221,15 +214,15 @@ fn read_tet_mesh(
 }
 
 #[pyfunction]
-fn write_surface(path: PathBuf, surface: SurfaceArg<'_>) -> PyResult<()> {
-    let m = surface.mesh("surface")?;
+fn write_surface(path: PathBuf, surface: MeshArg<'_>) -> PyResult<()> {
+    let m = surface.surface("surface")?;
     masque::io::check_output(&path, masque::io::Output::Surface).map_err(py_err)?;
     masque::io::write_surface(&path, &m).map_err(py_err)
 }
 
 #[pyfunction]
-fn write_tet_mesh(path: PathBuf, mesh: TetArg<'_>) -> PyResult<()> {
-    let m = mesh.mesh("mesh")?;
+fn write_tet_mesh(path: PathBuf, mesh: MeshArg<'_>) -> PyResult<()> {
+    let m = mesh.tets("mesh")?;
     masque::io::check_output(&path, masque::io::Output::TetMesh).map_err(py_err)?;
     masque::io::write_tet_mesh(&path, &m).map_err(py_err)
 }
@@ -239,12 +232,12 @@ fn write_tet_mesh(path: PathBuf, mesh: TetArg<'_>) -> PyResult<()> {
 #[pyo3(signature = (surface, queries, sign = "auto"))]
 fn signed_distance<'py>(
     py: Python<'py>,
-    surface: SurfaceArg<'py>,
+    surface: MeshArg<'py>,
     queries: PyReadonlyArray2<'py, f64>,
     sign: &str,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     use masque::geometry::{SignMethod, SignedDistance};
-    let s = surface.mesh("surface")?;
+    let s = surface.surface("surface")?;
     let q = points(&queries, "queries")?;
     if q.iter().any(|p| !p.coords.iter().all(|x| x.is_finite())) {
         return Err(PyValueError::new_err("queries: a coordinate is not finite"));
@@ -276,12 +269,12 @@ fn signed_distance<'py>(
 #[pyo3(signature = (a, b, resolution = None))]
 fn distance(
     py: Python<'_>,
-    a: SurfaceArg<'_>,
-    b: SurfaceArg<'_>,
+    a: MeshArg<'_>,
+    b: MeshArg<'_>,
     resolution: Option<f64>,
 ) -> PyResult<String> {
-    let ma = a.mesh("a")?;
-    let mb = b.mesh("b")?;
+    let ma = a.surface("a")?;
+    let mb = b.surface("b")?;
     let diag = ma.bounds().map(|(l, h)| (h - l).norm()).unwrap_or(1.0);
     let h = resolution.unwrap_or(diag / 200.0);
     if !(h > 0.0) {
@@ -300,7 +293,7 @@ fn distance(
 #[allow(clippy::too_many_arguments)]
 fn wrap<'py>(
     py: Python<'py>,
-    surface: SurfaceArg<'py>,
+    surface: MeshArg<'py>,
     iterations: usize,
     patience: usize,
     resolution: usize,
@@ -312,8 +305,8 @@ fn wrap<'py>(
     use masque::wrap::{self, WrapOptions};
     // As read from a file: the wrap takes the soup, unmerged, as the CLI.
     let ts = match &surface {
-        SurfaceArg::Path(p) => masque::io::read_surface(p).map_err(py_err)?,
-        SurfaceArg::Arrays(..) => surface.mesh("surface")?,
+        MeshArg::Path(p) => masque::io::read_surface(p).map_err(py_err)?,
+        MeshArg::Arrays(..) => surface.surface("surface")?,
     };
     wrap::check_input(&ts).map_err(py_err)?;
     let opts = WrapOptions {
@@ -354,9 +347,9 @@ fn wrap<'py>(
 #[allow(clippy::too_many_arguments)]
 fn match_<'py>(
     py: Python<'py>,
-    template: TetArg<'py>,
-    target: SurfaceArg<'py>,
-    outside_of: Option<SurfaceArg<'py>>,
+    template: MeshArg<'py>,
+    target: MeshArg<'py>,
+    outside_of: Option<MeshArg<'py>>,
     max_iter: usize,
     spacing: Option<f64>,
     metric: &str,
@@ -368,9 +361,9 @@ fn match_<'py>(
 ) -> PyResult<(Points<'py>, Cells<'py>, Bound<'py, PyDict>, String)> {
     use masque::geometry::{Domain, SignedDistance};
     use masque::matching::{match_onto, GridSpacing, MatchOptions, OntoOptions, Reach};
-    let template = template.mesh("template")?;
-    let outer = target.mesh("target")?;
-    let inner = outside_of.map(|s| s.mesh("outside_of")).transpose()?;
+    let template = template.tets("template")?;
+    let outer = target.surface("target")?;
+    let inner = outside_of.map(|s| s.surface("outside_of")).transpose()?;
     let exclude = exclude_patch
         .iter()
         .map(|s| {
@@ -448,7 +441,7 @@ fn match_<'py>(
 #[allow(clippy::too_many_arguments)]
 fn osteotomy(
     py: Python<'_>,
-    mask: TetArg<'_>,
+    mask: MeshArg<'_>,
     plan_path: Option<PathBuf>,
     plan_json: Option<String>,
     landmarks_path: Option<PathBuf>,
@@ -459,9 +452,10 @@ fn osteotomy(
     force: bool,
 ) -> PyResult<(String, Vec<String>)> {
     use masque::osteotomy::{predict, Plan, Sweep};
-    let (mask_source, mesh) = match &mask {
-        TetArg::Path(p) => (p.display().to_string(), mask.mesh("mask")?),
-        TetArg::Arrays(..) => ("(arrays)".to_string(), mask.mesh("mask")?),
+    let mesh = mask.tets("mask")?;
+    let mask_source = match &mask {
+        MeshArg::Path(p) => p.display().to_string(),
+        MeshArg::Arrays(..) => "(arrays)".to_string(),
     };
     let plan = match (plan_path, plan_json) {
         (Some(p), None) => Plan::read(&p),

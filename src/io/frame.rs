@@ -53,17 +53,13 @@ impl Frame {
         }
     }
 
-    /// A point given in this frame, in LPS (RAS ↔ LPS: x and y negated).
+    /// A point given in this frame, in LPS (RAS ↔ LPS: x and y negated; the
+    /// conversion is its own inverse, so it also takes LPS to this frame).
     pub fn to_lps(self, p: Point3<f64>) -> Point3<f64> {
         match self {
             Frame::Lps => p,
             Frame::Ras => Point3::new(-p.x, -p.y, p.z),
         }
-    }
-
-    /// An LPS point in this frame (the conversion is its own inverse).
-    pub fn from_lps(self, p: Point3<f64>) -> Point3<f64> {
-        self.to_lps(p)
     }
 }
 
@@ -76,7 +72,7 @@ mod tests {
         let p = Point3::new(1.0, -2.0, 3.0);
         assert_eq!(Frame::Ras.to_lps(p), Point3::new(-1.0, 2.0, 3.0));
         assert_eq!(Frame::Lps.to_lps(p), p);
-        assert_eq!(Frame::Ras.from_lps(Frame::Ras.to_lps(p)), p);
+        assert_eq!(Frame::Ras.to_lps(Frame::Ras.to_lps(p)), p);
         assert_eq!(
             Frame::from_header("solid 3D Slicer output. SPACE=RAS"),
             Some(Frame::Ras)
