@@ -79,6 +79,7 @@ def main(argv=None) -> int:
         print(f"error: {refusal}", file=sys.stderr)
         return 2
     from .cluster import ClusterError, batch_cluster, masque_threads
+    from .memory import MemoryRefused
     from .run import run
 
     workers, threads = a.workers or 2, a.threads_per_worker or 1
@@ -91,7 +92,7 @@ def main(argv=None) -> int:
             cluster.close()
             return 0
         rows = run(study, a.out, a.scheduler, workers, threads, per_task=a.masque_threads, job=job)
-    except ClusterError as e:
+    except (ClusterError, MemoryRefused) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -10,7 +10,8 @@ import sys
 import time
 from pathlib import Path
 
-from .cluster import connect, masque_threads
+from . import memory
+from .cluster import JOBQUEUE, connect, masque_threads
 from .graph import Node, build, output_of
 from .results import Rows, results, write_results, write_timings
 from .spec import Study
@@ -84,6 +85,12 @@ def on_dask(study, nodes, out, scheduler, workers, threads, per_task, say, repor
     from distributed import as_completed
 
     client = connect(scheduler, workers, threads, per_task, job)
+    if "://" in scheduler:
+        try:
+            memory.check_workers(study, client, per_task)
+        except memory.MemoryRefused:
+            client.close()
+            raise
     say(f"dashboard: {client.dashboard_link}")
     futures, by_future = {}, {}
     for n in nodes:
@@ -132,6 +139,12 @@ def run(study: Study, out: Path, scheduler: str = "local", workers: int = 2, thr
     walltime, queue, account), or a scheduler's address. Returns the
     results rows, with the failed nodes in ``.failed``."""
     out = Path(out).resolve()
+    threads_each = masque_threads(scheduler, workers, threads, per_task)
+    # What runs at once must fit (masque checks each command alone).
+    if scheduler == "local":
+        memory.check_local(study, workers, threads, threads_each)
+    elif scheduler in JOBQUEUE:
+        memory.check_job(study, threads, threads_each, (job or {}).get("memory"))
     out.mkdir(parents=True, exist_ok=True)
     nodes = build(study, out)
     t0 = time.time()
@@ -147,7 +160,6 @@ def run(study: Study, out: Path, scheduler: str = "local", workers: int = 2, thr
             failed.append((n, error))
             say(f"[{len(seconds) + len(failed)}/{len(nodes)}] FAILED {n.kind} {n.label}: {error}")
 
-    threads_each = masque_threads(scheduler, workers, threads, per_task)
     if scheduler == "serial":
         one_after_another(study, nodes, out, threads_each, report)
     else:

@@ -315,3 +315,79 @@ fn work_beyond_the_memory_is_refused_with_the_figure() {
     );
     assert!(!d.join("g.vti").exists());
 }
+
+/// A leave-one-out or a template set that would not fit is refused before
+/// any unit, with the figure; `loo --footprint` prints that figure, which
+/// is not below the peak resident set measured for the same work.
+#[test]
+fn a_study_beyond_the_memory_is_refused_and_its_footprint_holds_its_peak() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let s = |p: &str| d.join(p).to_str().unwrap().to_string();
+    let run = |env: &[(&str, &str)], args: &[&str]| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_masque"));
+        c.args(args).env("RAYON_NUM_THREADS", "1");
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        c.output().unwrap()
+    };
+    let db = s("db");
+    // Level 4: the factor is most of the estimate (at level 3 the process is).
+    let o = run(
+        &[],
+        &["phantom", "--subjects", "2", "--level", "4", "--out", &db],
+    );
+    assert!(o.status.success());
+    let o = run(&[], &["loo", "--db", &db, "--footprint"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let f: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let n = |k: &str| f[k].as_f64().unwrap();
+    assert_eq!(n("units_at_once"), 1.0);
+    assert!(n("factor_entries") > 1e6 && n("tets") > 10000.0, "{f}");
+    assert_eq!(
+        n("peak_bytes"),
+        n("unit_bytes") + masque::craniofacial::footprint::PROCESS_BYTES as f64
+    );
+    // Refused under a limit below it: exit 2, the figure, nothing written.
+    let skull = format!("{db}/S01/skull.stl");
+    for cmd in [
+        vec!["loo", "--db", &db, "--out", &s("loo")],
+        vec!["templates", "--db", &db, "--out", &s("t.vtu")],
+        vec![
+            "reconstruct",
+            "--db",
+            &db,
+            "--skull",
+            &skull,
+            "--out",
+            &s("rec"),
+        ],
+    ] {
+        let o = run(&[("MASQUE_MEMORY", "200M")], &cmd);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains("unit(s) at once, each about")
+                && err.contains("tet mask")
+                && err.contains("GiB available"),
+            "{err}"
+        );
+    }
+    for out in ["loo", "t.vtu", "rec"] {
+        assert!(!d.join(out).exists(), "{out}");
+    }
+    // The same leave-one-out run: its peak (the largest child of this
+    // test binary: the others' are phantoms and refusals) within the
+    // estimate, and not far below it.
+    let o = run(&[], &["loo", "--db", &db, "--out", &s("loo")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    assert_eq!(unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut u) }, 0);
+    let peak = u.ru_maxrss as f64 * 1024.0;
+    assert!(
+        peak <= n("peak_bytes") && peak > 0.7 * n("peak_bytes"),
+        "measured {peak} bytes, estimated {}",
+        n("peak_bytes")
+    );
+}

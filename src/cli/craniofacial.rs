@@ -7,7 +7,7 @@ use masque::craniofacial::templates::{
     mean_weights, parse_weights, shape, TemplateOptions, Templates,
 };
 use masque::craniofacial::Members;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 fn say(line: &str) {
     eprintln!("  {line}");
@@ -230,8 +230,8 @@ pub struct LooArgs {
     #[arg(long)]
     pub db: PathBuf,
     /// Output folder: loo.md, loo.json, folds/ (error maps), cache/ (a rerun resumes from it).
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, required_unless_present = "footprint")]
+    pub out: Option<PathBuf>,
     /// Where finished units are kept (default: `<out>/cache`).
     #[arg(long)]
     pub cache: Option<PathBuf>,
@@ -251,13 +251,20 @@ pub struct LooArgs {
     pub force: bool,
     #[arg(long)]
     pub json: bool,
+    /// Print the memory the run would hold at once (JSON: the mask's Cholesky factor, units at
+    /// once, bytes) and stop: nothing is computed or written.
+    #[arg(long)]
+    pub footprint: bool,
 }
 
 pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
-    masque::io::check_study_folder(&a.out, "loo", a.force, &[&a.db])?;
+    let out = a.out.clone().unwrap_or_default();
+    if !a.footprint {
+        masque::io::check_study_folder(&out, "loo", a.force, &[&a.db])?;
+    }
     let members = Members::read(&a.db)?;
     if a.method != "fem" {
-        return dowel_loo_cmd(a, &members);
+        return dowel_loo_cmd(a, &out, &members);
     }
     let opts = LooOptions {
         reference: a.reference.clone(),
@@ -265,12 +272,15 @@ pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
         poisson: a.poisson,
         ..Default::default()
     };
-    let cache_dir = a.cache.clone().unwrap_or_else(|| a.out.join("cache"));
-    let folder = masque::io::own_study_folder(&a.out, "loo", a.force, &[&cache_dir], &[&a.db])?;
-    super::say_replaced(&a.out, folder.replaced());
+    if a.footprint {
+        return super::print_json(&masque::craniofacial::loo::footprint(&members, &opts)?);
+    }
+    let cache_dir = a.cache.clone().unwrap_or_else(|| out.join("cache"));
+    let folder = masque::io::own_study_folder(&out, "loo", a.force, &[&cache_dir], &[&a.db])?;
+    super::say_replaced(&out, folder.replaced());
     let cache = Cache::new(&cache_dir)?;
     let (report, maps) = leave_one_out(&members, &opts, &cache, &say)?;
-    report.write(&a.out, &maps)?;
+    report.write(&out, &maps)?;
     folder.done();
     if a.json {
         return super::print_json(&report);
@@ -281,8 +291,14 @@ pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
 
 /// `masque loo --method mls-rigid,…`: the dowel reconstruction's
 /// leave-one-out (`loo.md`, `loo.json` in `--out`).
-fn dowel_loo_cmd(a: LooArgs, members: &Members) -> anyhow::Result<()> {
+fn dowel_loo_cmd(a: LooArgs, out: &Path, members: &Members) -> anyhow::Result<()> {
     use masque::morph::dowel::{dowel_loo, DowelOptions, Method};
+    if a.footprint {
+        return Err(masque::Error::input(
+            "--footprint is for --method fem: the dowel methods hold no factor",
+        )
+        .into());
+    }
     let methods = a
         .method
         .split(',')
@@ -304,8 +320,8 @@ fn dowel_loo_cmd(a: LooArgs, members: &Members) -> anyhow::Result<()> {
         .reference
         .clone()
         .unwrap_or_else(|| members.list[0].id.clone());
-    let folder = masque::io::own_study_folder(&a.out, "loo", a.force, &[], &[&a.db])?;
-    super::say_replaced(&a.out, folder.replaced());
+    let folder = masque::io::own_study_folder(out, "loo", a.force, &[], &[&a.db])?;
+    super::say_replaced(out, folder.replaced());
     let subjects = list(&a.subjects);
     let r = dowel_loo(
         members,
@@ -315,8 +331,8 @@ fn dowel_loo_cmd(a: LooArgs, members: &Members) -> anyhow::Result<()> {
         &DowelOptions::default(),
         &say,
     )?;
-    masque::io::write_text(&a.out.join("loo.md"), &r.markdown())?;
-    masque::io::write_text(&a.out.join("loo.json"), &serde_json::to_string_pretty(&r)?)?;
+    masque::io::write_text(&out.join("loo.md"), &r.markdown())?;
+    masque::io::write_text(&out.join("loo.json"), &serde_json::to_string_pretty(&r)?)?;
     folder.done();
     if a.json {
         return super::print_json(&r);

@@ -13,6 +13,7 @@
 
 use super::cache::{file_hash, Cache, Key};
 use super::database::{face_of, Members};
+use super::footprint::Footprint;
 use super::predict::{skull_target, transport_faces, Prediction, Reference, SkullTarget};
 use super::skull::SkullOptions;
 use super::templates::TemplateOptions;
@@ -341,7 +342,11 @@ pub fn leave_one_out(
     let truth = read_truth(members)?;
     // The reference's landmarks checked before any matching.
     let ref_member = members.get(&reference)?;
-    let roi = region_of_interest(&ref_member.read_mask()?, &ref_member.landmarks)?;
+    let mask = ref_member.read_mask()?;
+    let roi = region_of_interest(&mask, &ref_member.landmarks)?;
+    // Its memory checked before any unit.
+    Footprint::of(&mask, units_of(members, &folds))?.check("the leave-one-out")?;
+    drop(mask);
     let mut timings = Timings::default();
     let t = Instant::now();
     let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
@@ -404,6 +409,23 @@ pub fn leave_one_out(
         units_computed: computed,
     };
     Ok((report, maps))
+}
+
+/// The most units a leave-one-out runs in one phase (each fold's skull
+/// matching, each template's transports, each matching).
+fn units_of(members: &Members, folds: &[String]) -> usize {
+    folds.len().max(members.list.len() - 1)
+}
+
+/// The memory a leave-one-out of `opts` would hold at once, without running
+/// it ([`Footprint`]; `masque loo --footprint`).
+pub fn footprint(members: &Members, opts: &LooOptions) -> Result<Footprint> {
+    let reference = match &opts.reference {
+        Some(r) => members.get(r)?,
+        None => &members.list[0],
+    };
+    let folds = fold_subjects(members, opts.subjects.as_deref())?;
+    Footprint::of(&reference.read_mask()?, units_of(members, &folds))
 }
 
 /// The subjects left out in turn: `subjects` (each once, each in the

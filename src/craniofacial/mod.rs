@@ -17,6 +17,7 @@
 
 pub mod cache;
 pub mod database;
+pub mod footprint;
 pub mod loo;
 pub mod matched;
 pub mod predict;

@@ -448,6 +448,11 @@ pub fn reconstruct(
         let bmi: Vec<f64> = members.list.iter().map(|m| m.bmi).collect();
         opts.weighting.weights(&vec![1.0; bmi.len()], &bmi)?;
     }
+    // Its memory checked before any unit: the matchings and then the
+    // templates' transports, a few at once.
+    let mask = members.get(&reference)?.read_mask()?;
+    super::footprint::Footprint::of(&mask, members.list.len())?.check("the reconstruction")?;
+    drop(mask);
     let (skull, alignment, pose) = prepare_skull(skull, &ref_skull, opts, say)?;
     let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
     say("matching the reference skull onto the unknown skull");

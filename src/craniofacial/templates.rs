@@ -101,7 +101,10 @@ impl Templates {
             .iter()
             .filter(|m| only.is_none_or(|o| o.contains(&m.id)))
             .collect();
-        check_uncached(&chosen, reference, &ref_hash, opts, cache)?;
+        let uncached = check_uncached(&chosen, reference, &ref_hash, opts, cache)?;
+        if uncached > 0 {
+            super::footprint::Footprint::of(&t.mesh, uncached)?.check("the template matchings")?;
+        }
         // The matchings a few at a time (`units`); the reference's own is the identity.
         let done = super::units::each(chosen.len(), |n| {
             let m = chosen[n];
@@ -215,21 +218,24 @@ impl Templates {
 
 /// Check every subject whose matching is not in the cache before any is
 /// computed ([`Member::check_consistent`]): a bad file stops the run before
-/// it starts, not after the matchings before it.
+/// it starts, not after the matchings before it. Returns how many are
+/// not in the cache.
 fn check_uncached(
     chosen: &[&Member],
     reference: &str,
     ref_hash: &str,
     opts: &TemplateOptions,
     cache: &Cache,
-) -> Result<()> {
+) -> Result<usize> {
+    let mut uncached = 0;
     for m in chosen.iter().filter(|m| m.id != reference) {
         let (name, key, onto) = template_unit(ref_hash, m, opts)?;
         if !is_cached(&name, key, &onto, cache) {
             m.check_consistent(&m.read_mask()?, &m.read_skull()?, &m.read_face()?)?;
+            uncached += 1;
         }
     }
-    Ok(())
+    Ok(uncached)
 }
 
 /// The cache unit of the matching of the reference (mask file hash

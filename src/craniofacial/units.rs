@@ -17,12 +17,17 @@ use std::sync::Mutex;
 /// At most this many units at once, whatever the thread count: memory.
 pub const MAX_WORKERS: usize = 4;
 
+/// How many workers [`each`] runs for `n` units.
+pub fn workers(n: usize) -> usize {
+    rayon::current_num_threads().clamp(1, MAX_WORKERS).min(n)
+}
+
 /// `f(0), …, f(n − 1)` on up to min(threads, MAX_WORKERS) workers; the
 /// results in index order. After a unit fails (or panics) no new one is
 /// started — those running finish — and the error of the lowest failed
 /// index is returned.
 pub fn each<T: Send>(n: usize, f: impl Fn(usize) -> Result<T> + Sync) -> Result<Vec<T>> {
-    let workers = rayon::current_num_threads().clamp(1, MAX_WORKERS).min(n);
+    let workers = workers(n);
     let next = AtomicUsize::new(0);
     let failed = AtomicBool::new(false);
     let slots: Vec<Mutex<Option<Result<T>>>> = (0..n).map(|_| Mutex::new(None)).collect();

@@ -223,3 +223,33 @@ def test_a_database_made_again_at_the_same_path_is_run_again(tmp_path):
         check=True, capture_output=True, text=True).stdout)
     assert again[0]["D_pred_true_mean"] == direct["summary"]["predicted_to_true"]["mean"]
     assert again[0]["D_pred_true_mean"] != first[0]["D_pred_true_mean"]
+
+
+def test_a_study_beyond_the_memory_is_refused_before_it_starts(tmp_path, db, capsys, monkeypatch):
+    from study import memory
+
+    s = study_file(tmp_path, db)
+    # masque's own figure for one command (the level-4 mask's factor): two
+    # at once need about 0.27 GiB, more than half of 300 MB.
+    monkeypatch.setenv("MASQUE_MEMORY", "300M")
+    out = tmp_path / "out"
+    assert main(["run", str(s), "--out", str(out), "--workers", "2", "--masque-threads", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "2 masque command(s) at once on this machine" in err and "28308-tet mask" in err, err
+    assert "more than half of the 0.3 GiB there" in err, err
+    assert not out.exists()
+    # One at a time fits; a worker of a running scheduler is held to its own limit.
+    need, what, have = memory.command_peak(spec.load(s), 1)
+    assert 0.1 * 2**30 < need < 0.15 * 2**30 and have == 300 * 2**20
+    memory.check_local(spec.load(s), 1, 1, 1)
+
+    class Client:
+        def __init__(self, limit):
+            self.limit = limit
+
+        def scheduler_info(self):
+            return {"workers": {"tcp://w:1": {"nthreads": 2, "memory_limit": self.limit}}}
+
+    memory.check_workers(spec.load(s), Client(2**30), 1)
+    with pytest.raises(memory.MemoryRefused, match="in worker tcp://w:1"):
+        memory.check_workers(spec.load(s), Client(400 * 2**20), 1)

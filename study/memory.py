@@ -1,0 +1,122 @@
+"""The study's memory, checked before any node runs (issue 22).
+
+masque knows what one of its commands holds at once (``masque loo
+--footprint``: the reference mask's Cholesky factor, from its symbolic
+analysis, times the measured overhead, per unit at once; see
+``src/craniofacial/footprint.rs``), and each command refuses work beyond
+half the memory it sees. But a study runs several commands at once on one
+machine, each of which sees the whole machine: so the driver adds them up.
+A study is refused (exit 2, with the figure) when the commands that run at
+once on one machine — or in one Dask worker — would need more than half of
+what it has:
+
+- ``local``: tasks at once (workers × threads per worker) × one command's
+  peak, against half the memory masque sees available here now (the
+  least of MemAvailable, the job's cgroup and ``MASQUE_MEMORY``);
+- a batch system (``--scheduler slurm`` …): threads per job × one command's
+  peak, against the job's ``--job-memory`` (when given);
+- a scheduler's address: each worker's threads × one command's peak,
+  against the worker's ``memory_limit`` (when it has one).
+
+The figure is masque's own, for each (database, reference) of the study; a
+database the study makes (``phantom``) is measured on a one-subject phantom
+of its level made for the purpose in a temporary folder.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import tempfile
+from pathlib import Path
+
+from .spec import Study
+
+
+class MemoryRefused(Exception):
+    """The study would not fit: the message gives the figures."""
+
+
+def _masque(masque: str, args: list[str], threads: int | None) -> str:
+    import os
+
+    env = dict(os.environ)
+    if threads:
+        env["RAYON_NUM_THREADS"] = str(threads)
+    r = subprocess.run([masque, *args], capture_output=True, text=True, env=env)
+    if r.returncode != 0:
+        raise MemoryRefused(f"`masque {' '.join(args)}` failed: {r.stderr.strip()[-400:]}")
+    return r.stdout
+
+
+def footprint(masque: str, db: Path, reference: str, threads: int | None) -> dict:
+    """masque's estimate for one leave-one-out command on ``db``."""
+    return json.loads(_masque(masque, ["loo", "--db", str(db), "--reference", reference,
+                                       "--footprint"], threads))
+
+
+def command_peak(study: Study, threads: int | None) -> tuple[int, str, int | None]:
+    """The largest peak of one of the study's commands, bytes; what it is;
+    and the memory masque sees available here (MemAvailable, the job's
+    cgroup, MASQUE_MEMORY), bytes or None."""
+    best, what, have = 0, "", None
+    if "fem" not in study.methods:
+        return best, what, have
+    with tempfile.TemporaryDirectory(prefix="study-footprint-") as tmp:
+        for d in study.databases:
+            if d.path is not None:
+                pairs = [(d.path, r) for r in study.references]
+            else:
+                db = Path(tmp) / f"level{d.level}"
+                if not db.exists():
+                    _masque(study.masque, ["phantom", "--subjects", "1", "--level", str(d.level),
+                                           "--seed", str(d.seed), "--out", str(db)], threads)
+                pairs = [(db, "S00")]
+            for db, r in pairs:
+                f = footprint(study.masque, db, r, threads)
+                have = f["available_bytes"]
+                if f["peak_bytes"] > best:
+                    best = f["peak_bytes"]
+                    what = (f"{d.label}, reference {r}: a {f['tets']}-tet mask, {f['units_at_once']} "
+                            f"unit(s) at once")
+    return best, what, have
+
+
+def gib(b: float) -> str:
+    return f"{b / 2**30:.1f} GiB"
+
+
+def refuse_beyond(need_each: int, what: str, at_once: int, where: str, have: int | None, advice: str):
+    """Raise when ``at_once`` commands of ``need_each`` bytes need more than half of ``have``."""
+    if have and at_once * need_each > have / 2:
+        raise MemoryRefused(
+            f"{at_once} masque command(s) at once {where}, each up to {gib(need_each)} ({what}), "
+            f"need {gib(at_once * need_each)}, more than half of the {gib(have)} there: {advice}")
+
+
+def check_local(study: Study, workers: int, threads: int, per_task: int | None) -> None:
+    need, what, have = command_peak(study, per_task)
+    refuse_beyond(need, what, workers * threads, "on this machine", have,
+                  "give fewer --workers or --threads-per-worker")
+
+
+def check_job(study: Study, threads: int, per_task: int | None, job_memory: str | None) -> None:
+    if not job_memory:
+        return
+    from dask.utils import parse_bytes
+
+    need, what, _ = command_peak(study, per_task)
+    refuse_beyond(need, what, threads, "in each batch job", parse_bytes(job_memory),
+                  "give a larger --job-memory or fewer --threads-per-worker")
+
+
+def check_workers(study: Study, client, per_task: int | None) -> None:
+    """Each worker of a running scheduler against its own memory_limit."""
+    workers = client.scheduler_info().get("workers", {})
+    limited = [(w, i["nthreads"], i.get("memory_limit")) for w, i in workers.items() if i.get("memory_limit")]
+    if not limited:
+        return
+    need, what, _ = command_peak(study, per_task)
+    for w, nthreads, limit in limited:
+        refuse_beyond(need, what, nthreads, f"in worker {w}", limit,
+                      "start the workers with a larger --memory-limit or fewer --nthreads")
