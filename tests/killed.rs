@@ -1,8 +1,9 @@
 //! Issue 22: a command killed mid-run (SIGKILL) leaves nothing that looks
 //! finished. `wrap --series` stages its frames in a hidden sibling folder
 //! and writes `--out` last; `osteotomy` stages its folder; `loo` writes
-//! loo.json last. Each is killed at several moments and its outputs checked:
-//! absent, the earlier run's whole, or this run's whole.
+//! loo.json last, `reconstruct` report.json. Each is killed at several
+//! moments and its outputs checked: absent, the earlier run's whole, or
+//! this run's whole.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
@@ -136,7 +137,7 @@ fn a_killed_wrap_series_leaves_no_finished_looking_output() {
 }
 
 #[test]
-fn a_killed_osteotomy_or_loo_leaves_no_finished_looking_output() {
+fn a_killed_osteotomy_loo_or_reconstruct_leaves_no_finished_looking_output() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let db = database(d);
@@ -204,6 +205,62 @@ fn a_killed_osteotomy_or_loo_leaves_no_finished_looking_output() {
     assert!(!loo.join("loo.json").exists() && !loo.join("loo.md").exists());
     finish(&args);
     assert!(loo.join("loo.json").exists());
+    // reconstruct: report.json last, after every file it describes.
+    let rec = d.join("rec");
+    let skull = db.join("S01/skull.stl");
+    let args = [
+        "reconstruct",
+        "--db",
+        s(&db),
+        "--skull",
+        s(&skull),
+        "--out",
+        s(&rec),
+    ];
+    let whole_or_unfinished = || {
+        if rec.join("report.json").exists() {
+            for f in ["face.vtp", "face.stl", "face.png", "overlay.png"] {
+                assert!(rec.join(f).is_file(), "report.json without {f}");
+            }
+        }
+    };
+    assert!(kill_when(start(&args), || listing(&rec.join("cache"))
+        .len()
+        > 1));
+    assert!(!rec.join("report.json").exists());
+    finish(&args);
+    assert!(rec.join("report.json").exists());
+    // A rerun empties the folder (its report first) and, finding its units
+    // cached, goes straight to writing: killed as the first file goes, and
+    // while the files come back.
+    let files = [
+        "report.json",
+        "face.vtp",
+        "face.stl",
+        "face.png",
+        "overlay.png",
+    ];
+    assert!(kill_when(start(&args), || files
+        .iter()
+        .any(|f| !rec.join(f).exists())));
+    whole_or_unfinished();
+    finish(&args);
+    kill_when(start(&args), || {
+        rec.join("face.stl").exists() && !rec.join("overlay.png").exists()
+    });
+    whole_or_unfinished();
+    for delay_ms in [20, 60, 150, 400] {
+        let t0 = Instant::now();
+        if !kill_when(start(&args), || {
+            t0.elapsed() > Duration::from_millis(delay_ms)
+        }) {
+            break;
+        }
+        whole_or_unfinished();
+    }
+    finish(&args);
+    whole_or_unfinished();
+    assert!(rec.join("report.json").exists());
 }
 
 /// The staging folder itself: commit over an earlier folder, a failed run

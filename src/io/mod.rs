@@ -504,6 +504,12 @@ fn remove_all_but(dir: &Path, keep: &[PathBuf], only_full: bool) -> Result<bool>
     Ok(kept)
 }
 
+/// The files a study writes last, that say it finished (`loo.json`,
+/// `reconstruct`'s `report.json`): removed first when a rerun empties its
+/// folder, so that a rerun killed half-way through leaves no report beside
+/// a part of the files it describes.
+const STUDY_REPORTS: [&str; 2] = ["loo.json", "report.json"];
+
 /// [`own_folder`] for a study that keeps the paths in `keep` (its cache, so
 /// that a rerun resumes; a cache outside `dir` is not touched): everything
 /// else an earlier run of `command` wrote is removed. An input (`inputs`: a
@@ -518,6 +524,12 @@ pub fn own_study_folder(
     let existing = check_study_folder(dir, command, force, inputs)?;
     let keep: Vec<PathBuf> = keep.iter().map(|k| absolute(k)).collect();
     if existing {
+        for r in STUDY_REPORTS {
+            let p = dir.join(r);
+            if p.is_file() {
+                std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+            }
+        }
         remove_all_but(dir, &keep, false)?;
     }
     let created = !dir.exists();
