@@ -67,5 +67,11 @@ for t in "${targets[@]}"; do
   execs=$( (grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1) || true)
   took=$( (grep -o 'Done [0-9]* runs in [0-9]* second' "$log" | grep -o '[0-9]* second' | grep -o '[0-9]*' | tail -1) || true)
   found=$(find "fuzz/artifacts/$t" -type f -newer "$log.start" | wc -l)
-  printf '%-10s %12s %10s %s\n' "$t" "${execs:-?}" "${took:-?}" "$found (rc $rc)"
+  reach=$( (grep -o 'tet_solve reached: .*' "$log" | tail -1 | sed 's/tet_solve reached: /; /') || true)
+  printf '%-10s %12s %10s %s\n' "$t" "${execs:-?}" "${took:-?}" "$found (rc $rc)$reach"
+  # The targets' scratch folders (masque_fuzz::with_file), of processes no longer alive.
+  for dir in /dev/shm/masque-fuzz-* "${TMPDIR:-/tmp}"/masque-fuzz-*; do
+    [ -d "$dir" ] || continue
+    kill -0 "${dir##*-}" 2> /dev/null || rm -rf "$dir"
+  done
 done

@@ -1,11 +1,31 @@
 //! Small tet meshes built from the input (`arbitrary`): validation, then on
 //! what it accepts boundary extraction, quality and one elasticity solve
 //! (bottom fixed, top pulled). A mesh is refused or solved, never a panic,
-//! and a solve that succeeds is finite.
+//! and a solve that succeeds is finite. How many inputs reach validation's
+//! acceptance and a finished solve is printed at every power of two of the
+//! inputs (`tet_solve reached: …`; `fuzz/run.sh` reports the last).
 #![no_main]
 use libfuzzer_sys::{arbitrary, fuzz_target};
 use masque::mesh::TetMesh;
 use nalgebra::Point3;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+
+/// Inputs, meshes validation accepted, solves that succeeded.
+static REACHED: [AtomicU64; 3] = [AtomicU64::new(0), AtomicU64::new(0), AtomicU64::new(0)];
+
+/// Count one input at stage `k` (0 input, 1 valid, 2 solved); print the
+/// counts when the inputs reach a power of two (libFuzzer ends by `exit`,
+/// which runs no destructor).
+fn reached(k: usize) {
+    let n = REACHED[k].fetch_add(1, Relaxed) + 1;
+    if k == 0 && n.is_power_of_two() {
+        eprintln!(
+            "tet_solve reached: {n} inputs, {} valid meshes, {} solved",
+            REACHED[1].load(Relaxed),
+            REACHED[2].load(Relaxed)
+        );
+    }
+}
 
 #[derive(Debug, arbitrary::Arbitrary)]
 struct Mesh {
@@ -27,6 +47,7 @@ vector = [0, 0, 0.01]
 "#;
 
 fuzz_target!(|m: Mesh| {
+    reached(0);
     if m.points.len() > 64 || m.tets.len() > 128 || m.points.is_empty() {
         return;
     }
@@ -45,6 +66,7 @@ fuzz_target!(|m: Mesh| {
     if masque_fuzz::refused(mesh.validate("fuzz")).is_none() {
         return;
     }
+    reached(1);
     let _ = masque::mesh::topology::extract_boundary(&mesh);
     let _ = masque::mesh::quality::tet_quality(&mesh);
     let problem =
@@ -55,5 +77,6 @@ fuzz_target!(|m: Mesh| {
             .displacement
             .iter()
             .all(|u| u.iter().all(|x| x.is_finite())));
+        reached(2);
     }
 });
