@@ -91,8 +91,9 @@ fn cgroup_left() -> Option<u64> {
 
 /// `MASQUE_MEMORY`: 8G, 8GB, 8GiB, 512M, 1048576.
 fn from_env() -> Result<Option<u64>> {
-    let Ok(v) = std::env::var("MASQUE_MEMORY") else {
-        return Ok(None);
+    let v = match std::env::var("MASQUE_MEMORY") {
+        Ok(v) if !v.trim().is_empty() => v,
+        _ => return Ok(None),
     };
     let bad = || {
         Error::input(format!(
@@ -109,26 +110,39 @@ fn from_env() -> Result<Option<u64>> {
         _ => (t, 0),
     };
     let x: f64 = num.trim().parse().map_err(|_| bad())?;
-    if !(x.is_finite() && x > 0.0) {
+    let bytes = x * (1u64 << shift) as f64;
+    if !(bytes.is_finite() && bytes >= 1.0) {
         return Err(bad());
     }
-    Ok(Some((x * (1u64 << shift) as f64) as u64))
+    Ok(Some(bytes as u64))
 }
 
-fn gib(bytes: u128) -> f64 {
-    bytes as f64 / (1u64 << 30) as f64
+/// Bytes for a message: GiB from 1 GiB up, MiB below (0.1 GiB would
+/// hide what a small job's limit is).
+pub fn human(bytes: u128) -> String {
+    let b = bytes as f64;
+    if b >= (1u64 << 30) as f64 {
+        format!("{:.1} GiB", b / (1u64 << 30) as f64)
+    } else {
+        format!("{:.0} MiB", b / (1u64 << 20) as f64)
+    }
+}
+
+/// The rule: `bytes` may take at most half of `available`.
+pub fn within(bytes: u128, available: u64) -> bool {
+    bytes <= available as u128 / 2
 }
 
 /// Refuse `what` needing `bytes` when that is more than half the memory
 /// available: "`what` needs X GiB, more than half of the Y GiB available:
-/// `advice`".
+/// `advice`" (MiB below 1 GiB).
 pub fn check_memory(what: &str, bytes: u128, advice: &str) -> Result<()> {
     if let Some(avail) = available_memory()? {
-        if bytes > avail as u128 / 2 {
+        if !within(bytes, avail) {
             return Err(Error::input(format!(
-                "{what} needs {:.1} GiB, more than half of the {:.1} GiB available: {advice}",
-                gib(bytes),
-                gib(avail as u128)
+                "{what} needs {}, more than half of the {} available: {advice}",
+                human(bytes),
+                human(avail as u128)
             )));
         }
     }

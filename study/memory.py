@@ -10,7 +10,7 @@ A study is refused (exit 2, with the figure) when the commands that run at
 once on one machine — or in one Dask worker — would need more than half of
 what it has:
 
-- ``local``: tasks at once (workers × threads per worker) × one command's
+- ``local`` (and ``serial``, one at a time): tasks at once (workers × threads per worker) × one command's
   peak, against half the memory masque sees available here now (the
   least of MemAvailable, the job's cgroup and ``MASQUE_MEMORY``);
 - a batch system (``--scheduler slurm`` …): threads per job × one command's
@@ -18,14 +18,17 @@ what it has:
 - a scheduler's address: each worker's threads × one command's peak,
   against the worker's ``memory_limit`` (when it has one).
 
-The figure is masque's own, for each (database, reference) of the study; a
-database the study makes (``phantom``) is measured on a one-subject phantom
-of its level made for the purpose in a temporary folder.
+The figure is masque's own, for each (database, reference) of the study,
+with one unit per thread of the command (at most 4, at most the study's
+subjects less one); a database the study makes (``phantom``) is measured on
+a two-subject phantom of its level made for the purpose in a temporary
+folder (its S00, plus 10 % for the other subjects' masks). A study whose nodes are all done is not checked.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import tempfile
 from pathlib import Path
@@ -38,8 +41,6 @@ class MemoryRefused(Exception):
 
 
 def _masque(masque: str, args: list[str], threads: int | None) -> str:
-    import os
-
     env = dict(os.environ)
     if threads:
         env["RAYON_NUM_THREADS"] = str(threads)
@@ -55,6 +56,15 @@ def footprint(masque: str, db: Path, reference: str, threads: int | None) -> dic
                                        "--footprint"], threads))
 
 
+def one_command(f: dict, threads: int | None, units: int) -> int:
+    """One command's peak from masque's figures: the process, and one unit
+    per thread (at most 4, at most ``units``) — the study's own database
+    size, not the one measured."""
+    process = f["peak_bytes"] - f["units_at_once"] * f["unit_bytes"]
+    at_once = max(1, min(threads or os.cpu_count() or 1, 4, units))
+    return process + at_once * f["unit_bytes"]
+
+
 def command_peak(study: Study, threads: int | None) -> tuple[int, str, int | None]:
     """The largest peak of one of the study's commands, bytes; what it is;
     and the memory masque sees available here (MemAvailable, the job's
@@ -62,36 +72,43 @@ def command_peak(study: Study, threads: int | None) -> tuple[int, str, int | Non
     best, what, have = 0, "", None
     if "fem" not in study.methods:
         return best, what, have
+    units = max(len(study.subjects) - 1, 1)
     with tempfile.TemporaryDirectory(prefix="study-footprint-") as tmp:
         for d in study.databases:
             if d.path is not None:
-                pairs = [(d.path, r) for r in study.references]
+                db, refs, margin = d.path, list(study.references), 1.0
             else:
-                db = Path(tmp) / f"level{d.level}"
-                if not db.exists():
-                    _masque(study.masque, ["phantom", "--subjects", "1", "--level", str(d.level),
-                                           "--seed", str(d.seed), "--out", str(db)], threads)
-                pairs = [(db, "S00")]
-            for db, r in pairs:
+                # Two subjects of the study's level (a leave-one-out needs
+                # two), S00 measured for every reference: the phantom's masks
+                # of one level differ by a few per cent (level 5, S00-S03:
+                # factors of 47.3M-50.3M entries), so 10 % is added.
+                db, refs, margin = Path(tmp) / f"level{d.level}", ["S00"], 1.1
+                _masque(study.masque, ["phantom", "--subjects", "2", "--level", str(d.level),
+                                       "--seed", str(d.seed), "--out", str(db)], threads)
+            for r in refs:
                 f = footprint(study.masque, db, r, threads)
                 have = f["available_bytes"]
-                if f["peak_bytes"] > best:
-                    best = f["peak_bytes"]
-                    what = (f"{d.label}, reference {r}: a {f['tets']}-tet mask, {f['units_at_once']} "
-                            f"unit(s) at once")
+                peak = int(margin * one_command(f, threads, units))
+                if peak > best:
+                    best = peak
+                    what = f"{d.label}, reference {r}: the Cholesky factor of a {f['tets']}-tet mask"
     return best, what, have
 
 
 def gib(b: float) -> str:
-    return f"{b / 2**30:.1f} GiB"
+    """Bytes for a message: GiB from 1 GiB up, MiB below (as masque writes them)."""
+    return f"{b / 2**30:.1f} GiB" if b >= 2**30 else f"{b / 2**20:.0f} MiB"
 
 
 def refuse_beyond(need_each: int, what: str, at_once: int, where: str, have: int | None, advice: str):
-    """Raise when ``at_once`` commands of ``need_each`` bytes need more than half of ``have``."""
+    """Raise when ``at_once`` commands of ``need_each`` bytes need more than
+    half of ``have``; the advice (fewer at once) only where one would fit."""
     if have and at_once * need_each > have / 2:
+        fewer = f"{advice}; or " if at_once > 1 and need_each <= have / 2 else ""
         raise MemoryRefused(
             f"{at_once} masque command(s) at once {where}, each up to {gib(need_each)} ({what}), "
-            f"need {gib(at_once * need_each)}, more than half of the {gib(have)} there: {advice}")
+            f"need {gib(at_once * need_each)}, more than half of the {gib(have)} there: {fewer}use a "
+            "machine (or job) with more memory, or a coarser phantom level")
 
 
 def check_local(study: Study, workers: int, threads: int, per_task: int | None) -> None:

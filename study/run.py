@@ -140,13 +140,15 @@ def run(study: Study, out: Path, scheduler: str = "local", workers: int = 2, thr
     results rows, with the failed nodes in ``.failed``."""
     out = Path(out).resolve()
     threads_each = masque_threads(scheduler, workers, threads, per_task)
-    # What runs at once must fit (masque checks each command alone).
-    if scheduler == "local":
-        memory.check_local(study, workers, threads, threads_each)
-    elif scheduler in JOBQUEUE:
-        memory.check_job(study, threads, threads_each, (job or {}).get("memory"))
-    out.mkdir(parents=True, exist_ok=True)
     nodes = build(study, out)
+    # What runs at once must fit (masque checks each command alone).
+    if not all(done(n, out, study.masque) for n in nodes):
+        if scheduler in ("local", "serial"):
+            at_once = (workers, threads) if scheduler == "local" else (1, 1)
+            memory.check_local(study, *at_once, threads_each)
+        elif scheduler in JOBQUEUE:
+            memory.check_job(study, threads, threads_each, (job or {}).get("memory"))
+    out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
     failed, seconds = [], {}
 

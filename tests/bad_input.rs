@@ -276,8 +276,8 @@ fn work_beyond_the_memory_is_refused_with_the_figure() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("4 refinements of 768 tets (3145728 tets) needs 0.")
-            && err.contains("GiB available"),
+        err.contains("4 refinements of 768 tets (3145728 tets) needs ")
+            && err.contains("MiB available"),
         "{err}"
     );
     assert!(err.contains("bar.vtu"), "{err}");
@@ -349,6 +349,7 @@ fn a_study_beyond_the_memory_is_refused_and_its_footprint_holds_its_peak() {
         n("peak_bytes"),
         n("unit_bytes") + masque::craniofacial::footprint::PROCESS_BYTES as f64
     );
+    assert_eq!(f["fits"], serde_json::Value::Bool(true));
     // Refused under a limit below it: exit 2, the figure, nothing written.
     let skull = format!("{db}/S01/skull.stl");
     for cmd in [
@@ -370,7 +371,7 @@ fn a_study_beyond_the_memory_is_refused_and_its_footprint_holds_its_peak() {
         assert!(
             err.contains("unit(s) at once, each about")
                 && err.contains("tet mask")
-                && err.contains("GiB available"),
+                && err.contains("MiB available"),
             "{err}"
         );
     }
@@ -386,8 +387,17 @@ fn a_study_beyond_the_memory_is_refused_and_its_footprint_holds_its_peak() {
     assert_eq!(unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut u) }, 0);
     let peak = u.ru_maxrss as f64 * 1024.0;
     assert!(
-        peak <= n("peak_bytes") && peak > 0.7 * n("peak_bytes"),
+        peak <= n("peak_bytes") && peak > 0.6 * n("peak_bytes"),
         "measured {peak} bytes, estimated {}",
         n("peak_bytes")
     );
+    // A refusal into that folder leaves the earlier run's outputs as they were.
+    let before = std::fs::read(d.join("loo/loo.json")).unwrap();
+    let o = run(
+        &[("MASQUE_MEMORY", "200M")],
+        &["loo", "--db", &db, "--out", &s("loo")],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(std::fs::read(d.join("loo/loo.json")).unwrap(), before);
+    assert!(d.join("loo/loo.md").is_file() && d.join("loo/folds").is_dir());
 }

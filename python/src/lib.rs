@@ -607,6 +607,9 @@ fn reconstruct<'py>(
             masque::io::check_study_folder(&out, "reconstruct", force, &[&db, &skull])?;
             let members = Members::read(&db)?;
             let s = masque::io::read_surface(&skull)?;
+            // The memory checked before an earlier run's outputs are replaced.
+            masque::craniofacial::predict::footprint(&members, &opts)?
+                .check("the reconstruction")?;
             let cache_dir = cache.clone().unwrap_or_else(|| out.join("cache"));
             let mut inputs = members.files();
             inputs.push(&skull);

@@ -190,6 +190,8 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
         poisson: a.poisson,
         ..Default::default()
     };
+    // The memory checked before an earlier run's outputs are replaced.
+    masque::craniofacial::predict::footprint(&members, &opts)?.check("the reconstruction")?;
     let cache_dir = a.cache.clone().unwrap_or_else(|| a.out.join("cache"));
     let mut inputs = members.files();
     inputs.push(&a.skull);
@@ -252,8 +254,8 @@ pub struct LooArgs {
     #[arg(long)]
     pub json: bool,
     /// Print the memory the run would hold at once (JSON: the mask's Cholesky factor, units at
-    /// once, bytes) and stop: nothing is computed or written.
-    #[arg(long)]
+    /// once, bytes, whether it fits) and stop: nothing is computed or written.
+    #[arg(long, conflicts_with_all = ["out", "cache", "force"])]
     pub footprint: bool,
 }
 
@@ -272,9 +274,12 @@ pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
         poisson: a.poisson,
         ..Default::default()
     };
+    let footprint = masque::craniofacial::loo::footprint(&members, &opts)?;
     if a.footprint {
-        return super::print_json(&masque::craniofacial::loo::footprint(&members, &opts)?);
+        return super::print_json(&footprint);
     }
+    // The memory checked before an earlier run's outputs are replaced.
+    footprint.check("the leave-one-out")?;
     let cache_dir = a.cache.clone().unwrap_or_else(|| out.join("cache"));
     let folder = masque::io::own_study_folder(&out, "loo", a.force, &[&cache_dir], &[&a.db])?;
     super::say_replaced(&out, folder.replaced());
@@ -293,17 +298,17 @@ pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
 /// leave-one-out (`loo.md`, `loo.json` in `--out`).
 fn dowel_loo_cmd(a: LooArgs, out: &Path, members: &Members) -> anyhow::Result<()> {
     use masque::morph::dowel::{dowel_loo, DowelOptions, Method};
+    let methods = a
+        .method
+        .split(',')
+        .map(|m| Method::parse(m.trim()))
+        .collect::<masque::Result<Vec<_>>>()?;
     if a.footprint {
         return Err(masque::Error::input(
             "--footprint is for --method fem: the dowel methods hold no factor",
         )
         .into());
     }
-    let methods = a
-        .method
-        .split(',')
-        .map(|m| Method::parse(m.trim()))
-        .collect::<masque::Result<Vec<_>>>()?;
     if a.cache.is_some() {
         return Err(masque::Error::input(
             "--cache is for --method fem: the dowel methods cache nothing (seconds for every fold)",

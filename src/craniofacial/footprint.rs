@@ -8,14 +8,16 @@
 //! factor's values (8 bytes an entry, [`Elasticity::factor_nnz`] from the
 //! symbolic analysis, which allocates nothing it touches) and about as much
 //! again in faer's scratch, the stiffness copies and the matching's state
-//! and grid. Measured (peak resident set, MiB, on one thread): `masque
-//! templates --only S` at phantom levels 3, 4, 5 — factors of 8, 42 and
-//! 374 MiB — 58, 114 and 662 (two units at once at level 5: 1233); `masque
-//! loo` (matchings, skull matchings, transports, whose unit also holds two
-//! stiffness copies) 76, 128 and 718 at levels 3, 4 (2 subjects) and 5
-//! (`--subjects S01`). So [`PROCESS_BYTES`] plus, per unit at once,
-//! [`UNIT_PER_FACTOR_BYTE`] times its factor's bytes: 1.8 puts the three
-//! loo figures 4 %, 9 % and 2.5 % under the estimate. Up to
+//! and grid, and each thread's allocator arena. Measured (peak resident
+//! set, MiB): `masque templates --only S` on one thread at phantom levels
+//! 3, 4, 5 — factors of 8, 42 and 374 MiB — 58, 114 and 662 (two units at
+//! once at level 5: 1233); `masque loo` (matchings, skull matchings,
+//! transports, whose unit also holds two stiffness copies) on one thread
+//! 62–76, 128–133 and 718 at levels 3, 4 (2 subjects) and 5 (`--subjects
+//! S01`), on two threads 89–106 at level 3 and 210 at level 4; one
+//! `reconstruct` at level 3 peaked at 103. So [`PROCESS_BYTES`] plus, per
+//! unit at once, [`UNIT_PER_FACTOR_BYTE`] times its factor's bytes and
+//! [`UNIT_BYTES`]: every figure above under the estimate. Up to
 //! [`super::units::MAX_WORKERS`] units run at once (one per thread).
 
 use crate::error::Result;
@@ -25,9 +27,13 @@ use crate::mesh::TetMesh;
 /// A unit's peak over its factor's bytes (see the module's measurements).
 pub const UNIT_PER_FACTOR_BYTE: f64 = 1.8;
 
+/// What a unit holds besides its factor (a thread's arena, its meshes):
+/// bytes.
+pub const UNIT_BYTES: u128 = 16 << 20;
+
 /// What the process holds besides its units (the binary, the database's
 /// surfaces and their indices): bytes.
-pub const PROCESS_BYTES: u128 = 64 << 20;
+pub const PROCESS_BYTES: u128 = 80 << 20;
 
 /// The estimate of one unit on `mesh`, and the figures it rests on.
 #[derive(Clone, Debug, serde::Serialize)]
@@ -45,6 +51,23 @@ pub struct Footprint {
     /// What this machine (or job) can give now, if known
     /// ([`crate::limits::available_memory`]).
     pub available_bytes: Option<u64>,
+    /// Whether the peak is within half of that (the rule of
+    /// [`crate::limits`]); None when unknown.
+    pub fits: Option<bool>,
+}
+
+/// The estimate for `units` units on the mask of `reference` (default:
+/// the database's first subject).
+pub fn of_reference(
+    members: &super::Members,
+    reference: Option<&str>,
+    units: usize,
+) -> Result<Footprint> {
+    let r = match reference {
+        Some(r) => members.get(r)?,
+        None => &members.list[0],
+    };
+    Footprint::of(&r.read_mask()?, units)
 }
 
 impl Footprint {
@@ -53,36 +76,45 @@ impl Footprint {
     pub fn of(mesh: &TetMesh, units: usize) -> Result<Self> {
         let e = Elasticity::new(mesh.vertices.len(), &mesh.tets)?;
         let factor_entries = e.factor_nnz();
-        let unit_bytes = (UNIT_PER_FACTOR_BYTE * 8.0 * factor_entries as f64) as u128;
+        let unit_bytes = (UNIT_PER_FACTOR_BYTE * 8.0 * factor_entries as f64) as u128 + UNIT_BYTES;
         let units_at_once = super::units::workers(units);
+        let peak_bytes = PROCESS_BYTES + unit_bytes * units_at_once as u128;
+        let available_bytes = crate::limits::available_memory()?;
         Ok(Footprint {
             tets: mesh.tets.len(),
             dofs: e.n_dofs(),
             factor_entries,
             unit_bytes,
             units_at_once,
-            peak_bytes: PROCESS_BYTES + unit_bytes * units_at_once as u128,
-            available_bytes: crate::limits::available_memory()?,
+            peak_bytes,
+            available_bytes,
+            fits: available_bytes.map(|a| crate::limits::within(peak_bytes, a)),
         })
     }
 
-    /// Refuse `what` when its peak is more than half the memory available.
+    /// Refuse `what` when its peak is more than half the memory available;
+    /// the advice names one thread when one unit at a time would fit.
     pub fn check(&self, what: &str) -> Result<()> {
-        let advice = if self.units_at_once > 1 {
+        let one = PROCESS_BYTES + self.unit_bytes;
+        let advice = if self.units_at_once > 1
+            && self
+                .available_bytes
+                .is_none_or(|a| crate::limits::within(one, a))
+        {
             format!(
-                "RAYON_NUM_THREADS=1 runs one unit at a time ({:.1} GiB); or use a machine \
+                "RAYON_NUM_THREADS=1 runs one unit at a time ({}); or use a machine \
                  (or job) with more memory, or a coarser mask",
-                gib(self.unit_bytes)
+                crate::limits::human(one)
             )
         } else {
             "use a machine (or job) with more memory, or a coarser mask".to_string()
         };
         crate::limits::check_memory(
             &format!(
-                "{what} ({} unit(s) at once, each about {:.1} GiB: the Cholesky factor of a \
+                "{what} ({} unit(s) at once, each about {}: the Cholesky factor of a \
                  {}-tet mask, {} entries)",
                 self.units_at_once,
-                gib(self.unit_bytes),
+                crate::limits::human(self.unit_bytes),
                 self.tets,
                 self.factor_entries
             ),
@@ -90,8 +122,4 @@ impl Footprint {
             &advice,
         )
     }
-}
-
-fn gib(bytes: u128) -> f64 {
-    bytes as f64 / (1u64 << 30) as f64
 }

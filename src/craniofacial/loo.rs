@@ -324,19 +324,7 @@ pub fn leave_one_out(
     say: &(dyn Fn(&str) + Sync),
 ) -> Result<(LooReport, Vec<TriMesh>)> {
     let t0 = Instant::now();
-    // A ν outside (−1, ½) refused now, not after the matchings.
-    crate::fem::Material::new(1.0, opts.poisson)?;
-    let reference = opts
-        .reference
-        .clone()
-        .unwrap_or_else(|| members.list[0].id.clone());
-    let folds = fold_subjects(members, opts.subjects.as_deref())?;
-    if folds.iter().all(|k| *k == reference) {
-        return Err(Error::input(format!(
-            "the only fold asked for is the reference's own ({reference}), which the summary leaves out \
-             (its templates are its own mask): add another subject to --subjects"
-        )));
-    }
+    let (reference, folds) = reference_and_folds(members, opts)?;
     // Every subject's skull and face first: a bad file is found before any work.
     say("reading the subjects' skulls and faces");
     let truth = read_truth(members)?;
@@ -418,14 +406,31 @@ fn units_of(members: &Members, folds: &[String]) -> usize {
 }
 
 /// The memory a leave-one-out of `opts` would hold at once, without running
-/// it ([`Footprint`]; `masque loo --footprint`).
+/// it ([`Footprint`]; `masque loo --footprint`), after the same checks of
+/// its options.
 pub fn footprint(members: &Members, opts: &LooOptions) -> Result<Footprint> {
-    let reference = match &opts.reference {
-        Some(r) => members.get(r)?,
-        None => &members.list[0],
-    };
+    let (reference, folds) = reference_and_folds(members, opts)?;
+    super::footprint::of_reference(members, Some(&reference), units_of(members, &folds))
+}
+
+/// The options checked before any work: ν, the reference, the folds (not
+/// the reference's alone).
+fn reference_and_folds(members: &Members, opts: &LooOptions) -> Result<(String, Vec<String>)> {
+    // A ν outside (−1, ½) refused now, not after the matchings.
+    crate::fem::Material::new(1.0, opts.poisson)?;
+    let reference = opts
+        .reference
+        .clone()
+        .unwrap_or_else(|| members.list[0].id.clone());
+    members.get(&reference)?;
     let folds = fold_subjects(members, opts.subjects.as_deref())?;
-    Footprint::of(&reference.read_mask()?, units_of(members, &folds))
+    if folds.iter().all(|k| *k == reference) {
+        return Err(Error::input(format!(
+            "the only fold asked for is the reference's own ({reference}), which the summary leaves out \
+             (its templates are its own mask): add another subject to --subjects"
+        )));
+    }
+    Ok((reference, folds))
 }
 
 /// The subjects left out in turn: `subjects` (each once, each in the

@@ -428,6 +428,15 @@ pub struct Reconstruction {
 
 /// Predict the face of `skull` (a closed surface, or a scan with
 /// `opts.wrap`) from the database `members`.
+/// The memory a reconstruction would hold at once ([`super::footprint`]):
+/// the matchings, then the templates' transports, a few at once.
+pub fn footprint(
+    members: &Members,
+    opts: &ReconstructOptions,
+) -> Result<super::footprint::Footprint> {
+    super::footprint::of_reference(members, opts.reference.as_deref(), members.list.len())
+}
+
 pub fn reconstruct(
     members: &Members,
     skull: &TriMesh,
@@ -450,9 +459,7 @@ pub fn reconstruct(
     }
     // Its memory checked before any unit: the matchings and then the
     // templates' transports, a few at once.
-    let mask = members.get(&reference)?.read_mask()?;
-    super::footprint::Footprint::of(&mask, members.list.len())?.check("the reconstruction")?;
-    drop(mask);
+    footprint(members, opts)?.check("the reconstruction")?;
     let (skull, alignment, pose) = prepare_skull(skull, &ref_skull, opts, say)?;
     let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
     say("matching the reference skull onto the unknown skull");

@@ -229,18 +229,18 @@ def test_a_study_beyond_the_memory_is_refused_before_it_starts(tmp_path, db, cap
     from study import memory
 
     s = study_file(tmp_path, db)
-    # masque's own figure for one command (the level-4 mask's factor): two
-    # at once need about 0.27 GiB, more than half of 300 MB.
-    monkeypatch.setenv("MASQUE_MEMORY", "300M")
+    # masque's own figure for one command (the level-4 mask's factor, 172
+    # MiB): two at once need more than half of 500 MiB, one does not.
+    monkeypatch.setenv("MASQUE_MEMORY", "500M")
     out = tmp_path / "out"
     assert main(["run", str(s), "--out", str(out), "--workers", "2", "--masque-threads", "1"]) == 2
     err = capsys.readouterr().err
     assert "2 masque command(s) at once on this machine" in err and "28308-tet mask" in err, err
-    assert "more than half of the 0.3 GiB there" in err, err
+    assert "more than half of the 500 MiB there: give fewer --workers" in err, err
     assert not out.exists()
     # One at a time fits; a worker of a running scheduler is held to its own limit.
     need, what, have = memory.command_peak(spec.load(s), 1)
-    assert 0.1 * 2**30 < need < 0.15 * 2**30 and have == 300 * 2**20
+    assert 0.1 * 2**30 < need < 0.2 * 2**30 and have == 500 * 2**20
     memory.check_local(spec.load(s), 1, 1, 1)
 
     class Client:
@@ -253,3 +253,15 @@ def test_a_study_beyond_the_memory_is_refused_before_it_starts(tmp_path, db, cap
     memory.check_workers(spec.load(s), Client(2**30), 1)
     with pytest.raises(memory.MemoryRefused, match="in worker tcp://w:1"):
         memory.check_workers(spec.load(s), Client(400 * 2**20), 1)
+    # serial: one command at a time, checked too (a limit below one command).
+    monkeypatch.setenv("MASQUE_MEMORY", "200M")
+    assert main(["run", str(s), "--out", str(out), "--scheduler", "serial"]) == 2
+    err = capsys.readouterr().err
+    assert "1 masque command(s) at once" in err and "give fewer" not in err, err
+    assert not out.exists()
+    # A phantom the study makes is measured on a two-subject one of its level.
+    ph = tmp_path / "ph.toml"
+    ph.write_text(f'masque = "{MASQUE}"\nreferences = ["S01"]\n[phantom]\nsubjects = 4\nlevels = [3]\n')
+    monkeypatch.delenv("MASQUE_MEMORY")
+    need3, what3, _ = memory.command_peak(spec.load(ph), 2)
+    assert "reference S00" in what3 and "6990-tet mask" in what3 and 80 * 2**20 < need3 < need, what3
