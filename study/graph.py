@@ -27,7 +27,7 @@ import dataclasses
 import hashlib
 from pathlib import Path
 
-from .spec import Database, Study
+from .spec import Database, Study, matching_args, matching_label
 
 # Core-seconds per node at phantom level 4: the means of the 26-subject
 # sweep (2 references x 3 Poisson ratios, one thread per command; AMD EPYC,
@@ -51,6 +51,8 @@ class Node:
     poisson: float | None = None
     subject: str | None = None
     level: int | None = None
+    # The template matchings' options of a match, fold or table node.
+    matching: tuple[tuple[str, int], ...] = ()
 
     @property
     def key(self) -> str:
@@ -107,41 +109,55 @@ def build(study: Study, out: Path) -> list[Node]:
         for r in study.references:
             folds_r = study.folds_for(r)
             if "fem" in study.methods:
-                matches = []
-                for s in study.subjects:
-                    if s == r:
-                        continue
-                    n = Node("match", f"{label}{r}_onto_{s}",
-                             ("templates", "--db", db, "--reference", r, "--only", s, "--cache", cache),
-                             start, reference=r, subject=s, **common)
-                    matches.append(n.key)
-                    nodes.append(n)
-                k = study.folds_per_node
-                chunks = [folds_r[i:i + k] for i in range(0, len(folds_r), k)]
-                first_fold: dict[int, str] = {}
-                for nu in study.poisson:
-                    folds = []
-                    for c, chunk in enumerate(chunks):
-                        # A fold's skull matching does not depend on ν: the
-                        # other ν's folds follow the first's and read it.
-                        after = (first_fold[c],) if c in first_fold else ()
-                        name = chunk[0] if len(chunk) == 1 else f"{chunk[0]}-{chunk[-1]}"
-                        n = Node("fold", f"{label}{r}_nu{nu}_{name}",
-                                 ("loo", "--db", db, "--reference", r, "--subjects", ",".join(chunk),
-                                  "--poisson", repr(nu), "--cache", cache),
-                                 tuple(matches) + after, reference=r, poisson=nu, subject=name, **common)
-                        first_fold.setdefault(c, n.key)
-                        folds.append(n.key)
-                        nodes.append(n)
-                    nodes.append(Node("table", f"{label}{r}_nu{nu}",
-                                      ("loo", "--db", db, "--reference", r, "--subjects", ",".join(folds_r),
-                                       "--poisson", repr(nu), "--cache", cache),
-                                      tuple(folds), reference=r, poisson=nu, **common))
+                for m in study.matchings:
+                    nodes += fem_nodes(study, db, cache, start, f"{label}{r}", r, folds_r, m, common)
             if dowels:
                 nodes.append(Node("dowel", f"{label}{r}",
                                   ("loo", "--db", db, "--reference", r, "--subjects", ",".join(folds_r),
                                    "--method", ",".join(dowels)),
                                   start, reference=r, **common))
+    return nodes
+
+
+def fem_nodes(study: Study, db: str, cache: str, start: tuple[str, ...], label: str, r: str,
+              folds_r: tuple[str, ...], m, common: dict) -> list[Node]:
+    """The FEM leave-one-out of reference ``r`` with matching set ``m``: its
+    template matchings, fold nodes per ν and a table per ν."""
+    nodes: list[Node] = []
+    opts = matching_args(m)
+    if m:
+        label = f"{label}_{matching_label(m)}"
+    common = {**common, "reference": r, "matching": m}
+    matches = []
+    for s in study.subjects:
+        if s == r:
+            continue
+        n = Node("match", f"{label}_onto_{s}",
+                 ("templates", "--db", db, "--reference", r, "--only", s, "--cache", cache) + opts,
+                 start, subject=s, **common)
+        matches.append(n.key)
+        nodes.append(n)
+    k = study.folds_per_node
+    chunks = [folds_r[i:i + k] for i in range(0, len(folds_r), k)]
+    first_fold: dict[int, str] = {}
+    for nu in study.poisson:
+        folds = []
+        for c, chunk in enumerate(chunks):
+            # A fold's skull matching does not depend on ν: the other ν's
+            # folds follow the first's and read it.
+            after = (first_fold[c],) if c in first_fold else ()
+            name = chunk[0] if len(chunk) == 1 else f"{chunk[0]}-{chunk[-1]}"
+            n = Node("fold", f"{label}_nu{nu}_{name}",
+                     ("loo", "--db", db, "--reference", r, "--subjects", ",".join(chunk),
+                      "--poisson", repr(nu), "--cache", cache) + opts,
+                     tuple(matches) + after, poisson=nu, subject=name, **common)
+            first_fold.setdefault(c, n.key)
+            folds.append(n.key)
+            nodes.append(n)
+        nodes.append(Node("table", f"{label}_nu{nu}",
+                          ("loo", "--db", db, "--reference", r, "--subjects", ",".join(folds_r),
+                           "--poisson", repr(nu), "--cache", cache) + opts,
+                          tuple(folds), poisson=nu, **common))
     return nodes
 
 

@@ -8,11 +8,12 @@ import json
 from pathlib import Path
 
 from .graph import Node, output_of
-from .spec import Study
+from .spec import MATCHING, Study
 
-COLUMNS = ["database", "reference", "method", "poisson", "folds", "D_pred_true_mean",
+COLUMNS = ["database", "reference", "method", "poisson", *MATCHING, "folds", "D_pred_true_mean",
            "D_pred_true_max", "transported_mean", "rank_one"]
-PLOTS = ("D_vs_poisson.png", "D_vs_level.png", "D_by_method.png")
+PLOTS = ("D_vs_poisson.png", "D_vs_level.png", "D_by_method.png",
+         *(f"D_vs_{k}.png" for k in MATCHING))
 
 
 class Rows(list):
@@ -31,7 +32,8 @@ def results(study: Study, nodes: list[Node], out: Path) -> list[dict]:
         if n.kind not in ("table", "dowel") or not report.is_file():
             continue
         r = json.loads(report.read_text())
-        common = {"database": n.database, "reference": r["reference"]}
+        common = {"database": n.database, "reference": r["reference"],
+                  **{k: dict(n.matching).get(k, "") for k in MATCHING}}
         if n.kind == "table":
             s = r["summary"]
             rows.append({**common, "method": "fem", "poisson": r["poisson"], "folds": s["folds"],
@@ -53,9 +55,12 @@ def write_results(study: Study, rows: list[dict], out: Path, failed) -> None:
         w = csv.DictWriter(f, fieldnames=COLUMNS)
         w.writeheader()
         w.writerows(rows)
-    md = ["| database | reference | method | ν | folds | D(pred→true) mean (mm) | max (mm) "
-          "| transported mean (mm) | rank one |",
-          "|---|---|---|---|---|---|---|---|---|"]
+    names = {"poisson": "ν", "match_iterations": "matching iterations",
+             "match_divisions": "matching grid divisions", "D_pred_true_mean": "D(pred→true) mean (mm)",
+             "D_pred_true_max": "max (mm)", "transported_mean": "transported mean (mm)",
+             "rank_one": "rank one"}
+    md = ["| " + " | ".join(names.get(c, c) for c in COLUMNS) + " |",
+          "|" + "---|" * len(COLUMNS)]
 
     def cell(c, v):
         return f"{v:.4f}" if isinstance(v, float) and c != "poisson" else str(v)
@@ -95,9 +100,17 @@ def plots(study: Study, rows: list[dict], out: Path) -> None:
         fig.savefig(out / name, dpi=120)
         plt.close(fig)
 
+    def matching(r):
+        return "".join(f" {k[6:]} {r[k]}" for k in MATCHING if r[k] != "")
+
     if len(study.poisson) > 1 and fem:
         line_plot("D_vs_poisson.png", "Poisson ratio ν", lambda r: r["poisson"],
-                  lambda r: f"{r['database']} reference {r['reference']}", fem)
+                  lambda r: f"{r['database']} reference {r['reference']}{matching(r)}", fem)
+    for k in MATCHING:
+        if len({r[k] for r in fem}) > 1:
+            line_plot(f"D_vs_{k}.png", f"template matching {k[6:]}", lambda r, k=k: r[k],
+                      lambda r, k=k: f"{r['database']} reference {r['reference']} ν = {r['poisson']}"
+                      + "".join(f" {j[6:]} {r[j]}" for j in MATCHING if j != k and r[j] != ""), fem)
     if len(study.databases) > 1 and all(levels.values()):
         line_plot("D_vs_level.png", "phantom icosphere level", lambda r: levels[r["database"]],
                   lambda r: f"reference {r['reference']} {r['method']}"

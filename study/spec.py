@@ -8,7 +8,13 @@ import shutil
 import tomllib
 from pathlib import Path
 
-KEYS = {"database", "phantom", "references", "poisson", "methods", "folds", "folds_per_node", "masque"}
+KEYS = {"database", "phantom", "references", "poisson", "methods", "folds", "folds_per_node", "masque",
+        "match_iterations", "match_divisions"}
+
+# The template matchings' options a study sweeps: study key -> masque option
+# (`masque templates`, `loo` and `reconstruct` take the same), and its range.
+MATCHING = {"match_iterations": ("--match-iterations", 1, 100_000),
+            "match_divisions": ("--match-divisions", 20, 1000)}
 PHANTOM_KEYS = {"subjects", "levels", "seed"}
 # masque loo --method: seed 001's transport and seed 002's dowel methods.
 METHODS = ("fem", "mls-rigid", "mls-affine", "rbf")
@@ -45,6 +51,9 @@ class Study:
     folds_per_node: int = 5
     # Things the study file says that do nothing (printed, not refused).
     warnings: tuple[str, ...] = ()
+    # The template matchings' option sets swept (every combination of the
+    # study's match_* lists; one empty set: masque's defaults).
+    matchings: tuple[tuple[tuple[str, int], ...], ...] = ((),)
 
     @property
     def subjects(self) -> tuple[str, ...]:
@@ -193,7 +202,10 @@ def load(path: Path, need_masque: bool = True) -> Study:
     if len(set(methods)) != len(methods):
         raise StudyError(f"{path}: `methods` lists a method twice")
     (per_node,) = _int_list(path, "folds_per_node", raw.get("folds_per_node", 5), 1, 10_000, one=True)
+    matchings = matching_sets(path, raw)
     warnings = []
+    if "fem" not in methods and len(matchings[0]):
+        warnings.append(f"{path}: the match_* options are for the fem method, which `methods` does not list")
     if "fem" not in methods and "poisson" in raw:
         warnings.append(f"{path}: `poisson` is for the fem method, which `methods` does not list")
     masque = None
@@ -216,4 +228,27 @@ def load(path: Path, need_masque: bool = True) -> Study:
         folds=folds,
         masque=masque,
         warnings=tuple(warnings),
+        matchings=matchings,
     )
+
+
+def matching_sets(path: Path, raw: dict) -> tuple[tuple[tuple[str, int], ...], ...]:
+    """Every combination of the study's match_* lists (key, value pairs in
+    MATCHING's order); ``((),)`` when it gives none."""
+    sets: list[tuple[tuple[str, int], ...]] = [()]
+    for key, (_, low, high) in MATCHING.items():
+        if key in raw:
+            values = _int_list(path, key, raw[key], low, high)
+            sets = [s + ((key, v),) for s in sets for v in values]
+    return tuple(sets)
+
+
+def matching_args(m: tuple[tuple[str, int], ...]) -> tuple[str, ...]:
+    """The masque options of one matching set."""
+    return tuple(a for key, v in m for a in (MATCHING[key][0], str(v)))
+
+
+def matching_label(m: tuple[tuple[str, int], ...]) -> str:
+    """A short name of one matching set: ``it60-div150``; empty for the defaults."""
+    short = {"match_iterations": "it", "match_divisions": "div"}
+    return "-".join(f"{short[key]}{v}" for key, v in m)

@@ -66,6 +66,7 @@ const CASES: &[Case] = &[
     case("features", "not a face", "features --face {d}/db/S00/skull.stl --out {d}/f.csv", "fewer than four curvature extrema", Some("skull.stl"), Some("f.csv")),
     case("phantom", "absurd parameter (--subjects 0)", "phantom --subjects 0 --out {d}/pp", "--subjects must be at least 1", None, Some("pp")),
     case("templates", "unknown subject", "templates --db {d}/db --only S07 --out {d}/t.vtu", "no subject 'S07'", Some("db.toml"), Some("t.vtu")),
+    case("templates", "absurd parameter (--match-divisions 5)", "templates --db {d}/db --match-divisions 5 --out {d}/t.vtu", "give 20 to 1000", None, Some("t.vtu")),
     case("loo", "absurd parameter (ν = 0.7)", "loo --db {d}/db --out {d}/l --poisson 0.7", "must lie in (-1, 0.5)", None, Some("l")),
     case("loo", "no database", "loo --db {d}/nowhere --out {d}/l", "db.toml", Some("nowhere"), Some("l")),
     case("reconstruct", "skull in other units", "reconstruct --db {d}/db --skull {d}/skull_m.stl --out {d}/r", "other units or another pose", None, Some("r")),

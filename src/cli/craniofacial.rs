@@ -22,6 +22,35 @@ fn list(text: &Option<String>) -> Option<Vec<String>> {
     })
 }
 
+/// The template matchings' options (the same in `templates`, `loo` and
+/// `reconstruct`, so that their runs share the cached matchings).
+#[derive(clap::Args, Debug)]
+pub struct MatchingArgs {
+    /// Iterations of each template matching at most.
+    #[arg(long, default_value_t = 120)]
+    pub match_iterations: usize,
+    /// Its signed-distance grid: the target's diagonal over this many cells (20 to 1000).
+    #[arg(long, default_value_t = 150.0)]
+    pub match_divisions: f64,
+    /// It stops below this fraction of the grid spacing (boundary error).
+    #[arg(long, default_value_t = 0.02)]
+    pub match_stop_error: f64,
+    /// No similarity ICP of the reference's mask onto each subject first.
+    #[arg(long)]
+    pub match_no_align: bool,
+}
+
+impl MatchingArgs {
+    fn options(&self) -> masque::Result<TemplateOptions> {
+        TemplateOptions::new(
+            self.match_divisions,
+            self.match_iterations,
+            self.match_stop_error,
+            !self.match_no_align,
+        )
+    }
+}
+
 #[derive(clap::Args, Debug)]
 pub struct TemplatesArgs {
     /// A database folder (`db.toml`: `masque phantom`, or your subjects laid out the same way).
@@ -40,10 +69,13 @@ pub struct TemplatesArgs {
     /// The templates: M0 with one point array `u_<id>` per subject (.vtu), and `<out>.index.json`.
     #[arg(long)]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub matching: MatchingArgs,
 }
 
 pub fn templates(a: TemplatesArgs) -> anyhow::Result<()> {
     masque::io::check_output(&a.out, masque::io::Output::TetMesh)?;
+    let options = a.matching.options()?;
     let members = Members::read(&a.db)?;
     let reference = a
         .reference
@@ -64,7 +96,7 @@ pub fn templates(a: TemplatesArgs) -> anyhow::Result<()> {
         &members,
         &reference,
         only.as_deref(),
-        &TemplateOptions::default(),
+        &options,
         &cache,
         &say,
     )
@@ -171,6 +203,8 @@ pub struct ReconstructArgs {
     pub force: bool,
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub matching: MatchingArgs,
 }
 
 pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
@@ -188,6 +222,7 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
         align: a.align,
         units: Units::parse(&a.units)?,
         poisson: a.poisson,
+        templates: a.matching.options()?,
         ..Default::default()
     };
     // The memory checked before an earlier run's outputs are replaced.
@@ -257,6 +292,8 @@ pub struct LooArgs {
     /// once, bytes, whether it fits) and stop: nothing is computed or written.
     #[arg(long, conflicts_with_all = ["out", "cache", "force"])]
     pub footprint: bool,
+    #[command(flatten)]
+    pub matching: MatchingArgs,
 }
 
 pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
@@ -272,6 +309,7 @@ pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
         reference: a.reference.clone(),
         subjects: list(&a.subjects),
         poisson: a.poisson,
+        templates: a.matching.options()?,
         ..Default::default()
     };
     let footprint = masque::craniofacial::loo::footprint(&members, &opts)?;
@@ -318,6 +356,12 @@ fn dowel_loo_cmd(a: LooArgs, out: &Path, members: &Members) -> anyhow::Result<()
     if a.poisson != masque::craniofacial::transport::POISSON {
         return Err(masque::Error::input(
             "--poisson is for --method fem: the dowel methods have no elastic tissue",
+        )
+        .into());
+    }
+    if a.matching.options()? != TemplateOptions::default() {
+        return Err(masque::Error::input(
+            "the --match-* options are for --method fem: the dowel methods match no template",
         )
         .into());
     }

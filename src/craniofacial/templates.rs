@@ -15,7 +15,7 @@ use nalgebra::Vector3;
 use std::path::Path;
 
 /// How the templates are matched.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct TemplateOptions {
     /// The signed-distance grid: the mask's target diagonal over this many
     /// cells (the descent's chord error is larger than the grid's below ~150).
@@ -38,6 +38,40 @@ impl Default for TemplateOptions {
             stop_error: 0.02,
             align: true,
         }
+    }
+}
+
+impl TemplateOptions {
+    /// Options a study sweeps, checked: `divisions` in [20, 1000] (beyond,
+    /// the grid is too coarse to follow a face or too large to hold),
+    /// `max_iterations` ≥ 1, `stop_error` in (0, 1).
+    pub fn new(
+        divisions: f64,
+        max_iterations: usize,
+        stop_error: f64,
+        align: bool,
+    ) -> Result<Self> {
+        if !(20.0..=1000.0).contains(&divisions) {
+            return Err(Error::input(format!(
+                "matching grid divisions {divisions}: give 20 to 1000 (the default 150)"
+            )));
+        }
+        if max_iterations == 0 {
+            return Err(Error::input(
+                "matching iterations must be at least 1 (the default 120)",
+            ));
+        }
+        if !(stop_error > 0.0 && stop_error < 1.0) {
+            return Err(Error::input(format!(
+                "matching stop error {stop_error}: give a fraction of the grid spacing in (0, 1) (the default 0.02)"
+            )));
+        }
+        Ok(TemplateOptions {
+            divisions,
+            max_iterations,
+            stop_error,
+            align,
+        })
     }
 }
 

@@ -265,3 +265,26 @@ def test_a_study_beyond_the_memory_is_refused_before_it_starts(tmp_path, db, cap
     monkeypatch.delenv("MASQUE_MEMORY")
     need3, what3, _ = memory.command_peak(spec.load(ph), 2)
     assert "reference S00" in what3 and "6990-tet mask" in what3 and 80 * 2**20 < need3 < need, what3
+
+
+def test_a_matching_options_sweep_shares_masques_cache(tmp_path, db):
+    # Two template-matching iteration limits: their own match nodes and rows;
+    # `masque loo` with the same option finds every unit in the study's cache
+    # and prints the same figures; a typo'd value is refused.
+    p = study_file(tmp_path, db).read_text().replace("poisson = [0.3, 0.45]", "poisson = [0.45]")
+    (tmp_path / "m.toml").write_text(p + "match_iterations = [4, 30]\n")
+    s = spec.load(tmp_path / "m.toml")
+    nodes = graph.build(s, tmp_path / "out")
+    assert [n.label for n in nodes if n.kind == "table"] == ["S00_it4_nu0.45", "S00_it30_nu0.45"]
+    rows = run(s, tmp_path / "out", scheduler="serial", say=lambda _: None)
+    assert [(r["match_iterations"], r["match_divisions"]) for r in rows] == [(4, ""), (30, "")]
+    assert rows[0]["D_pred_true_mean"] != rows[1]["D_pred_true_mean"]
+    r = json.loads(subprocess.run(
+        [MASQUE, "loo", "--db", str(db), "--out", str(tmp_path / "loo"), "--json", "--match-iterations",
+         "30", "--subjects", "S01,S02", "--cache", str(tmp_path / "out" / "cache")], check=True, capture_output=True, text=True).stdout)
+    assert r["units_computed"] == 0 and r["summary"]["predicted_to_true"]["mean"] == rows[1]["D_pred_true_mean"]
+    md = (tmp_path / "out" / "results.md").read_text()
+    assert "| matching iterations |" in md and (tmp_path / "out" / "D_vs_match_iterations.png").is_file()
+    (tmp_path / "bad.toml").write_text(p + "match_iterations = [0]\n")
+    with pytest.raises(spec.StudyError, match="`match_iterations` .0. outside 1..100000"):
+        spec.load(tmp_path / "bad.toml")
