@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 from . import memory
-from .cluster import JOBQUEUE, connect, masque_threads
+from .cluster import JOBQUEUE, ClusterError, connect, masque_threads
 from .graph import Node, build, output_of
 from .results import Rows, results, write_results, write_timings
 from .spec import Study
@@ -148,7 +148,19 @@ def run(study: Study, out: Path, scheduler: str = "local", workers: int = 2, thr
             memory.check_local(study, *at_once, threads_each)
         elif scheduler in JOBQUEUE:
             memory.check_job(study, threads, threads_each, (job or {}).get("memory"))
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
+    try:
+        return run_nodes(study, nodes, out, scheduler, workers, threads, threads_each, say, job)
+    except (ClusterError, memory.MemoryRefused):
+        # No cluster, nothing run: a folder made for the run goes too.
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        raise
+
+
+def run_nodes(study, nodes, out, scheduler, workers, threads, threads_each, say, job) -> Rows:
+    """The nodes run, the results written (the second half of ``run``)."""
     t0 = time.time()
     failed, seconds = [], {}
 

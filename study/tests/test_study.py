@@ -288,3 +288,14 @@ def test_a_matching_options_sweep_shares_masques_cache(tmp_path, db):
     (tmp_path / "bad.toml").write_text(p + "match_iterations = [0]\n")
     with pytest.raises(spec.StudyError, match="`match_iterations` .0. outside 1..100000"):
         spec.load(tmp_path / "bad.toml")
+
+
+def test_a_scheduler_that_cannot_be_reached(tmp_path, db, capsys):
+    # Exit 2 within 30 s naming the address; the folder made for the run removed.
+    t0 = time.time()
+    out = tmp_path / "out"
+    assert main(["run", str(study_file(tmp_path, db)), "--out", str(out), "--scheduler",
+                 "tcp://127.0.0.1:8799"]) == 2
+    assert time.time() - t0 < 30
+    assert "tcp://127.0.0.1:8799: no Dask scheduler answers there" in capsys.readouterr().err
+    assert not out.exists()
