@@ -71,7 +71,7 @@ for t in "${targets[@]}"; do
   printf '%-10s %12s %10s %s\n' "$t" "${execs:-?}" "${took:-?}" "$found (rc $rc)$reach"
   # The targets' scratch folders (masque_fuzz::with_file), of processes no longer alive.
   for dir in /dev/shm/masque-fuzz-* "${TMPDIR:-/tmp}"/masque-fuzz-*; do
-    [ -d "$dir" ] || continue
-    kill -0 "${dir##*-}" 2> /dev/null || rm -rf "$dir"
+    [ -d "$dir" ] && [ -O "$dir" ] || continue
+    kill -0 "${dir##*-}" 2> /dev/null || rm -rf "$dir" || true
   done
 done

@@ -114,23 +114,26 @@ def plots(study: Study, rows: list[dict], out: Path) -> None:
     if len(study.databases) > 1 and all(levels.values()):
         line_plot("D_vs_level.png", "phantom icosphere level", lambda r: levels[r["database"]],
                   lambda r: f"reference {r['reference']} {r['method']}"
-                  + (f" ν = {r['poisson']}" if r["method"] == "fem" else ""),
+                  + (f" ν = {r['poisson']}{matching(r)}" if r["method"] == "fem" else ""),
                   rows, xticks=sorted(levels.values()))
     if len(study.methods) > 1:
         by_method(study, rows, out, plt)
 
 
 def by_method(study: Study, rows: list[dict], out: Path, plt) -> None:
-    """A bar per method and (database, reference); FEM at the study's first ν."""
+    """A bar per method and (database, reference); FEM at the study's first
+    ν and first matching set."""
     groups = sorted({(r["database"], r["reference"]) for r in rows})
     nu0 = study.poisson[0]
+    first_set = dict(study.matchings[0])
     fig, ax = plt.subplots(figsize=(5.5, 3.5))
     width = 0.8 / max(1, len(groups))
     for i, g in enumerate(groups):
         ys = []
         for m in study.methods:
             mine = [r for r in rows if (r["database"], r["reference"]) == g and r["method"] == m
-                    and (m != "fem" or r["poisson"] == nu0)]
+                    and (m != "fem" or (r["poisson"] == nu0
+                                        and all(r[k] == first_set.get(k, "") for k in MATCHING)))]
             ys.append(mine[0]["D_pred_true_mean"] if mine else float("nan"))
         ax.bar([k + i * width for k in range(len(study.methods))], ys, width, label=f"{g[0]} {g[1]}")
     first = f" (ν = {nu0})" if len(study.poisson) > 1 else ""

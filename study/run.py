@@ -80,14 +80,16 @@ def not_run(node: Node, error: Exception, masque: str) -> bool:
     return not str(error).startswith(" ".join([masque, *node.args]))
 
 
-def on_dask(study, nodes, out, scheduler, workers, threads, per_task, say, report, job=None):
-    """Every node submitted with its dependencies' futures; finished in any order."""
+def on_dask(study, nodes, out, scheduler, workers, threads, per_task, say, report, job=None, pending=True):
+    """Every node submitted with its dependencies' futures; finished in any
+    order. A running scheduler's workers are held to their memory limits
+    first (``pending``: some node is left to run)."""
     from distributed import as_completed
 
     client = connect(scheduler, workers, threads, per_task, job)
-    if "://" in scheduler:
+    if "://" in scheduler and pending:
         try:
-            memory.check_workers(study, client, per_task)
+            memory.check_workers(study, client, per_task, out)
         except memory.MemoryRefused:
             client.close()
             raise
@@ -142,16 +144,17 @@ def run(study: Study, out: Path, scheduler: str = "local", workers: int = 2, thr
     threads_each = masque_threads(scheduler, workers, threads, per_task)
     nodes = build(study, out)
     # What runs at once must fit (masque checks each command alone).
-    if not all(done(n, out, study.masque) for n in nodes):
+    pending = not all(done(n, out, study.masque) for n in nodes)
+    if pending:
         if scheduler in ("local", "serial"):
             at_once = (workers, threads) if scheduler == "local" else (1, 1)
-            memory.check_local(study, *at_once, threads_each)
+            memory.check_local(study, *at_once, threads_each, out)
         elif scheduler in JOBQUEUE:
-            memory.check_job(study, threads, threads_each, (job or {}).get("memory"))
+            memory.check_job(study, threads, threads_each, (job or {}).get("memory"), out)
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     try:
-        return run_nodes(study, nodes, out, scheduler, workers, threads, threads_each, say, job)
+        return run_nodes(study, nodes, out, scheduler, workers, threads, threads_each, say, job, pending)
     except (ClusterError, memory.MemoryRefused):
         # No cluster, nothing run: a folder made for the run goes too.
         if created and not any(out.iterdir()):
@@ -159,7 +162,7 @@ def run(study: Study, out: Path, scheduler: str = "local", workers: int = 2, thr
         raise
 
 
-def run_nodes(study, nodes, out, scheduler, workers, threads, threads_each, say, job) -> Rows:
+def run_nodes(study, nodes, out, scheduler, workers, threads, threads_each, say, job, pending) -> Rows:
     """The nodes run, the results written (the second half of ``run``)."""
     t0 = time.time()
     failed, seconds = [], {}
@@ -177,7 +180,7 @@ def run_nodes(study, nodes, out, scheduler, workers, threads, threads_each, say,
     if scheduler == "serial":
         one_after_another(study, nodes, out, threads_each, report)
     else:
-        on_dask(study, nodes, out, scheduler, workers, threads, threads_each, say, report, job)
+        on_dask(study, nodes, out, scheduler, workers, threads, threads_each, say, report, job, pending)
     wall = time.time() - t0
     rows = Rows(results(study, nodes, out))
     rows.failed = failed

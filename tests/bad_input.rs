@@ -379,13 +379,18 @@ fn a_study_beyond_the_memory_is_refused_and_its_footprint_holds_its_peak() {
     for out in ["loo", "t.vtu", "rec"] {
         assert!(!d.join(out).exists(), "{out}");
     }
-    // The same leave-one-out run: its peak (the largest child of this
-    // test binary: the others' are phantoms and refusals) within the
-    // estimate, and not far below it.
-    let o = run(&[], &["loo", "--db", &db, "--out", &s("loo")]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-    assert_eq!(unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut u) }, 0);
+    // The same leave-one-out run: its own peak (its rusage from wait4)
+    // within the estimate, and not far below it.
+    let child = Command::new(env!("CARGO_BIN_EXE_masque"))
+        .args(["loo", "--db", &db, "--out", &s("loo")])
+        .env("RAYON_NUM_THREADS", "1")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let (mut status, mut u) = (0, unsafe { std::mem::zeroed::<libc::rusage>() });
+    let pid = unsafe { libc::wait4(child.id() as i32, &mut status, 0, &mut u) };
+    assert!(pid > 0 && libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0);
     let peak = u.ru_maxrss as f64 * 1024.0;
     assert!(
         peak <= n("peak_bytes") && peak > 0.6 * n("peak_bytes"),

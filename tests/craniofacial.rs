@@ -390,12 +390,12 @@ fn a_study_folder_keeps_its_cache_and_a_failed_run_leaves_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let cache = out.join("my_units");
-    let f = own_study_folder(&out, "loo", false, &[&cache], &[]).unwrap();
+    let f = own_study_folder(&out, "loo", "loo.json", false, &[&cache], &[]).unwrap();
     std::fs::create_dir_all(&cache).unwrap();
     std::fs::write(cache.join("unit.json"), "{}").unwrap();
     std::fs::write(out.join("loo.md"), "old").unwrap();
     f.done();
-    let f = own_study_folder(&out, "loo", false, &[&cache], &[]).unwrap();
+    let f = own_study_folder(&out, "loo", "loo.json", false, &[&cache], &[]).unwrap();
     assert!(cache.join("unit.json").exists(), "the cache is kept");
     assert!(!out.join("loo.md").exists(), "the old outputs are removed");
     drop(f);
@@ -405,20 +405,20 @@ fn a_study_folder_keeps_its_cache_and_a_failed_run_leaves_nothing() {
     );
     // A failed run into a new folder, nothing cached: no folder left.
     let new = dir.path().join("new");
-    let f = own_study_folder(&new, "loo", false, &[&new.join("cache")], &[]).unwrap();
+    let f = own_study_folder(&new, "loo", "loo.json", false, &[&new.join("cache")], &[]).unwrap();
     std::fs::create_dir_all(new.join("cache")).unwrap();
     std::fs::write(new.join("loo.md"), "partial").unwrap();
     drop(f);
     assert!(!new.exists());
     // The same with a finished unit: the cache and the marker stay.
-    let f = own_study_folder(&new, "loo", false, &[&new.join("cache")], &[]).unwrap();
+    let f = own_study_folder(&new, "loo", "loo.json", false, &[&new.join("cache")], &[]).unwrap();
     std::fs::create_dir_all(new.join("cache")).unwrap();
     std::fs::write(new.join("cache").join("u.json"), "{}").unwrap();
     std::fs::write(new.join("loo.md"), "partial").unwrap();
     drop(f);
     assert!(new.join("cache").join("u.json").exists());
     assert!(!new.join("loo.md").exists());
-    own_study_folder(&new, "loo", false, &[&new.join("cache")], &[])
+    own_study_folder(&new, "loo", "loo.json", false, &[&new.join("cache")], &[])
         .expect("the same command resumes in it")
         .done();
 }

@@ -614,7 +614,14 @@ fn reconstruct<'py>(
             let mut inputs = members.files();
             inputs.push(&skull);
             let folder =
-                masque::io::own_study_folder(&out, "reconstruct", force, &[&cache_dir], &inputs)?;
+                masque::io::own_study_folder(
+                    &out,
+                    "reconstruct",
+                    "report.json",
+                    force,
+                    &[&cache_dir],
+                    &inputs,
+                )?;
             let c = Cache::new(&cache_dir)?;
             let r = reconstruct(&members, &s, &opts, &c, &|_| {}).map_err(|e| match e {
                 masque::Error::InvalidMesh { .. } => e.in_file(&skull),

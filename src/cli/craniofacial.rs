@@ -26,28 +26,37 @@ fn list(text: &Option<String>) -> Option<Vec<String>> {
 /// `reconstruct`, so that their runs share the cached matchings).
 #[derive(clap::Args, Debug)]
 pub struct MatchingArgs {
-    /// Iterations of each template matching at most.
-    #[arg(long, default_value_t = 120)]
-    pub match_iterations: usize,
-    /// Its signed-distance grid: the target's diagonal over this many cells (20 to 1000).
-    #[arg(long, default_value_t = 150.0)]
-    pub match_divisions: f64,
-    /// It stops below this fraction of the grid spacing (boundary error).
-    #[arg(long, default_value_t = 0.02)]
-    pub match_stop_error: f64,
+    /// Iterations of each template matching at most [default: 120].
+    #[arg(long)]
+    pub match_iterations: Option<usize>,
+    /// Its signed-distance grid: the target's diagonal over this many cells, 20 to 1000 [default: 150].
+    #[arg(long)]
+    pub match_divisions: Option<f64>,
+    /// It stops below this fraction of the grid spacing (boundary error) [default: 0.02].
+    #[arg(long)]
+    pub match_stop_error: Option<f64>,
     /// No similarity ICP of the reference's mask onto each subject first.
     #[arg(long)]
     pub match_no_align: bool,
 }
 
 impl MatchingArgs {
+    /// The options given, the library's defaults for the others.
     fn options(&self) -> masque::Result<TemplateOptions> {
+        let d = TemplateOptions::default();
         TemplateOptions::new(
-            self.match_divisions,
-            self.match_iterations,
-            self.match_stop_error,
-            !self.match_no_align,
+            self.match_divisions.unwrap_or(d.divisions),
+            self.match_iterations.unwrap_or(d.max_iterations),
+            self.match_stop_error.unwrap_or(d.stop_error),
+            d.align && !self.match_no_align,
         )
+    }
+
+    fn given(&self) -> bool {
+        self.match_iterations.is_some()
+            || self.match_divisions.is_some()
+            || self.match_stop_error.is_some()
+            || self.match_no_align
     }
 }
 
@@ -230,8 +239,14 @@ pub fn reconstruct_cmd(a: ReconstructArgs) -> anyhow::Result<()> {
     let cache_dir = a.cache.clone().unwrap_or_else(|| a.out.join("cache"));
     let mut inputs = members.files();
     inputs.push(&a.skull);
-    let folder =
-        masque::io::own_study_folder(&a.out, "reconstruct", a.force, &[&cache_dir], &inputs)?;
+    let folder = masque::io::own_study_folder(
+        &a.out,
+        "reconstruct",
+        "report.json",
+        a.force,
+        &[&cache_dir],
+        &inputs,
+    )?;
     super::say_replaced(&a.out, folder.replaced());
     let cache = Cache::new(&cache_dir)?;
     let r = reconstruct(&members, &skull, &opts, &cache, &say).map_err(|e| match e {
@@ -319,7 +334,8 @@ pub fn loo_cmd(a: LooArgs) -> anyhow::Result<()> {
     // The memory checked before an earlier run's outputs are replaced.
     footprint.check("the leave-one-out")?;
     let cache_dir = a.cache.clone().unwrap_or_else(|| out.join("cache"));
-    let folder = masque::io::own_study_folder(&out, "loo", a.force, &[&cache_dir], &[&a.db])?;
+    let folder =
+        masque::io::own_study_folder(&out, "loo", "loo.json", a.force, &[&cache_dir], &[&a.db])?;
     super::say_replaced(&out, folder.replaced());
     let cache = Cache::new(&cache_dir)?;
     let (report, maps) = leave_one_out(&members, &opts, &cache, &say)?;
@@ -359,7 +375,7 @@ fn dowel_loo_cmd(a: LooArgs, out: &Path, members: &Members) -> anyhow::Result<()
         )
         .into());
     }
-    if a.matching.options()? != TemplateOptions::default() {
+    if a.matching.given() {
         return Err(masque::Error::input(
             "the --match-* options are for --method fem: the dowel methods match no template",
         )
@@ -369,7 +385,7 @@ fn dowel_loo_cmd(a: LooArgs, out: &Path, members: &Members) -> anyhow::Result<()
         .reference
         .clone()
         .unwrap_or_else(|| members.list[0].id.clone());
-    let folder = masque::io::own_study_folder(out, "loo", a.force, &[], &[&a.db])?;
+    let folder = masque::io::own_study_folder(out, "loo", "loo.json", a.force, &[], &[&a.db])?;
     super::say_replaced(out, folder.replaced());
     let subjects = list(&a.subjects);
     let r = dowel_loo(

@@ -17,7 +17,10 @@
 //! S01`), on two threads 89–106 at level 3 and 210 at level 4; one
 //! `reconstruct` at level 3 peaked at 103. So [`PROCESS_BYTES`] plus, per
 //! unit at once, [`UNIT_PER_FACTOR_BYTE`] times its factor's bytes and
-//! [`UNIT_BYTES`]: every figure above under the estimate. Up to
+//! [`UNIT_BYTES`], and its matching's grid ([`grid_bytes`]: the
+//! measurements include the default's, 14 MB, in their slack; a finer one,
+//! `--match-divisions`, adds its own): every figure above under the
+//! estimate. Up to
 //! [`super::units::MAX_WORKERS`] units run at once (one per thread).
 
 use crate::error::Result;
@@ -44,8 +47,10 @@ pub struct Footprint {
     pub factor_entries: usize,
     /// One unit's estimated peak, bytes.
     pub unit_bytes: u128,
-    /// Units at once (the worker count of [`super::units::each`]).
+    /// Units at once (the worker count of [`super::units::each`]: one per
+    /// thread, at most `units_cap` and at most the units).
     pub units_at_once: usize,
+    pub units_cap: usize,
     /// The study's estimated peak, bytes.
     pub peak_bytes: u128,
     /// What this machine (or job) can give now, if known
@@ -57,26 +62,40 @@ pub struct Footprint {
 }
 
 /// The estimate for `units` units on the mask of `reference` (default:
-/// the database's first subject).
+/// the database's first subject), matched on grids of `divisions`.
 pub fn of_reference(
     members: &super::Members,
     reference: Option<&str>,
     units: usize,
+    divisions: f64,
 ) -> Result<Footprint> {
     let r = match reference {
         Some(r) => members.get(r)?,
         None => &members.list[0],
     };
-    Footprint::of(&r.read_mask()?, units)
+    Footprint::of(&r.read_mask()?, units, divisions)
+}
+
+/// An upper bound on a matching grid's bytes at `divisions` cells over the
+/// target's diagonal d (`matching::target`: spacing d / divisions, a margin
+/// of d / 10 each side; 8 bytes a value and a byte of `exact` a node). The
+/// product of the box's sides at a given diagonal is largest for a cube,
+/// sides d/√3: (divisions (1/√3 + 0.2) + 1)³ nodes at most.
+pub fn grid_bytes(divisions: f64) -> u128 {
+    let side = divisions * (1.0 / 3f64.sqrt() + 0.2) + 1.0;
+    (9.0 * side.powi(3)) as u128
 }
 
 impl Footprint {
     /// The estimate for units on `mesh` (the mask: the largest of a
-    /// study's meshes), `units` of them to run.
-    pub fn of(mesh: &TetMesh, units: usize) -> Result<Self> {
+    /// study's meshes), `units` of them to run, matched on grids of
+    /// `divisions`.
+    pub fn of(mesh: &TetMesh, units: usize, divisions: f64) -> Result<Self> {
         let e = Elasticity::new(mesh.vertices.len(), &mesh.tets)?;
         let factor_entries = e.factor_nnz();
-        let unit_bytes = (UNIT_PER_FACTOR_BYTE * 8.0 * factor_entries as f64) as u128 + UNIT_BYTES;
+        let unit_bytes = (UNIT_PER_FACTOR_BYTE * 8.0 * factor_entries as f64) as u128
+            + UNIT_BYTES
+            + grid_bytes(divisions);
         let units_at_once = super::units::workers(units);
         let peak_bytes = PROCESS_BYTES + unit_bytes * units_at_once as u128;
         let available_bytes = crate::limits::available_memory()?;
@@ -86,6 +105,7 @@ impl Footprint {
             factor_entries,
             unit_bytes,
             units_at_once,
+            units_cap: super::units::MAX_WORKERS,
             peak_bytes,
             available_bytes,
             fits: available_bytes.map(|a| crate::limits::within(peak_bytes, a)),

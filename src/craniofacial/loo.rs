@@ -333,7 +333,8 @@ pub fn leave_one_out(
     let mask = ref_member.read_mask()?;
     let roi = region_of_interest(&mask, &ref_member.landmarks)?;
     // Its memory checked before any unit.
-    Footprint::of(&mask, units_of(members, &folds))?.check("the leave-one-out")?;
+    Footprint::of(&mask, units_of(members, &folds), opts.templates.divisions)?
+        .check("the leave-one-out")?;
     drop(mask);
     let mut timings = Timings::default();
     let t = Instant::now();
@@ -410,7 +411,12 @@ fn units_of(members: &Members, folds: &[String]) -> usize {
 /// its options.
 pub fn footprint(members: &Members, opts: &LooOptions) -> Result<Footprint> {
     let (reference, folds) = reference_and_folds(members, opts)?;
-    super::footprint::of_reference(members, Some(&reference), units_of(members, &folds))
+    super::footprint::of_reference(
+        members,
+        Some(&reference),
+        units_of(members, &folds),
+        opts.templates.divisions,
+    )
 }
 
 /// The options checked before any work: ν, the reference, the folds (not
@@ -796,8 +802,8 @@ impl LooReport {
 }
 
 impl LooReport {
-    /// Write `loo.md`, `loo.json`, and per fold `folds/<k>.vtp` (the error
-    /// map) and `folds/<k>.png` (its render, ±5 mm) into `dir`.
+    /// Write per fold `folds/<k>.vtp` (the error map) and `folds/<k>.png`
+    /// (its render, ±5 mm), `loo.md` and, last, `loo.json` into `dir`.
     pub fn write(&self, dir: &Path, maps: &[TriMesh]) -> Result<()> {
         for (f, map) in self.folds.iter().zip(maps) {
             crate::io::write_surface(&dir.join("folds").join(format!("{}.vtp", f.subject)), map)?;
@@ -824,7 +830,8 @@ impl LooReport {
         }
         let json =
             serde_json::to_string_pretty(self).map_err(|e| Error::Numerical(e.to_string()))?;
-        crate::io::write_text(&dir.join("loo.json"), &json)?;
-        crate::io::write_text(&dir.join("loo.md"), &self.markdown())
+        // loo.json last: it says the run finished.
+        crate::io::write_text(&dir.join("loo.md"), &self.markdown())?;
+        crate::io::write_text(&dir.join("loo.json"), &json)
     }
 }

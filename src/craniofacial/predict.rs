@@ -426,17 +426,41 @@ pub struct Reconstruction {
     pub pose: Option<PoseOffset>,
 }
 
-/// Predict the face of `skull` (a closed surface, or a scan with
-/// `opts.wrap`) from the database `members`.
 /// The memory a reconstruction would hold at once ([`super::footprint`]):
-/// the matchings, then the templates' transports, a few at once.
+/// the matchings, then the templates' transports, a few at once; after the
+/// same checks of its options as [`reconstruct`].
 pub fn footprint(
     members: &Members,
     opts: &ReconstructOptions,
 ) -> Result<super::footprint::Footprint> {
-    super::footprint::of_reference(members, opts.reference.as_deref(), members.list.len())
+    let reference = checked_reference(members, opts)?;
+    super::footprint::of_reference(
+        members,
+        Some(&reference),
+        members.list.len(),
+        opts.templates.divisions,
+    )
 }
 
+/// The options checked before any work: ν, the reference, a BMI that some
+/// subject is near (its weights need only the BMIs). The reference's id.
+fn checked_reference(members: &Members, opts: &ReconstructOptions) -> Result<String> {
+    // A ν outside (−1, ½) refused now, not after the matchings.
+    crate::fem::Material::new(1.0, opts.poisson)?;
+    let reference = opts
+        .reference
+        .clone()
+        .unwrap_or_else(|| members.list[0].id.clone());
+    members.get(&reference)?;
+    if let Weighting::Bmi(_) = opts.weighting {
+        let bmi: Vec<f64> = members.list.iter().map(|m| m.bmi).collect();
+        opts.weighting.weights(&vec![1.0; bmi.len()], &bmi)?;
+    }
+    Ok(reference)
+}
+
+/// Predict the face of `skull` (a closed surface, or a scan with
+/// `opts.wrap`) from the database `members`.
 pub fn reconstruct(
     members: &Members,
     skull: &TriMesh,
@@ -444,19 +468,8 @@ pub fn reconstruct(
     cache: &Cache,
     say: &(dyn Fn(&str) + Sync),
 ) -> Result<Reconstruction> {
-    // A ν outside (−1, ½) refused now, not after the matchings.
-    crate::fem::Material::new(1.0, opts.poisson)?;
-    let reference = opts
-        .reference
-        .clone()
-        .unwrap_or_else(|| members.list[0].id.clone());
+    let reference = checked_reference(members, opts)?;
     let ref_skull = members.get(&reference)?.read_skull()?;
-    // A BMI that no subject is near is refused before any work (its weights
-    // need only the BMIs).
-    if let Weighting::Bmi(_) = opts.weighting {
-        let bmi: Vec<f64> = members.list.iter().map(|m| m.bmi).collect();
-        opts.weighting.weights(&vec![1.0; bmi.len()], &bmi)?;
-    }
     // Its memory checked before any unit: the matchings and then the
     // templates' transports, a few at once.
     footprint(members, opts)?.check("the reconstruction")?;

@@ -137,7 +137,8 @@ impl Templates {
             .collect();
         let uncached = check_uncached(&chosen, reference, &ref_hash, opts, cache)?;
         if uncached > 0 {
-            super::footprint::Footprint::of(&t.mesh, uncached)?.check("the template matchings")?;
+            super::footprint::Footprint::of(&t.mesh, uncached, opts.divisions)?
+                .check("the template matchings")?;
         }
         // The matchings a few at a time (`units`); the reference's own is the identity.
         let done = super::units::each(chosen.len(), |n| {

@@ -504,19 +504,17 @@ fn remove_all_but(dir: &Path, keep: &[PathBuf], only_full: bool) -> Result<bool>
     Ok(kept)
 }
 
-/// The files a study writes last, that say it finished (`loo.json`,
-/// `reconstruct`'s `report.json`): removed first when a rerun empties its
-/// folder, so that a rerun killed half-way through leaves no report beside
-/// a part of the files it describes.
-const STUDY_REPORTS: [&str; 2] = ["loo.json", "report.json"];
-
 /// [`own_folder`] for a study that keeps the paths in `keep` (its cache, so
 /// that a rerun resumes; a cache outside `dir` is not touched): everything
-/// else an earlier run of `command` wrote is removed. An input (`inputs`: a
-/// database folder, a skull) inside `dir` is refused: the run would delete it.
+/// else an earlier run of `command` wrote is removed — first `report`, the
+/// file the study writes last to say it finished (`loo.json`), so that a
+/// rerun killed half-way through leaves no report beside a part of the
+/// files it describes. An input (`inputs`: a database folder, a skull)
+/// inside `dir` is refused: the run would delete it.
 pub fn own_study_folder(
     dir: &Path,
     command: &str,
+    report: &str,
     force: bool,
     keep: &[&Path],
     inputs: &[&Path],
@@ -524,11 +522,9 @@ pub fn own_study_folder(
     let existing = check_study_folder(dir, command, force, inputs)?;
     let keep: Vec<PathBuf> = keep.iter().map(|k| absolute(k)).collect();
     if existing {
-        for r in STUDY_REPORTS {
-            let p = dir.join(r);
-            if p.is_file() {
-                std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
-            }
+        let p = dir.join(report);
+        if p.is_file() {
+            std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
         }
         remove_all_but(dir, &keep, false)?;
     }

@@ -229,8 +229,9 @@ def test_a_study_beyond_the_memory_is_refused_before_it_starts(tmp_path, db, cap
     from study import memory
 
     s = study_file(tmp_path, db)
-    # masque's own figure for one command (the level-4 mask's factor, 172
-    # MiB): two at once need more than half of 500 MiB, one does not.
+    # masque's own figure for one command (on the level-4 mask, 186 MiB:
+    # its factor's 42 MiB x 1.8, the grid, the process): two at once need
+    # more than half of 500 MiB, one does not.
     monkeypatch.setenv("MASQUE_MEMORY", "500M")
     out = tmp_path / "out"
     assert main(["run", str(s), "--out", str(out), "--workers", "2", "--masque-threads", "1"]) == 2
