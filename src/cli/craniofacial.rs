@@ -86,12 +86,8 @@ pub fn templates(a: TemplatesArgs) -> anyhow::Result<()> {
     masque::io::check_output(&a.out, masque::io::Output::TetMesh)?;
     let options = a.matching.options()?;
     let members = Members::read(&a.db)?;
-    let reference = a
-        .reference
-        .clone()
-        .unwrap_or_else(|| members.list[0].id.clone());
     // The ids first: a typo must not leave an empty cache folder behind.
-    members.get(&reference)?;
+    let reference = members.reference(a.reference.as_deref())?.id.clone();
     let only = list(&a.only);
     for id in only.iter().flatten() {
         members.get(id)?;
@@ -381,10 +377,7 @@ fn dowel_loo_cmd(a: LooArgs, out: &Path, members: &Members) -> anyhow::Result<()
         )
         .into());
     }
-    let reference = a
-        .reference
-        .clone()
-        .unwrap_or_else(|| members.list[0].id.clone());
+    let reference = members.reference(a.reference.as_deref())?.id.clone();
     let folder = masque::io::own_study_folder(out, "loo", "loo.json", a.force, &[], &[&a.db])?;
     super::say_replaced(out, folder.replaced());
     let subjects = list(&a.subjects);

@@ -101,6 +101,14 @@ impl Members {
     }
 
     /// The member with this id (an error lists the ids).
+    /// The reference subject: `given` (checked), or the first.
+    pub fn reference(&self, given: Option<&str>) -> Result<&Member> {
+        match given {
+            Some(id) => self.get(id),
+            None => Ok(&self.list[0]),
+        }
+    }
+
     pub fn get(&self, id: &str) -> Result<&Member> {
         self.list.iter().find(|m| m.id == id).ok_or_else(|| {
             Error::input(format!(

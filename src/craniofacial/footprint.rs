@@ -69,10 +69,7 @@ pub fn of_reference(
     units: usize,
     divisions: f64,
 ) -> Result<Footprint> {
-    let r = match reference {
-        Some(r) => members.get(r)?,
-        None => &members.list[0],
-    };
+    let r = members.reference(reference)?;
     Footprint::of(&r.read_mask()?, units, divisions)
 }
 

@@ -317,6 +317,9 @@ struct Truth {
 
 /// Run the leave-one-out study, every unit through `cache`; the report
 /// and each fold's error map (write them with [`LooReport::write`]).
+/// Check its memory first with [`footprint`] (the CLI does, before it
+/// replaces an earlier run's folder): the symbolic analysis it runs is not
+/// repeated here.
 pub fn leave_one_out(
     members: &Members,
     opts: &LooOptions,
@@ -330,12 +333,7 @@ pub fn leave_one_out(
     let truth = read_truth(members)?;
     // The reference's landmarks checked before any matching.
     let ref_member = members.get(&reference)?;
-    let mask = ref_member.read_mask()?;
-    let roi = region_of_interest(&mask, &ref_member.landmarks)?;
-    // Its memory checked before any unit.
-    Footprint::of(&mask, units_of(members, &folds), opts.templates.divisions)?
-        .check("the leave-one-out")?;
-    drop(mask);
+    let roi = region_of_interest(&ref_member.read_mask()?, &ref_member.landmarks)?;
     let mut timings = Timings::default();
     let t = Instant::now();
     let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
@@ -424,11 +422,7 @@ pub fn footprint(members: &Members, opts: &LooOptions) -> Result<Footprint> {
 fn reference_and_folds(members: &Members, opts: &LooOptions) -> Result<(String, Vec<String>)> {
     // A ν outside (−1, ½) refused now, not after the matchings.
     crate::fem::Material::new(1.0, opts.poisson)?;
-    let reference = opts
-        .reference
-        .clone()
-        .unwrap_or_else(|| members.list[0].id.clone());
-    members.get(&reference)?;
+    let reference = members.reference(opts.reference.as_deref())?.id.clone();
     let folds = fold_subjects(members, opts.subjects.as_deref())?;
     if folds.iter().all(|k| *k == reference) {
         return Err(Error::input(format!(

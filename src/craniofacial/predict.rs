@@ -447,11 +447,7 @@ pub fn footprint(
 fn checked_reference(members: &Members, opts: &ReconstructOptions) -> Result<String> {
     // A ν outside (−1, ½) refused now, not after the matchings.
     crate::fem::Material::new(1.0, opts.poisson)?;
-    let reference = opts
-        .reference
-        .clone()
-        .unwrap_or_else(|| members.list[0].id.clone());
-    members.get(&reference)?;
+    let reference = members.reference(opts.reference.as_deref())?.id.clone();
     if let Weighting::Bmi(_) = opts.weighting {
         let bmi: Vec<f64> = members.list.iter().map(|m| m.bmi).collect();
         opts.weighting.weights(&vec![1.0; bmi.len()], &bmi)?;
@@ -460,7 +456,9 @@ fn checked_reference(members: &Members, opts: &ReconstructOptions) -> Result<Str
 }
 
 /// Predict the face of `skull` (a closed surface, or a scan with
-/// `opts.wrap`) from the database `members`.
+/// `opts.wrap`) from the database `members`. Check its memory first with
+/// [`footprint`] (the CLI and Python do, before they replace an earlier
+/// run's folder).
 pub fn reconstruct(
     members: &Members,
     skull: &TriMesh,
@@ -470,9 +468,6 @@ pub fn reconstruct(
 ) -> Result<Reconstruction> {
     let reference = checked_reference(members, opts)?;
     let ref_skull = members.get(&reference)?.read_skull()?;
-    // Its memory checked before any unit: the matchings and then the
-    // templates' transports, a few at once.
-    footprint(members, opts)?.check("the reconstruction")?;
     let (skull, alignment, pose) = prepare_skull(skull, &ref_skull, opts, say)?;
     let r = Reference::build(members, &reference, &opts.templates, cache, say)?;
     say("matching the reference skull onto the unknown skull");
