@@ -5,7 +5,9 @@
 //! then a re-solve with new handle positions on the same factor; uniform
 //! and cotangent weights, plain and rotation-aware (the constraints'
 //! similarity, no per-vertex iterations); and without a fixed region (every
-//! vertex an unknown). Median of 5.
+//! vertex an unknown). Each case with the factor split in two halves and a
+//! separator (the default from `SPLIT_FROM` unknowns) and whole, alternately
+//! in the same run. Median of 5.
 //! `cargo bench --bench laplacian`.
 
 use masque::mesh::TriMesh;
@@ -71,8 +73,8 @@ fn main() {
             })
             .collect()
     };
-    println!("| weights | variant | vertices | handles | fixed | threads | setup + solve (s) | re-solve (ms) |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| weights | variant | vertices | handles | fixed | threads | factor | setup + solve (s) | re-solve (ms) |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     let cases = [
         (Weights::Uniform, None, &fixed[..]),
         (Weights::Uniform, Some(0), &fixed[..]),
@@ -82,11 +84,18 @@ fn main() {
         (Weights::Cotangent, None, &[][..]),
     ];
     {
-        for (weights, aware, fixed) in cases {
+        for ((weights, aware, fixed), split_from) in cases
+            .iter()
+            .flat_map(|&c| [(c, masque::morph::laplacian::SPLIT_FROM), (c, usize::MAX)])
+        {
             let (mut first, mut again) = (Vec::new(), Vec::new());
+            let mut separator = None;
             for _ in 0..5 {
                 let t = Instant::now();
-                let mut lap = Laplacian::new(&mesh, weights, &at, fixed, 1.0).expect("factor");
+                let mut lap =
+                    Laplacian::with_split_from(&mesh, weights, &at, fixed, 1.0, split_from)
+                        .expect("factor");
+                separator = lap.separator();
                 std::hint::black_box(lap.deform(&targets(3.0), aware).expect("solve"));
                 first.push(t.elapsed().as_secs_f64());
                 let t = Instant::now();
@@ -94,7 +103,7 @@ fn main() {
                 again.push(t.elapsed().as_secs_f64());
             }
             println!(
-                "| {weights:?} | {} | {n} | {} | {} | {} | {:.3} | {:.1} |",
+                "| {weights:?} | {} | {n} | {} | {} | {} | {} | {:.3} | {:.1} |",
                 if aware.is_some() {
                     "rotation-aware"
                 } else {
@@ -103,6 +112,7 @@ fn main() {
                 handles.len(),
                 fixed.len(),
                 rayon::current_num_threads(),
+                separator.map_or("whole".to_string(), |s| format!("split, separator {s}")),
                 median(first),
                 median(again) * 1e3
             );

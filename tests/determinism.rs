@@ -172,13 +172,19 @@ fn hole_repair_and_mls_are_the_same_for_any_thread_count() {
     }
 }
 
-/// The rotation-aware Laplacian deformation (parallel assembly, rotations
-/// in lanes, one-thread factor) and the quadric curvature give the same
-/// bits for 1, 2 and 3 threads.
-#[test]
-fn laplacian_and_curvature_are_the_same_for_any_thread_count() {
-    use masque::morph::laplacian::{Handle, Laplacian, Weights};
-    let s = generate::icosphere(4);
+/// A Laplacian deformation of an icosphere of this level (radius 50 mm)
+/// with its lowest fifth fixed and `count` handles `stride` vertices apart,
+/// moved by a shear and a lift; the result's vertices and whether its factor
+/// was split.
+fn sphere_deformation(
+    level: usize,
+    weights: masque::morph::laplacian::Weights,
+    count: usize,
+    stride: usize,
+    iterations: usize,
+) -> (Vec<Point3<f64>>, bool, masque::mesh::TriMesh) {
+    use masque::morph::laplacian::{Handle, Laplacian};
+    let s = generate::icosphere(level);
     let s = masque::mesh::TriMesh::new(
         s.vertices
             .iter()
@@ -186,21 +192,46 @@ fn laplacian_and_curvature_are_the_same_for_any_thread_count() {
             .collect(),
         s.triangles,
     );
+    let picked: Vec<usize> = (0..count).map(|k| k * stride).collect();
+    let handles: Vec<Handle> = picked.iter().map(|&v| Handle::vertex(v)).collect();
+    let targets: Vec<Point3<f64>> = picked
+        .iter()
+        .map(|&v| s.vertices[v] + Vector3::new(0.02 * s.vertices[v].y, 1.0, 0.0))
+        .collect();
+    let fixed: Vec<usize> = (0..s.vertices.len())
+        .filter(|&v| s.vertices[v].z < -30.0)
+        .collect();
+    let mut lap = Laplacian::new(&s, weights, &handles, &fixed, 1.0).unwrap();
+    let d = lap.deform(&targets, Some(iterations)).unwrap().points;
+    (d, lap.separator().is_some(), s)
+}
+
+/// The rotation-aware Laplacian deformation (parallel assembly, rotations
+/// in lanes, one-thread factor) and the quadric curvature give the same
+/// bits for 1, 2 and 3 threads.
+#[test]
+fn laplacian_and_curvature_are_the_same_for_any_thread_count() {
+    use masque::morph::laplacian::Weights;
     let run = || {
-        let handles: Vec<Handle> = (0..40).map(|k| Handle::vertex(k * 61)).collect();
-        let targets: Vec<Point3<f64>> = (0..40)
-            .map(|k| s.vertices[k * 61] + Vector3::new(0.02 * s.vertices[k * 61].y, 1.0, 0.0))
-            .collect();
-        let fixed: Vec<usize> = (0..s.vertices.len())
-            .filter(|&v| s.vertices[v].z < -30.0)
-            .collect();
-        let mut lap = Laplacian::new(&s, Weights::Cotangent, &handles, &fixed, 1.0).unwrap();
-        let d = lap.deform(&targets, Some(3)).unwrap().points;
+        let (d, _, s) = sphere_deformation(4, Weights::Cotangent, 40, 61, 3);
         (d, masque::geometry::curvature::mean_curvature(&s))
     };
     let one = in_pool(1, run);
     for t in [2, 3] {
         assert!(in_pool(t, run) == one, "{t} threads");
+    }
+}
+
+/// The Laplacian's factor split in two halves and a separator (two tasks,
+/// each on one thread) gives the same bits for 1, 2 and 3 threads.
+#[test]
+fn the_split_laplacian_is_the_same_for_any_thread_count() {
+    use masque::morph::laplacian::Weights;
+    let run = || sphere_deformation(6, Weights::Uniform, 30, 1361, 1);
+    let one = in_pool(1, run);
+    assert!(one.1, "not split");
+    for t in [2, 3] {
+        assert!(in_pool(t, run).0 == one.0, "{t} threads");
     }
 }
 

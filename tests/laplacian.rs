@@ -90,6 +90,79 @@ fn rigid_motions_of_the_handles() {
     }
 }
 
+/// From `SPLIT_FROM` unknowns on the factor is split in two halves of the
+/// surface and their separator: the same exact reproductions (translation
+/// with both weightings, rotation with the rotation-aware variant) on a
+/// 160 × 160 sheet, and the whole factor's result to round-off.
+#[test]
+fn the_split_factor_reproduces_rigid_motions() {
+    let side = 160;
+    assert!(side * side >= masque::morph::laplacian::SPLIT_FROM);
+    let mesh = sheet(side);
+    let h: Vec<usize> = (0..30)
+        .map(|k| ((k * 7919) % (side * side - 1)) + 1)
+        .collect();
+    let r = Rotation3::from_axis_angle(
+        &nalgebra::Unit::new_normalize(Vector3::new(0.3, 1.0, 0.5)),
+        20f64.to_radians(),
+    );
+    let t = Vector3::new(12.0, -7.0, 30.0);
+    for weights in [Weights::Uniform, Weights::Cotangent] {
+        let mut lap = Laplacian::new(&mesh, weights, &at_vertices(&h), &[], 1.0).unwrap();
+        let separator = lap.separator().expect("split");
+        assert!(separator < 2 * side + 10, "{separator}");
+        for (motion, aware) in [
+            (
+                Box::new(|p: &Point3<f64>| p + t) as Box<dyn Fn(&Point3<f64>) -> Point3<f64>>,
+                None,
+            ),
+            (
+                Box::new(move |p: &Point3<f64>| Point3::from(r * p.coords) + t),
+                Some(0),
+            ),
+        ] {
+            let targets: Vec<Point3<f64>> = h.iter().map(|&i| motion(&mesh.vertices[i])).collect();
+            let d = lap.deform(&targets, aware).unwrap();
+            let err = d
+                .points
+                .iter()
+                .zip(&mesh.vertices)
+                .map(|(p, v)| (p - motion(v)).norm())
+                .fold(0.0, f64::max);
+            // 6.0e-7 mm split, 6.1e-7 mm with the whole factor (the
+            // normal equations' conditioning at 25,600 unknowns).
+            assert!(err < 1e-5, "{weights:?} {aware:?}: {err:e}");
+        }
+    }
+    let bent: Vec<Point3<f64>> = h
+        .iter()
+        .map(|&i| mesh.vertices[i] + Vector3::new(3.0, -2.0, 5.0 * (i as f64).sin()))
+        .collect();
+    let solve = |split_from: usize| {
+        let mut lap = Laplacian::with_split_from(
+            &mesh,
+            Weights::Cotangent,
+            &at_vertices(&h),
+            &[],
+            1.0,
+            split_from,
+        )
+        .unwrap();
+        (lap.separator(), lap.deform(&bent, None).unwrap().points)
+    };
+    let ((split_at, split), (whole_at, whole)) = (
+        solve(masque::morph::laplacian::SPLIT_FROM),
+        solve(usize::MAX),
+    );
+    assert!(split_at.is_some() && whole_at.is_none());
+    let off = split
+        .iter()
+        .zip(&whole)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(off < 1e-6, "split against whole: {off:e} mm");
+}
+
 /// A larger W holds the handles closer (the seed's W = 1 leaves them off
 /// their targets where the deformation is large); refusals.
 #[test]
@@ -243,7 +316,6 @@ fn a_handle_inside_a_triangle_lands_its_point() {
 /// and counts as fixed only the vertices it holds.
 #[test]
 fn surface_targets_are_checked_and_fixed_vertices_counted() {
-    use masque::morph::laplacian::Weights;
     use masque::morph::surface::{deform_surface, Move, SurfaceOptions};
     let mesh = sheet(21);
     let picks = [30usize, 50, 200, 260, 380, 110];
@@ -321,7 +393,6 @@ fn surface_targets_are_checked_and_fixed_vertices_counted() {
 /// oral fissure's lips); only a triangle soup is joined.
 #[test]
 fn a_slit_is_not_joined() {
-    use masque::morph::laplacian::Weights;
     use masque::morph::surface::{deform_surface, Move, SurfaceOptions};
     let a = sheet(11);
     let mut two = a.clone();

@@ -9,6 +9,8 @@
 //! - [`dirichlet`]: prescribed displacements by symmetric elimination, and
 //!   local frames for normal-only (sliding) constraints;
 //! - [`solver`]: faer supernodal Cholesky with METIS nested dissection, symbolic analysis reused;
+//! - [`substructure`]: the same Cholesky split by a separator in two blocks
+//!   factored at once (a Schur complement on the separator);
 //! - [`post`]: strain, stress, von Mises;
 //! - [`problem`]: the TOML problem description of `masque solve`;
 //! - [`verify`]: problems with known answers (patch test, manufactured solution, Lamé sphere).
@@ -21,6 +23,7 @@ pub mod material;
 pub mod post;
 pub mod problem;
 pub mod solver;
+pub mod substructure;
 pub mod verify;
 
 pub use assembly::DofPattern;

@@ -9,9 +9,12 @@
 //! over the free vertices F, i.e. the least-squares solution of
 //! [L; W I_c] V′ = [δ; W u] (eq. 26) with the fixed columns moved to the
 //! right: (L_Fᵀ L_F + W² Σ_c e_c e_cᵀ) V′_F = L_Fᵀ (δ − L_X V_X) + W² Σ_c u_c e_c,
-//! one sparse Cholesky factor (faer, AMD ordering, on one thread:
-//! [`Cholesky::sequential`]) for x, y and z and for every new set of
-//! targets on the same handles. Fixing X exactly (not by
+//! one sparse Cholesky factor for x, y and z and for every new set of
+//! targets on the same handles: from [`SPLIT_FROM`] unknowns on, split in
+//! two halves of the surface by coordinate bisection and their separator,
+//! factored and solved at once on two cores ([`SplitCholesky`]); below it,
+//! or when the separator would be large, one factor (faer, AMD ordering, on
+//! one thread: [`Cholesky::sequential`]). Fixing X exactly (not by
 //! weighted rows) keeps its vertices out of the factor: a prediction of the
 //! lower face holds the upper two thirds. The seed's W is 1 (eq. 23); it is
 //! an option here, and the result reports how far the handles stayed from
@@ -48,10 +51,58 @@
 use super::rotation::{best_rotations, procrustes};
 use crate::error::{Error, Result};
 use crate::fem::solver::Cholesky;
+use crate::fem::substructure::{bisect, Block, SplitCholesky};
 use crate::mesh::topology::edge_neighbours;
 use crate::mesh::TriMesh;
 use nalgebra::{Matrix3, Point3, Vector3};
 use rayon::prelude::*;
+
+/// From this many unknowns on, the normal equations are factored in two
+/// halves and a separator (module docs): below it one core factors them
+/// faster than two halves cost to set up.
+pub const SPLIT_FROM: usize = 20_000;
+
+/// The normal matrix's factor: whole, or split by a separator.
+enum Factor {
+    Whole(Cholesky),
+    Split(Box<SplitCholesky>),
+}
+
+impl Factor {
+    /// The factor of the matrix with this upper triangle, the unknowns at
+    /// these points: split in two by coordinate bisection from `split_from`
+    /// unknowns on, when the separator is at most a sixteenth of them (its
+    /// Schur complement is dense).
+    fn new(
+        points: &[Point3<f64>],
+        col_ptr: &[usize],
+        row_idx: &[usize],
+        values: &[f64],
+        split_from: usize,
+    ) -> Result<Self> {
+        let n = points.len();
+        if n >= split_from {
+            let blocks = bisect(points, col_ptr, row_idx);
+            let separator = blocks.iter().filter(|&&b| b == Block::Separator).count();
+            if separator <= n / 16 {
+                let mut split = SplitCholesky::analyse(col_ptr, row_idx, &blocks)?;
+                split.factorize(values)?;
+                return Ok(Factor::Split(Box::new(split)));
+            }
+        }
+        let mut whole = Cholesky::analyse_upper(n, col_ptr, row_idx)?.sequential();
+        whole.factorize_upper(col_ptr, row_idx, values)?;
+        Ok(Factor::Whole(whole))
+    }
+
+    /// Solve in place for the columns of `rhs`.
+    fn solve_in_place(&mut self, rhs: &mut [f64]) {
+        match self {
+            Factor::Whole(f) => f.solve_in_place(rhs),
+            Factor::Split(f) => f.solve_in_place(rhs),
+        }
+    }
+}
 
 /// Which weights L has.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -146,7 +197,7 @@ pub struct Laplacian {
     handles: Vec<Handle>,
     fixed: Vec<usize>,
     weight: f64,
-    factor: Cholesky,
+    factor: Factor,
     /// Seconds to build and factor.
     pub setup_seconds: f64,
 }
@@ -167,6 +218,20 @@ impl Laplacian {
         handles: &[Handle],
         fixed: &[usize],
         weight: f64,
+    ) -> Result<Self> {
+        Self::with_split_from(mesh, weights, handles, fixed, weight, SPLIT_FROM)
+    }
+
+    /// [`Laplacian::new`] with the factor split from `split_from` unknowns
+    /// on ([`SPLIT_FROM`] there; `usize::MAX`: always whole), for
+    /// benchmarks and tests that compare the two.
+    pub fn with_split_from(
+        mesh: &TriMesh,
+        weights: Weights,
+        handles: &[Handle],
+        fixed: &[usize],
+        weight: f64,
+        split_from: usize,
     ) -> Result<Self> {
         let t = std::time::Instant::now();
         let n = mesh.vertices.len();
@@ -242,9 +307,8 @@ impl Laplacian {
                 }
             }
         }
-        let mut factor = Cholesky::analyse_upper(free.len(), &col_ptr, &row_idx)?.sequential();
-        factor
-            .factorize_upper(&col_ptr, &row_idx, &values)
+        let points: Vec<Point3<f64>> = free.iter().map(|&v| mesh.vertices[v]).collect();
+        let factor = Factor::new(&points, &col_ptr, &row_idx, &values, split_from)
             .map_err(|_| Error::input("the Laplacian's normal equations are singular"))?;
         Ok(Laplacian {
             columns,
@@ -260,6 +324,15 @@ impl Laplacian {
             factor,
             setup_seconds: t.elapsed().as_secs_f64(),
         })
+    }
+
+    /// The separator's size when the factor is split in two halves of the
+    /// surface ([`SPLIT_FROM`]), None when it is whole.
+    pub fn separator(&self) -> Option<usize> {
+        match &self.factor {
+            Factor::Whole(_) => None,
+            Factor::Split(f) => Some(f.separator_len()),
+        }
     }
 
     /// How many vertices are fixed (those asked for, less the handles'

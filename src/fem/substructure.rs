@@ -1,0 +1,452 @@
+//! A sparse Cholesky split in two subdomains and their separator
+//! (substructuring, a Schur complement on the separator), so that the two
+//! subdomains are factored and solved at once on two cores.
+//!
+//! Rows are in three blocks: 1 and 2, never coupled to each other, and the
+//! separator S coupled to both. With Mᵢ = [Aᵢᵢ Aᵢₛ; Aₛᵢ Aₛₛ] the principal
+//! submatrix on block i and S (SPD, as A is), its factor
+//! Lᵢ = [Lᵢᵢ 0; Lₛᵢ Tᵢ] (S ordered last) holds everything block i gives:
+//! Tᵢ Tᵢᵀ = Aₛₛ − Aₛᵢ Aᵢᵢ⁻¹ Aᵢₛ. The factor of the whole matrix is then
+//! [L₁₁ 0 0; 0 L₂₂ 0; Lₛ₁ Lₛ₂ Lₛ] with Lₛ Lₛᵀ = T₁T₁ᵀ + T₂T₂ᵀ − Aₛₛ, the
+//! Schur complement of both blocks (dense). A x = b is solved as
+//! zᵢ = Lᵢᵢ⁻¹ bᵢ, Lₛ Lₛᵀ xₛ = bₛ − Lₛ₁ z₁ − Lₛ₂ z₂,
+//! xᵢ = Lᵢᵢ⁻ᵀ (zᵢ − Lₛᵢᵀ xₛ): the two blocks' halves by
+//! [`Cholesky::forward_leading`] and [`Cholesky::backward_leading`].
+//!
+//! Each block is ordered by faer's AMD, the separator after it; the two
+//! blocks run as two fixed tasks (`rayon::join`), each on one thread, so
+//! the result is the same byte for byte on any number of threads.
+
+use super::solver::Cholesky;
+use crate::error::{Error, Result};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt;
+use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::sparse::linalg::amd;
+use faer::sparse::SymbolicSparseColMatRef;
+use faer::{Accum, Conj, Mat, Par};
+use nalgebra::Point3;
+
+/// Which block a row of the matrix is in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Block {
+    First,
+    Second,
+    Separator,
+}
+
+/// The factor of a matrix split by a separator (module docs).
+pub struct SplitCholesky {
+    n: usize,
+    domains: [Domain; 2],
+    /// The separator's rows, in its order in both domains.
+    separator: Vec<usize>,
+    /// Aₛₛ's upper entries: (row, column) in the separator's order and the
+    /// index of the value in the whole matrix's values.
+    separator_entries: Vec<(usize, usize, usize)>,
+    /// Lₛ (lower; the upper part zero), once factored.
+    schur: Option<Mat<f64>>,
+}
+
+/// One block and the separator: Mᵢ's pattern in its own order and its factor.
+struct Domain {
+    /// The whole matrix's rows of Mᵢ, in Mᵢ's order: the block's (AMD), then
+    /// the separator's.
+    rows: Vec<usize>,
+    /// How many rows are the block's.
+    interior: usize,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    /// For each of Mᵢ's entries, the index of its value in the whole matrix's.
+    from: Vec<usize>,
+    factor: Cholesky,
+}
+
+impl SplitCholesky {
+    /// The analysis of the SPD matrix whose upper triangle has this pattern
+    /// (CSC, rows sorted), split as `blocks` says. Refuses an entry that
+    /// couples the first block to the second.
+    pub fn analyse(col_ptr: &[usize], row_idx: &[usize], blocks: &[Block]) -> Result<Self> {
+        let n = col_ptr.len() - 1;
+        assert_eq!(blocks.len(), n);
+        for j in 0..n {
+            for &i in &row_idx[col_ptr[j]..col_ptr[j + 1]] {
+                let (a, b) = (blocks[i], blocks[j]);
+                if a != b && a != Block::Separator && b != Block::Separator {
+                    return Err(Error::Numerical(format!(
+                        "rows {i} and {j} couple the two blocks: not a separator"
+                    )));
+                }
+            }
+        }
+        let separator: Vec<usize> = (0..n).filter(|&i| blocks[i] == Block::Separator).collect();
+        let mut in_separator = vec![usize::MAX; n];
+        separator
+            .iter()
+            .enumerate()
+            .for_each(|(k, &i)| in_separator[i] = k);
+        let separator_entries = (0..n)
+            .filter(|&j| blocks[j] == Block::Separator)
+            .flat_map(|j| {
+                let in_separator = &in_separator;
+                (col_ptr[j]..col_ptr[j + 1]).filter_map(move |e| {
+                    let i = row_idx[e];
+                    (in_separator[i] != usize::MAX).then(|| (in_separator[i], in_separator[j], e))
+                })
+            })
+            .collect();
+        let (first, second) = rayon::join(
+            || Domain::analyse(col_ptr, row_idx, blocks, Block::First, &separator),
+            || Domain::analyse(col_ptr, row_idx, blocks, Block::Second, &separator),
+        );
+        Ok(SplitCholesky {
+            n,
+            domains: [first?, second?],
+            separator,
+            separator_entries,
+            schur: None,
+        })
+    }
+
+    /// Rows in the separator.
+    pub fn separator_len(&self) -> usize {
+        self.separator.len()
+    }
+
+    /// Stored entries of the two blocks' factors and the separator's dense one.
+    pub fn factor_nnz(&self) -> usize {
+        let s = self.separator.len();
+        self.domains
+            .iter()
+            .map(|d| d.factor.factor_nnz())
+            .sum::<usize>()
+            + s * (s + 1) / 2
+    }
+
+    /// Numeric factorisation of the matrix with these upper-triangle `values`
+    /// (the pattern analysed).
+    pub fn factorize(&mut self, values: &[f64]) -> Result<()> {
+        self.schur = None;
+        let [first, second] = &mut self.domains;
+        let (t1, t2) = rayon::join(|| first.factorize(values), || second.factorize(values));
+        let (t1, t2) = (t1?, t2?);
+        // Lₛ Lₛᵀ = T₁T₁ᵀ + T₂T₂ᵀ − Aₛₛ (lower halves), every dense step on
+        // one thread (faer's operators would split by the machine's thread
+        // count).
+        let m = self.separator.len();
+        let mut s = t1 + t2;
+        for &(a, b, e) in &self.separator_entries {
+            s[(b, a)] -= values[e];
+        }
+        let mut mem = MemBuffer::try_new(llt::factor::cholesky_in_place_scratch::<f64>(
+            m,
+            Par::Seq,
+            Default::default(),
+        ))
+        .map_err(|_| Error::Numerical("out of memory for the separator's factor".into()))?;
+        llt::factor::cholesky_in_place(
+            s.as_mut(),
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut mem),
+            Default::default(),
+        )
+        .map_err(|_| {
+            Error::Numerical("the separator's Schur complement is not positive definite".into())
+        })?;
+        self.schur = Some(s);
+        Ok(())
+    }
+
+    /// Solve A x = b in place for one or more right-hand sides (columns of
+    /// length n, one after the other).
+    pub fn solve_in_place(&self, rhs: &mut [f64]) {
+        let schur = self.schur.as_ref().expect("solve before factorize");
+        assert_eq!(rhs.len() % self.n, 0);
+        let k = rhs.len() / self.n;
+        let (n, s) = (self.n, self.separator.len());
+        let [first, second] = &self.domains;
+        let b: &[f64] = rhs;
+        let (mut y1, mut y2) = rayon::join(|| first.forward(b, n, k), || second.forward(b, n, k));
+        let mut xs = Mat::<f64>::from_fn(s, k, |r, j| {
+            b[j * n + self.separator[r]]
+                + y1[(first.interior + r, j)]
+                + y2[(second.interior + r, j)]
+        });
+        llt::solve::solve_in_place_with_conj(
+            schur.as_ref(),
+            Conj::No,
+            xs.as_mut(),
+            Par::Seq,
+            MemStack::new(&mut MemBuffer::new(StackReq::EMPTY)),
+        );
+        rayon::join(
+            || first.backward(&mut y1, &xs),
+            || second.backward(&mut y2, &xs),
+        );
+        for (d, y) in [(first, &y1), (second, &y2)] {
+            for j in 0..k {
+                for (r, &row) in d.rows.iter().enumerate() {
+                    rhs[j * n + row] = y[(r, j)];
+                }
+            }
+        }
+    }
+}
+
+impl Domain {
+    /// Mᵢ for this block (its rows by AMD, then the separator) and its
+    /// symbolic analysis.
+    fn analyse(
+        col_ptr: &[usize],
+        row_idx: &[usize],
+        blocks: &[Block],
+        block: Block,
+        separator: &[usize],
+    ) -> Result<Self> {
+        let n = col_ptr.len() - 1;
+        let own: Vec<usize> = (0..n).filter(|&i| blocks[i] == block).collect();
+        let order = amd_order(col_ptr, row_idx, &own)?;
+        let rows: Vec<usize> = order
+            .iter()
+            .map(|&k| own[k])
+            .chain(separator.iter().copied())
+            .collect();
+        let mut local = vec![usize::MAX; n];
+        rows.iter().enumerate().for_each(|(k, &i)| local[i] = k);
+        // Mᵢ's upper triangle in its own order: column by column, each
+        // column's rows sorted.
+        let mut col = vec![0usize];
+        let (mut idx, mut from) = (Vec::new(), Vec::new());
+        let mut entries: Vec<(usize, usize)> = Vec::new();
+        let below = symmetric_lists(col_ptr, row_idx, &local);
+        for list in &below {
+            entries.clear();
+            entries.extend(list.iter().copied());
+            entries.sort_unstable();
+            for &(r, e) in &entries {
+                idx.push(r);
+                from.push(e);
+            }
+            col.push(idx.len());
+        }
+        let factor = Cholesky::analyse_upper_in_order(rows.len(), &col, &idx)?;
+        Ok(Domain {
+            interior: own.len(),
+            rows,
+            col_ptr: col,
+            row_idx: idx,
+            from,
+            factor,
+        })
+    }
+
+    /// Lᵢ from the whole matrix's values; returns Tᵢ Tᵢᵀ (its lower half).
+    fn factorize(&mut self, values: &[f64]) -> Result<Mat<f64>> {
+        let local: Vec<f64> = self.from.iter().map(|&e| values[e]).collect();
+        self.factor
+            .factorize_upper(&self.col_ptr, &self.row_idx, &local)?;
+        let t = self.factor.trailing_block(self.interior);
+        let mut product = Mat::<f64>::zeros(t.nrows(), t.nrows());
+        triangular::matmul(
+            product.as_mut(),
+            BlockStructure::TriangularLower,
+            Accum::Replace,
+            t.as_ref(),
+            BlockStructure::TriangularLower,
+            t.transpose(),
+            BlockStructure::TriangularUpper,
+            1.0,
+            Par::Seq,
+        );
+        Ok(product)
+    }
+
+    /// [zᵢ; −Lₛᵢ zᵢ] for the block's part of `b` (k columns of length n).
+    fn forward(&self, b: &[f64], n: usize, k: usize) -> Mat<f64> {
+        let mut y = Mat::<f64>::from_fn(self.rows.len(), k, |r, j| {
+            if r < self.interior {
+                b[j * n + self.rows[r]]
+            } else {
+                0.0
+            }
+        });
+        self.factor.forward_leading(self.interior, y.as_mut());
+        y
+    }
+
+    /// [xᵢ; xₛ] from [zᵢ; ·] and the separator's xₛ.
+    fn backward(&self, y: &mut Mat<f64>, xs: &Mat<f64>) {
+        for j in 0..y.ncols() {
+            for r in 0..xs.nrows() {
+                y[(self.interior + r, j)] = xs[(r, j)];
+            }
+        }
+        self.factor.backward_leading(self.interior, y.as_mut());
+    }
+}
+
+/// For each local column c of Mᵢ, its entries (local row, index of the
+/// value) from both triangles of the whole matrix's upper pattern.
+fn symmetric_lists(
+    col_ptr: &[usize],
+    row_idx: &[usize],
+    local: &[usize],
+) -> Vec<Vec<(usize, usize)>> {
+    let m = local.iter().filter(|&&l| l != usize::MAX).count();
+    let mut lists = vec![Vec::new(); m];
+    for j in 0..col_ptr.len() - 1 {
+        let lj = local[j];
+        if lj == usize::MAX {
+            continue;
+        }
+        for e in col_ptr[j]..col_ptr[j + 1] {
+            let li = local[row_idx[e]];
+            if li == usize::MAX {
+                continue;
+            }
+            // Upper in Mᵢ's order: the larger local index is the column.
+            let (r, c) = if li <= lj { (li, lj) } else { (lj, li) };
+            lists[c].push((r, e));
+        }
+    }
+    lists
+}
+
+/// faer's AMD on the principal submatrix of these rows; the order of
+/// `rows` positions (order[new] = old).
+fn amd_order(col_ptr: &[usize], row_idx: &[usize], rows: &[usize]) -> Result<Vec<usize>> {
+    let n = col_ptr.len() - 1;
+    let m = rows.len();
+    let mut local = vec![usize::MAX; n];
+    rows.iter().enumerate().for_each(|(k, &i)| local[i] = k);
+    let lists = symmetric_lists(col_ptr, row_idx, &local);
+    let mut cp = vec![0usize];
+    let mut ri = Vec::new();
+    for list in &lists {
+        let mut r: Vec<usize> = list.iter().map(|&(r, _)| r).collect();
+        r.sort_unstable();
+        ri.extend(r);
+        cp.push(ri.len());
+    }
+    let sym = SymbolicSparseColMatRef::new_checked(m, m, &cp, None, &ri);
+    let (mut perm, mut inv) = (vec![0usize; m], vec![0usize; m]);
+    let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(m, ri.len()))
+        .map_err(|_| Error::Numerical("out of memory for the ordering".into()))?;
+    amd::order(
+        &mut perm,
+        &mut inv,
+        sym,
+        amd::Control::default(),
+        MemStack::new(&mut mem),
+    )
+    .map_err(|e| Error::Numerical(format!("AMD ordering failed: {e:?}")))?;
+    Ok(perm)
+}
+
+/// Coordinate bisection: the rows whose points lie below the median along
+/// the points' longest extent (ties by index) are the first block, the
+/// others the second, less those of them coupled to the first (in the upper
+/// pattern given), which are the separator.
+pub fn bisect(points: &[Point3<f64>], col_ptr: &[usize], row_idx: &[usize]) -> Vec<Block> {
+    let n = points.len();
+    assert_eq!(col_ptr.len(), n + 1);
+    let extent = |d: usize| {
+        let (lo, hi) = points
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p[d]), hi.max(p[d]))
+            });
+        hi - lo
+    };
+    let axis = (0..3)
+        .max_by(|&a, &b| extent(a).total_cmp(&extent(b)))
+        .expect("three axes");
+    let mut by: Vec<usize> = (0..n).collect();
+    by.sort_by(|&a, &b| points[a][axis].total_cmp(&points[b][axis]).then(a.cmp(&b)));
+    let mut blocks = vec![Block::Second; n];
+    by[..n / 2].iter().for_each(|&i| blocks[i] = Block::First);
+    for j in 0..n {
+        for &i in &row_idx[col_ptr[j]..col_ptr[j + 1]] {
+            match (blocks[i], blocks[j]) {
+                (Block::First, Block::Second) => blocks[j] = Block::Separator,
+                (Block::Second, Block::First) => blocks[i] = Block::Separator,
+                _ => {}
+            }
+        }
+    }
+    blocks
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The upper triangle of the 9-point stencil's SPD matrix on a
+    /// `side` × `side` grid (2-ring-like coupling, as a surface's LᵀL), with
+    /// an irregular diagonal, and the grid's points.
+    fn grid(side: usize) -> (Vec<usize>, Vec<usize>, Vec<f64>, Vec<Point3<f64>>) {
+        let n = side * side;
+        let (mut cp, mut ri, mut va) = (vec![0], Vec::new(), Vec::new());
+        for j in 0..n {
+            let (rj, cj) = (j / side, j % side);
+            for i in 0..=j {
+                let (r, c) = (i / side, i % side);
+                if r.abs_diff(rj) <= 1 && c.abs_diff(cj) <= 1 {
+                    ri.push(i);
+                    va.push(if i == j {
+                        8.5 + (j % 7) as f64 * 0.1
+                    } else {
+                        -1.0
+                    });
+                }
+            }
+            cp.push(ri.len());
+        }
+        let points = (0..n)
+            .map(|k| Point3::new((k % side) as f64, (k / side) as f64 * 1.3, 0.0))
+            .collect();
+        (cp, ri, va, points)
+    }
+
+    /// The split factor solves what the whole one solves (three columns),
+    /// to round-off; the separator is one grid line.
+    #[test]
+    fn split_solves_as_the_whole_factor() {
+        let side = 40;
+        let (cp, ri, va, points) = grid(side);
+        let n = side * side;
+        let blocks = bisect(&points, &cp, &ri);
+        let mut split = SplitCholesky::analyse(&cp, &ri, &blocks).unwrap();
+        assert_eq!(split.separator_len(), side);
+        split.factorize(&va).unwrap();
+        let mut whole = Cholesky::analyse_upper(n, &cp, &ri).unwrap();
+        whole.factorize_upper(&cp, &ri, &va).unwrap();
+        let b: Vec<f64> = (0..3 * n).map(|k| ((k * 37) % 101) as f64 - 50.0).collect();
+        let (mut x, mut y) = (b.clone(), b.clone());
+        split.solve_in_place(&mut x);
+        whole.solve_in_place(&mut y);
+        let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let off = x
+            .iter()
+            .zip(&y)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(
+            off <= 1e-12 * scale,
+            "split against whole: {off:e} of {scale:e}"
+        );
+    }
+
+    /// Blocks that touch are refused.
+    #[test]
+    fn blocks_that_touch_are_refused() {
+        let (cp, ri, _, points) = grid(10);
+        let mut blocks = bisect(&points, &cp, &ri);
+        blocks
+            .iter_mut()
+            .filter(|b| **b == Block::Separator)
+            .for_each(|b| *b = Block::Second);
+        let err = SplitCholesky::analyse(&cp, &ri, &blocks).err().unwrap();
+        assert!(err.to_string().contains("not a separator"), "{err}");
+    }
+}
