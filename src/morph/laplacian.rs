@@ -62,10 +62,12 @@ use rayon::prelude::*;
 /// faster than two halves cost to set up.
 pub const SPLIT_FROM: usize = 20_000;
 
-/// The normal matrix's factor: whole, or split by a separator.
+/// The normal matrix's factor: whole, or split by a separator (one per
+/// Laplacian: the variants' sizes do not matter).
+#[allow(clippy::large_enum_variant)]
 enum Factor {
     Whole(Cholesky),
-    Split(Box<SplitCholesky>),
+    Split(SplitCholesky),
 }
 
 impl Factor {
@@ -87,7 +89,7 @@ impl Factor {
             if separator <= n / 16 {
                 let mut split = SplitCholesky::analyse(col_ptr, row_idx, &blocks)?;
                 split.factorize(values)?;
-                return Ok(Factor::Split(Box::new(split)));
+                return Ok(Factor::Split(split));
             }
         }
         let mut whole = Cholesky::analyse_upper(n, col_ptr, row_idx)?.sequential();
