@@ -51,16 +51,44 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     masque::io::check_output(&a.out, masque::io::Output::Surface)?;
     let ts = masque::io::read_surface(&a.input)?;
     wrap::check_input(&ts).map_err(|e| e.in_file(&a.input))?;
-    let mut merged = ts.clone();
-    masque::mesh::topology::merge_duplicate_vertices(&mut merged, 0.0);
-    if merged.signed_volume() < 0.0 && !a.json {
-        eprintln!(
-            "warning: {} is oriented inward (its enclosed volume is negative: every triangle is wound the other way); \
-             wrapping takes each piece's outward side whatever its winding",
-            a.input.display()
-        );
+    if !a.json {
+        warn_if_inward(&a, &ts);
     }
-    let opts = WrapOptions {
+    let quiet = a.json;
+    // The series is written whole or not at all (a killed run leaves the
+    // earlier one), and --out last: once it is there, everything is.
+    let series = a
+        .series
+        .as_ref()
+        .map(|dir| masque::io::Staged::new(dir, "wrap --series", a.force))
+        .transpose()?;
+    let series_error = std::sync::Mutex::new(None);
+    let w = wrap::wrap(&ts, &options(&a), &|it, gamma| {
+        if let Some(staged) = &series {
+            let p = staged.path().join(format!("gamma_{:03}.vtp", it.iteration));
+            if let Err(e) = masque::io::write_surface(&p, gamma) {
+                series_error.lock().unwrap().get_or_insert(e);
+            }
+        }
+        if !quiet {
+            eprintln!("{}", progress_line(it));
+        }
+    })?;
+    if let Some(e) = series_error.into_inner().unwrap() {
+        return Err(e.into());
+    }
+    let (json, report_path) = write_outputs(&a, &ts, &w, series)?;
+    if a.json {
+        println!("{json}");
+    } else {
+        print_summary(&a, &w.report, &report_path);
+    }
+    Ok(())
+}
+
+/// The library's options from the command line's.
+fn options(a: &Args) -> WrapOptions {
+    WrapOptions {
         max_iterations: a.iterations,
         patience: a.patience,
         resolution: a.resolution,
@@ -71,47 +99,55 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             ..Default::default()
         },
         ..Default::default()
-    };
-    let quiet = a.json;
-    // The series is written whole or not at all (a killed run leaves the
-    // earlier one), and --out last: once it is there, everything is.
-    let series = a
-        .series
-        .as_ref()
-        .map(|dir| masque::io::Staged::new(dir, "wrap --series", a.force))
-        .transpose()?;
-    let series_error = std::sync::Mutex::new(None);
-    let w = wrap::wrap(&ts, &opts, &|it, gamma| {
-        if let Some(staged) = &series {
-            let p = staged.path().join(format!("gamma_{:03}.vtp", it.iteration));
-            if let Err(e) = masque::io::write_surface(&p, gamma) {
-                series_error.lock().unwrap().get_or_insert(e);
-            }
-        }
-        if !quiet {
-            eprintln!(
-                "  iteration {:>3} (level {}): clamped {:>5.1} %  (+{:>5}, stopped {:>4.1} %)  d_H {:>9.3}  min SJ {:.3}  step {:.4}  {:.2} s",
-                it.iteration,
-                it.level,
-                100.0 * it.clamped_fraction,
-                it.new_contacts,
-                100.0 * it.stopped_fraction,
-                it.hausdorff,
-                it.min_scaled_jacobian,
-                it.step,
-                it.seconds
-            );
-        }
-    })?;
-    if let Some(e) = series_error.into_inner().unwrap() {
-        return Err(e.into());
     }
+}
+
+/// A warning on stderr when the input encloses a negative volume (wound
+/// inside out); the wrap does not depend on it.
+fn warn_if_inward(a: &Args, ts: &masque::mesh::TriMesh) {
+    let mut merged = ts.clone();
+    masque::mesh::topology::merge_duplicate_vertices(&mut merged, 0.0);
+    if merged.signed_volume() < 0.0 {
+        eprintln!(
+            "warning: {} is oriented inward (its enclosed volume is negative: every triangle is wound the other way); \
+             wrapping takes each piece's outward side whatever its winding",
+            a.input.display()
+        );
+    }
+}
+
+/// One iteration's progress line.
+fn progress_line(it: &wrap::Iteration) -> String {
+    format!(
+        "  iteration {:>3} (level {}): clamped {:>5.1} %  (+{:>5}, stopped {:>4.1} %)  d_H {:>9.3}  min SJ {:.3}  step {:.4}  {:.2} s",
+        it.iteration,
+        it.level,
+        100.0 * it.clamped_fraction,
+        it.new_contacts,
+        100.0 * it.stopped_fraction,
+        it.hausdorff,
+        it.min_scaled_jacobian,
+        it.step,
+        it.seconds
+    )
+}
+
+/// Everything made in memory first, then an earlier run's outputs removed,
+/// the series folder committed, the report, renders and --out written
+/// (last: once it is there, everything is). Returns the report's JSON and
+/// its path.
+fn write_outputs(
+    a: &Args,
+    ts: &masque::mesh::TriMesh,
+    w: &wrap::Wrapped,
+    series: Option<masque::io::Staged>,
+) -> anyhow::Result<(String, PathBuf)> {
     let report_path = super::prepare_output(&a.out, a.report.as_deref())?;
     let json = serde_json::to_string_pretty(&w.report)?;
     let pictures = if a.render {
         let opts = masque::report::RenderOptions::default();
         Some([
-            masque::report::render_both(&ts, None, &opts)?,
+            masque::report::render_both(ts, None, &opts)?,
             masque::report::render_both(&w.surface, None, &opts)?,
         ])
     } else {
@@ -141,11 +177,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         }
     }
     masque::io::write_surface(&a.out, &w.surface)?;
-    if a.json {
-        println!("{json}");
-        return Ok(());
-    }
-    let r = &w.report;
+    Ok((json, report_path))
+}
+
+/// The human-readable summary on stdout.
+fn print_summary(a: &Args, r: &wrap::WrapReport, report_path: &std::path::Path) {
     println!(
         "wrapped {} in {} iterations ({}), {:.1} s",
         a.input.display(),
@@ -174,5 +210,4 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         r.mean_input_to_wrapped
     );
     println!("wrote {} and {}", a.out.display(), report_path.display());
-    Ok(())
 }

@@ -12,19 +12,15 @@
 use super::assembly::DofPattern;
 use crate::error::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::linalg::matmul::matmul;
-use faer::linalg::triangular_solve::{
-    solve_lower_triangular_in_place, solve_upper_triangular_in_place,
-};
 use faer::perm::PermRef;
-use faer::sparse::linalg::cholesky::supernodal::{SupernodalLltRef, SymbolicSupernodalCholesky};
+use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
     SymbolicCholeskyRaw, SymmetricOrdering,
 };
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{Accum, Conj, Mat, MatMut, Par, Side};
+use faer::{Conj, MatMut, Par, Side};
 
 /// Fill-reducing ordering used for the factorisation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -271,9 +267,7 @@ impl Cholesky {
     /// Symbolic analysis of a sparse SPD matrix (upper triangle, CSC, rows
     /// sorted) in the order given: no fill-reducing permutation, always
     /// supernodal. For a caller that ordered the matrix itself and reads the
-    /// factor by columns ([`trailing_block`](Self::trailing_block),
-    /// [`forward_leading`](Self::forward_leading),
-    /// [`backward_leading`](Self::backward_leading)).
+    /// factor by columns (`fem::substructure`).
     pub fn analyse_upper_in_order(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Self> {
         let sym = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
         let params = CholeskySymbolicParams {
@@ -286,123 +280,16 @@ impl Cholesky {
         Ok(Self::with_symbolic(symbolic))
     }
 
-    /// The factor's supernodes, for an analysis in the given order.
-    fn supernodes(&self) -> (&SymbolicSupernodalCholesky<usize>, &[f64]) {
+    /// The factor's supernodes, for an analysis in the given order
+    /// ([`analyse_upper_in_order`](Self::analyse_upper_in_order)): for
+    /// `fem::substructure`, which reads the factor by columns.
+    pub(crate) fn supernodal(&self) -> SupernodalLltRef<'_, usize, f64> {
         assert!(self.factored, "read before factorize");
         match self.symbolic.raw() {
             SymbolicCholeskyRaw::Supernodal(s) if self.symbolic.perm().is_none() => {
-                (s, &self.l_values)
+                SupernodalLltRef::new(s, &self.l_values)
             }
             _ => panic!("the factor is read by columns only when analysed in order"),
-        }
-    }
-
-    /// L₂₂, the factor's trailing block from column `first` on (dense,
-    /// column-major, lower; the upper part zero): for L = [L₁₁ 0; L₂₁ L₂₂],
-    /// L₂₂ L₂₂ᵀ = A₂₂ − A₂₁ A₁₁⁻¹ A₁₂ is the Schur complement of the leading
-    /// block.
-    pub fn trailing_block(&self, first: usize) -> Mat<f64> {
-        let (symbolic, values) = self.supernodes();
-        let n = symbolic.nrows();
-        let mut t = Mat::<f64>::zeros(n - first, n - first);
-        let llt = SupernodalLltRef::new(symbolic, values);
-        for s in 0..symbolic.n_supernodes() {
-            let node = llt.supernode(s);
-            let (start, ls) = (node.start(), node.val());
-            let width = ls.ncols();
-            for c in start.max(first)..start + width {
-                let j = c - start;
-                for r in j..width {
-                    t[(start + r - first, c - first)] = ls[(r, j)];
-                }
-                for (k, &row) in node.pattern().iter().enumerate() {
-                    t[(row - first, c - first)] = ls[(width + k, j)];
-                }
-            }
-        }
-        t
-    }
-
-    /// Forward substitution with the leading columns only: for
-    /// L = [L₁₁ 0; L₂₁ L₂₂] (L₁₁ the first `first` columns) and y = [b₁; b₂],
-    /// y becomes [L₁₁⁻¹ b₁; b₂ − L₂₁ L₁₁⁻¹ b₁] (each column of `y`).
-    pub fn forward_leading(&self, first: usize, mut y: MatMut<'_, f64>) {
-        let (symbolic, values) = self.supernodes();
-        let llt = SupernodalLltRef::new(symbolic, values);
-        let k = y.ncols();
-        for s in 0..symbolic.n_supernodes() {
-            let node = llt.supernode(s);
-            let (start, ls) = (node.start(), node.val());
-            if start >= first {
-                break;
-            }
-            let width = ls.ncols();
-            let m = width.min(first - start);
-            let mut top = y.as_ref().subrows(start, m).to_owned();
-            solve_lower_triangular_in_place(ls.submatrix(0, 0, m, m), top.as_mut(), Par::Seq);
-            let below = ls.submatrix(m, 0, ls.nrows() - m, m);
-            let mut update = Mat::<f64>::zeros(below.nrows(), k);
-            matmul(
-                update.as_mut(),
-                Accum::Replace,
-                below,
-                top.as_ref(),
-                1.0,
-                Par::Seq,
-            );
-            for j in 0..k {
-                for r in 0..m {
-                    y[(start + r, j)] = top[(r, j)];
-                }
-                for r in 0..width - m {
-                    y[(start + m + r, j)] -= update[(r, j)];
-                }
-                for (idx, &row) in node.pattern().iter().enumerate() {
-                    y[(row, j)] -= update[(width - m + idx, j)];
-                }
-            }
-        }
-    }
-
-    /// Back substitution with the leading columns only: for
-    /// L = [L₁₁ 0; L₂₁ L₂₂] and y = [z₁; x₂], y becomes
-    /// [L₁₁⁻ᵀ (z₁ − L₂₁ᵀ x₂); x₂] (each column of `y`).
-    pub fn backward_leading(&self, first: usize, mut y: MatMut<'_, f64>) {
-        let (symbolic, values) = self.supernodes();
-        let llt = SupernodalLltRef::new(symbolic, values);
-        let k = y.ncols();
-        for s in (0..symbolic.n_supernodes()).rev() {
-            let node = llt.supernode(s);
-            let (start, ls) = (node.start(), node.val());
-            if start >= first {
-                continue;
-            }
-            let width = ls.ncols();
-            let m = width.min(first - start);
-            let rows = ls.nrows() - m;
-            let known = Mat::<f64>::from_fn(rows, k, |r, j| {
-                if r < width - m {
-                    y[(start + m + r, j)]
-                } else {
-                    y[(node.pattern()[r - (width - m)], j)]
-                }
-            });
-            let below = ls.submatrix(m, 0, rows, m);
-            let mut top = y.as_ref().subrows(start, m).to_owned();
-            matmul(
-                top.as_mut(),
-                Accum::Add,
-                below.transpose(),
-                known.as_ref(),
-                -1.0,
-                Par::Seq,
-            );
-            solve_upper_triangular_in_place(
-                ls.submatrix(0, 0, m, m).transpose(),
-                top.as_mut(),
-                Par::Seq,
-            );
-            y.as_mut().subrows_mut(start, m).copy_from(&top);
         }
     }
 

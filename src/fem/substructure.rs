@@ -11,7 +11,8 @@
 //! Schur complement of both blocks (dense). A x = b is solved as
 //! zᵢ = Lᵢᵢ⁻¹ bᵢ, Lₛ Lₛᵀ xₛ = bₛ − Lₛ₁ z₁ − Lₛ₂ z₂,
 //! xᵢ = Lᵢᵢ⁻ᵀ (zᵢ − Lₛᵢᵀ xₛ): the two blocks' halves by
-//! [`Cholesky::forward_leading`] and [`Cholesky::backward_leading`].
+//! [`forward_leading`] and [`backward_leading`], on the factor's
+//! supernodes.
 //!
 //! Each block is ordered by faer's AMD, the separator after it; the two
 //! blocks run as two fixed tasks (`rayon::join`), each on one thread, so
@@ -21,17 +22,24 @@ use super::solver::Cholesky;
 use crate::error::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt;
+use faer::linalg::matmul::matmul;
 use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::linalg::triangular_solve::{
+    solve_lower_triangular_in_place, solve_upper_triangular_in_place,
+};
 use faer::sparse::linalg::amd;
 use faer::sparse::SymbolicSparseColMatRef;
-use faer::{Accum, Conj, Mat, Par};
+use faer::{Accum, Conj, Mat, MatMut, Par};
 use nalgebra::Point3;
 
 /// Which block a row of the matrix is in.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Block {
+    /// Coupled to itself and the separator only.
     First,
+    /// Coupled to itself and the separator only.
     Second,
+    /// Coupled to anything.
     Separator,
 }
 
@@ -65,7 +73,7 @@ struct Domain {
 impl SplitCholesky {
     /// The analysis of the SPD matrix whose upper triangle has this pattern
     /// (CSC, rows sorted), split as `blocks` says. Refuses an entry that
-    /// couples the first block to the second.
+    /// couples the first block to the second, and a block with no rows.
     pub fn analyse(col_ptr: &[usize], row_idx: &[usize], blocks: &[Block]) -> Result<Self> {
         let n = col_ptr.len() - 1;
         assert_eq!(blocks.len(), n);
@@ -77,6 +85,11 @@ impl SplitCholesky {
                         "rows {i} and {j} couple the two blocks: not a separator"
                     )));
                 }
+            }
+        }
+        for block in [Block::First, Block::Second] {
+            if !blocks.contains(&block) {
+                return Err(Error::Numerical(format!("the {block:?} block has no rows")));
             }
         }
         let separator: Vec<usize> = (0..n).filter(|&i| blocks[i] == Block::Separator).collect();
@@ -130,11 +143,12 @@ impl SplitCholesky {
         let [first, second] = &mut self.domains;
         let (t1, t2) = rayon::join(|| first.factorize(values), || second.factorize(values));
         let (t1, t2) = (t1?, t2?);
-        // Lₛ Lₛᵀ = T₁T₁ᵀ + T₂T₂ᵀ − Aₛₛ (lower halves), every dense step on
-        // one thread (faer's operators would split by the machine's thread
-        // count).
+        // Lₛ Lₛᵀ = T₁T₁ᵀ + T₂T₂ᵀ − Aₛₛ (lower halves), every product and
+        // factorisation on one thread (faer's `*` would split by the
+        // machine's thread count; `+=` is element by element).
         let m = self.separator.len();
-        let mut s = t1 + t2;
+        let mut s = t1;
+        s += &t2;
         for &(a, b, e) in &self.separator_entries {
             s[(b, a)] -= values[e];
         }
@@ -164,11 +178,11 @@ impl SplitCholesky {
         let schur = self.schur.as_ref().expect("solve before factorize");
         assert_eq!(rhs.len() % self.n, 0);
         let k = rhs.len() / self.n;
-        let (n, s) = (self.n, self.separator.len());
+        let (n, m) = (self.n, self.separator.len());
         let [first, second] = &self.domains;
         let b: &[f64] = rhs;
         let (mut y1, mut y2) = rayon::join(|| first.forward(b, n, k), || second.forward(b, n, k));
-        let mut xs = Mat::<f64>::from_fn(s, k, |r, j| {
+        let mut xs = Mat::<f64>::from_fn(m, k, |r, j| {
             b[j * n + self.separator[r]]
                 + y1[(first.interior + r, j)]
                 + y2[(second.interior + r, j)]
@@ -230,7 +244,7 @@ impl Domain {
             }
             col.push(idx.len());
         }
-        let factor = Cholesky::analyse_upper_in_order(rows.len(), &col, &idx)?;
+        let factor = Cholesky::analyse_upper_in_order(rows.len(), &col, &idx)?.sequential();
         Ok(Domain {
             interior: own.len(),
             rows,
@@ -246,7 +260,7 @@ impl Domain {
         let local: Vec<f64> = self.from.iter().map(|&e| values[e]).collect();
         self.factor
             .factorize_upper(&self.col_ptr, &self.row_idx, &local)?;
-        let t = self.factor.trailing_block(self.interior);
+        let t = trailing_block(&self.factor, self.interior);
         let mut product = Mat::<f64>::zeros(t.nrows(), t.nrows());
         triangular::matmul(
             product.as_mut(),
@@ -271,7 +285,7 @@ impl Domain {
                 0.0
             }
         });
-        self.factor.forward_leading(self.interior, y.as_mut());
+        forward_leading(&self.factor, self.interior, y.as_mut());
         y
     }
 
@@ -282,7 +296,7 @@ impl Domain {
                 y[(self.interior + r, j)] = xs[(r, j)];
             }
         }
-        self.factor.backward_leading(self.interior, y.as_mut());
+        backward_leading(&self.factor, self.interior, y.as_mut());
     }
 }
 
@@ -342,6 +356,115 @@ fn amd_order(col_ptr: &[usize], row_idx: &[usize], rows: &[usize]) -> Result<Vec
     )
     .map_err(|e| Error::Numerical(format!("AMD ordering failed: {e:?}")))?;
     Ok(perm)
+}
+
+/// L₂₂, the factor's trailing block from column `first` on (dense,
+/// column-major, lower; the upper part zero): for L = [L₁₁ 0; L₂₁ L₂₂],
+/// L₂₂ L₂₂ᵀ = A₂₂ − A₂₁ A₁₁⁻¹ A₁₂ is the Schur complement of the leading
+/// block.
+fn trailing_block(factor: &Cholesky, first: usize) -> Mat<f64> {
+    let llt = factor.supernodal();
+    let symbolic = llt.symbolic();
+    let n = symbolic.nrows();
+    let mut t = Mat::<f64>::zeros(n - first, n - first);
+    for s in 0..symbolic.n_supernodes() {
+        let node = llt.supernode(s);
+        let (start, ls) = (node.start(), node.val());
+        let width = ls.ncols();
+        for c in start.max(first)..start + width {
+            let j = c - start;
+            for r in j..width {
+                t[(start + r - first, c - first)] = ls[(r, j)];
+            }
+            for (k, &row) in node.pattern().iter().enumerate() {
+                t[(row - first, c - first)] = ls[(width + k, j)];
+            }
+        }
+    }
+    t
+}
+
+/// Forward substitution with the leading columns only: for
+/// L = [L₁₁ 0; L₂₁ L₂₂] (L₁₁ the first `first` columns) and y = [b₁; b₂],
+/// y becomes [L₁₁⁻¹ b₁; b₂ − L₂₁ L₁₁⁻¹ b₁] (each column of `y`).
+fn forward_leading(factor: &Cholesky, first: usize, mut y: MatMut<'_, f64>) {
+    let llt = factor.supernodal();
+    let symbolic = llt.symbolic();
+    let k = y.ncols();
+    for s in 0..symbolic.n_supernodes() {
+        let node = llt.supernode(s);
+        let (start, ls) = (node.start(), node.val());
+        if start >= first {
+            break;
+        }
+        let width = ls.ncols();
+        let m = width.min(first - start);
+        let mut top = y.as_ref().subrows(start, m).to_owned();
+        solve_lower_triangular_in_place(ls.submatrix(0, 0, m, m), top.as_mut(), Par::Seq);
+        let below = ls.submatrix(m, 0, ls.nrows() - m, m);
+        let mut update = Mat::<f64>::zeros(below.nrows(), k);
+        matmul(
+            update.as_mut(),
+            Accum::Replace,
+            below,
+            top.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        for j in 0..k {
+            for r in 0..m {
+                y[(start + r, j)] = top[(r, j)];
+            }
+            for r in 0..width - m {
+                y[(start + m + r, j)] -= update[(r, j)];
+            }
+            for (idx, &row) in node.pattern().iter().enumerate() {
+                y[(row, j)] -= update[(width - m + idx, j)];
+            }
+        }
+    }
+}
+
+/// Back substitution with the leading columns only: for
+/// L = [L₁₁ 0; L₂₁ L₂₂] and y = [z₁; x₂], y becomes
+/// [L₁₁⁻ᵀ (z₁ − L₂₁ᵀ x₂); x₂] (each column of `y`).
+fn backward_leading(factor: &Cholesky, first: usize, mut y: MatMut<'_, f64>) {
+    let llt = factor.supernodal();
+    let symbolic = llt.symbolic();
+    let k = y.ncols();
+    for s in (0..symbolic.n_supernodes()).rev() {
+        let node = llt.supernode(s);
+        let (start, ls) = (node.start(), node.val());
+        if start >= first {
+            continue;
+        }
+        let width = ls.ncols();
+        let m = width.min(first - start);
+        let rows = ls.nrows() - m;
+        let known = Mat::<f64>::from_fn(rows, k, |r, j| {
+            if r < width - m {
+                y[(start + m + r, j)]
+            } else {
+                y[(node.pattern()[r - (width - m)], j)]
+            }
+        });
+        let below = ls.submatrix(m, 0, rows, m);
+        let mut top = y.as_ref().subrows(start, m).to_owned();
+        matmul(
+            top.as_mut(),
+            Accum::Add,
+            below.transpose(),
+            known.as_ref(),
+            -1.0,
+            Par::Seq,
+        );
+        solve_upper_triangular_in_place(
+            ls.submatrix(0, 0, m, m).transpose(),
+            top.as_mut(),
+            Par::Seq,
+        );
+        y.as_mut().subrows_mut(start, m).copy_from(&top);
+    }
 }
 
 /// Coordinate bisection: the rows whose points lie below the median along
@@ -435,6 +558,140 @@ mod tests {
             off <= 1e-12 * scale,
             "split against whole: {off:e} of {scale:e}"
         );
+    }
+
+    /// The upper CSC of a dense matrix's entries that are not zero.
+    fn upper(a: &nalgebra::DMatrix<f64>) -> (Vec<usize>, Vec<usize>, Vec<f64>) {
+        let n = a.nrows();
+        let (mut cp, mut ri, mut va) = (vec![0], Vec::new(), Vec::new());
+        for j in 0..n {
+            for i in 0..=j {
+                if a[(i, j)] != 0.0 {
+                    ri.push(i);
+                    va.push(a[(i, j)]);
+                }
+            }
+            cp.push(ri.len());
+        }
+        (cp, ri, va)
+    }
+
+    /// The factor read by columns against dense linear algebra, for every
+    /// split point of a dense matrix (one supernode: every split point
+    /// inside it) and of a banded one (many supernodes): T Tᵀ is the Schur
+    /// complement A₂₂ − A₂₁ A₁₁⁻¹ A₁₂, the forward pass leaves
+    /// b₂ − A₂₁ A₁₁⁻¹ b₁ below, and the back pass A₁₁⁻¹ (b₁ − A₁₂ x₂) above.
+    #[test]
+    fn the_factor_read_by_columns_is_the_block_elimination() {
+        let n = 12;
+        let dense = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+            if i == j {
+                n as f64 + 1.0
+            } else {
+                1.0 / (1.0 + (i + 2 * j) as f64 % 5.0)
+            }
+        });
+        let dense = &dense * dense.transpose();
+        let banded = nalgebra::DMatrix::from_fn(n, n, |i, j| match i.abs_diff(j) {
+            0 => 4.0 + (i % 3) as f64,
+            1 | 2 => -1.0 + 0.1 * ((i + j) % 4) as f64,
+            _ => 0.0,
+        });
+        for a in [dense, banded] {
+            let (cp, ri, va) = upper(&a);
+            let mut f = Cholesky::analyse_upper_in_order(n, &cp, &ri)
+                .unwrap()
+                .sequential();
+            f.factorize_upper(&cp, &ri, &va).unwrap();
+            let b = nalgebra::DVector::from_fn(n, |i, _| (i as f64 * 0.7).sin());
+            let x2 = nalgebra::DVector::from_fn(n, |i, _| (i as f64 * 1.3).cos());
+            for first in 0..=n {
+                let m = n - first;
+                let a11 = a.view((0, 0), (first, first)).into_owned();
+                let a12 = a.view((0, first), (first, m)).into_owned();
+                let a21 = a12.transpose();
+                let inv = a11
+                    .clone()
+                    .cholesky()
+                    .map(|c| c.inverse())
+                    .unwrap_or(a11.clone());
+                let schur = a.view((first, first), (m, m)) - &a21 * &inv * &a12;
+                let t = trailing_block(&f, first);
+                let tt = nalgebra::DMatrix::from_fn(m, m, |i, j| {
+                    (0..m).map(|k| t[(i, k)] * t[(j, k)]).sum::<f64>()
+                });
+                assert!((tt - &schur).amax() < 1e-10, "first {first}: T Tᵀ");
+                let (b1, b2) = (b.rows(0, first).into_owned(), b.rows(first, m).into_owned());
+                let mut y = Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
+                forward_leading(&f, first, y.as_mut());
+                let below = &b2 - &a21 * &inv * &b1;
+                (0..m).for_each(|i| {
+                    assert!(
+                        (y[(first + i, 0)] - below[i]).abs() < 1e-10,
+                        "first {first}: forward"
+                    )
+                });
+                (0..m).for_each(|i| y[(first + i, 0)] = x2[first + i]);
+                backward_leading(&f, first, y.as_mut());
+                let above = &inv * (&b1 - &a12 * x2.rows(first, m));
+                (0..first).for_each(|i| {
+                    assert!((y[(i, 0)] - above[i]).abs() < 1e-10, "first {first}: back")
+                });
+            }
+        }
+    }
+
+    /// A first block of one row, and a separator of no rows (two
+    /// components), solve as the whole factor does; a block with no rows is
+    /// refused.
+    #[test]
+    fn empty_separators_and_halves() {
+        let (cp, ri, va, _) = grid(6);
+        let n = 36;
+        let mut whole = Cholesky::analyse_upper(n, &cp, &ri).unwrap();
+        whole.factorize_upper(&cp, &ri, &va).unwrap();
+        let b: Vec<f64> = (0..n).map(|k| (k as f64).sin()).collect();
+        let mut expected = b.clone();
+        whole.solve_in_place(&mut expected);
+        // The corner row 0 alone, its three neighbours the separator.
+        let mut blocks = vec![Block::Second; n];
+        blocks[0] = Block::First;
+        for i in [1, 6, 7] {
+            blocks[i] = Block::Separator;
+        }
+        let mut split = SplitCholesky::analyse(&cp, &ri, &blocks).unwrap();
+        split.factorize(&va).unwrap();
+        let mut x = b.clone();
+        split.solve_in_place(&mut x);
+        let off = x
+            .iter()
+            .zip(&expected)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(off < 1e-12, "{off:e}");
+        // Two components (a block-diagonal matrix), no separator.
+        let two = nalgebra::DMatrix::from_fn(8, 8, |i, j| {
+            if i == j {
+                3.0
+            } else if (i < 4) == (j < 4) && i.abs_diff(j) == 1 {
+                -1.0
+            } else {
+                0.0
+            }
+        });
+        let (cp, ri, va) = upper(&two);
+        let blocks: Vec<Block> = (0..8)
+            .map(|i| if i < 4 { Block::First } else { Block::Second })
+            .collect();
+        let mut split = SplitCholesky::analyse(&cp, &ri, &blocks).unwrap();
+        assert_eq!(split.separator_len(), 0);
+        split.factorize(&va).unwrap();
+        let mut x: Vec<f64> = (0..8).map(|i| i as f64).collect();
+        split.solve_in_place(&mut x);
+        let back = two * nalgebra::DVector::from_vec(x);
+        (0..8).for_each(|i| assert!((back[i] - i as f64).abs() < 1e-12));
+        let lonely = vec![Block::Second; 8];
+        let err = SplitCholesky::analyse(&cp, &ri, &lonely).err().unwrap();
+        assert!(err.to_string().contains("no rows"), "{err}");
     }
 
     /// Blocks that touch are refused.

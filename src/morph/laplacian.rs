@@ -62,6 +62,11 @@ use rayon::prelude::*;
 /// faster than two halves cost to set up.
 pub const SPLIT_FROM: usize = 20_000;
 
+/// The refusal of normal equations that are not positive definite.
+fn singular() -> Error {
+    Error::input("the Laplacian's normal equations are singular")
+}
+
 /// The normal matrix's factor: whole, or split by a separator (one per
 /// Laplacian: the variants' sizes do not matter).
 #[allow(clippy::large_enum_variant)]
@@ -73,8 +78,10 @@ enum Factor {
 impl Factor {
     /// The factor of the matrix with this upper triangle, the unknowns at
     /// these points: split in two by coordinate bisection from `split_from`
-    /// unknowns on, when the separator is at most a sixteenth of them (its
-    /// Schur complement is dense).
+    /// unknowns on, when both halves have rows and the separator is at most
+    /// 4 √n (its Schur complement is dense, its cost the separator's cube: a
+    /// surface's separator grows as √n, 636 ≈ 2 √n on the 100k-vertex
+    /// bench face). Only the numeric factorisation's failure is "singular".
     fn new(
         points: &[Point3<f64>],
         col_ptr: &[usize],
@@ -85,15 +92,18 @@ impl Factor {
         let n = points.len();
         if n >= split_from {
             let blocks = bisect(points, col_ptr, row_idx);
-            let separator = blocks.iter().filter(|&&b| b == Block::Separator).count();
-            if separator <= n / 16 {
+            let count = |b: Block| blocks.iter().filter(|&&x| x == b).count();
+            let halves = count(Block::First) > 0 && count(Block::Second) > 0;
+            if halves && count(Block::Separator) as f64 <= 4.0 * (n as f64).sqrt() {
                 let mut split = SplitCholesky::analyse(col_ptr, row_idx, &blocks)?;
-                split.factorize(values)?;
+                split.factorize(values).map_err(|_| singular())?;
                 return Ok(Factor::Split(split));
             }
         }
         let mut whole = Cholesky::analyse_upper(n, col_ptr, row_idx)?.sequential();
-        whole.factorize_upper(col_ptr, row_idx, values)?;
+        whole
+            .factorize_upper(col_ptr, row_idx, values)
+            .map_err(|_| singular())?;
         Ok(Factor::Whole(whole))
     }
 
@@ -310,8 +320,7 @@ impl Laplacian {
             }
         }
         let points: Vec<Point3<f64>> = free.iter().map(|&v| mesh.vertices[v]).collect();
-        let factor = Factor::new(&points, &col_ptr, &row_idx, &values, split_from)
-            .map_err(|_| Error::input("the Laplacian's normal equations are singular"))?;
+        let factor = Factor::new(&points, &col_ptr, &row_idx, &values, split_from)?;
         Ok(Laplacian {
             columns,
             free,
