@@ -389,9 +389,9 @@ fn trailing_block(factor: &Cholesky, first: usize) -> Mat<f64> {
 /// y becomes [L₁₁⁻¹ b₁; b₂ − L₂₁ L₁₁⁻¹ b₁] (each column of `y`).
 fn forward_leading(factor: &Cholesky, first: usize, mut y: MatMut<'_, f64>) {
     let llt = factor.supernodal();
-    let symbolic = llt.symbolic();
     let k = y.ncols();
-    for s in 0..symbolic.n_supernodes() {
+    let mut work = Mat::<f64>::zeros(tallest_supernode(factor), k);
+    for s in 0..llt.symbolic().n_supernodes() {
         let node = llt.supernode(s);
         let (start, ls) = (node.start(), node.val());
         if start >= first {
@@ -399,22 +399,22 @@ fn forward_leading(factor: &Cholesky, first: usize, mut y: MatMut<'_, f64>) {
         }
         let width = ls.ncols();
         let m = width.min(first - start);
-        let mut top = y.as_ref().subrows(start, m).to_owned();
-        solve_lower_triangular_in_place(ls.submatrix(0, 0, m, m), top.as_mut(), Par::Seq);
+        solve_lower_triangular_in_place(
+            ls.submatrix(0, 0, m, m),
+            y.as_mut().subrows_mut(start, m),
+            Par::Seq,
+        );
         let below = ls.submatrix(m, 0, ls.nrows() - m, m);
-        let mut update = Mat::<f64>::zeros(below.nrows(), k);
+        let mut update = work.as_mut().subrows_mut(0, below.nrows());
         matmul(
             update.as_mut(),
             Accum::Replace,
             below,
-            top.as_ref(),
+            y.as_ref().subrows(start, m),
             1.0,
             Par::Seq,
         );
         for j in 0..k {
-            for r in 0..m {
-                y[(start + r, j)] = top[(r, j)];
-            }
             for r in 0..width - m {
                 y[(start + m + r, j)] -= update[(r, j)];
             }
@@ -430,9 +430,9 @@ fn forward_leading(factor: &Cholesky, first: usize, mut y: MatMut<'_, f64>) {
 /// [L₁₁⁻ᵀ (z₁ − L₂₁ᵀ x₂); x₂] (each column of `y`).
 fn backward_leading(factor: &Cholesky, first: usize, mut y: MatMut<'_, f64>) {
     let llt = factor.supernodal();
-    let symbolic = llt.symbolic();
     let k = y.ncols();
-    for s in (0..symbolic.n_supernodes()).rev() {
+    let mut work = Mat::<f64>::zeros(tallest_supernode(factor), k);
+    for s in (0..llt.symbolic().n_supernodes()).rev() {
         let node = llt.supernode(s);
         let (start, ls) = (node.start(), node.val());
         if start >= first {
@@ -441,17 +441,18 @@ fn backward_leading(factor: &Cholesky, first: usize, mut y: MatMut<'_, f64>) {
         let width = ls.ncols();
         let m = width.min(first - start);
         let rows = ls.nrows() - m;
-        let known = Mat::<f64>::from_fn(rows, k, |r, j| {
-            if r < width - m {
-                y[(start + m + r, j)]
-            } else {
-                y[(node.pattern()[r - (width - m)], j)]
+        let mut known = work.as_mut().subrows_mut(0, rows);
+        for j in 0..k {
+            for r in 0..width - m {
+                known[(r, j)] = y[(start + m + r, j)];
             }
-        });
+            for (idx, &row) in node.pattern().iter().enumerate() {
+                known[(width - m + idx, j)] = y[(row, j)];
+            }
+        }
         let below = ls.submatrix(m, 0, rows, m);
-        let mut top = y.as_ref().subrows(start, m).to_owned();
         matmul(
-            top.as_mut(),
+            y.as_mut().subrows_mut(start, m),
             Accum::Add,
             below.transpose(),
             known.as_ref(),
@@ -460,11 +461,19 @@ fn backward_leading(factor: &Cholesky, first: usize, mut y: MatMut<'_, f64>) {
         );
         solve_upper_triangular_in_place(
             ls.submatrix(0, 0, m, m).transpose(),
-            top.as_mut(),
+            y.as_mut().subrows_mut(start, m),
             Par::Seq,
         );
-        y.as_mut().subrows_mut(start, m).copy_from(&top);
     }
+}
+
+/// The most rows of any supernode of the factor (the solves' one buffer).
+fn tallest_supernode(factor: &Cholesky) -> usize {
+    let llt = factor.supernodal();
+    (0..llt.symbolic().n_supernodes())
+        .map(|s| llt.supernode(s).val().nrows())
+        .max()
+        .unwrap_or(0)
 }
 
 /// Coordinate bisection: the rows whose points lie below the median along
