@@ -158,8 +158,6 @@ impl Cholesky {
     /// Symbolic analysis (ordering + elimination tree + supernodes).
     pub fn analyse(pattern: &DofPattern, ordering: Ordering) -> Result<Self> {
         let n = pattern.n_dofs();
-        let sym =
-            SymbolicSparseColMatRef::new_checked(n, n, &pattern.col_ptr, None, &pattern.row_idx);
         let (fwd, inv);
         let ord = match ordering {
             Ordering::Amd => SymmetricOrdering::Amd,
@@ -178,10 +176,13 @@ impl Cholesky {
                 SymmetricOrdering::Custom(PermRef::new_checked(&fwd, &inv, n))
             }
         };
-        let symbolic =
-            factorize_symbolic_cholesky(sym, Side::Upper, ord, CholeskySymbolicParams::default())
-                .map_err(|e| Error::Numerical(format!("symbolic Cholesky failed: {e:?}")))?;
-        Ok(Self::with_symbolic(symbolic))
+        Self::analyse_upper_with(
+            n,
+            &pattern.col_ptr,
+            &pattern.row_idx,
+            ord,
+            CholeskySymbolicParams::default(),
+        )
     }
 
     /// A factorisation of this analysis, not yet computed.
@@ -253,15 +254,13 @@ impl Cholesky {
     /// ordering: for the scalar systems beside elasticity (a surface's
     /// normal equations).
     pub fn analyse_upper(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Self> {
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
-        let symbolic = factorize_symbolic_cholesky(
-            sym,
-            Side::Upper,
+        Self::analyse_upper_with(
+            n,
+            col_ptr,
+            row_idx,
             SymmetricOrdering::Amd,
             CholeskySymbolicParams::default(),
         )
-        .map_err(|e| Error::Numerical(format!("symbolic Cholesky failed: {e:?}")))?;
-        Ok(Self::with_symbolic(symbolic))
     }
 
     /// Symbolic analysis of a sparse SPD matrix (upper triangle, CSC, rows
@@ -269,14 +268,24 @@ impl Cholesky {
     /// supernodal. For a caller that ordered the matrix itself and reads the
     /// factor by columns (`fem::substructure`).
     pub fn analyse_upper_in_order(n: usize, col_ptr: &[usize], row_idx: &[usize]) -> Result<Self> {
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
         let params = CholeskySymbolicParams {
             supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
             ..Default::default()
         };
-        let symbolic =
-            factorize_symbolic_cholesky(sym, Side::Upper, SymmetricOrdering::Identity, params)
-                .map_err(|e| Error::Numerical(format!("symbolic Cholesky failed: {e:?}")))?;
+        Self::analyse_upper_with(n, col_ptr, row_idx, SymmetricOrdering::Identity, params)
+    }
+
+    /// faer's symbolic analysis of the upper pattern with this ordering.
+    fn analyse_upper_with(
+        n: usize,
+        col_ptr: &[usize],
+        row_idx: &[usize],
+        ordering: SymmetricOrdering<'_, usize>,
+        params: CholeskySymbolicParams<'_>,
+    ) -> Result<Self> {
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, col_ptr, None, row_idx);
+        let symbolic = factorize_symbolic_cholesky(sym, Side::Upper, ordering, params)
+            .map_err(|e| Error::Numerical(format!("symbolic Cholesky failed: {e:?}")))?;
         Ok(Self::with_symbolic(symbolic))
     }
 

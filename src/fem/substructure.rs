@@ -210,7 +210,10 @@ impl SplitCholesky {
 
 impl Domain {
     /// Mᵢ for this block (its rows by AMD, then the separator) and its
-    /// symbolic analysis.
+    /// symbolic analysis: Mᵢ's pattern is gathered once from the whole
+    /// matrix in a first order (the block's rows, then the separator's),
+    /// whose leading columns are the block's own principal submatrix for
+    /// AMD, then renumbered by AMD's order.
     fn analyse(
         col_ptr: &[usize],
         row_idx: &[usize],
@@ -220,37 +223,42 @@ impl Domain {
     ) -> Result<Self> {
         let n = col_ptr.len() - 1;
         let own: Vec<usize> = (0..n).filter(|&i| blocks[i] == block).collect();
-        let order = amd_order(col_ptr, row_idx, &own)?;
-        let rows: Vec<usize> = order
+        let size = own.len() + separator.len();
+        let mut first = vec![usize::MAX; n];
+        own.iter()
+            .chain(separator)
+            .enumerate()
+            .for_each(|(k, &i)| first[i] = k);
+        let entries = (0..n).filter(|&j| first[j] != usize::MAX).flat_map(|j| {
+            let first = &first;
+            (col_ptr[j]..col_ptr[j + 1])
+                .filter(move |&e| first[row_idx[e]] != usize::MAX)
+                .map(move |e| (first[row_idx[e]], first[j], e))
+        });
+        let (cp, ri, from) = upper_csc(size, entries);
+        let k = own.len();
+        let order = amd_order(&cp[..=k], &ri[..cp[k]])?;
+        let mut renumber: Vec<usize> = (0..size).collect();
+        order
             .iter()
-            .map(|&k| own[k])
-            .chain(separator.iter().copied())
-            .collect();
-        let mut local = vec![usize::MAX; n];
-        rows.iter().enumerate().for_each(|(k, &i)| local[i] = k);
-        // Mᵢ's upper triangle in its own order: column by column, each
-        // column's rows sorted.
-        let mut col = vec![0usize];
-        let (mut idx, mut from) = (Vec::new(), Vec::new());
-        let mut entries: Vec<(usize, usize)> = Vec::new();
-        let below = symmetric_lists(col_ptr, row_idx, &local);
-        for list in &below {
-            entries.clear();
-            entries.extend(list.iter().copied());
-            entries.sort_unstable();
-            for &(r, e) in &entries {
-                idx.push(r);
-                from.push(e);
-            }
-            col.push(idx.len());
-        }
-        let factor = Cholesky::analyse_upper_in_order(rows.len(), &col, &idx)?.sequential();
+            .enumerate()
+            .for_each(|(new, &old)| renumber[old] = new);
+        let renumbered = (0..size).flat_map(|c| {
+            let (ri, renumber) = (&ri, &renumber);
+            (cp[c]..cp[c + 1]).map(move |x| (renumber[ri[x]], renumber[c], x))
+        });
+        let (col, idx, at) = upper_csc(size, renumbered);
+        let factor = Cholesky::analyse_upper_in_order(size, &col, &idx)?.sequential();
         Ok(Domain {
-            interior: own.len(),
-            rows,
+            interior: k,
+            rows: order
+                .iter()
+                .map(|&o| own[o])
+                .chain(separator.iter().copied())
+                .collect(),
             col_ptr: col,
             row_idx: idx,
-            from,
+            from: at.iter().map(|&x| from[x]).collect(),
             factor,
         })
     }
@@ -300,52 +308,37 @@ impl Domain {
     }
 }
 
-/// For each local column c of Mᵢ, its entries (local row, index of the
-/// value) from both triangles of the whole matrix's upper pattern.
-fn symmetric_lists(
-    col_ptr: &[usize],
-    row_idx: &[usize],
-    local: &[usize],
-) -> Vec<Vec<(usize, usize)>> {
-    let m = local.iter().filter(|&&l| l != usize::MAX).count();
+/// The upper triangle (CSC, rows sorted) of an m × m symmetric pattern
+/// given as entries (i, j, tag), each once in either triangle; with each
+/// stored entry's tag.
+fn upper_csc(
+    m: usize,
+    entries: impl Iterator<Item = (usize, usize, usize)>,
+) -> (Vec<usize>, Vec<usize>, Vec<usize>) {
     let mut lists = vec![Vec::new(); m];
-    for j in 0..col_ptr.len() - 1 {
-        let lj = local[j];
-        if lj == usize::MAX {
-            continue;
-        }
-        for e in col_ptr[j]..col_ptr[j + 1] {
-            let li = local[row_idx[e]];
-            if li == usize::MAX {
-                continue;
-            }
-            // Upper in Mᵢ's order: the larger local index is the column.
-            let (r, c) = if li <= lj { (li, lj) } else { (lj, li) };
-            lists[c].push((r, e));
-        }
+    for (i, j, tag) in entries {
+        lists[i.max(j)].push((i.min(j), tag));
     }
-    lists
+    let mut col_ptr = vec![0];
+    let (mut row_idx, mut tags) = (Vec::new(), Vec::new());
+    for mut list in lists {
+        list.sort_unstable();
+        for (r, tag) in list {
+            row_idx.push(r);
+            tags.push(tag);
+        }
+        col_ptr.push(row_idx.len());
+    }
+    (col_ptr, row_idx, tags)
 }
 
-/// faer's AMD on the principal submatrix of these rows; the order of
-/// `rows` positions (order[new] = old).
-fn amd_order(col_ptr: &[usize], row_idx: &[usize], rows: &[usize]) -> Result<Vec<usize>> {
-    let n = col_ptr.len() - 1;
-    let m = rows.len();
-    let mut local = vec![usize::MAX; n];
-    rows.iter().enumerate().for_each(|(k, &i)| local[i] = k);
-    let lists = symmetric_lists(col_ptr, row_idx, &local);
-    let mut cp = vec![0usize];
-    let mut ri = Vec::new();
-    for list in &lists {
-        let mut r: Vec<usize> = list.iter().map(|&(r, _)| r).collect();
-        r.sort_unstable();
-        ri.extend(r);
-        cp.push(ri.len());
-    }
-    let sym = SymbolicSparseColMatRef::new_checked(m, m, &cp, None, &ri);
+/// faer's AMD on the matrix with this upper pattern (CSC, rows sorted):
+/// order[new] = old.
+fn amd_order(col_ptr: &[usize], row_idx: &[usize]) -> Result<Vec<usize>> {
+    let m = col_ptr.len() - 1;
+    let sym = SymbolicSparseColMatRef::new_checked(m, m, col_ptr, None, row_idx);
     let (mut perm, mut inv) = (vec![0usize; m], vec![0usize; m]);
-    let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(m, ri.len()))
+    let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(m, row_idx.len()))
         .map_err(|_| Error::Numerical("out of memory for the ordering".into()))?;
     amd::order(
         &mut perm,
@@ -483,16 +476,16 @@ fn tallest_supernode(factor: &Cholesky) -> usize {
 pub fn bisect(points: &[Point3<f64>], col_ptr: &[usize], row_idx: &[usize]) -> Vec<Block> {
     let n = points.len();
     assert_eq!(col_ptr.len(), n + 1);
-    let extent = |d: usize| {
-        let (lo, hi) = points
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                (lo.min(p[d]), hi.max(p[d]))
-            });
-        hi - lo
-    };
+    let (lo, hi) = points.iter().fold(
+        (
+            Point3::from([f64::INFINITY; 3]),
+            Point3::from([f64::NEG_INFINITY; 3]),
+        ),
+        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+    );
+    let extent = hi - lo;
     let axis = (0..3)
-        .max_by(|&a, &b| extent(a).total_cmp(&extent(b)))
+        .max_by(|&a, &b| extent[a].total_cmp(&extent[b]))
         .expect("three axes");
     let mut by: Vec<usize> = (0..n).collect();
     by.sort_by(|&a, &b| points[a][axis].total_cmp(&points[b][axis]).then(a.cmp(&b)));
